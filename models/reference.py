@@ -1,0 +1,201 @@
+"""Reference simulator: scipy's adaptive DOP853 at tight tolerances, with event location.
+
+This is the independent integrator against which the fast fixed-step simulator and every
+optimal-control solution are checked. Events: bottom crossings (theta = 0) and turning
+points (omega = 0), located by scipy's root finding on the dense output.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from models.checks import InputError, check_finite, check_positive
+from models.dynamics import G, rhs_scalar
+
+__all__ = ["Trajectory", "simulate_reference", "simulate_piecewise_constant"]
+
+CableSpeed = Callable[[float, np.ndarray], float]
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """A simulated trajectory, sampled at ``t``.
+
+    Attributes
+    ----------
+    t : ndarray, shape (n,)
+        Sample times, s.
+    theta, omega, r, u : ndarray, shape (n,)
+        Angle (rad), angular velocity (rad/s), cable length (m) and cable speed (m/s).
+    t_bottom, t_turn : ndarray
+        Times of bottom crossings (theta = 0) and turning points (omega = 0), s.
+    success : bool
+    message : str
+    """
+
+    t: np.ndarray
+    theta: np.ndarray
+    omega: np.ndarray
+    r: np.ndarray
+    u: np.ndarray
+    t_bottom: np.ndarray
+    t_turn: np.ndarray
+    success: bool = True
+    message: str = ""
+
+
+def _bottom(t, x, *args):
+    return x[0]
+
+
+def _turn(t, x, *args):
+    return x[1]
+
+
+def _check_state(x0) -> np.ndarray:
+    x0 = np.asarray(x0, dtype=float)
+    if x0.shape != (3,):
+        raise InputError(f"x0 must be [theta, omega, r], got shape {x0.shape}")
+    check_finite("theta(0)", x0[0])
+    check_finite("omega(0)", x0[1])
+    check_positive("r(0)", x0[2])
+    return x0
+
+
+def simulate_reference(
+    x0,
+    t_span: tuple[float, float],
+    cable_speed: float | CableSpeed = 0.0,
+    *,
+    g: float = G,
+    small_angle: bool = False,
+    t_eval: np.ndarray | None = None,
+    rtol: float = 1e-12,
+    atol: float = 1e-12,
+) -> Trajectory:
+    """Integrate the pendulum with a smooth cable-speed law ``u(t, x)``.
+
+    Parameters
+    ----------
+    x0 : array_like, shape (3,)
+        Initial ``[theta (rad), omega (rad/s), r (m)]``.
+    t_span : (float, float)
+        Start and end time, s.
+    cable_speed : float or callable
+        Constant cable speed r' (m/s), or ``u(t, x)``. A discontinuous law should go
+        through :func:`simulate_piecewise_constant` instead, which restarts at each jump.
+    g : float
+        Gravity, m/s^2.
+    small_angle : bool
+        Integrate the linearised model (``sin theta -> theta``).
+    t_eval : ndarray, optional
+        Output times, s; default: the solver's own steps.
+    rtol, atol : float
+        Tolerances of DOP853.
+
+    Returns
+    -------
+    Trajectory
+    """
+    x0 = _check_state(x0)
+    if callable(cable_speed):
+        law = cable_speed
+    else:
+        speed = check_finite("cable_speed", cable_speed)
+
+        def law(t, x):
+            return speed
+
+    def rhs(t, x):
+        return rhs_scalar(x, law(t, x), g, small_angle)
+
+    sol = solve_ivp(
+        rhs, t_span, x0, method="DOP853", t_eval=t_eval, rtol=rtol, atol=atol,
+        events=(_bottom, _turn),
+    )
+    u = np.array([law(t, x) for t, x in zip(sol.t, sol.y.T)])
+    return Trajectory(
+        t=sol.t, theta=sol.y[0], omega=sol.y[1], r=sol.y[2], u=u,
+        t_bottom=sol.t_events[0], t_turn=sol.t_events[1],
+        success=bool(sol.success), message=str(sol.message),
+    )
+
+
+def simulate_piecewise_constant(
+    t_grid: np.ndarray,
+    u: np.ndarray,
+    x0,
+    *,
+    g: float = G,
+    rtol: float = 1e-11,
+    atol: float = 1e-12,
+    samples_per_interval: int = 1,
+) -> Trajectory:
+    """Integrate a piecewise-constant cable speed, restarting the solver at every jump.
+
+    Parameters
+    ----------
+    t_grid : ndarray, shape (N + 1,)
+        Mesh times, s; ``u[k]`` holds on ``[t_grid[k], t_grid[k + 1])``.
+    u : ndarray, shape (N,)
+        Cable speed on each interval, m/s.
+    x0 : array_like, shape (3,)
+        Initial state.
+    samples_per_interval : int
+        Output points per interval (1: the mesh points only).
+
+    Returns
+    -------
+    Trajectory
+        Sampled at the mesh (refined ``samples_per_interval`` times); ``u`` at a sample is
+        the speed of the interval that starts there (the last sample repeats the last u).
+    """
+    t_grid = np.asarray(t_grid, dtype=float)
+    u = np.asarray(u, dtype=float)
+    if t_grid.ndim != 1 or u.shape != (t_grid.size - 1,):
+        raise InputError(f"u must have one value per interval: {u.shape} vs {t_grid.size - 1}")
+    if not np.all(np.isfinite(u)):
+        raise InputError("u must be finite")
+    x = _check_state(x0)
+    m = samples_per_interval
+    times, states, speeds = [t_grid[:1]], [x[:, None]], [u[:1]]
+    bottoms, turns = [], []
+    ok, message = True, "integration successful"
+    for k, speed in enumerate(u):
+        t0, t1 = t_grid[k], t_grid[k + 1]
+        sample = np.linspace(t0, t1, m + 1)[1:]
+        sol = solve_ivp(
+            lambda t, y, s=speed: rhs_scalar(y, s, g), (t0, t1), x, method="DOP853",
+            t_eval=sample, rtol=rtol, atol=atol, events=(_bottom, _turn),
+        )
+        if not sol.success:
+            ok, message = False, f"interval {k}: {sol.message}"
+            break
+        x = sol.y[:, -1]
+        times.append(sol.t)
+        states.append(sol.y)
+        speeds.append(np.full(sol.t.size, u[min(k + 1, u.size - 1)]))
+        speeds[-1][:-1] = speed
+        bottoms.append(sol.t_events[0])
+        turns.append(sol.t_events[1])
+    y = np.concatenate(states, axis=1)
+    return Trajectory(
+        t=np.concatenate(times), theta=y[0], omega=y[1], r=y[2], u=np.concatenate(speeds),
+        t_bottom=_unique_events(bottoms), t_turn=_unique_events(turns),
+        success=ok, message=message,
+    )
+
+
+def _unique_events(chunks: list[np.ndarray]) -> np.ndarray:
+    # an event exactly on a mesh point is reported by both neighbouring intervals
+    if not chunks:
+        return np.empty(0)
+    events = np.sort(np.concatenate(chunks))
+    if events.size == 0:
+        return events
+    keep = np.concatenate([[True], np.diff(events) > 1e-9])
+    return events[keep]
