@@ -1,0 +1,155 @@
+"""Stability-chart figures (SPEC §4), drawn from DataFrames only: no physics in here.
+
+Inputs are the tables written by ``run_ocp.py mathieu``:
+
+- chart: columns ``x, y, trace, stable`` on a full grid (``q, a`` or
+  ``omega_ratio, epsilon``);
+- boundaries: long format ``chart, source, tongue, side, q, a, omega_ratio, epsilon``;
+- forcings: ``label, omega_ratio, epsilon``.
+"""
+
+from __future__ import annotations
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt  # noqa: E402
+import pandas as pd  # noqa: E402
+from matplotlib.colors import ListedColormap  # noqa: E402
+from matplotlib.lines import Line2D  # noqa: E402
+from matplotlib.patches import Patch  # noqa: E402
+
+__all__ = ["mathieu_chart_figure", "hill_chart_figure", "hill_forcings_figure"]
+
+_SHADE = ListedColormap(["#f4c7a1", "#ffffff"])  # 0: unstable, 1: stable
+_TONGUE_COLOURS = plt.get_cmap("tab10")
+
+
+def _shade(ax, chart: pd.DataFrame, x: str, y: str) -> None:
+    grid = chart.pivot_table(index=y, columns=x, values="stable", aggfunc="first")
+    ax.pcolormesh(grid.columns.to_numpy(), grid.index.to_numpy(), grid.to_numpy(float),
+                  cmap=_SHADE, vmin=0, vmax=1, shading="nearest", rasterized=True)
+    ax.set_xlim(grid.columns.min(), grid.columns.max())
+    ax.set_ylim(grid.index.min(), grid.index.max())
+
+
+def _shade_handles() -> list:
+    return [Patch(facecolor=_SHADE(0), edgecolor="0.6", label="unstable, |tr M| > 2 (Floquet)"),
+            Patch(facecolor=_SHADE(1), edgecolor="0.6", label="stable, |tr M| < 2 (Floquet)")]
+
+
+def _curves(ax, rows: pd.DataFrame, x: str, y: str, order: str, style: dict,
+            dash_b: bool = True) -> None:
+    for (tongue, side), curve in rows.groupby(["tongue", "side"]):
+        curve = curve.sort_values(order)
+        colour = _TONGUE_COLOURS(int(tongue) % 10)
+        extra = {"ls": "--"} if dash_b and side == "b" else {}
+        ax.plot(curve[x], curve[y], color=colour, **{**style, **extra})
+
+
+def _legend(ax, handles) -> None:
+    ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=8,
+              frameon=False, borderaxespad=0.0)
+
+
+def mathieu_chart_figure(chart: pd.DataFrame, boundaries: pd.DataFrame) -> plt.Figure:
+    """Ince-Strutt chart over ``(q, a)``: Floquet shading, scipy's ``a_n, b_n`` over it.
+
+    Parameters
+    ----------
+    chart : DataFrame
+        Columns ``q, a, stable`` on a full grid.
+    boundaries : DataFrame
+        Rows with ``chart == "mathieu"``: ``source == "scipy"`` drawn as curves,
+        ``source == "floquet"`` (this project's root finder) as dots.
+    """
+    fig, ax = plt.subplots(figsize=(10.0, 6.0))
+    _shade(ax, chart, "q", "a")
+    rows = boundaries[boundaries["chart"] == "mathieu"]
+    _curves(ax, rows[rows["source"] == "scipy"], "q", "a", "q", {"lw": 1.4})
+    dots = rows[rows["source"] == "floquet"]
+    ax.plot(dots["q"], dots["a"], "k.", ms=3, label="Floquet root finder, tr M = ±2")
+    for n in sorted(rows["tongue"].unique()):
+        ax.plot([], [], color=_TONGUE_COLOURS(int(n) % 10), label=f"n = {n}")
+    handles = _shade_handles() + [
+        Line2D([], [], color="0.2", ls="-", label="a_n(q), scipy.special.mathieu_a"),
+        Line2D([], [], color="0.2", ls="--", label="b_n(q), scipy.special.mathieu_b"),
+    ] + ax.get_legend_handles_labels()[0]
+    _legend(ax, handles)
+    ax.set_xlabel("q (dimensionless modulation parameter)")
+    ax.set_ylabel("a (dimensionless stiffness parameter)")
+    ax.set_title("Mathieu equation y'' + (a - 2q cos 2τ) y = 0: Ince–Strutt chart")
+    fig.tight_layout()
+    return fig
+
+
+def _hill_axes(chart, boundaries, omega0, title):
+    fig, ax = plt.subplots(figsize=(11.0, 6.0))
+    _shade(ax, chart, "omega_ratio", "epsilon")
+    hill = boundaries[boundaries["chart"] == "hill"]
+    _curves(ax, hill[hill["source"] == "floquet"], "omega_ratio", "epsilon", "epsilon",
+            {"lw": 1.8}, dash_b=False)
+    first = hill[hill["source"] == "first_order"]
+    for branch in (first[first["q"] < 0], first[first["q"] > 0]):
+        _curves(ax, branch, "omega_ratio", "epsilon", "q",
+                {"lw": 1.2, "alpha": 0.9, "ls": ":"}, dash_b=False)
+    for n in sorted(hill["tongue"].unique()):
+        ax.plot([], [], color=_TONGUE_COLOURS(int(n) % 10), lw=3,
+                label=f"tongue n = {n} (tip Ω/ω0 = 2/{n})")
+    handles = _shade_handles() + [
+        Line2D([], [], color="0.2", lw=1.8, label="exact Hill boundary (Floquet, tr M = ±2)"),
+        Line2D([], [], color="0.2", lw=1.2, ls=":",
+               label="first-order Mathieu boundary\n(scipy a_n, b_n through a = 4ω0²/Ω²,\n"
+               " q = -2ε(Ω² - ω0²)/Ω²)"),
+    ] + ax.get_legend_handles_labels()[0]
+    _legend(ax, handles)
+    ax.set_xlabel("Ω/ω0 (dimensionless modulation frequency)")
+    ax.set_ylabel("ε (dimensionless relative modulation depth)")
+    if omega0 is not None:
+        top = ax.secondary_xaxis("top", functions=(lambda v: v * omega0, lambda v: v / omega0))
+        top.set_xlabel(f"Ω, rad/s (ω0 = {omega0:.4g} rad/s)")
+    ax.set_title(title, fontsize=10)
+    return fig, ax
+
+
+def hill_chart_figure(chart: pd.DataFrame, boundaries: pd.DataFrame,
+                      omega0: float | None = None) -> plt.Figure:
+    """Pendulum chart over ``(Omega/omega0, epsilon)``: exact Hill tongues and first order.
+
+    Parameters
+    ----------
+    chart : DataFrame
+        Columns ``omega_ratio, epsilon, stable`` on a full grid.
+    boundaries : DataFrame
+        Rows with ``chart == "hill"``: ``source == "floquet"`` (exact, solid) and
+        ``source == "first_order"`` (scipy's curves through the first-order map, dotted).
+    omega0 : float, optional
+        Reference frequency, rad/s, for a secondary axis in physical units.
+    """
+    fig, _ = _hill_axes(chart, boundaries, omega0,
+                        "Pendulum r = L(1 + ε cos Ωt), small angles: x'' + ((g - r'')/r) x = 0")
+    fig.tight_layout()
+    return fig
+
+
+def hill_forcings_figure(chart: pd.DataFrame, boundaries: pd.DataFrame,
+                         forcings: pd.DataFrame, omega0: float | None = None) -> plt.Figure:
+    """The pendulum chart with each studied forcing as a labelled marker.
+
+    Parameters
+    ----------
+    forcings : DataFrame
+        Columns ``label, omega_ratio, epsilon`` (dominant modulation of each r(t)).
+    """
+    fig, ax = _hill_axes(chart, boundaries, omega0,
+                         "Studied forcings at their dominant modulation (Ω/ω0, ε)")
+    markers = "o^sDvP*Xh<>"
+    for i, row in enumerate(forcings.itertuples(index=False)):
+        ax.plot(row.omega_ratio, row.epsilon, markers[i % len(markers)], ms=8, mfc="k",
+                mec="w", zorder=5)
+        ax.annotate(str(row.label), (row.omega_ratio, row.epsilon), xytext=(6, 6),
+                    textcoords="offset points", fontsize=8, zorder=6,
+                    bbox={"boxstyle": "round,pad=0.2", "fc": "w", "alpha": 0.8})
+    fig.tight_layout()
+    return fig
