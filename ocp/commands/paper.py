@@ -1,0 +1,122 @@
+"""``python run_ocp.py paper``: reproduce the paper's scenarios (figs. 2-8) into a folder.
+
+Writes the data (CSV), one PNG per figure and ``paper_config.json`` (initial state, step,
+horizons, grid, recording strides, status of every run). Bad input is refused before any
+work starts (:class:`models.checks.InputError`, exit 2); a failed simulation gives exit 1.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import time
+from dataclasses import asdict
+
+from tqdm import tqdm
+
+from models.paper import (
+    FIG7_PAIRS,
+    PaperSetup,
+    energy_map_grid,
+    extended_period,
+    impulse_period,
+    impulse_runs,
+    uniform_lengthening,
+)
+from ocp.figures import paper as figures
+from ocp.io import prepare_out_dir, save_figure, write_csv, write_json
+
+__all__ = ["add_parser", "run"]
+
+log = logging.getLogger(__name__)
+
+
+def add_parser(subparsers) -> argparse.ArgumentParser:
+    """Register the ``paper`` subcommand."""
+    parser = subparsers.add_parser(
+        "paper", help="reproduce the paper's figures 2-8 (uniform lengthening, impulses)",
+        description="Uniform lengthening, the extended run, the impulse heuristic (one "
+        "period, four runs) and the energy map E(300 s)/E(0), with the fast RK4 simulator.",
+    )
+    parser.add_argument("--out", default="results/paper", help="output folder")
+    parser.add_argument("--grid", type=int, default=21,
+                        help="phases per axis of the energy map (>= 2; default 21)")
+    parser.add_argument("--theta0", type=float, default=1.0, help="initial angle, rad")
+    parser.add_argument("--r0", type=float, default=10.0, help="initial cable length, m")
+    return parser
+
+
+def _uniform_outputs(setup: PaperSetup, out) -> list[dict]:
+    frame = uniform_lengthening(setup)
+    write_csv(out / "uniform.csv", frame[["t", "theta", "omega", "r", "x", "y"]])
+    save_figure(out / "uniform_lengthening.png",
+                figures.uniform_lengthening_figure(frame, setup.caption()))
+    save_figure(out / "uniform_horizontal.png",
+                figures.uniform_horizontal_figure(frame, setup.caption()))
+    extended = extended_period(setup)
+    write_csv(out / "extended_period.csv", extended[["t", "theta", "omega", "r", "x", "y"]])
+    save_figure(out / "extended_period.png",
+                figures.extended_period_figure(extended, setup.caption()))
+    return [_status("uniform", frame), _status("extended_period", extended)]
+
+
+def _impulse_outputs(setup: PaperSetup, out) -> list[dict]:
+    period, events = impulse_period(setup)
+    write_csv(out / "impulse_period.csv", period[["t", "theta", "omega", "r", "u"]])
+    write_csv(out / "impulse_period_events.csv", events)
+    save_figure(out / "impulse_period.png", figures.impulse_period_figure(
+        period, events, setup.fig6_pair, setup.caption()))
+    runs, uniform = impulse_runs(setup, FIG7_PAIRS)
+    write_csv(out / "impulses.csv", runs)
+    write_csv(out / "impulse_uniform.csv", uniform[["t", "theta", "omega", "r", "u"]])
+    save_figure(out / "impulse_runs.png",
+                figures.impulse_runs_figure(runs, uniform, setup.caption()))
+    status = [_status("impulse_period", period), _status("impulse_runs", runs),
+              _status("impulse_uniform", uniform)]
+    status[-1]["rate_m_per_s"] = uniform.attrs["rate"]
+    return status
+
+
+def _energy_map_outputs(setup: PaperSetup, out) -> list[dict]:
+    frame = energy_map_grid(setup)
+    write_csv(out / "energy_map.csv", frame)
+    save_figure(out / "energy_map.png",
+                figures.energy_map_figure(frame, setup.map_horizon, setup.caption()))
+    best = frame.loc[frame["energy_ratio"].idxmax()]
+    finite = bool(frame["energy_ratio"].notna().all())
+    return [{"run": "energy_map", "success": finite,
+             "message": "ok" if finite else "some cells failed (NaN)",
+             "best": {k: float(best[k]) for k in ("p_pull", "p_let", "energy_ratio")}}]
+
+
+def _status(name: str, frame) -> dict:
+    return {"run": name, "success": bool(frame.attrs.get("success", True)),
+            "message": str(frame.attrs.get("message", ""))}
+
+
+def run(args) -> int:
+    """Run every scenario, write data, figures and configuration; 0 if all succeeded."""
+    setup = PaperSetup(theta0=args.theta0, r0=args.r0, grid=args.grid)  # checks at the door
+    out = prepare_out_dir(args.out)
+    stages = (("uniform lengthening", _uniform_outputs), ("impulse runs", _impulse_outputs),
+              (f"energy map {setup.grid}x{setup.grid}", _energy_map_outputs))
+    status, timings = [], {}
+    for name, stage in tqdm(stages, desc="paper", disable=args.quiet):
+        start = time.perf_counter()
+        status += stage(setup, out)
+        timings[name] = round(time.perf_counter() - start, 3)
+        log.info("paper: %s done in %.1f s", name, timings[name])
+    config = {"setup": asdict(setup), "fig7_pairs": FIG7_PAIRS, "integrator":
+              "fixed-step RK4 (models.fastsim), events on cubic Hermite interpolants",
+              "recording": {"uniform.csv": setup.uniform_every * setup.dt,
+                            "extended_period.csv": setup.extended_every * setup.dt,
+                            "impulses.csv": setup.impulse_every * setup.dt,
+                            "impulse_uniform.csv": setup.impulse_every * setup.dt,
+                            "impulse_period.csv": setup.dt},
+              "runs": status, "wall_s": timings}
+    write_json(out / "paper_config.json", config)
+    failed = [s["run"] for s in status if not s["success"]]
+    if failed:
+        log.warning("paper: failed runs: %s", ", ".join(failed))
+        return 1
+    return 0
