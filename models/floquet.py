@@ -45,6 +45,7 @@ CHART_STEPS = 64
 PRECISE_STEPS = 512
 """Magnus steps over the half period for boundary root finding."""
 
+_PARALLEL_WORK = 1 << 16  # point-steps below which the serial kernel is faster
 _SIDES = {"a": (1, 0), "b": (2, 3)}  # side -> (function for odd n, function for even n)
 
 
@@ -102,8 +103,19 @@ def _magnus_point(p1, p2, p3, alpha, beta, cosines, h):
 
 
 @numba.njit(cache=True, parallel=True)
-def _magnus_batch(p1, p2, p3, alpha, beta, cosines, h, out):
+def _magnus_parallel(p1, p2, p3, alpha, beta, cosines, h, out):
     for i in numba.prange(p1.size):
+        y1, dy1, y2, dy2 = _magnus_point(p1[i], p2[i], p3[i], alpha, beta, cosines, h)
+        out[i, 0] = y1
+        out[i, 1] = dy1
+        out[i, 2] = y2
+        out[i, 3] = dy2
+
+
+@numba.njit(cache=True)
+def _magnus_serial(p1, p2, p3, alpha, beta, cosines, h, out):
+    # small batches (root finding): no thread start-up, no waiting on a busy machine
+    for i in range(p1.size):
         y1, dy1, y2, dy2 = _magnus_point(p1[i], p2[i], p3[i], alpha, beta, cosines, h)
         out[i, 0] = y1
         out[i, 1] = dy1
@@ -126,7 +138,7 @@ def as_finite_array(name: str, value) -> np.ndarray:
         raise InputError(f"{name} must be numeric, got {value!r}") from None
     bad = ~np.isfinite(array)
     if bad.any():
-        raise InputError(f"{name} must be finite, got {array[bad].flat[0]!r}")
+        raise InputError(f"{name} must be finite, got {float(array[bad].flat[0])!r}")
     return array
 
 
@@ -160,7 +172,8 @@ def half_period(p1, p2, p3, alpha: float, beta: float, steps: int = CHART_STEPS)
     b1, b2, b3 = np.broadcast_arrays(*(np.asarray(p, dtype=float) for p in (p1, p2, p3)))
     cosines, h = _cosines(int(steps))
     out = np.empty((b1.size, 4))
-    _magnus_batch(np.ascontiguousarray(b1).ravel(), np.ascontiguousarray(b2).ravel(),
+    kernel = _magnus_parallel if b1.size * steps >= _PARALLEL_WORK else _magnus_serial
+    kernel(np.ascontiguousarray(b1).ravel(), np.ascontiguousarray(b2).ravel(),
                   np.ascontiguousarray(b3).ravel(), float(alpha), float(beta), cosines, h, out)
     return out.reshape(b1.shape + (4,))
 

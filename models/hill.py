@@ -53,10 +53,10 @@ def _check_hill(omega_ratio, epsilon) -> tuple[np.ndarray, np.ndarray]:
     rho = as_finite_array("omega_ratio", omega_ratio)
     eps = as_finite_array("epsilon", epsilon)
     if (rho <= 0).any():
-        raise InputError(f"omega_ratio must be positive, got {rho[rho <= 0].flat[0]!r}")
+        raise InputError(f"omega_ratio must be positive, got {float(rho[rho <= 0].flat[0])!r}")
     bad = (eps < 0) | (eps >= 1)
     if bad.any():
-        raise InputError(f"epsilon must lie in [0, 1) (r > 0), got {eps[bad].flat[0]!r}")
+        raise InputError(f"epsilon must lie in [0, 1) (r > 0), got {float(eps[bad].flat[0])!r}")
     return rho, eps
 
 
@@ -95,7 +95,7 @@ def mathieu_to_hill(a, q) -> tuple[np.ndarray, np.ndarray]:
 def _damped_half(rho, eps, zeta, steps):
     zeta = as_finite_array("zeta", zeta)
     if (zeta < 0).any():
-        raise InputError(f"zeta must be non-negative, got {zeta[zeta < 0].flat[0]!r}")
+        raise InputError(f"zeta must be non-negative, got {float(zeta[zeta < 0].flat[0])!r}")
     mu = 2.0 * zeta / rho  # damping rate in tau units: x_tt + 2 mu x_t + Q x = 0
     return half_period(4.0 / rho**2, eps, mu**2, _ALPHA, _BETA, steps), np.exp(-np.pi * mu)
 
