@@ -440,7 +440,7 @@ def _check_initial_states(x0) -> np.ndarray:
     states = np.array(x0, dtype=float, ndmin=2)
     if states.ndim != 2 or states.shape[1] != 3 or states.shape[0] == 0:
         raise InputError(f"x0 must be [theta, omega, r] or an (n, 3) array, got {states.shape}")
-    for i, (theta, omega, r) in enumerate(states):
+    for i, (theta, omega, r) in enumerate(states.tolist()):  # floats: clean messages
         label = "" if states.shape[0] == 1 else f"x0[{i}] "
         check_angle(f"{label}theta(0)", theta)
         check_finite(f"{label}omega(0)", omega)

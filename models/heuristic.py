@@ -308,9 +308,10 @@ def simulate_heuristic_reference(
     x = np.asarray(x0, dtype=float)
     if x.shape != (3,):
         raise InputError(f"x0 must be [theta, omega, r], got shape {x.shape}")
-    check_angle("theta(0)", x[0])
-    check_finite("omega(0)", x[1])
-    check_positive("r(0)", x[2])
+    theta0, omega0, r0 = x.tolist()
+    check_angle("theta(0)", theta0)
+    check_finite("omega(0)", omega0)
+    check_positive("r(0)", r0)
     duration = check_positive("duration", duration)
     # dt=impulse_duration: checks the values only (the reference has no step)
     row = impulse_law_row(p_pull, p_let, pull_speed=pull_speed, let_speed=let_speed,
