@@ -1,0 +1,159 @@
+"""Benchmark (not a test): the 41 x 41 energy map of the impulse heuristic (paper fig. 8).
+
+1681 trajectories of 300 s at dt = 1 ms (5.0e8 RK4 steps) in one parallel numba kernel
+call, against (a) the same batch as vectorised numpy RK4 (constant cable speed, no events,
+no scheduling: a lower bound of that approach's cost), run for a few thousand steps and
+scaled, and (b) a loop of per-trajectory scipy DOP853 runs of the adaptive reference
+heuristic (models.heuristic.simulate_heuristic_reference, same start grid) on a random
+subset, scaled to 1681. Compilation is excluded from the timed run by a warm-up call; the
+cold compile time (fresh numba cache, in a subprocess) and the warm-up (cache load) are
+reported on their own rows.
+
+Usage: ``python -m benchmarks.bench_energy_map [--quick]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+from models.dynamics import G, angular_energy
+from models.heuristic import energy_map, simulate_heuristic_reference
+
+__all__ = ["run"]
+
+X0 = (1.0, 0.0, 10.0)
+DT = 1e-3
+_COMPILE_SNIPPET = (
+    "import time; start = time.perf_counter(); "
+    "from models.heuristic import energy_map; "
+    "energy_map([0.0, 1.0], [0.0, 1.0], [1.0, 0.0, 10.0], 0.01); "
+    "print(time.perf_counter() - start)"
+)
+
+
+def _compile_rows() -> list[dict]:
+    with tempfile.TemporaryDirectory() as cache:
+        env = {**os.environ, "NUMBA_CACHE_DIR": cache}
+        done = subprocess.run([sys.executable, "-c", _COMPILE_SNIPPET], env=env, check=True,
+                              capture_output=True, text=True,
+                              cwd=os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    cold = float(done.stdout.strip().splitlines()[-1])
+    start = time.perf_counter()
+    energy_map([0.0, 1.0], [0.0, 1.0], X0, 0.01)  # warm-up: cache load in this process
+    warm = time.perf_counter() - start
+    return [
+        {"case": "jit_compile", "tool": "numba, fresh cache (subprocess, incl. imports)",
+         "size": 4, "wall_s": cold, "iterations": 1, "result": "",
+         "result_check": "excluded from the map timing"},
+        {"case": "jit_warmup", "tool": "numba first call here (compile or cache load)",
+         "size": 4, "wall_s": warm, "iterations": 1, "result": "",
+         "result_check": "excluded from the map timing"},
+    ]
+
+
+def _numpy_rk4(n_traj: int, n_steps: int, speed: float = 0.0) -> float:
+    """Vectorised RK4 over the batch, constant cable speed; returns the wall time, s."""
+    theta = np.full(n_traj, X0[0])
+    omega = np.full(n_traj, X0[1])
+    r = np.full(n_traj, X0[2])
+    start = time.perf_counter()
+    for _ in range(n_steps):
+        r_half, r_full = r + 0.5 * DT * speed, r + DT * speed
+        a1, b1 = omega, (-2 * speed * omega - G * np.sin(theta)) / r
+        a2 = omega + 0.5 * DT * b1
+        b2 = (-2 * speed * a2 - G * np.sin(theta + 0.5 * DT * a1)) / r_half
+        a3 = omega + 0.5 * DT * b2
+        b3 = (-2 * speed * a3 - G * np.sin(theta + 0.5 * DT * a2)) / r_half
+        a4 = omega + DT * b3
+        b4 = (-2 * speed * a4 - G * np.sin(theta + DT * a3)) / r_full
+        theta = theta + DT / 6 * (a1 + 2 * a2 + 2 * a3 + a4)
+        omega = omega + DT / 6 * (b1 + 2 * b2 + 2 * b3 + b4)
+        r = r_full
+    return time.perf_counter() - start
+
+
+def _map_row(n: int, horizon: float):
+    phases = np.linspace(0.0, 1.0, n)
+    start = time.perf_counter()
+    frame = energy_map(phases, phases, X0, horizon, dt=DT)
+    wall = time.perf_counter() - start
+    best = frame.loc[frame["energy_ratio"].idxmax()]
+    steps = int(round(horizon / DT))
+    row = {"case": f"energy_map_{n}x{n}_{horizon:g}s", "tool": "poe-ocp RK4 kernel (numba)",
+           "size": n * n, "wall_s": wall, "iterations": steps,
+           "result": f"max E/E0 {best['energy_ratio']:.4g} at ({best['p_pull']:g}, "
+                     f"{best['p_let']:g}); {wall / (n * n * steps) * 1e9:.1f} ns/traj-step",
+           "result_check": ""}
+    return row, frame
+
+
+def _numpy_row(n: int, horizon: float, map_wall: float, probe_steps: int) -> dict:
+    wall = _numpy_rk4(n * n, probe_steps) * (horizon / DT) / probe_steps
+    return {"case": f"energy_map_{n}x{n}_{horizon:g}s",
+            "tool": "numpy vectorised RK4, constant u, no events (scaled)", "size": n * n,
+            "wall_s": wall, "iterations": probe_steps,
+            "result": f"ratio numpy/poe-ocp = {wall / map_wall:.1f}x",
+            "result_check": "lower bound: no events, no impulse scheduling"}
+
+
+def _scipy_rows(frame, horizon: float, subset: int, map_wall: float) -> list[dict]:
+    pick = np.random.default_rng(0).choice(len(frame), size=subset, replace=False)
+    cells = frame.iloc[pick]
+    start = time.perf_counter()
+    ratios = []
+    for p_pull, p_let in zip(cells["p_pull"], cells["p_let"], strict=True):
+        run = simulate_heuristic_reference(X0, horizon, p_pull, p_let, start_grid=DT,
+                                           t_eval=np.array([horizon]))
+        ratios.append(angular_energy(run.theta[-1], run.omega[-1], run.r[-1])
+                      / angular_energy(*X0))
+    wall = time.perf_counter() - start
+    error = float(np.max(np.abs(np.array(ratios) / cells["energy_ratio"].to_numpy() - 1)))
+    scaled = wall * len(frame) / subset
+    return [
+        {"case": f"energy_map_{horizon:g}s", "tool": "scipy DOP853 reference loop (subset)",
+         "size": subset, "wall_s": wall, "iterations": subset,
+         "result": "same start grid as the kernel",
+         "result_check": f"max rel |E_ref - E_kernel| = {error:.1e}"},
+        {"case": f"energy_map_{horizon:g}s", "tool": "scipy DOP853 reference loop (scaled)",
+         "size": len(frame), "wall_s": scaled, "iterations": len(frame),
+         "result": f"ratio scipy/poe-ocp = {scaled / map_wall:.0f}x",
+         "result_check": "target: poe-ocp < 20 s (41 x 41)"},
+    ]
+
+
+def run(quick: bool = False) -> list[dict]:
+    """Time the energy map; rows with keys case, tool, size, wall_s, iterations, result,
+    result_check."""
+    n, horizon, subset, probe = (11, 100.0, 4, 500) if quick else (41, 300.0, 8, 2000)
+    rows = _compile_rows()
+    row, frame = _map_row(n, horizon)
+    if not quick:
+        row["result_check"] = "PASS < 20 s" if row["wall_s"] < 20 else "FAIL >= 20 s"
+    rows.append(row)
+    rows.append(_numpy_row(n, horizon, row["wall_s"], probe))
+    rows += _scipy_rows(frame, horizon, subset, row["wall_s"])
+    return rows
+
+
+def _table(rows: list[dict]) -> str:
+    keys = ["case", "tool", "size", "wall_s", "iterations", "result", "result_check"]
+    cells = [[f"{r[k]:.4g}" if isinstance(r[k], float) else str(r[k]) for k in keys]
+             for r in rows]
+    widths = [max(len(k), *(len(c[i]) for c in cells)) for i, k in enumerate(keys)]
+    lines = ["  ".join(k.ljust(w) for k, w in zip(keys, widths, strict=True)).rstrip()]
+    lines += ["  ".join(c.ljust(w) for c, w in zip(cell, widths, strict=True)).rstrip()
+              for cell in cells]
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="11 x 11 over 100 s")
+    print(_table(run(parser.parse_args().quick)))
