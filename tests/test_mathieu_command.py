@@ -34,6 +34,7 @@ def test_command_succeeds(outputs):
 @pytest.mark.parametrize(("name", "columns"), [
     ("mathieu_chart.csv", ["q", "a", "trace", "stable"]),
     ("hill_chart.csv", ["omega_ratio", "epsilon", "trace", "stable"]),
+    ("hill_zoom_chart.csv", ["omega_ratio", "epsilon", "trace", "stable"]),
     ("tongue_boundaries.csv", ["chart", "source", "tongue", "side", "q", "a", "omega_ratio",
                                "epsilon"]),
     ("forcings_placed.csv", ["label", "omega_ratio", "epsilon", "a", "q", "trace", "stable",

@@ -8,6 +8,8 @@ Writes into ``--out``:
   omega_ratio, epsilon`` (NaN where a coordinate does not apply);
 - ``forcings_placed.csv`` (with ``--forcings``): the forcings with their first-order
   ``a, q`` and the exact Hill ``trace, stable, growth_per_period`` at their point;
+- ``hill_zoom_chart.csv`` (with ``--forcings``): the Hill chart on a finer grid around
+  the forcings (same columns as ``hill_chart.csv``);
 - ``mathieu_chart.png``, ``hill_chart.png``, ``hill_chart_forcings.png`` (with
   ``--forcings``), and ``mathieu_config.json`` (ranges, resolution, g, L, omega0, checks).
 """
@@ -41,7 +43,7 @@ from models.linear import constant_length_model, natural_frequency
 from models.mathieu import characteristic_value, monodromy_trace
 from ocp.io import prepare_out_dir, save_figure, write_csv, write_json
 
-__all__ = ["add_parser", "run", "read_forcings", "chart_frames", "boundary_frame"]
+__all__ = ["add_parser", "run", "read_forcings", "chart_frames", "zoom_frame", "boundary_frame"]
 
 _LOG = logging.getLogger(__name__)
 BOUNDARY_COLUMNS = ["chart", "source", "tongue", "side", "q", "a", "omega_ratio", "epsilon"]
@@ -129,6 +131,20 @@ def chart_frames(settings: dict) -> tuple[pd.DataFrame, pd.DataFrame]:
     return mathieu, hill
 
 
+def zoom_frame(settings: dict, forcings: pd.DataFrame) -> pd.DataFrame:
+    """The Hill chart on a finer grid around the forcings (same columns as hill_chart)."""
+    top = max(2.0 * forcings["epsilon"].max(), 0.01)
+    top = min(top, settings["epsilon_range"][1])
+    half = max(0.05, 3.0 * top)  # the first tongue's half-width in rho is ~1.5 eps
+    lo = max(forcings["omega_ratio"].min() - half, 0.5 * forcings["omega_ratio"].min())
+    n = settings["resolution"]
+    rho, eps = np.meshgrid(np.linspace(lo, forcings["omega_ratio"].max() + half, n),
+                           np.linspace(0.0, top, n))
+    trace = hill_trace(rho, eps)
+    return pd.DataFrame({"omega_ratio": rho.ravel(), "epsilon": eps.ravel(),
+                         "trace": trace.ravel(), "stable": np.abs(trace.ravel()) < 2.0})
+
+
 def _rows(chart, source, n, side, **columns) -> pd.DataFrame:
     frame = pd.DataFrame(columns)
     frame.insert(0, "side", side)
@@ -157,7 +173,8 @@ def _mathieu_boundaries(settings: dict) -> list[pd.DataFrame]:
 def _hill_boundaries(settings: dict) -> list[pd.DataFrame]:
     w_lo, w_hi = settings["omega_ratio_range"]
     eps_max = settings["epsilon_range"][1]
-    eps = np.linspace(0.0, eps_max, 41)
+    eps = np.unique(np.concatenate([np.linspace(0.0, 0.05 * eps_max, 11),
+                                    np.linspace(0.0, eps_max, 41)]))  # dense near the tips
     q = np.linspace(-8.0, 8.0, 1601)
     frames = []
     for n, side in _curves(settings["tongues"])[1:]:
@@ -217,9 +234,11 @@ def run(args) -> int:
     save_figure(out / "mathieu_chart.png", mathieu_chart_figure(mathieu, boundaries))
     save_figure(out / "hill_chart.png", hill_chart_figure(hill, boundaries, omega0))
     if forcings is not None:
+        zoom = zoom_frame(settings, forcings)
         write_csv(out / "forcings_placed.csv", _place(forcings))
+        write_csv(out / "hill_zoom_chart.csv", zoom)
         save_figure(out / "hill_chart_forcings.png",
-                    hill_forcings_figure(hill, boundaries, forcings, omega0))
+                    hill_forcings_figure(hill, boundaries, forcings, omega0, zoom))
     ok = error <= MAX_BOUNDARY_ERROR
     write_json(out / "mathieu_config.json", {
         **settings, "omega0_rad_s": omega0, "omega0_source": "control.damp of the "

@@ -84,8 +84,8 @@ def mathieu_chart_figure(chart: pd.DataFrame, boundaries: pd.DataFrame) -> plt.F
     return fig
 
 
-def _hill_axes(chart, boundaries, omega0, title):
-    fig, ax = plt.subplots(figsize=(11.0, 6.0))
+def _hill_panel(ax, chart: pd.DataFrame, boundaries: pd.DataFrame) -> list:
+    """Shading and boundaries of one pendulum-chart panel; returns the legend handles."""
     _shade(ax, chart, "omega_ratio", "epsilon")
     hill = boundaries[boundaries["chart"] == "hill"]
     _curves(ax, hill[hill["source"] == "floquet"], "omega_ratio", "epsilon", "epsilon",
@@ -94,23 +94,34 @@ def _hill_axes(chart, boundaries, omega0, title):
     for branch in (first[first["q"] < 0], first[first["q"] > 0]):
         _curves(ax, branch, "omega_ratio", "epsilon", "q",
                 {"lw": 1.2, "alpha": 0.9, "ls": ":"}, dash_b=False)
-    for n in sorted(hill["tongue"].unique()):
-        ax.plot([], [], color=_TONGUE_COLOURS(int(n) % 10), lw=3,
-                label=f"tongue n = {n} (tip Ω/ω0 = 2/{n})")
-    handles = _shade_handles() + [
+    ax.set_xlabel("Ω/ω0 (dimensionless modulation frequency)")
+    ax.set_ylabel("ε (dimensionless relative modulation depth)")
+    tongues = [Line2D([], [], color=_TONGUE_COLOURS(int(n) % 10), lw=3,
+                      label=f"tongue n = {n} (tip Ω/ω0 = 2/{n})")
+               for n in sorted(hill["tongue"].unique())]
+    return _shade_handles() + [
         Line2D([], [], color="0.2", lw=1.8, label="exact Hill boundary (Floquet, tr M = ±2)"),
         Line2D([], [], color="0.2", lw=1.2, ls=":",
                label="first-order Mathieu boundary\n(scipy a_n, b_n through a = 4ω0²/Ω²,\n"
                " q = -2ε(Ω² - ω0²)/Ω²)"),
-    ] + ax.get_legend_handles_labels()[0]
-    _legend(ax, handles)
-    ax.set_xlabel("Ω/ω0 (dimensionless modulation frequency)")
-    ax.set_ylabel("ε (dimensionless relative modulation depth)")
+    ] + tongues
+
+
+def _physical_axis(ax, omega0: float | None) -> None:
     if omega0 is not None:
         top = ax.secondary_xaxis("top", functions=(lambda v: v * omega0, lambda v: v / omega0))
         top.set_xlabel(f"Ω, rad/s (ω0 = {omega0:.4g} rad/s)")
-    ax.set_title(title, fontsize=10)
-    return fig, ax
+
+
+def _markers(ax, forcings: pd.DataFrame, labels: bool) -> None:
+    markers = "o^sDvP*Xh<>"
+    for i, row in enumerate(forcings.itertuples(index=False)):
+        ax.plot(row.omega_ratio, row.epsilon, markers[i % len(markers)], ms=8, mfc="k",
+                mec="w", zorder=5, label=str(row.label))
+        if labels:
+            ax.annotate(str(row.label), (row.omega_ratio, row.epsilon), xytext=(6, 6),
+                        textcoords="offset points", fontsize=8, zorder=6,
+                        bbox={"boxstyle": "round,pad=0.2", "fc": "w", "alpha": 0.8})
 
 
 def hill_chart_figure(chart: pd.DataFrame, boundaries: pd.DataFrame,
@@ -127,29 +138,42 @@ def hill_chart_figure(chart: pd.DataFrame, boundaries: pd.DataFrame,
     omega0 : float, optional
         Reference frequency, rad/s, for a secondary axis in physical units.
     """
-    fig, _ = _hill_axes(chart, boundaries, omega0,
-                        "Pendulum r = L(1 + ε cos Ωt), small angles: x'' + ((g - r'')/r) x = 0")
+    fig, ax = plt.subplots(figsize=(11.0, 6.0))
+    _legend(ax, _hill_panel(ax, chart, boundaries))
+    _physical_axis(ax, omega0)
+    ax.set_title("Pendulum r = L(1 + ε cos Ωt), small angles: x'' + ((g - r'')/r) x = 0",
+                 fontsize=10)
     fig.tight_layout()
     return fig
 
 
 def hill_forcings_figure(chart: pd.DataFrame, boundaries: pd.DataFrame,
-                         forcings: pd.DataFrame, omega0: float | None = None) -> plt.Figure:
+                         forcings: pd.DataFrame, omega0: float | None = None,
+                         zoom: pd.DataFrame | None = None) -> plt.Figure:
     """The pendulum chart with each studied forcing as a labelled marker.
 
     Parameters
     ----------
+    chart, boundaries, omega0
+        As for :func:`hill_chart_figure`.
     forcings : DataFrame
         Columns ``label, omega_ratio, epsilon`` (dominant modulation of each r(t)).
+    zoom : DataFrame, optional
+        A finer chart (same columns as ``chart``) around the forcings, drawn as a second
+        panel (forcings usually have a small depth).
     """
-    fig, ax = _hill_axes(chart, boundaries, omega0,
-                         "Studied forcings at their dominant modulation (Ω/ω0, ε)")
-    markers = "o^sDvP*Xh<>"
-    for i, row in enumerate(forcings.itertuples(index=False)):
-        ax.plot(row.omega_ratio, row.epsilon, markers[i % len(markers)], ms=8, mfc="k",
-                mec="w", zorder=5)
-        ax.annotate(str(row.label), (row.omega_ratio, row.epsilon), xytext=(6, 6),
-                    textcoords="offset points", fontsize=8, zorder=6,
-                    bbox={"boxstyle": "round,pad=0.2", "fc": "w", "alpha": 0.8})
+    panels = 1 if zoom is None else 2
+    fig, axes = plt.subplots(1, panels, figsize=(8.0 + 5.5 * (panels - 1), 6.0),
+                             squeeze=False)
+    handles = _hill_panel(axes[0, 0], chart, boundaries)
+    _physical_axis(axes[0, 0], omega0)
+    axes[0, 0].set_title("Studied forcings at their dominant modulation (Ω/ω0, ε)",
+                         fontsize=10)
+    if zoom is not None:
+        _hill_panel(axes[0, 1], zoom, boundaries)
+        axes[0, 1].set_title("zoom around the forcings (finer grid)", fontsize=10)
+    for ax in axes.ravel():  # labels where the markers are apart: the last panel
+        _markers(ax, forcings, labels=ax is axes[0, -1])
+    _legend(axes[0, -1], handles + axes[0, 0].get_legend_handles_labels()[0])
     fig.tight_layout()
     return fig
