@@ -40,7 +40,8 @@ __all__ = [
 ]
 
 CHART_STEPS = 64
-"""Magnus steps over the half period for charts (error in tr M below 1e-9, see tests)."""
+"""Magnus steps over the half period for charts: relative error of tr M below 2e-8 on the
+default Mathieu chart and 1e-9 on the Hill chart (epsilon <= 0.6); see the tests."""
 
 PRECISE_STEPS = 512
 """Magnus steps over the half period for boundary root finding."""

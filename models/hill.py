@@ -112,7 +112,8 @@ def hill_trace(omega_ratio, epsilon, *, zeta=0.0, steps: int = CHART_STEPS) -> n
     zeta : array_like
         Damping ratio of the ``x`` equation (see the module docstring), >= 0.
     steps : int
-        Magnus steps over the half period.
+        Magnus steps over the half period (default: relative error below 1e-9 for
+        epsilon <= 0.6, 5e-7 up to 0.95; the coefficient grows sharp as epsilon -> 1).
 
     Returns
     -------

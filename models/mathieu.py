@@ -48,8 +48,9 @@ def monodromy_trace(a, q, *, steps: int = CHART_STEPS) -> np.ndarray:
     a, q : array_like
         Mathieu parameters (dimensionless), broadcast together.
     steps : int
-        Magnus steps over the half period (64: |error of tr M| < 1e-9 for
-        ``|a|, q <= 25``; measured in ``tests/test_mathieu.py``).
+        Magnus steps over the half period. The default 64 gives a relative error of
+        ``tr M`` below 2e-8 for ``q <= 10, -15 <= a <= 30`` (measured against 1024 steps
+        and against DOP853 in ``tests/test_mathieu.py``).
 
     Returns
     -------

@@ -170,3 +170,12 @@ def test_dop853_reference_and_symmetry_agree_for_hill():
 def test_bad_hill_input_is_refused(rho, eps, match):
     with pytest.raises(InputError, match=match):
         hill_trace(rho, eps)
+
+
+@pytest.mark.parametrize("zeta", [0.002, 0.01])
+def test_damping_lifts_the_first_tongue_to_the_first_order_threshold(zeta):
+    # x'' + 2 lam x' + w0^2 (1 + h cos 2 w0 t) x = 0 is unstable iff h > 4 lam / w0
+    # (Landau & Lifshitz, Mechanics, §27); here h = 3 eps at Omega = 2 omega0, lam = zeta w0
+    threshold = 4 * zeta / 3
+    eps = threshold * np.array([0.95, 1.05])
+    assert hill_is_stable(2.0, eps, zeta=zeta).tolist() == [True, False]

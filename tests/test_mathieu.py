@@ -87,3 +87,11 @@ def test_half_period_wronskian_is_one():
 def test_non_finite_input_is_refused(a, q, match):
     with pytest.raises(InputError, match=match):
         is_stable(a, q)
+
+
+def test_chart_steps_classify_like_a_converged_integrator():
+    q, a = np.meshgrid(np.linspace(0, 10, 80), np.linspace(-15, 30, 80))
+    chart, converged = monodromy_trace(a, q), monodromy_trace(a, q, steps=1024)
+    assert np.max(np.abs(chart - converged) / np.maximum(1, np.abs(converged))) < 2e-8
+    differ = (np.abs(chart) < 2) != (np.abs(converged) < 2)
+    assert np.all(np.abs(np.abs(converged[differ]) - 2) < 1e-9)  # only on a boundary
