@@ -2,8 +2,9 @@
 
 The project's path (sixth-order Magnus over the half period, numba, parallel over points)
 against a per-point scipy ``solve_ivp`` (DOP853) loop over the full period on a random
-subset of the same grid, scaled to the whole grid. JIT compilation (or loading numba's
-cache) is excluded from the timing by a warm-up call and reported on its own row.
+subset of the same grid, scaled to the whole grid. JIT compilation is excluded from the
+timing by a warm-up call; the cold compile (fresh numba cache, in a subprocess) and the
+warm-up (cache load) are reported on their own rows.
 
 Usage: ``python -m benchmarks.bench_charts [--quick]``.
 """
@@ -11,6 +12,10 @@ Usage: ``python -m benchmarks.bench_charts [--quick]``.
 from __future__ import annotations
 
 import argparse
+import os
+import subprocess
+import sys
+import tempfile
 import time
 
 import numpy as np
@@ -22,6 +27,22 @@ __all__ = ["run"]
 
 RANGE_OMEGA = (0.35, 4.5)
 RANGE_EPSILON = (0.0, 0.6)
+_COMPILE_SNIPPET = (
+    "import time; from models.hill import hill_trace; import numpy as np; "
+    "start = time.perf_counter(); hill_trace(2.0, 0.1); "
+    "hill_trace(np.full((64, 64), 2.0), 0.1); print(time.perf_counter() - start)"
+)
+
+
+def _cold_compile() -> dict:
+    with tempfile.TemporaryDirectory() as cache:
+        env = {**os.environ, "NUMBA_CACHE_DIR": cache}
+        done = subprocess.run([sys.executable, "-c", _COMPILE_SNIPPET], env=env, check=True,
+                              capture_output=True, text=True,
+                              cwd=os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    return {"case": "jit_compile", "tool": "numba, fresh cache (subprocess, serial + parallel)",
+            "size": 1 + 64 * 64, "wall_s": float(done.stdout.strip().splitlines()[-1]),
+            "iterations": 2, "result": "", "result_check": "excluded from the chart timing"}
 
 
 def _grid(n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -85,7 +106,7 @@ def run(quick: bool = False) -> list[dict]:
     n, subset, repeats = (100, 40, 2) if quick else (400, 200, 3)
     row, jit, trace = _project(n, repeats)
     row["result_check"] = "PASS < 5 s" if row["wall_s"] < 5 else "FAIL >= 5 s"
-    return [jit, row, *_scipy_subset(n, subset, trace, row["wall_s"])]
+    return [_cold_compile(), jit, row, *_scipy_subset(n, subset, trace, row["wall_s"])]
 
 
 def _table(rows: list[dict]) -> str:

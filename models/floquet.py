@@ -47,7 +47,8 @@ PRECISE_STEPS = 512
 """Magnus steps over the half period for boundary root finding."""
 
 _PARALLEL_WORK = 1 << 16  # point-steps below which the serial kernel is faster
-_SIDES = {"a": (1, 0), "b": (2, 3)}  # side -> (function for odd n, function for even n)
+# columns of half_period() whose zeros are the curves: (side, parity of n) -> column
+_COLUMN = (("a", 0, 1), ("a", 1, 0), ("b", 0, 2), ("b", 1, 3))
 
 
 @numba.njit(cache=True, inline="always")
@@ -269,9 +270,9 @@ def nth_boundary(n: int, side: str, p2: float, alpha: float, beta: float,
     ``-|alpha p2| - 1`` (where ``Q < 0`` everywhere and no function vanishes). Each bracket
     is refined by Brent's method on the ``steps``-step integrator.
     """
-    if side not in _SIDES or n < (0 if side == "a" else 1):
+    if side not in ("a", "b") or n < (0 if side == "a" else 1):
         raise InputError(f"no characteristic value {side}_{n}")
-    column = _SIDES[side][n % 2]
+    column = next(c for s, parity, c in _COLUMN if s == side and parity == n % 2)
     k = n // 2 if side == "a" else (n - 1) // 2
     lo = -abs(alpha * p2) - 1.0
     found, chunk = 0, 256

@@ -46,7 +46,7 @@ from ocp.io import prepare_out_dir, save_figure, write_csv, write_json
 __all__ = ["add_parser", "run", "read_forcings", "chart_frames", "zoom_frame", "boundary_frame"]
 
 _LOG = logging.getLogger(__name__)
-BOUNDARY_COLUMNS = ["chart", "source", "tongue", "side", "q", "a", "omega_ratio", "epsilon"]
+BOUNDARY_COLUMNS = ("chart", "source", "tongue", "side", "q", "a", "omega_ratio", "epsilon")
 MAX_BOUNDARY_ERROR = 1e-5  # verification threshold vs scipy, in a
 
 
@@ -151,7 +151,7 @@ def _rows(chart, source, n, side, **columns) -> pd.DataFrame:
     frame.insert(0, "tongue", n)
     frame.insert(0, "source", source)
     frame.insert(0, "chart", chart)
-    return frame.reindex(columns=BOUNDARY_COLUMNS)
+    return frame.reindex(columns=list(BOUNDARY_COLUMNS))
 
 
 def _curves(tongues: int) -> list[tuple[int, str]]:
