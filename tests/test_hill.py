@@ -179,3 +179,20 @@ def test_damping_lifts_the_first_tongue_to_the_first_order_threshold(zeta):
     threshold = 4 * zeta / 3
     eps = threshold * np.array([0.95, 1.05])
     assert hill_is_stable(2.0, eps, zeta=zeta).tolist() == [True, False]
+
+
+@pytest.mark.parametrize(("n", "side"), [(1, "a"), (1, "b"), (3, "a"), (3, "b")])
+def test_exact_boundary_is_where_dop853_gives_trace_plus_minus_two(n, side):
+    eps = 0.3
+    rho = float(hill_boundary(n, side, eps))
+    m = monodromy_ivp(_physical_coefficient(rho, eps), 2 * np.pi / rho)
+    assert np.trace(m) == pytest.approx(2.0 * (-1) ** n, abs=1e-7)
+
+
+def test_first_order_map_is_first_order_accurate():
+    from models.mathieu import monodromy_trace
+
+    rho = np.array([0.8, 1.5, 2.0, 2.6])
+    gaps = [np.abs(hill_trace(rho, eps) - monodromy_trace(*hill_to_mathieu(rho, eps)))
+            for eps in (0.02, 0.01)]
+    assert np.all(gaps[0] / gaps[1] > 3.5)  # error O(eps^2) or smaller (O(eps^4) at rho = 2)

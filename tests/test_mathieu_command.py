@@ -95,3 +95,13 @@ def test_bad_forcings_exit_2_naming_the_value(tmp_path, capsys, omega, eps, name
     status = main(["mathieu", "--out", str(tmp_path / "x"), "--quiet", "--forcings", str(csv)])
     err = capsys.readouterr().err
     assert status == 2 and err.count("\n") == 1 and named in err and "bad one" in err
+
+
+def test_unreadable_or_incomplete_forcings_exit_2(tmp_path, capsys):
+    csv = tmp_path / "f.csv"
+    csv.write_text("label,omega\nx,2\n")
+    for path, named in ((tmp_path / "missing.csv", "missing.csv"), (csv, "epsilon")):
+        status = main(["mathieu", "--out", str(tmp_path / "x"), "--quiet", "--forcings",
+                       str(path)])
+        err = capsys.readouterr().err
+        assert status == 2 and err.count("\n") == 1 and named in err
