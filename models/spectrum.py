@@ -34,7 +34,8 @@ class Modulation:
     mean_length: float
 
 
-def dominant_modulation(t: np.ndarray, r: np.ndarray, oversample: int = 8) -> Modulation:
+def dominant_modulation(t: np.ndarray, r: np.ndarray, oversample: int = 8,
+                        min_frequency: float = 0.0) -> Modulation:
     """Largest harmonic of the linearly detrended ``r(t)``.
 
     Parameters
@@ -45,6 +46,10 @@ def dominant_modulation(t: np.ndarray, r: np.ndarray, oversample: int = 8) -> Mo
         Cable length, m.
     oversample : int
         Zero-padding factor of the FFT (finer frequency grid for the peak).
+    min_frequency : float
+        Lowest angular frequency searched for the peak, rad/s. A forcing whose mean length
+        drifts slowly (shorten, then let out) has most of its detrended variance far below
+        the pumping frequency; pass e.g. half the swing frequency to find the pumping.
 
     Returns
     -------
@@ -67,13 +72,14 @@ def dominant_modulation(t: np.ndarray, r: np.ndarray, oversample: int = 8) -> Mo
     window = np.hanning(grid.size)
     n_fft = oversample * grid.size
     spectrum = np.abs(np.fft.rfft((r - trend) * window, n=n_fft))
-    spectrum[0] = 0.0
+    dt = grid[1] - grid[0]
+    frequencies = 2 * np.pi * np.fft.rfftfreq(n_fft, dt)
+    spectrum[frequencies < max(min_frequency, frequencies[1])] = 0.0
     k = int(np.argmax(spectrum))
     shift = 0.0
     if 0 < k < spectrum.size - 1 and spectrum[k - 1] > 0 and spectrum[k + 1] > 0:
         a, b, c = np.log(spectrum[k - 1 : k + 2])
         shift = 0.5 * (a - c) / (a - 2 * b + c)
-    dt = grid[1] - grid[0]
     frequency = 2 * np.pi * (k + shift) / (n_fft * dt)
     amplitude = 2 * spectrum[k] / (0.5 * grid.size)
     return Modulation(float(frequency), float(amplitude / mean_length), mean_length)

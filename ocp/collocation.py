@@ -1,0 +1,208 @@
+"""Direct collocation of the optimal-forcing problem in CasADi (SPEC §3).
+
+The transcription is a fixed sequence of small steps:
+
+1. collocation coefficients for the scheme and degree (:func:`collocation_coefficients`);
+2. one interval's equations as a named CasADi Function, mapped over all N intervals
+   (:func:`interval_function`) – the dynamics come from :func:`models.dynamics.pendulum_rhs`;
+3. the decision vector, laid out interval by interval so that the KKT matrix is banded:
+   ``[x_k (3), x_k,1..d (3d), u_k (1, or u+_k, u-_k with a stroke budget)]`` for each k,
+   then ``x_N``;
+4. bounds, constraints, objective, and the IPOPT solver (:class:`Transcription`).
+
+The interval Function is SX; the NLP is an MX graph over its N-fold ``map``, so building
+the NLP (derivatives included) costs the same at any N, while each evaluation runs the
+compiled SX kernel N times. Measured at N = 400 on this machine: building 0.1 s (MX) against
+0.46 s (SX fully expanded), with about the same time per IPOPT iteration (11 ms).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from models.dynamics import angular_energy, pendulum_rhs
+from ocp.problem import Collocation, Problem
+
+__all__ = ["collocation_coefficients", "interval_function", "Layout", "Transcription"]
+
+NX = 3
+
+
+def collocation_coefficients(degree: int, scheme: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Collocation points and coefficients on the unit interval.
+
+    Returns
+    -------
+    tau : ndarray, shape (d + 1,)
+        0 followed by the d collocation points.
+    C : ndarray, shape (d + 1, d)
+        ``C[r, j]``: derivative at ``tau[j + 1]`` of the Lagrange basis polynomial r.
+    D : ndarray, shape (d + 1,)
+        Values of the basis polynomials at 1 (the interval's end state).
+
+    Notes
+    -----
+    As in CasADi's ``direct_collocation.py`` example (Gillis & Andersson).
+    """
+    tau = np.append(0.0, ca.collocation_points(degree, scheme))
+    C = np.zeros((degree + 1, degree))
+    D = np.zeros(degree + 1)
+    for r in range(degree + 1):
+        basis = np.poly1d([1.0])
+        for s in range(degree + 1):
+            if s != r:
+                basis *= np.poly1d([1.0, -tau[s]]) / (tau[r] - tau[s])
+        D[r] = basis(1.0)
+        C[r] = np.polyder(basis)(tau[1:])
+    return tau, C, D
+
+
+def interval_function(problem: Problem, method: Collocation, h: float) -> ca.Function:
+    """One interval's collocation residuals and end state.
+
+    ``interval(x0 (3), xc (3d, the d collocation states stacked), u) -> (residual (3d),
+    x_end (3))``; the residual is ``sum_r C[r, j] x_r - h f(x_j, u)`` for each point j.
+    """
+    d = method.degree
+    _, C, D = collocation_coefficients(d, method.scheme)
+    f = pendulum_rhs(problem.pendulum.g)
+    x0 = ca.SX.sym("x0", NX)
+    xc = ca.SX.sym("xc", NX * d)
+    u = ca.SX.sym("u")
+    points = ca.horzcat(x0, ca.reshape(xc, NX, d))
+    slopes = points @ C
+    rates = ca.horzcat(*[f(x=points[:, j + 1], u=u)["xdot"] for j in range(d)])
+    residual = ca.vec(slopes - h * rates)
+    x_end = points @ D
+    return ca.Function("interval", [x0, xc, u], [residual, x_end],
+                       ["x0", "xc", "u"], ["residual", "x_end"])
+
+
+@dataclass(frozen=True)
+class Layout:
+    """Where each quantity sits in the decision vector ``w``."""
+
+    intervals: int
+    degree: int
+    controls: int  # 1: u; 2: u+ and u- (stroke budget)
+
+    @property
+    def block(self) -> int:
+        return NX * (1 + self.degree) + self.controls
+
+    @property
+    def size(self) -> int:
+        return self.intervals * self.block + NX
+
+    def unpack(self, w: np.ndarray) -> dict[str, np.ndarray]:
+        """Named arrays from a numeric ``w``: x (3, N+1), xc (3, d, N), u (N,)."""
+        w = np.asarray(w, dtype=float).ravel()
+        n, d = self.intervals, self.degree
+        blocks = w[: n * self.block].reshape(n, self.block).T
+        x = np.hstack([blocks[:NX], w[-NX:, None]])
+        xc = blocks[NX : NX * (1 + d)].reshape(d, NX, n).transpose(1, 0, 2)
+        u = blocks[-self.controls :]
+        return {"x": x, "xc": xc, "u": u[0] - u[1] if self.controls == 2 else u[0],
+                "u_split": u}
+
+    def pack(self, x: np.ndarray, xc: np.ndarray, u_split: np.ndarray) -> np.ndarray:
+        """Inverse of :meth:`unpack`: x (3, N+1), xc (3, d, N), u_split (controls, N)."""
+        n, d = self.intervals, self.degree
+        blocks = np.vstack([x[:, :n], xc.transpose(1, 0, 2).reshape(NX * d, n),
+                            np.reshape(u_split, (self.controls, n))])
+        return np.concatenate([blocks.T.ravel(), x[:, n]])
+
+
+class Transcription:
+    """The NLP of one problem on one mesh, ready to solve from any initial guess.
+
+    Parameters
+    ----------
+    problem : Problem
+    method : Collocation
+    ipopt_options : dict, optional
+        Extra IPOPT options (merged over quiet defaults).
+    """
+
+    def __init__(self, problem: Problem, method: Collocation,
+                 ipopt_options: dict | None = None) -> None:
+        self.problem = problem
+        self.method = method
+        self.h = problem.horizon.duration / method.intervals
+        budget = problem.limits.has_stroke_budget
+        self.layout = Layout(method.intervals, method.degree, 2 if budget else 1)
+        self._build(ipopt_options or {})
+
+    def _build(self, ipopt_options: dict) -> None:
+        lay, n, d = self.layout, self.method.intervals, self.method.degree
+        w = ca.MX.sym("w", lay.size)
+        blocks = ca.reshape(w[: n * lay.block], lay.block, n)
+        x = blocks[:NX, :]
+        xc = blocks[NX : NX * (1 + d), :]
+        u_split = blocks[NX * (1 + d) :, :]
+        u = u_split[0, :] - u_split[1, :] if lay.controls == 2 else u_split
+        x_next = ca.horzcat(x[:, 1:], w[-NX:])
+        step = interval_function(self.problem, self.method, self.h).map(n)
+        out = step(x0=x, xc=xc, u=u)
+        constraints = [ca.vec(out["residual"]), ca.vec(x_next - out["x_end"])]
+        if lay.controls == 2:
+            constraints.append(self.h * ca.sum2(ca.sum1(u_split)))
+        g = ca.vertcat(*constraints)
+        theta_T, omega_T, r_T = w[-3], w[-2], w[-1]
+        pend = self.problem.pendulum
+        gain = angular_energy(theta_T, omega_T, r_T, pend.g) / pend.initial_energy
+        options = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
+                   "ipopt.tol": 1e-9, "ipopt.constr_viol_tol": 1e-9,
+                   "ipopt.max_iter": 1000, "ipopt.mu_init": 1e-3}
+        options.update({k if k.startswith("ipopt.") or k in ("print_time",) else f"ipopt.{k}": v
+                        for k, v in ipopt_options.items()})
+        self.solver = ca.nlpsol("pendulum_ocp", "ipopt", {"x": w, "f": -gain, "g": g}, options)
+        self._gain = ca.Function("gain", [w], [gain], ["w"], ["gain"])
+        self._bounds()
+
+    def _bounds(self) -> None:
+        lay, n, d = self.layout, self.method.intervals, self.method.degree
+        lim, pend = self.problem.limits, self.problem.pendulum
+        state_low = np.array([-np.inf, -np.inf, lim.min_length])
+        state_high = np.array([np.inf, np.inf, lim.max_length])
+        if lay.controls == 2:
+            u_low, u_high = np.zeros(2), np.array([lim.let_speed, lim.pull_speed])
+        else:
+            u_low, u_high = np.array([-lim.pull_speed]), np.array([lim.let_speed])
+        block_low = np.concatenate([np.tile(state_low, 1 + d), u_low])
+        block_high = np.concatenate([np.tile(state_high, 1 + d), u_high])
+        r_low, r_high = self.problem.final_length_bounds
+        lbw = np.concatenate([np.tile(block_low, n), [-np.inf, -np.inf, r_low]])
+        ubw = np.concatenate([np.tile(block_high, n), [np.inf, np.inf, r_high]])
+        lbw[:NX] = ubw[:NX] = pend.initial_state
+        n_g = NX * d * n + NX * n
+        lbg, ubg = np.zeros(n_g), np.zeros(n_g)
+        if lay.controls == 2:
+            lbg, ubg = np.append(lbg, 0.0), np.append(ubg, lim.stroke)
+        self.bounds = {"lbx": lbw, "ubx": ubw, "lbg": lbg, "ubg": ubg}
+
+    def solve(self, w0: np.ndarray) -> dict:
+        """Run IPOPT from ``w0``; return the raw solution with IPOPT's statistics."""
+        sol = self.solver(x0=w0, **self.bounds)
+        stats = self.solver.stats()
+        return {"w": np.asarray(sol["x"]).ravel(), "gain": -float(sol["f"]),
+                "success": bool(stats["success"]), "status": str(stats["return_status"]),
+                "iterations": int(stats.get("iter_count", -1))}
+
+    def gain(self, w: np.ndarray) -> float:
+        """The NLP's objective E(T)/E(0) at ``w``."""
+        return float(self._gain(w=w)["gain"])
+
+    @property
+    def mesh(self) -> np.ndarray:
+        """Mesh times t_0..t_N, s."""
+        return np.linspace(0.0, self.problem.horizon.duration, self.method.intervals + 1)
+
+    @property
+    def collocation_times(self) -> np.ndarray:
+        """Collocation times, shape (d, N), s."""
+        tau, _, _ = collocation_coefficients(self.method.degree, self.method.scheme)
+        return self.mesh[:-1][None, :] + self.h * tau[1:, None]

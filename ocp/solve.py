@@ -1,0 +1,222 @@
+"""Solving the optimal-forcing problem: multi-start on a coarse mesh, then mesh continuation.
+
+The NLP has many local optima (one per number and placement of pumping strokes), so one
+solve from one guess lands almost anywhere. The strategy, fixed and reported in every
+result:
+
+1. on a mesh of N/4 intervals, solve from several structured guesses (scaled into the
+   stroke budget): steady descent; a phase-locked feedback law (pull in below a switch
+   phase, let out above it) at four switch phases; pumping at twice the small-swing
+   frequency at three phases; plus any guesses the caller adds (e.g. the impulse heuristic);
+2. carry the best two exactly onto N/2 intervals (:func:`ocp.guess.prolong`) and solve
+   again, then the better of those onto N;
+3. re-simulate the result with the reference integrator (:func:`ocp.verify.verify_control`).
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Mapping
+from dataclasses import replace
+
+import numpy as np
+from tqdm.auto import tqdm
+
+from ocp.collocation import Transcription
+from ocp.guess import phase_locked_guess, prolong, pumping_guess, simulated_guess
+from ocp.problem import Collocation, Problem
+from ocp.result import OCPResult, StartRecord
+from ocp.verify import CONSTRAINT_TOLERANCE, GAIN_TOLERANCE, verify_control
+
+__all__ = ["solve", "refine", "default_guesses", "MIN_COARSE_INTERVALS"]
+
+log = logging.getLogger(__name__)
+
+MIN_COARSE_INTERVALS = 50
+"""Below twice this many intervals the multi-start runs on the final mesh itself."""
+
+PUMP_DEPTHS = (1.0,)
+PUMP_PHASES = (0.5,)
+SWITCH_PHASES = (0.67, 0.7, 0.75)
+KEEP = 2
+"""Candidates carried from each intermediate mesh level to the next."""
+
+
+def _steady_speed(problem: Problem) -> float:
+    low, high = problem.final_length_bounds
+    r0, T = problem.pendulum.length, problem.horizon.duration
+    return float(np.clip(0.0, (low - r0) / T, (high - r0) / T))
+
+
+def _fit_stroke(u: np.ndarray, steady: float, h: float, stroke: float) -> np.ndarray:
+    """Shrink the oscillating part of ``u`` until its cable travel fits the budget."""
+    if h * np.sum(np.abs(u)) <= stroke:
+        return u
+    low, high = 0.0, 1.0
+    for _ in range(40):
+        mid = 0.5 * (low + high)
+        fits = h * np.sum(np.abs(steady + mid * (u - steady))) <= stroke
+        low, high = (mid, high) if fits else (low, mid)
+    return steady + low * (u - steady)
+
+
+def default_guesses(problem: Problem, intervals: int) -> dict[str, np.ndarray]:
+    """The structured cable-speed guesses on a mesh of ``intervals`` (label -> u, m/s)."""
+    lim = problem.limits
+    steady = _steady_speed(problem)
+    h = problem.horizon.duration / intervals
+    guesses = {"steady descent": np.full(intervals, steady)}
+    for switch in SWITCH_PHASES:
+        u = phase_locked_guess(problem, intervals, switch)
+        guesses[f"phase-locked switch {switch:g}"] = _fit_stroke(u, steady, h, lim.stroke)
+    if lim.has_stroke_budget:
+        guesses["phase-locked impulses in budget"] = _impulses_in_budget(problem, intervals,
+                                                                         steady)
+    scale = min(lim.pull_speed, lim.let_speed) or max(lim.pull_speed, lim.let_speed)
+    if scale > 0:
+        for depth in PUMP_DEPTHS:
+            for phase in PUMP_PHASES:
+                u = np.clip(pumping_guess(problem, intervals, depth * scale, phase),
+                            -lim.pull_speed, lim.let_speed)
+                guesses[f"pump depth {depth:g} phase {phase:+g}"] = _fit_stroke(
+                    u, steady, h, lim.stroke)
+    return guesses
+
+
+def _impulses_in_budget(problem: Problem, intervals: int, steady: float) -> np.ndarray:
+    """Phase-locked pull-in around the bottoms and let-out around the extremes, in windows
+    of quarter phase [0, w) and (1 - w, 1] with w as wide as the stroke budget allows."""
+    h = problem.horizon.duration / intervals
+    low, high, best = 0.0, 0.5, np.full(intervals, steady)
+    for _ in range(12):
+        width = 0.5 * (low + high)
+        u = phase_locked_guess(problem, intervals, width, 1 - width, coast=steady)
+        if h * np.sum(np.abs(u)) <= problem.limits.stroke:
+            low, best = width, u
+        else:
+            high = width
+    return best
+
+
+def mesh_levels(method: Collocation) -> list[Collocation]:
+    """The meshes of the continuation, coarsest first: N/4, N/2, N while each has at least
+    ``MIN_COARSE_INTERVALS`` intervals and halves evenly."""
+    levels = [method]
+    while (len(levels) < 3 and levels[0].intervals % 2 == 0
+           and levels[0].intervals >= 2 * MIN_COARSE_INTERVALS):
+        levels.insert(0, replace(method, intervals=levels[0].intervals // 2))
+    return levels
+
+
+def _restrict(u: np.ndarray, intervals: int) -> np.ndarray:
+    """Average a fine-mesh control onto a mesh with fewer intervals (a whole factor)."""
+    return np.asarray(u, dtype=float).reshape(intervals, -1).mean(axis=1)
+
+
+def solve(problem: Problem, method: Collocation | None = None, *,
+          guesses: Mapping[str, np.ndarray] | None = None, ipopt_options: dict | None = None,
+          progress: bool = False) -> OCPResult:
+    """Find the best optimal forcing this strategy reaches, and verify it.
+
+    Parameters
+    ----------
+    problem : Problem
+    method : Collocation, optional
+        Transcription (default: Radau, degree 3, 400 intervals).
+    guesses : mapping of str to ndarray, optional
+        Extra cable-speed guesses on the final mesh, shape (N,), m/s (for example the
+        impulse heuristic averaged over each interval).
+    ipopt_options : dict, optional
+        Extra IPOPT options.
+    progress : bool
+        Show a progress bar over the starts.
+
+    Returns
+    -------
+    OCPResult
+        ``success`` is False, with IPOPT's status, when no start converged or the final
+        solve did not; the arrays then hold the last iterate, re-simulated all the same.
+    """
+    method = method or Collocation()
+    started = time.perf_counter()
+    levels = mesh_levels(method)
+    first = Transcription(problem, levels[0], ipopt_options)
+    # guesses are made on the final mesh, where a feedback law resolves the swing, and
+    # averaged onto the coarse one
+    candidates = {label: _restrict(u, levels[0].intervals) for label, u in
+                  {**default_guesses(problem, method.intervals), **(guesses or {})}.items()}
+    records: list[StartRecord] = []
+    runs = []
+    for label, u in tqdm(candidates.items(), desc="multi-start", disable=not progress,
+                         leave=False):
+        run = first.solve(simulated_guess(first, u))
+        records.append(StartRecord(label, levels[0].intervals, run["gain"], run["status"],
+                                   run["iterations"]))
+        runs.append((label, run))
+    transcription, previous = first, levels[0]
+    for level in levels[1:]:
+        runs = _best(runs, KEEP if level != method else 1)
+        transcription = Transcription(problem, level, ipopt_options)
+        runs = [(label, transcription.solve(prolong(run["w"], previous, level,
+                                                    transcription.layout.controls)))
+                for label, run in runs]
+        records += [StartRecord(label, level.intervals, run["gain"], run["status"],
+                                run["iterations"]) for label, run in runs]
+        previous = level
+    label, final = (_best(runs, 1) or runs[-1:])[0]
+    strategy = (f"best of {len(candidates)} starts on {levels[0].intervals} intervals ({label})"
+                + "".join(f", continued on {lv.intervals}" for lv in levels[1:]))
+    elapsed = time.perf_counter() - started
+    return _result(problem, method, transcription, final, elapsed, records, strategy)
+
+
+def _best(runs: list, count: int) -> list:
+    """The ``count`` converged runs of highest gain (none if none converged)."""
+    converged = [item for item in runs if item[1]["success"]]
+    return sorted(converged, key=lambda item: -item[1]["gain"])[:count]
+
+
+def refine(result: OCPResult, ipopt_options: dict | None = None) -> OCPResult:
+    """Solve again on twice as many intervals, starting from ``result`` carried over exactly.
+
+    The coarse control is feasible on the fine mesh, so a converged refinement is at least
+    as good up to the discretisation error.
+    """
+    started = time.perf_counter()
+    fine_method = result.method.refined()
+    fine = Transcription(result.problem, fine_method, ipopt_options)
+    final = fine.solve(prolong(result.decision, result.method, fine_method,
+                               fine.layout.controls))
+    elapsed = time.perf_counter() - started
+    records = (*result.starts, StartRecord(f"mesh refinement to {fine_method.intervals}",
+                                           fine_method.intervals, final["gain"],
+                                           final["status"], final["iterations"]))
+    strategy = f"{result.strategy}; refined to {fine_method.intervals} intervals"
+    return _result(result.problem, fine_method, fine, final, result.solve_time_s + elapsed,
+                   list(records), strategy)
+
+
+def _result(problem, method, transcription, final, elapsed, records, strategy) -> OCPResult:
+    values = transcription.layout.unpack(final["w"])
+    check = verify_control(problem, transcription.mesh, values["u"])
+    gain_error = abs(final["gain"] - check.gain) / abs(check.gain)
+    verified = gain_error <= GAIN_TOLERANCE and check.max_violation <= CONSTRAINT_TOLERANCE
+    success = final["success"] and verified
+    if not final["success"]:
+        message = f"IPOPT did not converge ({final['status']}); {strategy}"
+    elif not verified:
+        message = (f"not verified: re-simulated gain {check.gain:.6g} against NLP "
+                   f"{final['gain']:.6g} (relative gap {gain_error:.2e}), constraint "
+                   f"violation {check.max_violation:.2e}")
+    else:
+        message = (f"{strategy}; verified by re-simulation (relative gain gap "
+                   f"{gain_error:.1e}, constraint violation {check.max_violation:.1e})")
+    x = values["x"]
+    return OCPResult(
+        success=success, status=final["status"], message=message, problem=problem,
+        method=method, t=transcription.mesh, theta=x[0], omega=x[1], r=x[2], u=values["u"],
+        gain=final["gain"], resimulated_gain=check.gain, verified=verified,
+        solve_time_s=elapsed, iterations=sum(r.iterations for r in records),
+        strategy=strategy, starts=tuple(records), verification=check, decision=final["w"],
+    )
