@@ -164,7 +164,7 @@ def _mathieu_boundaries(settings: dict) -> list[pd.DataFrame]:
     frames = []
     for n, side in _curves(settings["tongues"]):
         ref = mathieu_a if side == "a" else mathieu_b
-        frames.append(_rows("mathieu", "scipy", n, side, q=q_dense, a=ref(n, q_dense)))
+        frames.append(_rows("mathieu", "scipy", n, side, q=q_dense, a=ref(n, q_dense) + 0.0))
         frames.append(_rows("mathieu", "floquet", n, side, q=q_roots,
                             a=characteristic_value(n, side, q_roots)))
     return frames
