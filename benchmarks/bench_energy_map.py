@@ -58,13 +58,19 @@ def _compile_rows() -> list[dict]:
     ]
 
 
-def _numpy_rk4(n_traj: int, n_steps: int, speed: float = 0.0) -> float:
-    """Vectorised RK4 over the batch, constant cable speed; returns the wall time, s."""
+def _numpy_rk4(n_traj: int, n_steps: int, speed: float = 0.0, masks: bool = False) -> float:
+    """Vectorised RK4 over the batch, constant cable speed; returns the wall time, s.
+
+    With ``masks``, also the per-step work any batched event/impulse logic needs at the
+    least: two sign-change masks and two start-step comparisons, each tested with any().
+    """
     theta = np.full(n_traj, X0[0])
     omega = np.full(n_traj, X0[1])
     r = np.full(n_traj, X0[2])
+    start_steps = np.full((2, n_traj), n_steps + 1)
     start = time.perf_counter()
-    for _ in range(n_steps):
+    for k in range(n_steps):
+        theta_old, omega_old = theta, omega
         r_half, r_full = r + 0.5 * DT * speed, r + DT * speed
         a1, b1 = omega, (-2 * speed * omega - G * np.sin(theta)) / r
         a2 = omega + 0.5 * DT * b1
@@ -76,6 +82,11 @@ def _numpy_rk4(n_traj: int, n_steps: int, speed: float = 0.0) -> float:
         theta = theta + DT / 6 * (a1 + 2 * a2 + 2 * a3 + a4)
         omega = omega + DT / 6 * (b1 + 2 * b2 + 2 * b3 + b4)
         r = r_full
+        if masks:
+            hits = ((theta_old * theta < 0).any(), (omega_old * omega < 0).any(),
+                    (start_steps[0] <= k).any(), (start_steps[1] <= k).any())
+            if any(hits):
+                start_steps[:, :] = n_steps + 1  # the rare event work would go here
     return time.perf_counter() - start
 
 
@@ -94,13 +105,20 @@ def _map_row(n: int, horizon: float):
     return row, frame
 
 
-def _numpy_row(n: int, horizon: float, map_wall: float, probe_steps: int) -> dict:
-    wall = _numpy_rk4(n * n, probe_steps) * (horizon / DT) / probe_steps
-    return {"case": f"energy_map_{n}x{n}_{horizon:g}s",
-            "tool": "numpy vectorised RK4, constant u, no events (scaled)", "size": n * n,
-            "wall_s": wall, "iterations": probe_steps,
-            "result": f"ratio numpy/poe-ocp = {wall / map_wall:.1f}x",
-            "result_check": "lower bound: no events, no impulse scheduling"}
+def _numpy_rows(n: int, horizon: float, map_wall: float, probe_steps: int) -> list[dict]:
+    rows = []
+    for masks, tool, check in (
+        (False, "numpy vectorised RK4, constant u, no events (scaled)",
+         "lower bound: no events, no impulse scheduling"),
+        (True, "numpy vectorised RK4 + event/start masks (scaled)",
+         "still a lower bound: masks only, no event handling"),
+    ):
+        wall = _numpy_rk4(n * n, probe_steps, masks=masks) * (horizon / DT) / probe_steps
+        rows.append({"case": f"energy_map_{n}x{n}_{horizon:g}s", "tool": tool,
+                     "size": n * n, "wall_s": wall, "iterations": probe_steps,
+                     "result": f"ratio numpy/poe-ocp = {wall / map_wall:.1f}x",
+                     "result_check": check})
+    return rows
 
 
 def _scipy_rows(frame, horizon: float, subset: int, map_wall: float) -> list[dict]:
@@ -137,7 +155,7 @@ def run(quick: bool = False) -> list[dict]:
     if not quick:
         row["result_check"] = "PASS < 20 s" if row["wall_s"] < 20 else "FAIL >= 20 s"
     rows.append(row)
-    rows.append(_numpy_row(n, horizon, row["wall_s"], probe))
+    rows += _numpy_rows(n, horizon, row["wall_s"], probe)
     rows += _scipy_rows(frame, horizon, subset, row["wall_s"])
     return rows
 

@@ -29,17 +29,26 @@ then one branch in each of ``_law_init``, ``_law_update``, ``_law_event``.
 Laws now: ``LAW_CONSTANT`` (uniform lengthening, ``p = [u]``) and ``LAW_IMPULSE`` (the
 paper's impulse heuristic, see :mod:`models.heuristic` for the rule and parameters).
 
-Why numba (measured on the 2-core study machine, 1681 trajectories of the impulse or
-constant law, dt = 1 ms; see ``benchmarks/bench_energy_map.py``):
+Why numba (measured on the shared 2-core study machine, 1681 trajectories, dt = 1 ms, CPU
+time per trajectory-step; see ``benchmarks/bench_energy_map.py``):
 
-- numba kernel, ``prange`` over trajectories, scalar state in registers: about 30 ns per
-  trajectory-step on 2 threads (41 x 41 map of 300 s: about 15 s);
-- numpy vectorised over the batch (one array operation per RK4 stage, constant law only,
-  no events, no impulse scheduling): about 75 ns per trajectory-step, single threaded,
-  i.e. 2.5x slower before the per-step event and scheduling logic (masks over the batch
-  for sign changes and impulse starts) is added, and with temporaries of the batch size
-  in every stage. Numba keeps each trajectory's state in registers, runs the events and
-  the schedule as plain branches, and uses both cores.
+- numpy vectorised over the batch, constant u, no events: 42 ns (single threaded: every
+  RK4 stage is a handful of array operations over 1681 values, dominated by per-call
+  overhead and temporaries); adding only the per-step masks that batched events and
+  impulse starts need (two sign-change tests, two start-step tests): 49 ns;
+- numba, one trajectory per thread, state in registers: 55 ns with events and the
+  impulse schedule (51 ns for bare RK4): a single trajectory's RK4 is a chain of
+  dependent sin and division latencies;
+- numba, four trajectories in lockstep per thread (``_LANES``), law and events as plain
+  branches around an interleaved RK4 loop: 38-40 ns with events and schedule, and
+  ``prange`` spreads the groups over both cores.
+
+So numba wins by about 1.2x per core against a numpy version that does not even handle
+its events yet, and by about 2.5x when both cores are free (numpy stays on one); it also
+needs no batch-size temporaries, and keeps per-trajectory branching (events, pending
+impulses, future phase-locked laws) simple. The 41 x 41 map of 300 s (5.0e8 steps) takes
+about 20 s with one effective core (load average 3.5 from other users) and about 10 s on
+two free cores.
 """
 
 from __future__ import annotations
@@ -91,6 +100,7 @@ _SPEED, _NEXT_END, _OVERFLOW, _SLOT_END = 6, 7, 8, 9
 _SLOT_DELTA = _SLOT_END + _SLOTS
 _STATE_SIZE = _SLOT_DELTA + _SLOTS
 _UPSWING, _DOWNSWING = 0.0, 1.0
+_LANES = 4  # trajectories advanced in lockstep by one thread
 _NEVER = 1e300
 
 
@@ -332,43 +342,66 @@ def _locate_events(i, k, dt, x0, x1, u, g, small_angle, law, p, st, events, coun
 
 
 @njit(cache=True, fastmath=False)
-def _advance_one(i, x0, law, params, n_steps, dt, g, small_angle, every, rec, events, counts,
-                 final, failed):
-    p = params[i]
-    st = np.zeros(_STATE_SIZE)
-    theta, omega, r = x0[i, 0], x0[i, 1], x0[i, 2]
-    _law_init(law, p, st, theta, omega, r, g, dt)
-    u, u_sum, u_count, next_change = 0.0, 0.0, 0, 0.0
+def _record(rec, i, j, theta, omega, r, u_sum, u_count):
+    if j > 0:  # close the previous sample's interval with its mean speed
+        rec[i, j - 1, 3] = u_sum / u_count
+    rec[i, j, 0], rec[i, j, 1], rec[i, j, 2] = theta, omega, r
+
+
+@njit(cache=True, fastmath=False)
+def _advance_group(first, x0, law, params, n_steps, dt, g, small_angle, every, rec, events,
+                   counts, final, failed):
+    """Advance trajectories first .. first + _LANES - 1 in lockstep.
+
+    The lanes are independent dependency chains: interleaving them hides the latency of
+    sin and of the divisions (measured: 51 -> 31 ns per trajectory-step for pure RK4).
+    """
+    lanes = min(_LANES, x0.shape[0] - first)
+    st = np.zeros((_LANES, _STATE_SIZE))
+    theta, omega, r = np.zeros(_LANES), np.zeros(_LANES), np.zeros(_LANES)
+    u, u_sum, next_change = np.zeros(_LANES), np.zeros(_LANES), np.zeros(_LANES)
+    for j in range(lanes):
+        theta[j], omega[j], r[j] = x0[first + j, 0], x0[first + j, 1], x0[first + j, 2]
+        _law_init(law, params[first + j], st[j], theta[j], omega[j], r[j], g, dt)
+    theta1, omega1, r1 = np.zeros(_LANES), np.zeros(_LANES), np.zeros(_LANES)
+    u_count = 0
     for k in range(n_steps):
-        if k >= next_change:
-            u, next_change = _law_update(law, p, st, k)
-        if every > 0 and k % every == 0:
-            j = k // every
-            if j > 0:
-                rec[i, j - 1, 3] = u_sum / u_count
-            rec[i, j, 0], rec[i, j, 1], rec[i, j, 2] = theta, omega, r
-            u_sum, u_count = 0.0, 0
-        u_sum += u
-        u_count += 1
-        theta1, omega1, r1 = _rk4_step(theta, omega, r, u, dt, g, small_angle)
-        if _locate_events(i, k, dt, (theta, omega, r), (theta1, omega1, r1), u, g,
-                          small_angle, law, p, st, events, counts):
-            next_change = k + 1.0  # the law may have reacted
-        theta, omega, r = theta1, omega1, r1
-    if every > 0:  # the last sample is the final state, holding the last step's speed
-        last = rec.shape[1] - 1
-        rec[i, last - 1, 3] = u_sum / u_count
-        rec[i, last, 0], rec[i, last, 1], rec[i, last, 2], rec[i, last, 3] = theta, omega, r, u
-    final[i, 0], final[i, 1], final[i, 2] = theta, omega, r
-    failed[i] = _law_failed(law, st)
+        sample = every > 0 and k % every == 0
+        for j in range(lanes):  # the law and the recording: mostly skipped
+            if k >= next_change[j]:
+                u[j], next_change[j] = _law_update(law, params[first + j], st[j], k)
+            if sample:
+                _record(rec, first + j, k // every, theta[j], omega[j], r[j], u_sum[j],
+                        u_count)
+                u_sum[j] = 0.0
+            u_sum[j] += u[j]
+        for j in range(lanes):  # the RK4 steps: independent chains, interleaved
+            theta1[j], omega1[j], r1[j] = _rk4_step(theta[j], omega[j], r[j], u[j], dt, g,
+                                                    small_angle)
+        for j in range(lanes):  # the events: rare
+            if _crossed(theta[j], theta1[j]) or _crossed(omega[j], omega1[j]):
+                _locate_events(first + j, k, dt, (theta[j], omega[j], r[j]),
+                               (theta1[j], omega1[j], r1[j]), u[j], g, small_angle, law,
+                               params[first + j], st[j], events, counts)
+                next_change[j] = k + 1.0  # the law may have reacted
+            theta[j], omega[j], r[j] = theta1[j], omega1[j], r1[j]
+        u_count = 1 if sample else u_count + 1
+    for j in range(lanes):
+        i = first + j
+        if every > 0:  # the last sample is the final state, holding the last step's speed
+            _record(rec, i, rec.shape[1] - 1, theta[j], omega[j], r[j], u_sum[j], u_count)
+            rec[i, rec.shape[1] - 1, 3] = u[j]
+        final[i, 0], final[i, 1], final[i, 2] = theta[j], omega[j], r[j]
+        failed[i] = _law_failed(law, st[j])
 
 
 @njit(cache=True, parallel=True, fastmath=False)
 def _advance_batch(x0, law, params, n_steps, dt, g, small_angle, every, rec, events, counts,
                    final, failed):
-    for i in prange(x0.shape[0]):
-        _advance_one(i, x0, law, params, n_steps, dt, g, small_angle, every, rec, events,
-                     counts, final, failed)
+    groups = (x0.shape[0] + _LANES - 1) // _LANES
+    for group in prange(groups):
+        _advance_group(group * _LANES, x0, law, params, n_steps, dt, g, small_angle, every,
+                       rec, events, counts, final, failed)
 
 
 # ------------------------------------------------------------------------ python side
