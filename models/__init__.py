@@ -5,4 +5,14 @@ Modules
 dynamics   : the equations of motion, written once as CasADi SX, and energies.
 checks     : input validation helpers shared by every entry point.
 reference  : the reference adaptive integrator (scipy DOP853) with event location.
+fastsim    : the fast fixed-step RK4 batch simulator (numba), with events.
+exact      : the exact small-angle solution under uniform lengthening (Bessel functions).
+heuristic  : the paper's phase-timed impulse heuristic and its energy map.
+paper      : the paper's scenarios (figs. 2-8).
+phase      : the quarter phase of a trajectory; arc phases of a forcing.
+spectrum   : dominant modulation of r(t); swing frequency.
+mathieu    : Floquet multipliers and tongues of the canonical Mathieu equation.
+hill       : the pendulum's exact small-angle Hill equation, and its map onto Mathieu's.
+floquet    : the shared monodromy kernel (numba Magnus integrator) and a DOP853 reference.
+linear     : the constant-length small-angle model as a python-control StateSpace.
 """

@@ -117,7 +117,7 @@ def simulate_reference(
         rhs, t_span, x0, method="DOP853", t_eval=t_eval, rtol=rtol, atol=atol,
         events=(_bottom, _turn),
     )
-    u = np.array([law(t, x) for t, x in zip(sol.t, sol.y.T)])
+    u = np.array([law(t, x) for t, x in zip(sol.t, sol.y.T, strict=True)])
     return Trajectory(
         t=sol.t, theta=sol.y[0], omega=sol.y[1], r=sol.y[2], u=u,
         t_bottom=sol.t_events[0], t_turn=sol.t_events[1],

@@ -39,7 +39,8 @@ def build_parser() -> argparse.ArgumentParser:
                 raise
             continue  # subcommand not built yet
         command = module.add_parser(sub)
-        command.add_argument("--quiet", action="store_true", help="no progress bars")
+        command.add_argument("--quiet", action="store_true", default=argparse.SUPPRESS,
+                             help="no progress bars")
         command.set_defaults(run=module.run)
     return parser
 
@@ -48,9 +49,12 @@ def main(argv: list[str] | None = None) -> int:
     """Run the command line; return the process exit status."""
     parser = build_parser()
     argv = sys.argv[1:] if argv is None else list(argv)
-    args = parser.parse_args(argv)
-    if args.command is None:  # no subcommand: the whole study
-        args = parser.parse_args(["all", *argv])
+    try:
+        args = parser.parse_args(argv)
+        if args.command is None:  # no subcommand: the whole study
+            args = parser.parse_args(["all", *argv])
+    except SystemExit as exc:  # argparse: --help (0) or a refused argument (2)
+        return int(exc.code or 0)
     logging.basicConfig(level=logging.WARNING if args.quiet else logging.INFO,
                         format="%(message)s")
     try:

@@ -34,6 +34,7 @@ def atomic_path(target: str | Path) -> Iterator[Path]:
     tmp_path = Path(tmp)
     try:
         yield tmp_path
+        os.chmod(tmp_path, 0o644)  # mkstemp makes 0600; results are meant to be read
         os.replace(tmp_path, target)
     finally:
         if tmp_path.exists():

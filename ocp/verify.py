@@ -13,7 +13,8 @@ from models.reference import Trajectory, simulate_piecewise_constant
 from models.spectrum import dominant_modulation, swing_frequency
 from ocp.problem import Problem
 
-__all__ = ["Verification", "verify_control", "GAIN_TOLERANCE", "CONSTRAINT_TOLERANCE"]
+__all__ = ["Verification", "verify_control", "forcing_statistics", "GAIN_TOLERANCE",
+           "CONSTRAINT_TOLERANCE"]
 
 GAIN_TOLERANCE = 1e-4
 """Largest relative gap between the NLP's and the re-simulated gain of a verified result."""
@@ -81,12 +82,31 @@ def verify_control(problem: Problem, t_mesh: np.ndarray, u: np.ndarray,
         lim.min_descent_rate * T - descent, descent - lim.max_descent_rate * T,
         stroke - lim.stroke,
     ]
+    pull_phase, let_phase, ratio = forcing_statistics(traj)
+    return Verification(traj, gain, float(max(0.0, *violations)), stroke, pull_phase,
+                        let_phase, ratio)
+
+
+def forcing_statistics(trajectory: Trajectory) -> tuple[float, float, float]:
+    """Where a forcing acts within the swing, and at what frequency.
+
+    Returns
+    -------
+    pull_phase, let_phase : float
+        |u|-weighted mean quarter phase of the pull-in and let-out arcs (NaN if absent).
+    modulation_ratio : float
+        Dominant angular frequency of the linearly detrended r(t), searched above half the
+        swing frequency, over the swing's mean frequency (NaN with < 2 bottom crossings or
+        when r(t) has no modulation).
+    """
+    traj = trajectory
     phase = quarter_phase(traj.t, traj.theta, traj.t_bottom)
     pull_phase, let_phase = arc_phases(phase, traj.u)
     try:
         swing = swing_frequency(traj.t_bottom)
-        ratio = dominant_modulation(traj.t, traj.r, min_frequency=0.5 * swing).frequency / swing
+        modulation = dominant_modulation(traj.t, traj.r, min_frequency=0.5 * swing)
+        # a linear r(t) (uniform lengthening) has no modulation, only rounding noise
+        ratio = modulation.frequency / swing if modulation.depth > 1e-9 else float("nan")
     except ValueError:  # fewer than two bottom crossings: no swing frequency
         ratio = float("nan")
-    return Verification(traj, gain, float(max(0.0, *violations)), stroke, pull_phase,
-                        let_phase, float(ratio))
+    return pull_phase, let_phase, float(ratio)

@@ -1,0 +1,140 @@
+"""The optimum against the paper's heuristic and uniform lengthening, on identical terms.
+
+The terms are set by the impulse heuristic run on the problem's pendulum, with impulses
+at the problem's speed bounds: its net descent over the horizon becomes an equality bound
+for every forcing, and its cable travel the OCP's stroke budget. The heuristic's own speed
+history is not piecewise constant on the OCP's mesh, so it is also averaged over each mesh
+interval: that *grid-feasible heuristic* has the same descent and no more travel, so it is
+a feasible point of the budgeted OCP, which must therefore do at least as well (SPEC §3).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+import pandas as pd
+
+from models.dynamics import angular_energy
+from models.heuristic import simulate_heuristic
+from models.reference import Trajectory, simulate_reference
+from ocp.problem import Collocation, Problem
+from ocp.result import OCPResult
+from ocp.solve import solve
+from ocp.verify import forcing_statistics, verify_control
+
+__all__ = ["Comparison", "compare_forcings", "grid_average", "HEURISTIC_PHASES"]
+
+HEURISTIC_PHASES = (0.05, 0.95)
+"""(p_pull, p_let) of the paper's best impulse timing."""
+
+COLUMNS = ["forcing", "label", "gain", "descent_m", "stroke_m", "pull_phase", "let_phase",
+           "modulation_ratio", "success", "status", "verified", "solve_time_s"]
+
+
+@dataclass(frozen=True)
+class Comparison:
+    """Outcome of :func:`compare_forcings`.
+
+    Attributes
+    ----------
+    table : DataFrame
+        One row per forcing, columns ``COLUMNS``; ``gain`` is always the re-simulated
+        E(T)/E(0).
+    trajectories : DataFrame
+        Long format: forcing, t (s), theta (rad), r (m), u (m/s).
+    budgeted, free : OCPResult
+        The OCP with the heuristic's stroke as budget, and without a budget.
+    """
+
+    table: pd.DataFrame
+    trajectories: pd.DataFrame
+    budgeted: OCPResult
+    free: OCPResult
+
+
+def grid_average(t: np.ndarray, u: np.ndarray, mesh: np.ndarray) -> np.ndarray:
+    """Mean of a step function over each mesh interval.
+
+    ``u[k]`` holds on ``[t[k], t[k+1])``; the integral of a step function is piecewise
+    linear, so interpolating it at the mesh points is exact.
+    """
+    travel = np.concatenate([[0.0], np.cumsum(u[:-1] * np.diff(t))])
+    return np.diff(np.interp(mesh, t, travel)) / np.diff(mesh)
+
+
+def _row(forcing, label, traj: Trajectory, gain, stroke, ocp: OCPResult | None = None):
+    pull, let, ratio = forcing_statistics(traj)
+    return {"forcing": forcing, "label": label, "gain": gain,
+            "descent_m": float(traj.r[-1] - traj.r[0]), "stroke_m": stroke,
+            "pull_phase": pull, "let_phase": let, "modulation_ratio": ratio,
+            "success": True if ocp is None else ocp.success,
+            "status": "simulated" if ocp is None else ocp.status,
+            "verified": True if ocp is None else ocp.verified,
+            "solve_time_s": 0.0 if ocp is None else ocp.solve_time_s}
+
+
+def _gain(problem: Problem, traj: Trajectory) -> float:
+    g = problem.pendulum.g
+    return float(angular_energy(traj.theta[-1], traj.omega[-1], traj.r[-1], g)
+                 / problem.pendulum.initial_energy)
+
+
+def compare_forcings(problem: Problem, method: Collocation | None = None, *,
+                     progress: bool = False) -> Comparison:
+    """Uniform lengthening, the heuristic (raw and grid-feasible) and two optima.
+
+    Parameters
+    ----------
+    problem : Problem
+        Pendulum, speed bounds, length bounds and horizon; its descent and stroke limits
+        are replaced by the heuristic's own (see the module docstring).
+    method : Collocation, optional
+    progress : bool
+        Progress bars for the OCP solves.
+    """
+    method = method or Collocation()
+    pend, lim, T = problem.pendulum, problem.limits, problem.horizon.duration
+    heur = simulate_heuristic(pend.initial_state, T, *HEURISTIC_PHASES, g=pend.g,
+                              pull_speed=lim.pull_speed, let_speed=lim.let_speed)
+    descent = float(heur.r[-1] - heur.r[0])
+    stroke = float(np.sum(np.abs(heur.u[:-1]) * np.diff(heur.t)))
+    terms = replace(lim, min_descent_rate=descent / T, max_descent_rate=descent / T)
+    budgeted_problem = replace(problem, limits=replace(terms, stroke=stroke))
+    free_problem = replace(problem, limits=replace(terms, stroke=float("inf")))
+    mesh = np.linspace(0.0, T, method.intervals + 1)
+    u_grid = grid_average(heur.t, heur.u, mesh)
+    on_grid = verify_control(budgeted_problem, mesh, u_grid)
+    uniform = simulate_reference(pend.initial_state, (0.0, T), descent / T, g=pend.g,
+                                 t_eval=np.linspace(0.0, T, 20 * method.intervals + 1))
+    guess = {"heuristic on the grid": u_grid}
+    budgeted = solve(budgeted_problem, method, guesses=guess, progress=progress)
+    free = solve(free_problem, method, guesses=guess, progress=progress)
+    rows = [
+        _row("uniform", "uniform lengthening", uniform, _gain(problem, uniform), abs(descent)),
+        _row("heuristic", f"heuristic {HEURISTIC_PHASES}", heur, _gain(problem, heur), stroke),
+        _row("heuristic_grid", "heuristic averaged on the OCP mesh", on_grid.trajectory,
+             on_grid.gain, on_grid.stroke_used),
+        _row("ocp_stroke_budget", "OCP, the heuristic's stroke as budget",
+             budgeted.verification.trajectory, budgeted.resimulated_gain,
+             budgeted.verification.stroke_used, budgeted),
+        _row("ocp_free", "OCP, no stroke budget", free.verification.trajectory,
+             free.resimulated_gain, free.verification.stroke_used, free),
+    ]
+    curves = [("uniform", uniform), ("heuristic", _thin(heur, 10)),
+              ("heuristic_grid", on_grid.trajectory),
+              ("ocp_stroke_budget", budgeted.verification.trajectory),
+              ("ocp_free", free.verification.trajectory)]
+    trajectories = pd.concat(
+        [pd.DataFrame({"forcing": name, "t": tr.t, "theta": tr.theta, "r": tr.r, "u": tr.u})
+         for name, tr in curves], ignore_index=True)
+    return Comparison(pd.DataFrame(rows, columns=COLUMNS), trajectories, budgeted, free)
+
+
+def _thin(traj: Trajectory, every: int) -> Trajectory:
+    """Every ``every``-th sample (u averaged over each block), for plotting."""
+    n = (traj.t.size - 1) // every * every
+    u = traj.u[:n].reshape(-1, every).mean(axis=1)
+    pick = slice(0, n + 1, every)
+    return replace(traj, t=traj.t[pick], theta=traj.theta[pick], omega=traj.omega[pick],
+                   r=traj.r[pick], u=np.append(u, traj.u[n]))
