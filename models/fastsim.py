@@ -46,9 +46,10 @@ time per trajectory-step; see ``benchmarks/bench_energy_map.py``):
 So numba wins by about 1.2x per core against a numpy version that does not even handle
 its events yet, and by about 2.5x when both cores are free (numpy stays on one); it also
 needs no batch-size temporaries, and keeps per-trajectory branching (events, pending
-impulses, future phase-locked laws) simple. The 41 x 41 map of 300 s (5.0e8 steps) takes
-about 20 s with one effective core (load average 3.5 from other users) and about 10 s on
-two free cores.
+impulses, future phase-locked laws) simple. The 41 x 41 map of 300 s (5.0e8 steps) took
+20-23 s wall while other users kept the load average at 2-3.7 (about one effective core);
+the 101 x 101 map (3.1e9 steps) ran at 19 ns per trajectory-step wall when both cores were
+available, i.e. about 10 s for 41 x 41 on a free machine.
 """
 
 from __future__ import annotations

@@ -28,10 +28,12 @@ def test_bad_input_is_one_line_and_exit_2(argv, named, tmp_path, capsys):
 
 
 def test_unknown_option_exits_non_zero_with_one_line(capsys):
-    with pytest.raises(SystemExit) as exit_info:
-        main(["paper", "--no-such-option", "3"])
+    try:  # argparse's SystemExit, or main's return value if it catches that
+        status = main(["paper", "--no-such-option", "3"])
+    except SystemExit as exc:
+        status = exc.code
     err = capsys.readouterr().err
-    assert exit_info.value.code == 2
+    assert status == 2
     assert err.count("\n") == 1 and "--no-such-option" in err and "Traceback" not in err
 
 
