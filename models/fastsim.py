@@ -8,6 +8,9 @@ step ``dt`` (1 ms by default) and locate two kinds of events inside every step:
 - turning points (omega changes sign), located on the cubic Hermite interpolant of omega
   (slopes omega' from the right-hand side at both ends of the step).
 
+theta is never wrapped: a mass that swings over the top keeps increasing theta, and
+crossings of theta = 2 pi k (k != 0) are not bottom crossings here.
+
 At each event the state ``[t, theta, omega, r]`` is stored (up to ``event_capacity`` per
 kind and trajectory; the count goes on), so per-swing data of very long runs (the Poe
 full-scale run, ~2.2e8 steps) are kept without recording every step.

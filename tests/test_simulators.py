@@ -102,3 +102,14 @@ def test_fast_simulator_refuses_bad_input(x0, duration, match):
 def test_shortening_to_zero_length_is_refused():
     with pytest.raises(InputError, match="cable_speed=-1.0"):
         simulate_constant_speed([1.0, 0.0, 10.0], 20.0, -1.0)
+
+
+def test_event_overflow_is_reported_not_hidden():
+    batch = simulate_batch([1.0, 0.0, 10.0], 100.0, LAW_CONSTANT, [0.0], record_every=0,
+                           event_capacity=5)
+    trajectory = batch.trajectory(0)
+    assert batch.n_events[0, TURN] > 5 and batch.event_table(0, TURN).shape == (5, 4)
+    assert not trajectory.success and "event capacity 5 exceeded" in trajectory.message
+    # counting goes on: one turning point per half period of the constant-length swing
+    period = 2 * (batch.event_table(0, TURN)[2, 0] - batch.event_table(0, TURN)[1, 0])
+    assert batch.n_events[0, TURN] == int(100.0 / (period / 2))
