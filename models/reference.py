@@ -60,9 +60,10 @@ def _check_state(x0) -> np.ndarray:
     x0 = np.asarray(x0, dtype=float)
     if x0.shape != (3,):
         raise InputError(f"x0 must be [theta, omega, r], got shape {x0.shape}")
-    check_finite("theta(0)", x0[0])
-    check_finite("omega(0)", x0[1])
-    check_positive("r(0)", x0[2])
+    theta, omega, r = x0.tolist()  # plain floats, so messages read "-2.0"
+    check_finite("theta(0)", theta)
+    check_finite("omega(0)", omega)
+    check_positive("r(0)", r)
     return x0
 
 

@@ -10,9 +10,11 @@ import argparse
 import importlib
 import logging
 import sys
+import warnings
 
 from models.checks import InputError
 from ocp.commands import SUBCOMMANDS
+from ocp.result import SolveWarning
 
 __all__ = ["main", "build_parser"]
 
@@ -55,8 +57,10 @@ def main(argv: list[str] | None = None) -> int:
             args = parser.parse_args(["all", *argv])
     except SystemExit as exc:  # argparse: --help (0) or a refused argument (2)
         return int(exc.code or 0)
-    logging.basicConfig(level=logging.WARNING if args.quiet else logging.INFO,
+    logging.basicConfig(level=logging.WARNING if getattr(args, "quiet", False) else logging.INFO,
                         format="%(message)s")
+    # the commands report a failed solve themselves (summary.json, exit 1)
+    warnings.simplefilter("ignore", SolveWarning)
     try:
         return int(args.run(args) or 0)
     except InputError as exc:

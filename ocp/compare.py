@@ -81,7 +81,7 @@ def _gain(problem: Problem, traj: Trajectory) -> float:
 
 
 def compare_forcings(problem: Problem, method: Collocation | None = None, *,
-                     progress: bool = False) -> Comparison:
+                     ipopt_options: dict | None = None, progress: bool = False) -> Comparison:
     """Uniform lengthening, the heuristic (raw and grid-feasible) and two optima.
 
     Parameters
@@ -90,6 +90,8 @@ def compare_forcings(problem: Problem, method: Collocation | None = None, *,
         Pendulum, speed bounds, length bounds and horizon; its descent and stroke limits
         are replaced by the heuristic's own (see the module docstring).
     method : Collocation, optional
+    ipopt_options : dict, optional
+        Extra IPOPT options for both OCP solves.
     progress : bool
         Progress bars for the OCP solves.
     """
@@ -108,8 +110,10 @@ def compare_forcings(problem: Problem, method: Collocation | None = None, *,
     uniform = simulate_reference(pend.initial_state, (0.0, T), descent / T, g=pend.g,
                                  t_eval=np.linspace(0.0, T, 20 * method.intervals + 1))
     guess = {"heuristic on the grid": u_grid}
-    budgeted = solve(budgeted_problem, method, guesses=guess, progress=progress)
-    free = solve(free_problem, method, guesses=guess, progress=progress)
+    budgeted = solve(budgeted_problem, method, guesses=guess, ipopt_options=ipopt_options,
+                     progress=progress)
+    free = solve(free_problem, method, guesses=guess, ipopt_options=ipopt_options,
+                 progress=progress)
     rows = [
         _row("uniform", "uniform lengthening", uniform, _gain(problem, uniform), abs(descent)),
         _row("heuristic", f"heuristic {HEURISTIC_PHASES}", heur, _gain(problem, heur), stroke),

@@ -11,7 +11,11 @@ import pandas as pd
 from ocp.problem import Collocation, Problem, config_to_dict
 from ocp.verify import Verification
 
-__all__ = ["StartRecord", "OCPResult"]
+__all__ = ["StartRecord", "OCPResult", "SolveWarning"]
+
+
+class SolveWarning(RuntimeWarning):
+    """Warned when an :class:`OCPResult` is made with ``success`` False."""
 
 
 @dataclass(frozen=True)
@@ -82,7 +86,7 @@ class OCPResult:
     def __post_init__(self) -> None:
         if not self.success:
             warnings.warn(f"optimal-forcing solve not successful: {self.status}: {self.message}",
-                          RuntimeWarning, stacklevel=3)
+                          SolveWarning, stacklevel=3)
 
     @property
     def gain_error(self) -> float:

@@ -156,19 +156,25 @@ def solve(problem: Problem, method: Collocation | None = None, *,
         runs.append((label, run))
     transcription, previous = first, levels[0]
     for level in levels[1:]:
-        runs = _best(runs, KEEP if level != method else 1)
+        kept = _best(runs, KEEP if level != method else 1)
+        if not kept:
+            break  # nothing converged: report the failure on the mesh where it happened
         transcription = Transcription(problem, level, ipopt_options)
         runs = [(label, transcription.solve(prolong(run["w"], previous, level,
                                                     transcription.layout.controls)))
-                for label, run in runs]
+                for label, run in kept]
         records += [StartRecord(label, level.intervals, run["gain"], run["status"],
                                 run["iterations"]) for label, run in runs]
         previous = level
-    label, final = (_best(runs, 1) or runs[-1:])[0]
+    converged = _best(runs, 1)
+    label, final = converged[0] if converged else runs[-1]
     strategy = (f"best of {len(candidates)} starts on {levels[0].intervals} intervals ({label})"
-                + "".join(f", continued on {lv.intervals}" for lv in levels[1:]))
+                + "".join(f", continued on {lv.intervals}" for lv in levels[1:]
+                          if lv.intervals <= previous.intervals))
+    if previous != method:
+        strategy += f"; stopped: no start converged on {previous.intervals} intervals"
     elapsed = time.perf_counter() - started
-    return _result(problem, method, transcription, final, elapsed, records, strategy)
+    return _result(problem, previous, transcription, final, elapsed, records, strategy)
 
 
 def _best(runs: list, count: int) -> list:

@@ -10,7 +10,7 @@ import numpy as np
 from models.dynamics import angular_energy
 from models.phase import arc_phases, quarter_phase
 from models.reference import Trajectory, simulate_piecewise_constant
-from models.spectrum import dominant_modulation, swing_frequency
+from models.spectrum import dominant_modulation
 from ocp.problem import Problem
 
 __all__ = ["Verification", "verify_control", "forcing_statistics", "GAIN_TOLERANCE",
@@ -40,8 +40,8 @@ class Verification:
     pull_phase, let_phase : float
         |u|-weighted mean quarter phase of the pull-in and let-out arcs.
     modulation_ratio : float
-        Dominant angular frequency of the detrended r(t), searched above half the swing
-        frequency, over the swing's mean frequency (from its bottom crossings).
+        Dominant frequency of the detrended r, in cycles per swing cycle (see
+        :func:`forcing_statistics`).
     """
 
     trajectory: Trajectory
@@ -95,18 +95,27 @@ def forcing_statistics(trajectory: Trajectory) -> tuple[float, float, float]:
     pull_phase, let_phase : float
         |u|-weighted mean quarter phase of the pull-in and let-out arcs (NaN if absent).
     modulation_ratio : float
-        Dominant angular frequency of the linearly detrended r(t), searched above half the
-        swing frequency, over the swing's mean frequency (NaN with < 2 bottom crossings or
-        when r(t) has no modulation).
+        Dominant frequency of the linearly detrended r, in cycles per swing cycle (NaN with
+        fewer than three bottom crossings, or for a constant cable speed).
+
+    Notes
+    -----
+    The swing's own frequency changes as the cable length and the amplitude change (by
+    about sqrt(2) when an optimum halves the length), so r is resampled against the swing
+    phase -- pi per half-swing, linear between bottom crossings -- before the spectrum is
+    taken: a forcing locked to twice the swing frequency then shows exactly 2.
     """
     traj = trajectory
     phase = quarter_phase(traj.t, traj.theta, traj.t_bottom)
     pull_phase, let_phase = arc_phases(phase, traj.u)
-    try:
-        swing = swing_frequency(traj.t_bottom)
-        modulation = dominant_modulation(traj.t, traj.r, min_frequency=0.5 * swing)
-        # a linear r(t) (uniform lengthening) has no modulation, only rounding noise
-        ratio = modulation.frequency / swing if modulation.depth > 1e-9 else float("nan")
-    except ValueError:  # fewer than two bottom crossings: no swing frequency
-        ratio = float("nan")
-    return pull_phase, let_phase, float(ratio)
+    return pull_phase, let_phase, _cycles_per_swing(traj)
+
+
+def _cycles_per_swing(traj: Trajectory) -> float:
+    bottoms = traj.t_bottom[(traj.t_bottom > traj.t[0]) & (traj.t_bottom < traj.t[-1])]
+    if bottoms.size < 3 or np.ptp(traj.u) == 0:  # a constant cable speed modulates nothing
+        return float("nan")
+    inside = (traj.t >= bottoms[0]) & (traj.t <= bottoms[-1])
+    swing_phase = np.interp(traj.t[inside], bottoms, np.pi * np.arange(bottoms.size))
+    modulation = dominant_modulation(swing_phase, traj.r[inside], min_frequency=0.5)
+    return float(modulation.frequency)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import logging
 
+from models.checks import InputError
 from ocp.compare import compare_forcings
 from ocp.figures.ocp import comparison_figure, solution_figure
 from ocp.io import prepare_out_dir, save_figure, write_csv, write_json
@@ -27,7 +28,29 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     parser.add_argument("--out", default="results/solve", help="output folder")
     parser.add_argument("--refine", action="store_true",
                         help="solve again on 2N intervals and report the objective's change")
+    parser.add_argument("--ipopt", action="append", default=[], metavar="OPTION=VALUE",
+                        help="an extra IPOPT option, e.g. max_iter=200 (repeatable)")
     return parser
+
+
+def parse_ipopt_options(items: list[str]) -> dict:
+    """``["max_iter=200", "linear_solver=mumps"]`` -> ``{"max_iter": 200, ...}``."""
+    options = {}
+    for item in items:
+        name, sep, text = item.partition("=")
+        if not sep or not name.strip():
+            raise InputError(f"--ipopt expects OPTION=VALUE, got {item!r}")
+        options[name.strip()] = _number_or_text(text.strip())
+    return options
+
+
+def _number_or_text(text: str):
+    for kind in (int, float):
+        try:
+            return kind(text)
+        except ValueError:
+            pass
+    return text
 
 
 def refinement_summary(coarse, fine) -> dict:
@@ -41,13 +64,14 @@ def refinement_summary(coarse, fine) -> dict:
 
 def run(args: argparse.Namespace) -> int:
     problem, method = load_config(args.config)
+    ipopt_options = parse_ipopt_options(args.ipopt)
     out = prepare_out_dir(args.out)
     log.info("solving %s on %d intervals (%s, degree %d)", args.config, method.intervals,
              method.scheme, method.degree)
-    result = solve(problem, method, progress=not args.quiet)
+    result = solve(problem, method, ipopt_options=ipopt_options, progress=not args.quiet)
     summary = result.summary()
     if args.refine and result.success:
-        summary["refinement"] = refinement_summary(result, refine(result))
+        summary["refinement"] = refinement_summary(result, refine(result, ipopt_options))
     if not result.success:
         # only the summary is written: the other files in --out stay as they were
         write_json(out / "summary.json", summary)
@@ -55,7 +79,8 @@ def run(args: argparse.Namespace) -> int:
         return 1
     log.info("gain %.6g (re-simulated %.6g) in %.2f s; comparing with the heuristic",
              result.gain, result.resimulated_gain, result.solve_time_s)
-    comparison = compare_forcings(problem, method, progress=not args.quiet)
+    comparison = compare_forcings(problem, method, ipopt_options=ipopt_options,
+                                  progress=not args.quiet)
     solution = result.solution_frame()
     write_csv(out / "solution.csv", solution)
     write_csv(out / "comparison.csv", comparison.table)
