@@ -224,7 +224,8 @@ def first_order_boundary(n: int, side: str, q) -> tuple[np.ndarray, np.ndarray]:
     return mathieu_to_hill(a, q)
 
 
-def place_forcing(t, r, omega0: float | None = None, *, g: float = G) -> tuple[float, float]:
+def place_forcing(t, r, omega0: float | None = None, *, g: float = G,
+                  min_ratio: float = 0.5) -> tuple[float, float]:
     """Chart coordinates ``(Omega/omega0, epsilon)`` of a length history ``r(t)``.
 
     Parameters
@@ -236,6 +237,10 @@ def place_forcing(t, r, omega0: float | None = None, *, g: float = G) -> tuple[f
         at the mean length (:func:`models.linear.natural_frequency`), ``sqrt(g / Lmean)``.
     g : float
         Gravity, m/s^2 (used only for the default ``omega0``).
+    min_ratio : float
+        Lowest Omega/omega0 searched for the peak. An optimum that shortens the cable and
+        lets it out again has most of its detrended variance in that slow drift, far below
+        any tongue it pumps in; the default 0.5 keeps tongues 1-3 (tips at 2, 1, 2/3).
 
     Returns
     -------
@@ -247,8 +252,11 @@ def place_forcing(t, r, omega0: float | None = None, *, g: float = G) -> tuple[f
     The dominant harmonic of the linearly detrended ``r(t)``
     (:func:`models.spectrum.dominant_modulation`; SPEC §4).
     """
-    mod = dominant_modulation(np.asarray(t, dtype=float), np.asarray(r, dtype=float))
+    t = np.asarray(t, dtype=float)
+    r = np.asarray(r, dtype=float)
     if omega0 is None:
-        omega0, _ = natural_frequency(constant_length_model(mod.mean_length, g=g))
+        mean_length = check_positive("mean length", float(np.mean(r)))
+        omega0, _ = natural_frequency(constant_length_model(mean_length, g=g))
     omega0 = check_positive("omega0", omega0)
+    mod = dominant_modulation(t, r, min_frequency=min_ratio * omega0)
     return mod.frequency / omega0, check_nonnegative("epsilon", mod.depth)

@@ -47,14 +47,20 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _with_default_command(argv: list[str]) -> list[str]:
+    """No subcommand named (``run_ocp.py``, ``run_ocp.py --out DIR``): the whole study."""
+    if any(word in ("-h", "--help") for word in argv[:1]):
+        return argv
+    words = [word for word in argv if not word.startswith("-")]
+    return argv if words and words[0] in SUBCOMMANDS else ["all", *argv]
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the command line; return the process exit status."""
     parser = build_parser()
-    argv = sys.argv[1:] if argv is None else list(argv)
+    argv = _with_default_command(sys.argv[1:] if argv is None else list(argv))
     try:
         args = parser.parse_args(argv)
-        if args.command is None:  # no subcommand: the whole study
-            args = parser.parse_args(["all", *argv])
     except SystemExit as exc:  # argparse: --help (0) or a refused argument (2)
         return int(exc.code or 0)
     logging.basicConfig(level=logging.WARNING if getattr(args, "quiet", False) else logging.INFO,

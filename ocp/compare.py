@@ -29,7 +29,9 @@ HEURISTIC_PHASES = (0.05, 0.95)
 """(p_pull, p_let) of the paper's best impulse timing."""
 
 COLUMNS = ["forcing", "label", "gain", "descent_m", "stroke_m", "pull_phase", "let_phase",
-           "modulation_ratio", "success", "status", "verified", "solve_time_s"]
+           "modulation_ratio", "success", "status", "verified"]
+"""Columns of the comparison table: deterministic, so the same configuration always gives
+the same CSV (solve times go to :attr:`Comparison.solve_times`)."""
 
 
 @dataclass(frozen=True)
@@ -52,6 +54,12 @@ class Comparison:
     budgeted: OCPResult
     free: OCPResult
 
+    @property
+    def solve_times(self) -> dict[str, float]:
+        """Wall time of each OCP solve of the comparison, s."""
+        return {"ocp_stroke_budget": self.budgeted.solve_time_s,
+                "ocp_free": self.free.solve_time_s}
+
 
 def grid_average(t: np.ndarray, u: np.ndarray, mesh: np.ndarray) -> np.ndarray:
     """Mean of a step function over each mesh interval.
@@ -70,8 +78,7 @@ def _row(forcing, label, traj: Trajectory, gain, stroke, ocp: OCPResult | None =
             "pull_phase": pull, "let_phase": let, "modulation_ratio": ratio,
             "success": True if ocp is None else ocp.success,
             "status": "simulated" if ocp is None else ocp.status,
-            "verified": True if ocp is None else ocp.verified,
-            "solve_time_s": 0.0 if ocp is None else ocp.solve_time_s}
+            "verified": True if ocp is None else ocp.verified}
 
 
 def _gain(problem: Problem, traj: Trajectory) -> float:

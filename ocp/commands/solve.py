@@ -88,5 +88,6 @@ def run(args: argparse.Namespace) -> int:
     save_figure(out / "solution.png", solution_figure(solution, summary))
     save_figure(out / "comparison.png",
                 comparison_figure(comparison.trajectories, comparison.table, summary))
+    summary["comparison_solve_time_s"] = comparison.solve_times
     write_json(out / "summary.json", summary)
     return 0

@@ -1,0 +1,110 @@
+"""``run_ocp.py`` with no subcommand (or ``all``): the whole study into results/.
+
+The paper's scenarios, the default OCP with its comparison and mesh refinement, the
+stability charts with every studied forcing placed on them, Poe's full-scale descent,
+and results/REPORT.md. Every input is checked before the first part starts.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import logging
+import shutil
+import time
+from pathlib import Path
+
+import pandas as pd
+
+from models.checks import InputError, check_int_range
+from ocp.io import prepare_out_dir, write_csv, write_text
+from ocp.problem import EXAMPLE_CONFIG
+from ocp.report import build_report
+
+__all__ = ["add_parser", "run", "PARTS"]
+
+log = logging.getLogger(__name__)
+
+PARTS = ("paper", "solve", "mathieu", "poe")
+
+
+def add_parser(subparsers) -> argparse.ArgumentParser:
+    parser = subparsers.add_parser(
+        "all", help="the whole study into results/ (the default)",
+        description="Run every part of the study and write results/REPORT.md.")
+    parser.add_argument("--out", default="results", help="output folder (default %(default)s)")
+    parser.add_argument("--grid", type=int, default=21, help="energy-map phases per axis")
+    parser.add_argument("--resolution", type=int, default=200, help="chart points per axis")
+    parser.add_argument("--skip", action="append", default=[], choices=PARTS,
+                        help="leave a part out (repeatable)")
+    return parser
+
+
+def _forcings(out: Path) -> pd.DataFrame:
+    """Each studied forcing at its dominant modulation frequency and depth."""
+    from models.hill import place_forcing
+
+    rows = []
+    curves = out / "solve" / "comparison_trajectories.csv"
+    if curves.is_file():
+        table = pd.read_csv(curves)
+        names = {"heuristic": "heuristic (0.05, 0.95), 60 s", "ocp_stroke_budget":
+                 "OCP, heuristic's stroke budget", "ocp_free": "OCP, no stroke budget"}
+        for forcing, label in names.items():
+            curve = table[table.forcing == forcing]
+            if len(curve) > 8:
+                rows.append((label, *place_forcing(curve.t.to_numpy(), curve.r.to_numpy())))
+    runs = out / "paper" / "impulses.csv"
+    if runs.is_file():
+        table = pd.read_csv(runs)
+        curve = table[(table.p_pull == 0.05) & (table.p_let == 0.95)]
+        if len(curve) > 8:
+            rows.append(("paper heuristic (0.05, 0.95), 300 s",
+                         *place_forcing(curve.t.to_numpy(), curve.r.to_numpy())))
+    return pd.DataFrame(rows, columns=["label", "omega_ratio", "epsilon"])
+
+
+def _part_argv(part: str, args: argparse.Namespace, out: Path) -> list[str]:
+    quiet = ["--quiet"] if args.quiet else []
+    if part == "paper":
+        return ["paper", "--out", str(out / "paper"), "--grid", str(args.grid), *quiet]
+    if part == "solve":
+        return ["solve", "--config", str(EXAMPLE_CONFIG), "--out", str(out / "solve"),
+                "--refine", *quiet]
+    if part == "mathieu":
+        argv = ["mathieu", "--out", str(out / "mathieu"), "--resolution", str(args.resolution)]
+        return argv + (["--forcings", str(out / "mathieu" / "forcings.csv")]
+                       if (out / "mathieu" / "forcings.csv").is_file() else []) + quiet
+    return ["poe", "--out", str(out / "poe"), *quiet]
+
+
+def run(args: argparse.Namespace) -> int:
+    from ocp.cli import build_parser
+
+    check_int_range("--grid", args.grid, 2)
+    check_int_range("--resolution", args.resolution, 2)
+    out = prepare_out_dir(args.out)
+    parser = build_parser()
+    parts = [p for p in PARTS if p not in args.skip]
+    missing = [p for p in parts if importlib.util.find_spec(f"ocp.commands.{p}") is None]
+    if missing:
+        raise InputError(f"part(s) not available in this version: {', '.join(missing)}")
+    started, status = time.perf_counter(), 0
+    for part in parts:
+        log.info("== %s ==", part)
+        if part == "mathieu":
+            forcings = _forcings(out)
+            if len(forcings):
+                write_csv(out / "mathieu" / "forcings.csv", forcings)
+        if part == "solve":
+            (out / "solve").mkdir(parents=True, exist_ok=True)
+            shutil.copyfile(EXAMPLE_CONFIG, out / "solve" / "config.toml")
+        part_args = parser.parse_args(_part_argv(part, args, out))
+        code = int(part_args.run(part_args) or 0)
+        if code:
+            log.error("part %s exited with status %d; the study goes on", part, code)
+            status = max(status, code)
+    wall = time.perf_counter() - started
+    write_text(out / "REPORT.md", build_report(out, wall))
+    log.info("wrote %s in %.0f s", out / "REPORT.md", wall)
+    return status

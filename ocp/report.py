@@ -1,0 +1,158 @@
+"""results/REPORT.md, written from the files the study commands left in results/.
+
+Everything here reads result tables and JSON summaries; nothing is recomputed. A part that
+was not run (or failed) is reported as such.
+"""
+
+from __future__ import annotations
+
+import json
+import platform
+from pathlib import Path
+
+import pandas as pd
+
+__all__ = ["build_report"]
+
+
+def _load_json(path: Path) -> dict | None:
+    return json.loads(path.read_text()) if path.is_file() else None
+
+
+def _figures(folder: Path, root: Path) -> list[str]:
+    return [f"![{png.stem.replace('_', ' ')}]({png.relative_to(root).as_posix()})"
+            for png in sorted(folder.glob("*.png"))]
+
+
+def _table(frame: pd.DataFrame, floatfmt: str = ".4g") -> str:
+    header = "| " + " | ".join(frame.columns) + " |"
+    rule = "|" + "---|" * len(frame.columns)
+    rows = ["| " + " | ".join(_cell(v, floatfmt) for v in row) + " |"
+            for row in frame.itertuples(index=False)]
+    return "\n".join([header, rule, *rows])
+
+
+def _cell(value, floatfmt: str) -> str:
+    if isinstance(value, float):
+        return "–" if pd.isna(value) else format(value, floatfmt)
+    return str(value)
+
+
+def _paper_section(root: Path) -> list[str]:
+    folder = root / "paper"
+    config = _load_json(folder / "paper_config.json")
+    if config is None:
+        return ["## 1. The paper's scenarios", "", "Not run.", ""]
+    setup = config["setup"]
+    lines = ["## 1. The paper's scenarios (McMillan, Blasing & Whitney 2013, figs. 2–8)", "",
+             f"Fixed-step RK4, dt = {setup['dt'] * 1e3:g} ms; θ(0) = {setup['theta0']:g} rad, "
+             f"ω(0) = {setup['omega0']:g} rad/s, r(0) = {setup['r0']:g} m. Uniform lengthening "
+             f"r = r(0) + {setup['uniform_speed']:g} t m over {setup['uniform_duration']:g} s; "
+             f"energy map E({setup['map_horizon']:g} s)/E(0) on a {setup['grid']} × "
+             f"{setup['grid']} grid of (p_pull, p_let).", ""]
+    energy = folder / "energy_map.csv"
+    if energy.is_file():
+        grid = pd.read_csv(energy)
+        best = grid.loc[grid.energy_ratio.idxmax()]
+        lines.append(f"- Energy map peak: E(T)/E(0) = {best.energy_ratio:.4g} at p_pull = "
+                     f"{best.p_pull:g}, p_let = {best.p_let:g}.")
+        pick = grid.set_index(["p_pull", "p_let"]).energy_ratio
+        if (0.05, 0.95) in pick.index and (0.95, 0.05) in pick.index:
+            lines.append(f"- (0.05, 0.95) against (0.95, 0.05): {pick[(0.05, 0.95)]:.4g} "
+                         f"against {pick[(0.95, 0.05)]:.4g}, a factor "
+                         f"{pick[(0.05, 0.95)] / pick[(0.95, 0.05)]:.3g}.")
+    lines += [f"- Wall time of the parts, s: {config.get('wall_s', {})}", ""]
+    return lines + _figures(folder, root) + [""]
+
+
+def _solve_section(root: Path) -> list[str]:
+    folder = root / "solve"
+    summary = _load_json(folder / "summary.json")
+    if summary is None:
+        return ["## 2. Optimal forcing", "", "Not run.", ""]
+    lines = ["## 2. Optimal forcing (direct collocation, CasADi + IPOPT)", ""]
+    if not summary["success"]:
+        return lines + [f"**The solve failed**: status `{summary['status']}`: "
+                        f"{summary['message']}", ""]
+    lines += [
+        f"Default problem (`ocp/examples/default.toml`), {summary['intervals']} intervals, "
+        f"{summary['scheme']} degree {summary['degree']}:", "",
+        f"- E(T)/E(0) = **{summary['resimulated_gain']:.6g}** re-simulated by DOP853 "
+        f"(NLP: {summary['gain']:.6g}; relative gap {summary['gain_relative_error']:.1e}; "
+        f"largest constraint violation {summary['max_constraint_violation']:.1e}; "
+        f"verified: {summary['verified']}).",
+        f"- Optimum phase: pull-in {summary['pull_phase']:.3f}, let-out "
+        f"{summary['let_phase']:.3f} (0 = bottom, 1 = extreme); r(t) modulated at "
+        f"{summary['modulation_ratio']:.3f} × the swing frequency.",
+        f"- Found by: {summary['strategy']}; {summary['iterations']} IPOPT iterations, "
+        f"{summary['solve_time_s']:.2f} s (building the NLPs and every start included).",
+    ]
+    refinement = summary.get("refinement")
+    if refinement:
+        lines.append(f"- Mesh refinement to {refinement['intervals']} intervals: E(T)/E(0) = "
+                     f"{refinement['resimulated_gain']:.6g} ({refinement['relative_change']:+.2%}"
+                     f", {refinement['solve_time_s']:.2f} s, status {refinement['status']}).")
+    comparison = folder / "comparison.csv"
+    if comparison.is_file():
+        table = pd.read_csv(comparison)
+        columns = ["label", "gain", "descent_m", "stroke_m", "pull_phase", "let_phase",
+                   "modulation_ratio", "verified"]
+        times = summary.get("comparison_solve_time_s", {})
+        lines += ["", "On identical terms (same pendulum, horizon, speed bounds and descent; "
+                  "the budgeted OCP gets the heuristic's cable travel). `gain` is E(T)/E(0), "
+                  "re-simulated:", "", _table(table[columns]), "",
+                  "Solve times of the two comparison OCPs, s: "
+                  + ", ".join(f"{k} {v:.2f}" for k, v in times.items())]
+    config = (root / "solve" / "config.toml")
+    if config.is_file():
+        lines += ["", "Configuration:", "", "```toml", config.read_text().strip(), "```"]
+    return lines + [""] + _figures(folder, root) + [""]
+
+
+def _charts_section(root: Path) -> list[str]:
+    folder = root / "mathieu"
+    config = _load_json(folder / "mathieu_config.json")
+    if config is None:
+        return ["## 3. Stability charts", "", "Not run.", ""]
+    lines = ["## 3. Small-angle stability charts (Mathieu and Hill, Floquet multipliers)", "",
+             f"Resolution {config.get('resolution')} per axis; largest tongue-boundary error "
+             f"against scipy's characteristic values: "
+             f"{config.get('max_boundary_error_vs_scipy', 'n/a')}.", ""]
+    placed = folder / "forcings_placed.csv"
+    if placed.is_file():
+        lines += ["Forcings placed at their dominant modulation (spectrum of the detrended "
+                  "r(t)); ω0 = √(g/L) at each run's mean length. The chart is small-angle: a "
+                  "large swing is slower than ω0, so pumping locked to it sits below "
+                  "Ω/ω0 = 2 (the paper's run starts at θ = 1 rad).", "",
+                  _table(pd.read_csv(placed)), ""]
+    return lines + _figures(folder, root) + [""]
+
+
+def _poe_section(root: Path) -> list[str]:
+    folder = root / "poe"
+    summary = _load_json(folder / "poe_summary.json")
+    if summary is None:
+        return ["## 4. Poe's scythe at full scale", "", "Not run.", ""]
+    lines = ["## 4. Poe's scythe at full scale", "", "```json",
+             json.dumps(summary.get("answers", summary), indent=1)[:4000], "```", ""]
+    return lines + _figures(folder, root) + [""]
+
+
+def build_report(root: str | Path, wall_s: float | None = None) -> str:
+    """The markdown of results/REPORT.md for the outputs under ``root``."""
+    root = Path(root)
+    import casadi
+    import numpy
+
+    header = ["# poe-ocp: results", "",
+              "Written by `python run_ocp.py` (regenerate, never hand-edit). "
+              f"Python {platform.python_version()}, numpy {numpy.__version__}, "
+              f"casadi {casadi.__version__}, on {platform.machine()}."
+              + (f" Whole study: {wall_s:.0f} s." if wall_s is not None else ""), ""]
+    bench = root / "bench" / "BENCH.md"
+    footer = ["## 5. Benchmarks", "",
+              "See [bench/BENCH.md](bench/BENCH.md) (`python benchmarks/run.py`)."
+              if bench.is_file() else "Not run (`python benchmarks/run.py`).", ""]
+    parts = [header, _paper_section(root), _solve_section(root), _charts_section(root),
+             _poe_section(root), footer]
+    return "\n".join(line for part in parts for line in part)
