@@ -1,0 +1,497 @@
+"""Parameter sweeps of the optimal-forcing problem: the OCP over a product of values.
+
+The engine is a fixed sequence of small steps:
+
+1. *parse* each ``KEY=V1,V2,...`` (:func:`parse_vary`): the key must be a known
+   ``SECTION.NAME``, each value must parse as the key's type (float, ``inf`` included, for
+   numeric keys; int for ``method.degree`` and ``method.intervals``; str for
+   ``method.scheme``);
+2. *expand* the product into cases and validate every case's full configuration
+   (:func:`expand_cases`) before anything is solved: a case that is not a valid problem
+   (an infeasible limit, a negative length) is an :class:`~models.checks.InputError`
+   naming the case, never a failed row;
+3. *look up* each case in the cache (:mod:`ocp.cache`), keyed by its full configuration
+   and the code version;
+4. *run* the rest on a backend (:class:`SerialBackend`, :class:`PoolBackend`,
+   :class:`DaskBackend`: one method, ``imap_unordered``), storing each case as it
+   finishes and rewriting the tables as cases complete (:func:`run_sweep`).
+
+A case whose solve fails (IPOPT did not converge, the re-simulation did not verify it, or
+the solve raised) is a row with ``success`` False and the sweep goes on. Failed solves are
+results and are cached; exceptions (and workers that died) are not, so a rerun retries
+them.
+
+Two tables are written: ``sweep.csv`` holds only what the configuration and the code
+determine (so the same sweep always gives the same bytes, whether solved or cached, on a
+pool, serially or on Dask); ``sweep_timing.csv`` holds what varies from run to run (wall
+time, whether the row came from the cache).
+"""
+
+from __future__ import annotations
+
+import functools
+import itertools
+import logging
+import math
+import multiprocessing
+import os
+import time
+import warnings
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Protocol
+
+import pandas as pd
+from tqdm.auto import tqdm
+
+from models.checks import InputError, check_int_range
+from ocp.cache import case_key, code_version, load_case, store_case
+from ocp.io import write_csv
+from ocp.problem import Collocation, Problem, config_from_dict, config_to_dict, with_override
+
+__all__ = [
+    "Case",
+    "Backend",
+    "SerialBackend",
+    "PoolBackend",
+    "DaskBackend",
+    "parse_vary",
+    "expand_cases",
+    "solve_case",
+    "case_row",
+    "sweep_tables",
+    "run_sweep",
+    "default_workers",
+    "make_backend",
+    "sweep_record",
+    "RESULT_COLUMNS",
+    "TIMING_COLUMNS",
+    "CSV_INTERVAL_S",
+]
+
+log = logging.getLogger(__name__)
+
+RESULT_COLUMNS = ("success", "status", "message", "gain", "resimulated_gain", "verified",
+                  "pull_phase", "let_phase", "case_id")
+"""Columns of sweep.csv after the varied keys: all fixed by the configuration and code."""
+
+TIMING_COLUMNS = ("case_id", "solve_time_s", "cached")
+"""Columns of sweep_timing.csv: what changes from one run of the same sweep to the next."""
+
+CSV_INTERVAL_S = 1.0
+"""Least wall time between two rewrites of the tables while a sweep runs, s."""
+
+
+@dataclass(frozen=True)
+class Case:
+    """One point of a sweep.
+
+    Attributes
+    ----------
+    values : tuple of (str, value)
+        The varied keys and this case's values, in ``--vary`` order.
+    config : dict
+        The full configuration, every key spelled out (:func:`ocp.problem.config_to_dict`).
+    case_id : str
+        Cache key: hash of ``config`` and the code version (:func:`ocp.cache.case_key`).
+    """
+
+    values: tuple[tuple[str, Any], ...]
+    config: dict
+    case_id: str
+
+    @property
+    def label(self) -> str:
+        """``key=value, ...`` of the varied keys."""
+        return ", ".join(f"{key}={value}" for key, value in self.values)
+
+
+# --- 1. parsing -------------------------------------------------------------------------
+
+
+def default_config() -> dict:
+    """The full default configuration (every key, its default value)."""
+    return config_to_dict(Problem(), Collocation())
+
+
+def _parse_value(key: str, text: str, kind: type) -> Any:
+    try:
+        return kind(text)
+    except ValueError:
+        noun = {float: "a number", int: "an integer"}[kind]
+        raise InputError(f"--vary {key}: {text!r} is not {noun}") from None
+
+
+def parse_vary(spec: str, base: dict | None = None) -> tuple[str, tuple]:
+    """Parse one ``--vary KEY=V1,V2,...``.
+
+    Parameters
+    ----------
+    spec : str
+        ``SECTION.NAME=V1,V2,...``.
+    base : dict, optional
+        Configuration the key is checked against (default: :func:`default_config`).
+
+    Returns
+    -------
+    key : str
+    values : tuple
+        The values, parsed to the key's type (float, int or str).
+
+    Raises
+    ------
+    InputError
+        Unknown key, a value that does not parse, an empty or repeated value.
+    """
+    defaults = default_config()
+    base = defaults if base is None else base
+    key, equals, listed = spec.partition("=")
+    key = key.strip()
+    if not equals or not key:
+        raise InputError(f"--vary {spec!r}: expected KEY=V1,V2,... (e.g. limits.stroke=1,2,4)")
+    with_override(base, key, None)  # rejects an unknown SECTION.NAME
+    section, _, name = key.partition(".")
+    kind = type(defaults[section][name])
+    texts = [text.strip() for text in listed.split(",")]
+    if "" in texts:
+        raise InputError(f"--vary {key}: empty value in {listed!r}")
+    values = tuple(texts if kind is str else (_parse_value(key, t, kind) for t in texts))
+    for text, value in zip(texts, values, strict=True):
+        if values.count(value) > 1:
+            raise InputError(f"--vary {key}: value {text!r} is given more than once")
+    return key, values
+
+
+# --- 2. expansion -----------------------------------------------------------------------
+
+
+def _build_case(base: dict, values: tuple[tuple[str, Any], ...], version: str) -> Case:
+    config = base
+    for key, value in values:
+        config = with_override(config, key, value)
+    full = config_to_dict(*config_from_dict(config))
+    return Case(values, full, case_key(full, version))
+
+
+def expand_cases(base: dict, varies: Sequence[tuple[str, Sequence]],
+                 version: str) -> list[Case]:
+    """Every combination of the varied values, each validated as a full configuration.
+
+    Parameters
+    ----------
+    base : dict
+        The base configuration (nested, as in the TOML).
+    varies : sequence of (key, values)
+        From :func:`parse_vary`; the first key varies slowest.
+    version : str
+        :func:`ocp.cache.code_version`.
+
+    Raises
+    ------
+    InputError
+        A key given twice, or a case that is not a valid problem (its keys and values
+        named, with how many other cases are refused too). Nothing has been solved.
+    """
+    keys = [key for key, _ in varies]
+    for key in keys:
+        if keys.count(key) > 1:
+            raise InputError(f"--vary {key}: the key is given more than once")
+    cases, errors = [], []
+    for combination in itertools.product(*(values for _, values in varies)):
+        values = tuple(zip(keys, combination, strict=True))
+        try:
+            cases.append(_build_case(base, values, version))
+        except InputError as exc:
+            errors.append(f"case {', '.join(f'{k}={v}' for k, v in values)}: {exc}")
+    if errors:
+        more = f" (and {len(errors) - 1} more invalid cases)" if len(errors) > 1 else ""
+        raise InputError(errors[0] + more)
+    return cases
+
+
+# --- 3. one case, on a worker ------------------------------------------------------------
+
+
+def _error_summary(status: str, message: str) -> dict:
+    nan = math.nan
+    return {"success": False, "status": status, "message": message, "gain": nan,
+            "resimulated_gain": nan, "verified": False, "pull_phase": nan, "let_phase": nan,
+            "solve_time_s": nan, "exception": f"{status}: {message}"}
+
+
+def solve_case(config: dict, version: str | None = None) -> dict:
+    """Solve one case; never raises for a failed solve (run on a worker).
+
+    Parameters
+    ----------
+    config : dict
+        A full, valid configuration.
+    version : str, optional
+        The code version the sweep expects; a worker running other code refuses the case.
+
+    Returns
+    -------
+    dict
+        :meth:`ocp.result.OCPResult.summary` (plain values, picklable); if the solve
+        raised, the exception's type as ``status``, its text as ``message``, NaN numbers
+        and an ``exception`` entry (such summaries are not cached).
+    """
+    from ocp.result import SolveWarning
+    from ocp.solve import solve  # the worker's imports, not the driver's
+
+    if version is not None and code_version() != version:
+        return _error_summary("CodeVersionMismatch", "the worker runs other code than the "
+                              "sweep (a different checkout of models/ or ocp/)")
+    try:
+        problem, method = config_from_dict(config)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", SolveWarning)  # the failure is in the summary
+            return solve(problem, method).summary()
+    except Exception as exc:  # any failure inside the solve becomes a failed row
+        return _error_summary(type(exc).__name__, str(exc).replace("\n", " "))
+
+
+# --- 4. backends ----------------------------------------------------------------------
+
+
+class Backend(Protocol):
+    """Where cases run. One method: call ``func`` on each item, yield as they finish."""
+
+    name: str
+
+    def imap_unordered(self, func: Callable[[Any], dict],
+                       items: Sequence) -> Iterator[tuple[int, dict]]:
+        """Yield ``(index into items, func(item))`` in order of completion; a worker that
+        fails outside ``func`` yields an error summary (see :func:`solve_case`)."""
+        ...  # pragma: no cover
+
+    def close(self) -> None:
+        """Release what the backend holds (a connection); it cannot be used after."""
+        ...  # pragma: no cover
+
+
+def _outcome(future) -> dict:
+    """A finished future's summary, or an error summary if the worker itself failed."""
+    try:
+        return future.result()
+    except Exception as exc:  # a dead worker, a pickling error, a cancelled task
+        return _error_summary(f"worker failed: {type(exc).__name__}", str(exc))
+
+
+class SerialBackend:
+    """Every case in this process, one after the other (``--workers 1``)."""
+
+    name = "serial"
+
+    def imap_unordered(self, func, items):
+        """See :class:`Backend`."""
+        for index, item in enumerate(items):
+            yield index, func(item)
+
+    def close(self) -> None:
+        """Nothing to release."""
+
+
+@dataclass(frozen=True)
+class PoolBackend:
+    """A local process pool (:class:`concurrent.futures.ProcessPoolExecutor`, spawned
+    workers: no state inherited from the driver).
+
+    Attributes
+    ----------
+    workers : int
+        Most processes; no more are started than there are cases.
+    """
+
+    workers: int
+    name = "process pool"
+
+    def imap_unordered(self, func, items):
+        """See :class:`Backend`."""
+        context = multiprocessing.get_context("spawn")
+        with ProcessPoolExecutor(min(self.workers, len(items)), mp_context=context) as pool:
+            futures = {pool.submit(func, item): index for index, item in enumerate(items)}
+            try:
+                for future in as_completed(futures):
+                    yield futures[future], _outcome(future)
+            finally:
+                for future in futures:
+                    future.cancel()
+
+    def close(self) -> None:
+        """Nothing to release: the pool lives only inside :meth:`imap_unordered`."""
+
+
+class DaskBackend:
+    """A Dask cluster (``dask.distributed``), reached at a scheduler address.
+
+    The workers need this project installed, at the same code version: a worker running
+    other code refuses its cases (:func:`solve_case`).
+    """
+
+    name = "dask"
+
+    def __init__(self, address: str, timeout_s: float = 10.0) -> None:
+        try:
+            from distributed import Client
+        except ImportError:
+            raise InputError("--scheduler needs dask.distributed, which is not installed "
+                             "(pip install 'poe-ocp[dask]')") from None
+        try:
+            self.client = Client(address, timeout=f"{timeout_s}s")
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise InputError(f"--scheduler {address!r}: cannot connect ({exc})") from None
+
+    def imap_unordered(self, func, items):
+        """See :class:`Backend`."""
+        from distributed import as_completed as dask_completed
+
+        futures = self.client.map(func, list(items), pure=False)
+        index = {future.key: i for i, future in enumerate(futures)}
+        try:
+            for future in dask_completed(futures):
+                yield index[future.key], _outcome(future)
+        finally:
+            self.client.cancel(futures)
+
+    def close(self) -> None:
+        """Disconnect from the scheduler (the cluster keeps running)."""
+        self.client.close()
+
+
+# --- 5. tables and the run ------------------------------------------------------------
+
+
+def _number(value: Any) -> float:
+    return math.nan if value is None else float(value)  # JSON keeps inf/nan as strings
+
+
+def case_row(case: Case, summary: dict) -> dict:
+    """The sweep.csv row of a case: its varied values, then ``RESULT_COLUMNS``."""
+    numbers = ("gain", "resimulated_gain", "pull_phase", "let_phase")
+    row = dict(case.values)
+    row.update({"success": bool(summary["success"]), "status": summary["status"],
+                "message": summary["message"], "verified": bool(summary["verified"]),
+                "case_id": case.case_id})
+    row.update({name: _number(summary.get(name)) for name in numbers})
+    return {name: row[name] for name in [*dict(case.values), *RESULT_COLUMNS]}
+
+
+def sweep_tables(cases: Sequence[Case], summaries: dict[int, dict],
+                 cached: dict[int, bool]) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """sweep.csv and sweep_timing.csv of the finished cases, in case order."""
+    done = sorted(summaries)
+    keys = [key for key, _ in cases[0].values] if cases else []
+    results = pd.DataFrame([case_row(cases[i], summaries[i]) for i in done],
+                           columns=[*keys, *RESULT_COLUMNS])
+    timing = pd.DataFrame([{"case_id": cases[i].case_id,
+                            "solve_time_s": _number(summaries[i].get("solve_time_s")),
+                            "cached": cached[i]} for i in done], columns=list(TIMING_COLUMNS))
+    return results, timing
+
+
+@dataclass
+class _Tables:
+    """Rewrites the two tables atomically, at most every ``interval_s`` unless forced."""
+
+    out: Path
+    cases: Sequence[Case]
+    interval_s: float
+    last: float = -math.inf
+
+    def write(self, summaries: dict, cached: dict, force: bool = False) -> None:
+        if not force and time.monotonic() - self.last < self.interval_s:
+            return
+        results, timing = sweep_tables(self.cases, summaries, cached)
+        write_csv(self.out / "sweep.csv", results)
+        write_csv(self.out / "sweep_timing.csv", timing)
+        self.last = time.monotonic()
+
+
+def _cached(cases: Sequence[Case], folder: Path, version: str) -> dict[int, dict]:
+    found = ((i, load_case(folder, case.case_id, case.config, version))
+             for i, case in enumerate(cases))
+    return {i: summary for i, summary in found if summary is not None}
+
+
+def run_sweep(cases: Sequence[Case], out: str | Path, backend: Backend, version: str, *,
+              force: bool = False, progress: bool = False,
+              interval_s: float = CSV_INTERVAL_S) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """Solve every case not already in ``out/cases``; write the tables as cases finish.
+
+    Parameters
+    ----------
+    cases : sequence of Case
+        From :func:`expand_cases` with the same ``version``.
+    out : path
+        An existing folder: ``cases/<case_id>.json``, ``sweep.csv`` and ``sweep_timing.csv``
+        are written there.
+    backend : Backend
+    version : str
+        :func:`ocp.cache.code_version`.
+    force : bool
+        Recompute cached cases too.
+    progress : bool
+        A progress bar over the cases.
+    interval_s : float
+        Least time between two rewrites of the tables while the sweep runs, s.
+
+    Returns
+    -------
+    results, timing : DataFrame
+        The final sweep.csv and sweep_timing.csv.
+    """
+    folder = Path(out) / "cases"
+    summaries = {} if force else _cached(cases, folder, version)
+    cached = dict.fromkeys(summaries, True)
+    pending = [i for i in range(len(cases)) if i not in summaries]
+    log.info("%d cases: %d cached, %d to solve (%s)", len(cases), len(summaries),
+             len(pending), backend.name)
+    tables = _Tables(Path(out), cases, interval_s)
+    tables.write(summaries, cached, force=True)
+    work = functools.partial(solve_case, version=version)
+    with tqdm(total=len(cases), initial=len(summaries), desc="sweep",
+              disable=not progress) as bar:
+        if pending:
+            for index, summary in backend.imap_unordered(work, [cases[i].config
+                                                                for i in pending]):
+                _finish(cases[pending[index]], summary, folder, version)
+                summaries[pending[index]], cached[pending[index]] = summary, False
+                tables.write(summaries, cached)
+                bar.update()
+    tables.write(summaries, cached, force=True)
+    return sweep_tables(cases, summaries, cached)
+
+
+def _finish(case: Case, summary: dict, folder: Path, version: str) -> None:
+    """Store a finished case (unless it raised) and log a failure."""
+    if "exception" not in summary:
+        store_case(folder, case.case_id, case.config, version, summary)
+    if not summary["success"]:
+        log.warning("case %s failed: %s: %s", case.label, summary["status"],
+                    summary["message"])
+
+
+def default_workers(cases: int) -> int:
+    """``min(cases, os.cpu_count())``, at least 1."""
+    return max(1, min(cases, os.cpu_count() or 1))
+
+
+def make_backend(scheduler: str | None, workers: int | None, cases: int) -> Backend:
+    """The backend the command line asks for (see ``run_ocp.py sweep --help``)."""
+    if scheduler is not None:
+        if workers is not None:
+            raise InputError("--workers applies to the local pool; with --scheduler the "
+                             "cluster's workers run the cases")
+        return DaskBackend(scheduler)
+    workers = default_workers(cases) if workers is None else workers
+    check_int_range("--workers", workers, 1)
+    return SerialBackend() if workers == 1 else PoolBackend(workers)
+
+
+def sweep_record(base: dict, varies: Iterable[tuple[str, Sequence]], version: str) -> dict:
+    """sweep_config.json: the base configuration, the varied values, the code version."""
+    return {"base_config": base, "vary": {key: list(values) for key, values in varies},
+            "code_version": version}
