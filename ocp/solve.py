@@ -8,8 +8,8 @@ result:
    stroke budget): steady descent; a phase-locked feedback law (pull in below a switch
    phase, let out above it) at four switch phases; pumping at twice the small-swing
    frequency at three phases; plus any guesses the caller adds (e.g. the impulse heuristic);
-2. carry the best two exactly onto N/2 intervals (:func:`ocp.guess.prolong`) and solve
-   again, then the better of those onto N;
+2. carry the best exactly onto N/2 intervals (:func:`ocp.guess.prolong`) and solve
+   again, then onto N (the coarse levels at IPOPT tolerance 1e-6, the final one at 1e-9);
 3. re-simulate the result with the reference integrator (:func:`ocp.verify.verify_control`).
 """
 
@@ -39,8 +39,13 @@ MIN_COARSE_INTERVALS = 50
 PUMP_DEPTHS = (1.0,)
 PUMP_PHASES = (0.5,)
 SWITCH_PHASES = (0.67, 0.7, 0.75)
-KEEP = 2
-"""Candidates carried from each intermediate mesh level to the next."""
+KEEP = 1
+"""Candidates carried from each mesh level to the next (measured: carrying the second best
+too cost 15-30 % more time and never changed the optimum on the default, descent and
+stroke-budget problems)."""
+
+COARSE_TOLERANCE = 1e-6
+"""IPOPT tolerance on the coarser levels, which only rank and prepare the final solve."""
 
 
 def _steady_speed(problem: Problem) -> float:
@@ -141,7 +146,9 @@ def solve(problem: Problem, method: Collocation | None = None, *,
     method = method or Collocation()
     started = time.perf_counter()
     levels = mesh_levels(method)
-    first = Transcription(problem, levels[0], ipopt_options)
+    coarse_options = {"tol": COARSE_TOLERANCE, **(ipopt_options or {})}
+    first = Transcription(problem, levels[0],
+                          coarse_options if levels[0] != method else ipopt_options)
     # guesses are made on the final mesh, where a feedback law resolves the swing, and
     # averaged onto the coarse one
     candidates = {label: _restrict(u, levels[0].intervals) for label, u in
@@ -156,10 +163,11 @@ def solve(problem: Problem, method: Collocation | None = None, *,
         runs.append((label, run))
     transcription, previous = first, levels[0]
     for level in levels[1:]:
-        kept = _best(runs, KEEP if level != method else 1)
+        kept = _best(runs, KEEP)
         if not kept:
             break  # nothing converged: report the failure on the mesh where it happened
-        transcription = Transcription(problem, level, ipopt_options)
+        transcription = Transcription(problem, level,
+                                      ipopt_options if level == method else coarse_options)
         runs = [(label, transcription.solve(prolong(run["w"], previous, level,
                                                     transcription.layout.controls)))
                 for label, run in kept]
