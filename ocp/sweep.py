@@ -151,7 +151,10 @@ def parse_vary(spec: str, base: dict | None = None) -> tuple[str, tuple]:
     key = key.strip()
     if not equals or not key:
         raise InputError(f"--vary {spec!r}: expected KEY=V1,V2,... (e.g. limits.stroke=1,2,4)")
-    with_override(base, key, None)  # rejects an unknown SECTION.NAME
+    try:
+        with_override(base, key, None)  # rejects an unknown SECTION.NAME
+    except InputError as exc:
+        raise InputError(f"--vary {key}: {exc}") from None
     section, _, name = key.partition(".")
     kind = type(defaults[section][name])
     texts = [text.strip() for text in listed.split(",")]
@@ -257,9 +260,14 @@ def solve_case(config: dict, version: str | None = None) -> dict:
 
 
 class Backend(Protocol):
-    """Where cases run. One method: call ``func`` on each item, yield as they finish."""
+    """Where cases run. One method: call ``func`` on each item, yield as they finish.
+
+    ``in_process`` says whether ``func`` runs in this process, on the code already
+    imported; otherwise each worker checks that it runs the sweep's code version.
+    """
 
     name: str
+    in_process: bool
 
     def imap_unordered(self, func: Callable[[Any], dict],
                        items: Sequence) -> Iterator[tuple[int, dict]]:
@@ -284,6 +292,7 @@ class SerialBackend:
     """Every case in this process, one after the other (``--workers 1``)."""
 
     name = "serial"
+    in_process = True
 
     def imap_unordered(self, func, items):
         """See :class:`Backend`."""
@@ -307,6 +316,7 @@ class PoolBackend:
 
     workers: int
     name = "process pool"
+    in_process = False
 
     def imap_unordered(self, func, items):
         """See :class:`Backend`."""
@@ -332,6 +342,7 @@ class DaskBackend:
     """
 
     name = "dask"
+    in_process = False
 
     def __init__(self, address: str, timeout_s: float = 10.0) -> None:
         try:
@@ -394,7 +405,9 @@ def sweep_tables(cases: Sequence[Case], summaries: dict[int, dict],
 
 @dataclass
 class _Tables:
-    """Rewrites the two tables atomically, at most every ``interval_s`` unless forced."""
+    """Rewrites the two tables atomically: when forced (at the start and the end), else
+    on a case's completion if the last such rewrite is ``interval_s`` old (so the first
+    finished case always shows at once)."""
 
     out: Path
     cases: Sequence[Case]
@@ -407,7 +420,8 @@ class _Tables:
         results, timing = sweep_tables(self.cases, summaries, cached)
         write_csv(self.out / "sweep.csv", results)
         write_csv(self.out / "sweep_timing.csv", timing)
-        self.last = time.monotonic()
+        if not force:
+            self.last = time.monotonic()
 
 
 def _cached(cases: Sequence[Case], folder: Path, version: str) -> dict[int, dict]:
@@ -451,7 +465,7 @@ def run_sweep(cases: Sequence[Case], out: str | Path, backend: Backend, version:
              len(pending), backend.name)
     tables = _Tables(Path(out), cases, interval_s)
     tables.write(summaries, cached, force=True)
-    work = functools.partial(solve_case, version=version)
+    work = functools.partial(solve_case, version=None if backend.in_process else version)
     with tqdm(total=len(cases), initial=len(summaries), desc="sweep",
               disable=not progress) as bar:
         if pending:
