@@ -69,6 +69,8 @@ __all__ = [
     "RESULT_COLUMNS",
     "TIMING_COLUMNS",
     "CSV_INTERVAL_S",
+    "REWRITE_GAP",
+    "MAX_CASES",
 ]
 
 log = logging.getLogger(__name__)
@@ -82,6 +84,13 @@ TIMING_COLUMNS = ("case_id", "solve_time_s", "cached")
 
 CSV_INTERVAL_S = 1.0
 """Least wall time between two rewrites of the tables while a sweep runs, s."""
+
+REWRITE_GAP = 10.0
+"""A rewrite of the tables waits this many times as long as the last one took, so that
+rewriting costs the driver at most about a tenth of its time on a big sweep."""
+
+MAX_CASES = 100_000
+"""Most cases one sweep may have (the product is refused at the door beyond this)."""
 
 
 @dataclass(frozen=True)
@@ -194,13 +203,18 @@ def expand_cases(base: dict, varies: Sequence[tuple[str, Sequence]],
     Raises
     ------
     InputError
-        A key given twice, or a case that is not a valid problem (its keys and values
-        named, with how many other cases are refused too). Nothing has been solved.
+        A key given twice, more than ``MAX_CASES`` cases, or a case that is not a valid
+        problem (its keys and values named, with how many other cases are refused too).
+        Nothing has been solved.
     """
     keys = [key for key, _ in varies]
     for key in keys:
         if keys.count(key) > 1:
             raise InputError(f"--vary {key}: the key is given more than once")
+    count = math.prod(len(values) for _, values in varies)
+    if count > MAX_CASES:
+        raise InputError(f"--vary: {count} cases, more than the {MAX_CASES} one sweep may "
+                         f"have; split the sweep")
     cases, errors = [], []
     for combination in itertools.product(*(values for _, values in varies)):
         values = tuple(zip(keys, combination, strict=True))
@@ -406,22 +420,25 @@ def sweep_tables(cases: Sequence[Case], summaries: dict[int, dict],
 @dataclass
 class _Tables:
     """Rewrites the two tables atomically: when forced (at the start and the end), else
-    on a case's completion if the last such rewrite is ``interval_s`` old (so the first
-    finished case always shows at once)."""
+    on a case's completion if the last such rewrite is old enough: ``interval_s``, or
+    ``REWRITE_GAP`` times as long as that rewrite took (big sweeps). The first finished
+    case therefore always shows at once."""
 
     out: Path
     cases: Sequence[Case]
     interval_s: float
     last: float = -math.inf
+    cost: float = 0.0
 
     def write(self, summaries: dict, cached: dict, force: bool = False) -> None:
-        if not force and time.monotonic() - self.last < self.interval_s:
+        started = time.monotonic()
+        if not force and started - self.last < max(self.interval_s, REWRITE_GAP * self.cost):
             return
         results, timing = sweep_tables(self.cases, summaries, cached)
         write_csv(self.out / "sweep.csv", results)
         write_csv(self.out / "sweep_timing.csv", timing)
         if not force:
-            self.last = time.monotonic()
+            self.last, self.cost = time.monotonic(), time.monotonic() - started
 
 
 def _cached(cases: Sequence[Case], folder: Path, version: str) -> dict[int, dict]:

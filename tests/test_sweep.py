@@ -171,6 +171,9 @@ BAD_INPUT = [
     (["--vary", "limits.stroke=1", "--workers", "2", "--scheduler", "tcp://127.0.0.1:9"],
      "--workers applies to the local pool"),
     (["--vary", "limits.stroke=1", "--config", "no/such.toml"], "no such file 'no/such.toml'"),
+    (["--vary", "limits.stroke=" + ",".join(map(str, range(1, 1001))),
+      "--vary", "limits.pull_speed=" + ",".join(str(0.1 + k / 1000) for k in range(101))],
+     "--vary: 101000 cases, more than the 100000 one sweep may have"),
 ]
 
 
