@@ -33,8 +33,9 @@ __all__ = ["solve", "refine", "default_guesses", "MIN_COARSE_INTERVALS"]
 
 log = logging.getLogger(__name__)
 
-MIN_COARSE_INTERVALS = 50
-"""Below twice this many intervals the multi-start runs on the final mesh itself."""
+MIN_COARSE_INTERVALS = 100
+"""The multi-start runs on the coarsest halving of the mesh with at least this many
+intervals (below it a quarter-swing spans too few intervals to resolve the pumping)."""
 
 PUMP_DEPTHS = (1.0,)
 PUMP_PHASES = (0.5,)
@@ -105,10 +106,10 @@ def _impulses_in_budget(problem: Problem, intervals: int, steady: float) -> np.n
 
 
 def mesh_levels(method: Collocation) -> list[Collocation]:
-    """The meshes of the continuation, coarsest first: N/4, N/2, N while each has at least
-    ``MIN_COARSE_INTERVALS`` intervals and halves evenly."""
+    """The meshes of the continuation, coarsest first: N, N/2, N/4, ... halved while the
+    number of intervals stays even and at least ``MIN_COARSE_INTERVALS``."""
     levels = [method]
-    while (len(levels) < 3 and levels[0].intervals % 2 == 0
+    while (levels[0].intervals % 2 == 0
            and levels[0].intervals >= 2 * MIN_COARSE_INTERVALS):
         levels.insert(0, replace(method, intervals=levels[0].intervals // 2))
     return levels

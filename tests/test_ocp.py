@@ -63,8 +63,11 @@ def test_refinement_never_reports_less(descent_optimum):
     assert finer.resimulated_gain >= descent_optimum.resimulated_gain * (1 - GAIN_TOLERANCE)
 
 
-def test_mesh_levels_halve_down_to_a_quarter():
+def test_mesh_levels_halve_down_to_about_a_hundred_intervals():
     assert [m.intervals for m in mesh_levels(Collocation(intervals=400))] == [100, 200, 400]
+    assert [m.intervals for m in mesh_levels(Collocation(intervals=800))] == [100, 200, 400,
+                                                                              800]
+    assert [m.intervals for m in mesh_levels(Collocation(intervals=300))] == [150, 300]
     assert [m.intervals for m in mesh_levels(Collocation(intervals=90))] == [90]
 
 
