@@ -1,0 +1,525 @@
+"""The per-swing periodic optimal-forcing problem, in dimensionless form, by the same
+direct collocation as the main OCP (:mod:`ocp.collocation`).
+
+Units: lengths in units of the cable length at the start of the swing, time in
+``sqrt(r/g)``, so ``g = 1`` and the dynamics are :func:`models.dynamics.pendulum_rhs` with
+``g = 1``; speeds are then in units of ``sqrt(g r)``.
+
+What "one swing" is
+-------------------
+From an extreme (``theta = A``, ``omega = 0``, ``r = 1``) to the next same-side extreme, over
+a *fixed* duration: the free-swing period ``T = 4 K(sin^2(A/2))`` (complete elliptic
+integral, :func:`models.poe.free_period`). The forcing moves the true extreme by O(descent
+per swing) (< 1e-3 of the period here), which changes E(T) only at second order because
+E is stationary at the extremes of a free swing; a free final time would add a variable and
+a constraint for nothing measurable. The window starts at an extreme, so an arc around the
+extremes appears split between its start and its end (one periodic arc).
+
+The problem
+-----------
+Maximise ``E(T)/E(0)`` (angular energy, SPEC §1) over a piecewise-constant cable speed on N
+intervals, subject to ``r(T) - 1 = descent`` (the net descent per swing, an equality),
+``-pull_speed <= u <= let_speed`` and a stroke budget ``∫|u| dt <= stroke``
+(``u = u+ - u-``, as in :class:`ocp.collocation.Transcription`). With the bounds and the
+budget of the scaled impulse heuristic (:meth:`PeriodicProblem.heuristic_terms`) the two
+compete on equal terms, and the heuristic (averaged over each interval) is a feasible point.
+
+Expected structure (the limit of small descent, where the problem is a linear programme in
+u): ``dE/dt = -u (r omega^2 - g (1 - cos theta))`` (SPEC §1, differentiated along the motion),
+so the optimum pulls in at full speed where ``r omega^2 - g (1 - cos theta)`` is largest
+(around the bottoms) and lets out at full speed where it is smallest (around the extremes),
+with arcs as wide as the budget allows: a bang-off-bang control.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+from tqdm.auto import tqdm
+
+from models.checks import InputError, check_nonnegative, check_positive
+from models.dynamics import angular_energy, pendulum_rhs, rhs_scalar
+from models.phase import arc_phases, quarter_phase
+from models.poe import ArcTable, free_period
+from models.reference import simulate_piecewise_constant
+from models.slowflow import GainTable, heuristic_swing_control
+from ocp.collocation import Layout, collocation_coefficients
+from ocp.problem import Collocation
+from ocp.verify import GAIN_TOLERANCE
+
+__all__ = [
+    "PERIODIC_METHOD",
+    "PeriodicProblem",
+    "PeriodicResult",
+    "PeriodicTranscription",
+    "solve_periodic",
+    "heuristic_control",
+    "centred_arcs_control",
+    "PeriodicTable",
+    "periodic_table",
+]
+
+NX = 3
+PERIODIC_METHOD = Collocation(scheme="radau", degree=3, intervals=160)
+"""Default transcription of one swing: 40 intervals per quarter, so that the arcs of the
+heuristic-sized budget (half-width 0.063 of a quarter) span a few intervals. Measured at
+A = 1 rad, descent 1e-4: the exponent ln G / ln(1 + descent) - 1 is 2.9602, 2.9697,
+2.9685, 2.9715 at N = 80, 120, 160, 320 (0.1 % from 160 to 320), IPOPT 0.13 s per start."""
+
+
+@dataclass(frozen=True)
+class PeriodicProblem:
+    """One swing of the periodic forcing, dimensionless.
+
+    Attributes
+    ----------
+    amplitude : float
+        Amplitude A at the start (an extreme), rad, in (0, pi).
+    descent : float
+        Net lengthening over the swing, ``r(T) - r(0)``, units of r(0); >= 0.
+    pull_speed, let_speed : float
+        ``-pull_speed <= u <= let_speed``, units of ``sqrt(g r(0))``.
+    stroke : float
+        Cable travel budget ``∫|u| dt``, units of r(0) (inf: none).
+    """
+
+    amplitude: float
+    descent: float
+    pull_speed: float
+    let_speed: float
+    stroke: float = math.inf
+
+    def __post_init__(self) -> None:
+        check_positive("amplitude", self.amplitude)
+        if not self.amplitude < math.pi:
+            raise InputError(f"amplitude must lie in (0, pi) rad, got {self.amplitude!r}")
+        check_nonnegative("descent", self.descent)
+        check_nonnegative("pull_speed", self.pull_speed)
+        check_positive("let_speed", self.let_speed)
+        check_nonnegative("stroke", self.stroke, allow_inf=True)
+        if self.descent > self.let_speed * self.duration:
+            raise InputError(f"infeasible: descent={self.descent!r} exceeds let_speed * T = "
+                             f"{self.let_speed * self.duration:g}")
+        if self.stroke < self.descent:
+            raise InputError(f"infeasible: stroke={self.stroke!r} is less than the "
+                             f"descent={self.descent!r} it must cover")
+        if not self.pull_speed * self.duration < 1.0:
+            raise InputError(f"pull_speed * T = {self.pull_speed * self.duration:g} would let "
+                             "the cable be pulled in to zero length: it must be < 1")
+
+    @property
+    def duration(self) -> float:
+        """The free-swing period at this amplitude, units of sqrt(r/g)."""
+        return float(free_period(self.amplitude, 1.0, 1.0))
+
+    @property
+    def initial_state(self) -> tuple[float, float, float]:
+        """``(theta, omega, r) = (A, 0, 1)``."""
+        return (self.amplitude, 0.0, 1.0)
+
+    @property
+    def initial_energy(self) -> float:
+        """``E(0) = 1 - cos A``, units of g r."""
+        return float(angular_energy(self.amplitude, 0.0, 1.0, 1.0))
+
+    @classmethod
+    def heuristic_terms(cls, amplitude: float, descent: float,
+                        impulse_fraction: float) -> PeriodicProblem:
+        """The bounds and budget of the scaled heuristic of :mod:`models.poe`.
+
+        Per quarter Q = T/4 it pulls in ``descent/4`` and lets out ``descent/2``, each over
+        ``impulse_fraction * Q``: speeds ``descent / (impulse_fraction T)`` and twice that,
+        cable travel ``3 descent`` per swing.
+        """
+        check_positive("impulse_fraction", impulse_fraction)
+        period = float(free_period(amplitude, 1.0, 1.0))
+        pull = check_nonnegative("descent", descent) / (impulse_fraction * period)
+        return cls(amplitude, descent, pull, 2.0 * pull, 3.0 * descent)
+
+
+@dataclass(frozen=True)
+class PeriodicResult:
+    """An optimal swing, as solved and as re-simulated (dimensionless units).
+
+    Attributes
+    ----------
+    success : bool
+        IPOPT converged and the re-simulated gain matches the NLP's to ``GAIN_TOLERANCE``.
+    status, message : str
+    t : ndarray, shape (N + 1,)
+        Mesh times.
+    theta, omega, r : ndarray, shape (N + 1,)
+        Collocation states at the mesh points.
+    u : ndarray, shape (N,)
+        Cable speed per interval.
+    gain, resimulated_gain : float
+        E(T)/E(0) of the NLP and of the reference re-simulation (DOP853, rtol 1e-11).
+    stroke_used : float
+        ``∫|u| dt``.
+    pull_width, let_width, pull_offset, let_offset : float
+        Arcs: half-width at the speed bound and centre relative to the bottom (pull) or the
+        extreme (let), fractions of the quarter T/4 (averaged over the swing's two arcs).
+    pull_phase, let_phase : float
+        |u|-weighted mean quarter phase (SPEC §3) on the re-simulated trajectory.
+    iterations : int
+    solve_time_s : float
+    """
+
+    success: bool
+    status: str
+    message: str
+    problem: PeriodicProblem
+    method: Collocation
+    t: np.ndarray
+    theta: np.ndarray
+    omega: np.ndarray
+    r: np.ndarray
+    u: np.ndarray
+    gain: float
+    resimulated_gain: float
+    stroke_used: float
+    pull_width: float
+    let_width: float
+    pull_offset: float
+    let_offset: float
+    pull_phase: float
+    let_phase: float
+    iterations: int
+    solve_time_s: float
+
+    @property
+    def gain_error(self) -> float:
+        """Relative gap between the NLP's and the re-simulated gain."""
+        return abs(self.gain - self.resimulated_gain) / abs(self.resimulated_gain)
+
+
+def _interval_function(method: Collocation, h: float, speed_scale: float) -> ca.Function:
+    """One interval's collocation residuals and end state, dimensionless (g = 1).
+
+    ``interval(x0 (3), xc (3d), u_dec) -> (residual (3d), x_end (3))`` with the cable speed
+    ``u = speed_scale * u_dec`` (decision variables of order one).
+    """
+    d = method.degree
+    _, C, D = collocation_coefficients(d, method.scheme)
+    f = pendulum_rhs(1.0)
+    x0, xc, u = ca.SX.sym("x0", NX), ca.SX.sym("xc", NX * d), ca.SX.sym("u")
+    points = ca.horzcat(x0, ca.reshape(xc, NX, d))
+    rates = ca.horzcat(*[f(x=points[:, j + 1], u=speed_scale * u)["xdot"] for j in range(d)])
+    residual = ca.vec(points @ C - h * rates)
+    return ca.Function("periodic_interval", [x0, xc, u], [residual, points @ D],
+                       ["x0", "xc", "u"], ["residual", "x_end"])
+
+
+class PeriodicTranscription:
+    """The NLP of one swing on one mesh (variables laid out as :class:`ocp.collocation.Layout`
+    with two control rows ``u+, u-``, scaled by the largest speed bound).
+
+    Parameters
+    ----------
+    problem : PeriodicProblem
+    method : Collocation
+    ipopt_options : dict, optional
+        Extra IPOPT options (``ipopt.`` prefix optional).
+    """
+
+    def __init__(self, problem: PeriodicProblem, method: Collocation = PERIODIC_METHOD,
+                 ipopt_options: dict | None = None) -> None:
+        self.problem, self.method = problem, method
+        self.h = problem.duration / method.intervals
+        self.layout = Layout(method.intervals, method.degree, 2)
+        self.speed_scale = max(problem.pull_speed, problem.let_speed)
+        # the objective in units of the largest possible change of r: order one
+        travel = problem.stroke if math.isfinite(problem.stroke) else (
+            (problem.pull_speed + problem.let_speed) * problem.duration)
+        self.objective_scale = 1.0 / max(travel, problem.descent, np.finfo(float).tiny)
+        self._build(ipopt_options or {})
+
+    def _build(self, ipopt_options: dict) -> None:
+        lay, n, d = self.layout, self.method.intervals, self.method.degree
+        w = ca.MX.sym("w", lay.size)
+        blocks = ca.reshape(w[: n * lay.block], lay.block, n)
+        x, xc, u_split = blocks[:NX, :], blocks[NX: NX * (1 + d), :], blocks[NX * (1 + d):, :]
+        step = _interval_function(self.method, self.h, self.speed_scale).map(n)
+        out = step(x0=x, xc=xc, u=u_split[0, :] - u_split[1, :])
+        x_next = ca.horzcat(x[:, 1:], w[-NX:])
+        constraints = [ca.vec(out["residual"]), ca.vec(x_next - out["x_end"])]
+        if math.isfinite(self.problem.stroke):  # stroke, in units of the budget
+            constraints.append(self.h * self.speed_scale / self.problem.stroke
+                               * ca.sum2(ca.sum1(u_split)))
+        gain = angular_energy(w[-3], w[-2], w[-1], 1.0) / self.problem.initial_energy
+        options = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
+                   "ipopt.tol": 1e-10, "ipopt.constr_viol_tol": 1e-10,
+                   "ipopt.max_iter": 500, "ipopt.mu_init": 1e-3}
+        options.update({k if k.startswith("ipopt.") or k == "print_time" else f"ipopt.{k}": v
+                        for k, v in ipopt_options.items()})
+        nlp = {"x": w, "f": -(gain - 1.0) * self.objective_scale,
+               "g": ca.vertcat(*constraints)}
+        self.solver = ca.nlpsol("periodic_swing", "ipopt", nlp, options)
+        self._gain = ca.Function("gain", [w], [gain], ["w"], ["gain"])
+        self._bounds()
+
+    def _bounds(self) -> None:
+        n, d, p = self.method.intervals, self.method.degree, self.problem
+        T = p.duration
+        r_low, r_high = 1.0 - p.pull_speed * T, 1.0 + p.let_speed * T  # reachable lengths
+        state_low, state_high = np.array([-np.inf, -np.inf, r_low]), np.array([np.inf,
+                                                                                np.inf, r_high])
+        u_high = np.array([p.let_speed, p.pull_speed]) / self.speed_scale
+        block_low = np.concatenate([np.tile(state_low, 1 + d), np.zeros(2)])
+        block_high = np.concatenate([np.tile(state_high, 1 + d), u_high])
+        end_r = 1.0 + p.descent
+        lbw = np.concatenate([np.tile(block_low, n), [-np.inf, -np.inf, end_r]])
+        ubw = np.concatenate([np.tile(block_high, n), [np.inf, np.inf, end_r]])
+        lbw[:NX] = ubw[:NX] = p.initial_state
+        n_g = NX * d * n + NX * n
+        lbg, ubg = np.zeros(n_g), np.zeros(n_g)
+        if math.isfinite(p.stroke):
+            lbg, ubg = np.append(lbg, 0.0), np.append(ubg, 1.0)
+        self.bounds = {"lbx": lbw, "ubx": ubw, "lbg": lbg, "ubg": ubg}
+
+    @property
+    def mesh(self) -> np.ndarray:
+        """Mesh times t_0..t_N (units of sqrt(r/g))."""
+        return np.linspace(0.0, self.problem.duration, self.method.intervals + 1)
+
+    def guess(self, u: np.ndarray, substeps: int = 4) -> np.ndarray:
+        """Decision vector of the trajectory that the piecewise-constant ``u`` produces
+        (classical RK4 with ``substeps`` steps per interval, sampled at the collocation
+        points)."""
+        p, lay, h = self.problem, self.layout, self.h
+        u = np.clip(np.asarray(u, dtype=float), -p.pull_speed, p.let_speed)
+        tau, _, _ = collocation_coefficients(self.method.degree, self.method.scheme)
+        x = np.zeros((NX, self.method.intervals + 1))
+        xc = np.zeros((NX, self.method.degree, self.method.intervals))
+        x[:, 0] = p.initial_state
+        for k, speed in enumerate(u):
+            for j, point in enumerate(tau[1:]):
+                xc[:, j, k] = _rk4(x[:, k], speed, point * h, max(1, round(point * substeps)))
+            x[:, k + 1] = _rk4(x[:, k], speed, h, substeps)
+        u_split = np.vstack([np.maximum(u, 0.0), np.maximum(-u, 0.0)]) / self.speed_scale
+        return lay.pack(x, xc, u_split)
+
+    def solve(self, w0: np.ndarray) -> dict:
+        """Run IPOPT from ``w0``: the raw solution, the NLP's gain and IPOPT's statistics."""
+        sol = self.solver(x0=w0, **self.bounds)
+        stats = self.solver.stats()
+        w = np.asarray(sol["x"]).ravel()
+        return {"w": w, "gain": float(self._gain(w=w)["gain"]),
+                "success": bool(stats["success"]), "status": str(stats["return_status"]),
+                "iterations": int(stats.get("iter_count", -1))}
+
+    def unpack(self, w: np.ndarray) -> dict[str, np.ndarray]:
+        """Named arrays: x (3, N+1), u (N,) in units of sqrt(g r)."""
+        values = self.layout.unpack(w)
+        return {"x": values["x"], "u": self.speed_scale * values["u"]}
+
+
+def _rk4(x: np.ndarray, u: float, span: float, substeps: int) -> np.ndarray:
+    dt = span / substeps
+    for _ in range(substeps):
+        k1 = np.array(rhs_scalar(x, u, 1.0))
+        k2 = np.array(rhs_scalar(x + 0.5 * dt * k1, u, 1.0))
+        k3 = np.array(rhs_scalar(x + 0.5 * dt * k2, u, 1.0))
+        k4 = np.array(rhs_scalar(x + dt * k3, u, 1.0))
+        x = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return x
+
+
+# ---------------------------------------------------------------------------- guesses
+def _on_mesh(mesh: np.ndarray, t_grid: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """Average a piecewise-constant control (``u`` on ``t_grid``) over each mesh interval:
+    the same net travel, no more stroke, within the same speed bounds."""
+    cumulative = np.concatenate([[0.0], np.cumsum(np.diff(t_grid) * u)])
+    travel = np.interp(mesh, t_grid, cumulative)
+    return np.diff(travel) / np.diff(mesh)
+
+
+def heuristic_control(problem: PeriodicProblem, mesh: np.ndarray, p_pull: float = 0.05,
+                      p_let: float = 0.95, impulse_fraction: float | None = None) -> np.ndarray:
+    """The scaled heuristic (:func:`models.slowflow.heuristic_swing_control`) averaged onto
+    ``mesh``; with ``impulse_fraction`` from the problem's own pull bound by default."""
+    fraction = (problem.descent / (problem.pull_speed * problem.duration)
+                if impulse_fraction is None else impulse_fraction)
+    t_grid, u = heuristic_swing_control(problem.amplitude, problem.descent, p_pull, p_let,
+                                        fraction)
+    return _on_mesh(mesh, t_grid, u)
+
+
+def centred_arcs_control(problem: PeriodicProblem, mesh: np.ndarray) -> np.ndarray:
+    """Bang-off-bang at the speed bounds: a pull-in arc centred on each bottom, a let-out
+    arc centred on each extreme, with the budget split as the small-descent optimum splits
+    it (pull travel ``(S - descent)/2``, let ``(S + descent)/2``), on ``mesh``."""
+    p, T = problem, problem.duration
+    quarter = T / 4.0
+    stroke = p.stroke if math.isfinite(p.stroke) else (p.pull_speed + p.let_speed) * quarter
+    pull_travel, let_travel = 0.5 * (stroke - p.descent), 0.5 * (stroke + p.descent)
+    half_pull = min(pull_travel / (4.0 * p.pull_speed), quarter) if p.pull_speed > 0 else 0.0
+    half_let = min(let_travel / (4.0 * p.let_speed), quarter)
+    arcs = [(c - half_pull, c + half_pull, -p.pull_speed) for c in (quarter, 3 * quarter)]
+    arcs += [(c - half_let, c + half_let, p.let_speed) for c in (0.0, 2 * quarter, T)]
+    edges = np.unique(np.clip([0.0, T, *[a for arc in arcs for a in arc[:2]]], 0.0, T))
+    mids = 0.5 * (edges[:-1] + edges[1:])
+    u = np.array([sum(v for a, b, v in arcs if a <= m < b) for m in mids])
+    return _on_mesh(mesh, edges, u)
+
+
+# ------------------------------------------------------------------------------ solve
+def _arcs(problem: PeriodicProblem, mesh: np.ndarray, u: np.ndarray) -> dict[str, float]:
+    """Half-widths (at the speed bound) and centre offsets of the pull-in arcs around the
+    bottoms and the let-out arcs around the extremes, fractions of the quarter."""
+    quarter = problem.duration / 4.0
+    mid, travel = 0.5 * (mesh[:-1] + mesh[1:]), np.diff(mesh) * np.abs(u)
+    bottom = np.where(mid < 2 * quarter, quarter, 3 * quarter)
+    extreme = 2 * quarter * np.round(mid / (2 * quarter))
+    out = {}
+    for name, mask, centre, bound in (("pull", u < 0, bottom, problem.pull_speed),
+                                      ("let", u > 0, extreme, problem.let_speed)):
+        total = float(np.sum(travel[mask]))
+        offset = float(np.sum(travel[mask] * (mid - centre)[mask]) / total) if total else 0.0
+        out[f"{name}_width"] = total / (4.0 * bound * quarter) if bound > 0 else 0.0
+        out[f"{name}_offset"] = offset / quarter
+    return out
+
+
+def solve_periodic(problem: PeriodicProblem, method: Collocation = PERIODIC_METHOD, *,
+                   guesses: dict[str, np.ndarray] | None = None,
+                   ipopt_options: dict | None = None) -> PeriodicResult:
+    """Solve one swing from the centred-arcs guess (and any given), keep the best converged
+    run, and re-simulate it with the reference integrator.
+
+    Parameters
+    ----------
+    problem : PeriodicProblem
+    method : Collocation
+        Transcription (default :data:`PERIODIC_METHOD`).
+    guesses : dict of str to ndarray, optional
+        Extra cable-speed guesses on the mesh, shape (N,), units of sqrt(g r) (e.g.
+        :func:`heuristic_control`).
+    ipopt_options : dict, optional
+
+    Returns
+    -------
+    PeriodicResult
+        ``success`` is False when no start converged or the re-simulation disagrees; the
+        arrays then hold the last run, re-simulated all the same.
+    """
+    started = time.perf_counter()
+    tr = PeriodicTranscription(problem, method, ipopt_options)
+    starts = {"centred arcs": centred_arcs_control(problem, tr.mesh), **(guesses or {})}
+    runs = [tr.solve(tr.guess(u)) for u in starts.values()]
+    converged = [run for run in runs if run["success"]]
+    final = max(converged, key=lambda run: run["gain"]) if converged else runs[-1]
+    values = tr.unpack(final["w"])
+    x, u = values["x"], values["u"]
+    traj = simulate_piecewise_constant(tr.mesh, u, problem.initial_state, g=1.0, rtol=1e-11,
+                                       samples_per_interval=4)
+    resimulated = float(angular_energy(traj.theta[-1], traj.omega[-1], traj.r[-1], 1.0)
+                        / problem.initial_energy)
+    gap = abs(final["gain"] - resimulated) / abs(resimulated)
+    pull_phase, let_phase = arc_phases(quarter_phase(traj.t, traj.theta, traj.t_bottom),
+                                       traj.u)
+    success = final["success"] and traj.success and gap <= GAIN_TOLERANCE
+    if not final["success"]:
+        message = f"IPOPT did not converge from any of {len(runs)} starts ({final['status']})"
+    elif gap > GAIN_TOLERANCE:
+        message = f"not verified: re-simulated gain {resimulated:.10g} vs NLP {final['gain']:.10g}"
+    else:
+        message = (f"best of {len(runs)} starts; re-simulated gain matches to {gap:.1e} "
+                   f"(increment {final['gain'] - 1:.4e})")
+    return PeriodicResult(
+        success=success, status=final["status"], message=message, problem=problem,
+        method=method, t=tr.mesh, theta=x[0], omega=x[1], r=x[2], u=u, gain=final["gain"],
+        resimulated_gain=resimulated, stroke_used=float(np.sum(tr.h * np.abs(u))),
+        **_arcs(problem, tr.mesh, u), pull_phase=pull_phase, let_phase=let_phase,
+        iterations=sum(run["iterations"] for run in runs),
+        solve_time_s=time.perf_counter() - started,
+    )
+
+
+# ------------------------------------------------------------------------------ table
+@dataclass(frozen=True)
+class PeriodicTable:
+    """The periodic OCP over a grid of amplitudes and descents per swing.
+
+    Attributes
+    ----------
+    amplitudes : ndarray, shape (nA,)
+        rad.
+    descents : ndarray, shape (nD,)
+        Units of r.
+    results : tuple of PeriodicResult
+        Row-major (amplitude slowest).
+    impulse_fraction : float
+        The heuristic's impulse fraction that set the bounds and budget of every cell.
+    wall_s : float
+        Wall time of the whole table, s.
+    """
+
+    amplitudes: np.ndarray
+    descents: np.ndarray
+    results: tuple[PeriodicResult, ...]
+    impulse_fraction: float
+    wall_s: float
+
+    @property
+    def success(self) -> bool:
+        """Every cell converged and was verified."""
+        return all(res.success for res in self.results)
+
+    def _grid(self, name: str) -> np.ndarray:
+        values = np.array([getattr(res, name) for res in self.results], dtype=float)
+        return values.reshape(self.amplitudes.size, self.descents.size)
+
+    def gain_table(self) -> GainTable:
+        """The re-simulated per-swing gains as a :class:`models.slowflow.GainTable`."""
+        return GainTable(self.amplitudes, self.descents, self._grid("resimulated_gain"),
+                         "optimal")
+
+    def arc_table(self) -> ArcTable:
+        """The optimal arcs as a :class:`models.poe.ArcTable` for the direct simulation."""
+        return ArcTable(self.amplitudes, self.descents, self._grid("pull_width"),
+                        self._grid("let_width"), self._grid("pull_offset"),
+                        self._grid("let_offset"))
+
+    def records(self) -> list[dict]:
+        """One dict per cell: the grid point, solver status and what the optimum does."""
+        keys = ("success", "status", "gain", "resimulated_gain", "gain_error", "stroke_used",
+                "pull_width", "let_width", "pull_offset", "let_offset", "pull_phase",
+                "let_phase", "iterations", "solve_time_s")
+        return [{"amplitude": res.problem.amplitude, "descent": res.problem.descent,
+                 **{key: getattr(res, key) for key in keys}} for res in self.results]
+
+
+def periodic_table(amplitudes, descents, impulse_fraction: float,
+                   method: Collocation = PERIODIC_METHOD, *, progress: bool = False,
+                   ipopt_options: dict | None = None) -> PeriodicTable:
+    """Solve the periodic OCP on the heuristic's terms at every (amplitude, descent).
+
+    Parameters
+    ----------
+    amplitudes, descents : array_like, 1-D, increasing
+        rad; units of r per swing.
+    impulse_fraction : float
+        Sets the bounds and budget (:meth:`PeriodicProblem.heuristic_terms`).
+    method : Collocation
+    progress : bool
+        Progress bar over the cells.
+    """
+    amps = np.asarray(amplitudes, dtype=float)
+    descs = np.asarray(descents, dtype=float)
+    for name, grid in (("amplitudes", amps), ("descents", descs)):
+        if grid.ndim != 1 or grid.size < 2 or not np.all(np.diff(grid) > 0):
+            raise InputError(f"{name} must be an increasing 1-D grid of >= 2 values, "
+                             f"got {grid.tolist()!r}")
+    started = time.perf_counter()
+    cells = [(a, d) for a in amps for d in descs]
+    results = tuple(
+        solve_periodic(PeriodicProblem.heuristic_terms(a, d, impulse_fraction), method,
+                       ipopt_options=ipopt_options)
+        for a, d in tqdm(cells, desc="periodic OCP", disable=not progress, leave=False))
+    return PeriodicTable(amps, descs, results, float(impulse_fraction),
+                         time.perf_counter() - started)
