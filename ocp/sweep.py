@@ -46,10 +46,12 @@ from typing import Any, Protocol
 import pandas as pd
 from tqdm.auto import tqdm
 
+import ocp.solve
 from models.checks import InputError, check_int_range
 from ocp.cache import case_key, code_version, load_case, store_case
 from ocp.io import write_csv
 from ocp.problem import Collocation, Problem, config_from_dict, config_to_dict, with_override
+from ocp.result import SolveWarning
 
 __all__ = [
     "Case",
@@ -60,6 +62,8 @@ __all__ = [
     "parse_vary",
     "expand_cases",
     "solve_case",
+    "check_worker_code",
+    "checked_call",
     "case_row",
     "sweep_tables",
     "run_sweep",
@@ -238,15 +242,13 @@ def _error_summary(status: str, message: str) -> dict:
             "solve_time_s": nan, "exception": f"{status}: {message}"}
 
 
-def solve_case(config: dict, version: str | None = None) -> dict:
+def solve_case(config: dict) -> dict:
     """Solve one case; never raises for a failed solve (run on a worker).
 
     Parameters
     ----------
     config : dict
         A full, valid configuration.
-    version : str, optional
-        The code version the sweep expects; a worker running other code refuses the case.
 
     Returns
     -------
@@ -255,19 +257,33 @@ def solve_case(config: dict, version: str | None = None) -> dict:
         raised, the exception's type as ``status``, its text as ``message``, NaN numbers
         and an ``exception`` entry (such summaries are not cached).
     """
-    from ocp.result import SolveWarning
-    from ocp.solve import solve  # the worker's imports, not the driver's
-
-    if version is not None and code_version() != version:
-        return _error_summary("CodeVersionMismatch", "the worker runs other code than the "
-                              "sweep (a different checkout of models/ or ocp/)")
     try:
         problem, method = config_from_dict(config)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", SolveWarning)  # the failure is in the summary
-            return solve(problem, method).summary()
+            return ocp.solve.solve(problem, method).summary()
     except Exception as exc:  # any failure inside the solve becomes a failed row
         return _error_summary(type(exc).__name__, str(exc).replace("\n", " "))
+
+
+def check_worker_code(version: str) -> None:
+    """Raise unless the source on this worker's disk is at ``version`` (pool initializer:
+    a new worker has just imported that source, and runs it for the rest of its life)."""
+    found = code_version()
+    if found != version:
+        raise RuntimeError(f"this worker's models/ and ocp/ are at code version {found[:12]}, "
+                           f"the sweep's at {version[:12]}: the source changed as the pool "
+                           f"started; run the sweep again")
+
+
+def checked_call(func: Callable[[dict], dict], version: str, config: dict) -> dict:
+    """``func(config)`` if this worker's source is at ``version``, else an error summary
+    (for workers that may run another checkout, e.g. on a cluster)."""
+    try:
+        check_worker_code(version)
+    except RuntimeError as exc:
+        return _error_summary("CodeVersionMismatch", str(exc))
+    return func(config)
 
 
 # --- 4. backends ----------------------------------------------------------------------
@@ -276,12 +292,12 @@ def solve_case(config: dict, version: str | None = None) -> dict:
 class Backend(Protocol):
     """Where cases run. One method: call ``func`` on each item, yield as they finish.
 
-    ``in_process`` says whether ``func`` runs in this process, on the code already
-    imported; otherwise each worker checks that it runs the sweep's code version.
+    A backend whose workers are other processes makes sure they run the sweep's code
+    version (:func:`check_worker_code`); the serial one runs the code this process
+    imported.
     """
 
     name: str
-    in_process: bool
 
     def imap_unordered(self, func: Callable[[Any], dict],
                        items: Sequence) -> Iterator[tuple[int, dict]]:
@@ -299,14 +315,14 @@ def _outcome(future) -> dict:
     try:
         return future.result()
     except Exception as exc:  # a dead worker, a pickling error, a cancelled task
-        return _error_summary(f"worker failed: {type(exc).__name__}", str(exc))
+        return _error_summary(f"worker failed: {type(exc).__name__}",
+                              f"{exc} (a worker died or failed to start; see its log)")
 
 
 class SerialBackend:
     """Every case in this process, one after the other (``--workers 1``)."""
 
     name = "serial"
-    in_process = True
 
     def imap_unordered(self, func, items):
         """See :class:`Backend`."""
@@ -322,20 +338,28 @@ class PoolBackend:
     """A local process pool (:class:`concurrent.futures.ProcessPoolExecutor`, spawned
     workers: no state inherited from the driver).
 
+    Each worker imports the code once, as it starts, and checks it is at ``version``
+    (:func:`check_worker_code`); if not, the pool breaks and every case it had not done is
+    a failed row (not cached). Later edits of the source do not reach running workers.
+
     Attributes
     ----------
     workers : int
         Most processes; no more are started than there are cases.
+    version : str
+        The sweep's code version (:func:`ocp.cache.code_version`).
     """
 
     workers: int
+    version: str
     name = "process pool"
-    in_process = False
 
     def imap_unordered(self, func, items):
         """See :class:`Backend`."""
         context = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(min(self.workers, len(items)), mp_context=context) as pool:
+        with ProcessPoolExecutor(min(self.workers, len(items)), mp_context=context,
+                                 initializer=check_worker_code,
+                                 initargs=(self.version,)) as pool:
             futures = {pool.submit(func, item): index for index, item in enumerate(items)}
             try:
                 for future in as_completed(futures):
@@ -351,14 +375,16 @@ class PoolBackend:
 class DaskBackend:
     """A Dask cluster (``dask.distributed``), reached at a scheduler address.
 
-    The workers need this project installed, at the same code version: a worker running
-    other code refuses its cases (:func:`solve_case`).
+    The workers need this project installed at the sweep's code version: before each
+    case a worker checks the source on its disk (:func:`checked_call`) and refuses the
+    case if it differs (a failed row, not cached). A long-lived worker keeps the code it
+    imported first: restart the cluster's workers after changing the code.
     """
 
     name = "dask"
-    in_process = False
 
-    def __init__(self, address: str, timeout_s: float = 10.0) -> None:
+    def __init__(self, address: str, version: str, timeout_s: float = 10.0) -> None:
+        self.version = version
         try:
             from distributed import Client
         except ImportError:
@@ -373,7 +399,8 @@ class DaskBackend:
         """See :class:`Backend`."""
         from distributed import as_completed as dask_completed
 
-        futures = self.client.map(func, list(items), pure=False)
+        work = functools.partial(checked_call, func, self.version)
+        futures = self.client.map(work, list(items), pure=False)
         index = {future.key: i for i, future in enumerate(futures)}
         try:
             for future in dask_completed(futures):
@@ -482,12 +509,11 @@ def run_sweep(cases: Sequence[Case], out: str | Path, backend: Backend, version:
              len(pending), backend.name)
     tables = _Tables(Path(out), cases, interval_s)
     tables.write(summaries, cached, force=True)
-    work = functools.partial(solve_case, version=None if backend.in_process else version)
     with tqdm(total=len(cases), initial=len(summaries), desc="sweep",
               disable=not progress) as bar:
         if pending:
-            for index, summary in backend.imap_unordered(work, [cases[i].config
-                                                                for i in pending]):
+            for index, summary in backend.imap_unordered(solve_case, [cases[i].config
+                                                                      for i in pending]):
                 _finish(cases[pending[index]], summary, folder, version)
                 summaries[pending[index]], cached[pending[index]] = summary, False
                 tables.write(summaries, cached)
@@ -510,16 +536,30 @@ def default_workers(cases: int) -> int:
     return max(1, min(cases, os.cpu_count() or 1))
 
 
-def make_backend(scheduler: str | None, workers: int | None, cases: int) -> Backend:
-    """The backend the command line asks for (see ``run_ocp.py sweep --help``)."""
+def make_backend(scheduler: str | None, workers: int | None, cases: int,
+                 version: str) -> Backend:
+    """The backend the command line asks for (see ``run_ocp.py sweep --help``).
+
+    Parameters
+    ----------
+    scheduler : str or None
+        Dask scheduler address (``--scheduler``); None for a local backend.
+    workers : int or None
+        ``--workers``: 1 runs serially in this process; None gives
+        :func:`default_workers`.
+    cases : int
+        Number of cases in the sweep.
+    version : str
+        The sweep's code version, which workers in other processes must run.
+    """
     if scheduler is not None:
         if workers is not None:
             raise InputError("--workers applies to the local pool; with --scheduler the "
                              "cluster's workers run the cases")
-        return DaskBackend(scheduler)
+        return DaskBackend(scheduler, version)
     workers = default_workers(cases) if workers is None else workers
     check_int_range("--workers", workers, 1)
-    return SerialBackend() if workers == 1 else PoolBackend(workers)
+    return SerialBackend() if workers == 1 else PoolBackend(workers, version)
 
 
 def sweep_record(base: dict, varies: Iterable[tuple[str, Sequence]], version: str) -> dict:

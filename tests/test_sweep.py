@@ -222,7 +222,7 @@ def test_an_invalid_case_is_refused_before_any_solve(solves):
 def test_without_dask_the_scheduler_option_says_what_to_install(monkeypatch):
     monkeypatch.setitem(sys.modules, "distributed", None)  # import distributed fails
     with pytest.raises(InputError, match=r"--scheduler needs dask.distributed.*poe-ocp\[dask\]"):
-        sweep.make_backend("tcp://127.0.0.1:9", None, 2)
+        sweep.make_backend("tcp://127.0.0.1:9", None, 2, "v")
 
 
 # --- running, failing, caching ------------------------------------------------------------
@@ -335,8 +335,9 @@ def _rows(out: Path) -> int:
 # --- same configuration, same numbers -------------------------------------------------
 
 
-def _while_the_code_holds_still(attempt, tmp_path: Path, tries: int = 3) -> Path:
-    """Run ``attempt(folder)`` until the source did not change while it ran.
+def _while_the_code_holds_still(attempt, tmp_path: Path, tries: int = 3) -> tuple:
+    """Run ``attempt(folder)`` until the source did not change while it ran; return the
+    folder and what ``attempt`` returned.
 
     Workers in other processes import the code afresh and refuse to run code other than
     the sweep's; others editing this checkout mid-test must not fail the test.
@@ -344,18 +345,19 @@ def _while_the_code_holds_still(attempt, tmp_path: Path, tries: int = 3) -> Path
     for n in range(tries):
         before = code_version()
         folder = tmp_path / f"attempt{n}"
-        attempt(folder)
+        outcome = attempt(folder)
         if code_version() == before:
-            return folder
+            return folder, outcome
     pytest.fail(f"the source changed during each of {tries} attempts")
 
 
 def test_serial_and_pool_runs_give_identical_files(tiny_toml, tmp_path):
     def attempt(folder):
-        assert _sweep(tiny_toml, folder / "serial", "--workers", "1") == 0
-        assert _sweep(tiny_toml, folder / "pool", "--workers", "2") == 0
+        return (_sweep(tiny_toml, folder / "serial", "--workers", "1"),
+                _sweep(tiny_toml, folder / "pool", "--workers", "2"))
 
-    folder = _while_the_code_holds_still(attempt, tmp_path)
+    folder, statuses = _while_the_code_holds_still(attempt, tmp_path)
+    assert statuses == (0, 0)
     for name in ("sweep.csv", "sweep_config.json"):
         assert (folder / "serial" / name).read_bytes() == (folder / "pool" / name).read_bytes()
     assert _snapshot_bytes(folder / "serial" / "cases") == _snapshot_bytes(folder / "pool"
@@ -376,15 +378,45 @@ def test_dask_gives_the_same_numbers_as_the_local_pool(tiny_toml, tmp_path):
     distributed = pytest.importorskip("distributed")
 
     def attempt(folder):
-        assert _sweep(tiny_toml, folder / "pool", "--workers", "2") == 0
+        pool = _sweep(tiny_toml, folder / "pool", "--workers", "2")
         with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
                                       dashboard_address=None) as cluster:
-            assert _sweep(tiny_toml, folder / "dask", "--scheduler",
-                          cluster.scheduler_address) == 0
+            return pool, _sweep(tiny_toml, folder / "dask", "--scheduler",
+                                cluster.scheduler_address)
 
-    folder = _while_the_code_holds_still(attempt, tmp_path)
+    folder, statuses = _while_the_code_holds_still(attempt, tmp_path)
+    assert statuses == (0, 0)
     assert (folder / "dask" / "sweep.csv").read_bytes() == (folder / "pool" / "sweep.csv"
                                                             ).read_bytes()
+
+
+def _tiny_cases(version: str) -> list:
+    base = config_to_dict(*config_from_dict(TINY))
+    return sweep.expand_cases(base, [("limits.stroke", (1.0, 2.0))], version)
+
+
+def test_pool_workers_at_other_code_give_failed_rows_and_cache_nothing(tmp_path):
+    cases = _tiny_cases("not this code")
+    results, _ = sweep.run_sweep(cases, tmp_path, sweep.PoolBackend(2, "not this code"),
+                                 "not this code")
+    assert not results.success.any()
+    assert results.status.str.startswith("worker failed").all()
+    assert not list((tmp_path / "cases").glob("*.json"))
+
+
+def test_dask_workers_at_other_code_refuse_their_cases(tmp_path):
+    distributed = pytest.importorskip("distributed")
+    cases = _tiny_cases("not this code")
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
+                                  dashboard_address=None) as cluster:
+        backend = sweep.DaskBackend(cluster.scheduler_address, "not this code")
+        try:
+            results, _ = sweep.run_sweep(cases, tmp_path, backend, "not this code")
+        finally:
+            backend.close()
+    assert (results.status == "CodeVersionMismatch").all()
+    assert results.message.str.contains("the sweep's at not this co").all()
+    assert not list((tmp_path / "cases").glob("*.json"))
 
 
 # --- figures ------------------------------------------------------------------------------

@@ -67,7 +67,7 @@ def run(args: argparse.Namespace) -> int:
     version = code_version()
     varies = [parse_vary(spec, base) for spec in args.vary]
     cases = expand_cases(base, varies, version)
-    backend = make_backend(args.scheduler, args.workers, len(cases))
+    backend = make_backend(args.scheduler, args.workers, len(cases), version)
     try:
         out = prepare_out_dir(args.out)
         write_json(out / "sweep_config.json", sweep_record(base, varies, version))
