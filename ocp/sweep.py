@@ -14,7 +14,9 @@ The engine is a fixed sequence of small steps:
    and the code version;
 4. *run* the rest on a backend (:class:`SerialBackend`, :class:`PoolBackend`,
    :class:`DaskBackend`: one method, ``imap_unordered``), storing each case as it
-   finishes and rewriting the tables as cases complete (:func:`run_sweep`).
+   finishes and rewriting the tables as cases complete (:func:`run_sweep`). Workers in
+   other processes must run the sweep's code version, or their cases fail
+   (:func:`check_worker_code`): a result is never cached under code it did not come from.
 
 A case whose solve fails (IPOPT did not converge, the re-simulation did not verify it, or
 the solve raised) is a row with ``success`` False and the sweep goes on. Failed solves are
@@ -55,6 +57,7 @@ from ocp.result import SolveWarning
 
 __all__ = [
     "Case",
+    "default_config",
     "Backend",
     "SerialBackend",
     "PoolBackend",
