@@ -59,7 +59,9 @@ def action(amplitude) -> np.ndarray:
     Landau & Lifshitz, Mechanics, §11 problem 1 and §49).
     """
     m = np.sin(0.5 * np.asarray(amplitude, dtype=float)) ** 2
-    return 16.0 * (ellipe(m) - (1.0 - m) * ellipk(m))
+    with np.errstate(invalid="ignore"):  # (1 - m) K(m) -> 0 at the separatrix m = 1
+        tail = np.where(m < 1.0, (1.0 - m) * ellipk(m), 0.0)
+    return 16.0 * (ellipe(m) - tail)
 
 
 def adiabatic_amplitude(length, start_length: float, start_amplitude: float) -> np.ndarray:
@@ -87,9 +89,8 @@ def adiabatic_amplitude(length, start_length: float, start_amplitude: float) -> 
     a0 = abs(check_angle("start_amplitude", start_amplitude))
     lengths = np.atleast_1d(np.asarray(length, dtype=float))
     target = action(a0) * (start_length / lengths) ** 1.5
-    highest = math.pi - 1e-6  # keeps m = sin^2(A/2) below 1 in double precision
-    top = float(action(highest))
-    out = np.array([brentq(lambda a, j=j: float(action(a)) - j, 0.0, highest, xtol=1e-15)
+    top = float(action(math.pi))  # the separatrix: 16
+    out = np.array([brentq(lambda a, j=j: float(action(a)) - j, 0.0, math.pi, xtol=1e-15)
                     if 0 < j < top else math.nan for j in target])
     return out if np.ndim(length) else out[0]
 

@@ -1,0 +1,124 @@
+"""Poe's full-scale descent, shortened: the direct simulation against the slow flow, the
+adiabatic law, the over-the-top rule, and the ``poe`` command."""
+
+import json
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from models.checks import InputError
+from models.poe import FORCINGS, PoeScenario, simulate_poe
+from models.slowflow import (
+    action,
+    adiabatic_amplitude,
+    power_law_amplitude,
+    slow_flow,
+    uniform_exponent,
+)
+from ocp.cli import main
+from ocp.poe import agreement, run_poe
+
+SHORT = PoeScenario(start_length=1.0, end_length=2.0, days=3.0 / 24.0, theta0=0.05)
+SMALL_TABLE = {"amplitudes": (0.02, 0.15, 0.3), "n_descents": 2}
+
+
+@pytest.fixture(scope="module")
+def short_study():
+    """1 m -> 2 m over 3 h (2.6 times the full-scale rate), 1.1e7 RK4 steps per forcing."""
+    return run_poe(SHORT, **SMALL_TABLE)
+
+
+@pytest.mark.parametrize("forcing", FORCINGS)
+def test_slow_flow_predicts_the_direct_simulation_to_2_percent(short_study, forcing):
+    run, flow = short_study.runs[forcing], short_study.flows[forcing]
+    assert run.success and flow.success and math.isnan(run.t_over)
+    assert run.r[-1] == pytest.approx(SHORT.end_length, rel=2e-3)  # the whole descent
+    assert run.t.size > 8000  # every turning point was kept
+    assert agreement(run, flow) < 0.02
+    assert flow.amplitude_end == pytest.approx(run.amplitude_end, rel=0.02)
+
+
+def test_pumping_forcings_grow_and_the_optimum_wins(short_study):
+    end = {name: run.amplitude_end for name, run in short_study.runs.items()}
+    assert end["uniform"] < SHORT.theta0 < end["heuristic"] < end["optimal"]
+
+
+def test_uniform_lengthening_follows_the_adiabatic_law(short_study):
+    run = short_study.runs["uniform"]
+    law = power_law_amplitude(run.r, SHORT.start_length, SHORT.theta0)
+    assert np.max(np.abs(run.amplitude / law - 1)) < 0.01
+    # the exact invariant r^(3/2) j(A) (Landau-Lifshitz §49), tighter
+    exact = adiabatic_amplitude(run.r, SHORT.start_length, SHORT.theta0)
+    assert np.max(np.abs(run.amplitude / exact - 1)) < 1e-4
+
+
+def test_action_and_uniform_exponent_limits():
+    assert action(1e-3) == pytest.approx(math.pi * 1e-6, rel=1e-6)  # j = pi A^2
+    assert action(math.pi - 1e-9) == pytest.approx(16.0, rel=1e-6)  # the separatrix
+    assert uniform_exponent(1e-3) == pytest.approx(-1.5, rel=1e-6)
+    flow = slow_flow(uniform_exponent, 1.0, 10.0, 4e-5, 1.0)
+    assert flow.amplitude_end == pytest.approx(adiabatic_amplitude(10.0, 1.0, 1.0), rel=1e-6)
+
+
+def test_over_the_top_is_recorded_and_stops_the_run():
+    scenario = PoeScenario(start_length=1.0, end_length=2.0, days=1.0 / 24.0, theta0=1.0)
+    flows = run_poe(scenario, amplitudes=(0.5, 1.5, 2.5, 3.0), n_descents=2).flows
+    runs, _ = simulate_poe(scenario, ("uniform", "heuristic"))
+    over = runs["heuristic"]
+    assert over.success and math.isfinite(over.t_over)
+    assert over.t[-1] <= over.t_over < scenario.duration and over.r_over < 2.0
+    assert over.steps == pytest.approx(over.t_over / scenario.dt, abs=1)
+    assert math.isnan(runs["uniform"].t_over) and runs["uniform"].r_end == pytest.approx(2.0)
+    # the slow flow reaches the separatrix close to where the direct run does
+    assert flows["heuristic"].r_over == pytest.approx(over.r_over, rel=0.02)
+
+
+@pytest.mark.parametrize("argv, named", [
+    (["--start-length", "-1"], "--start-length must be positive, got -1.0"),
+    (["--end-length", "1"], "--end-length must exceed --start-length = 1.0 m, got 1.0"),
+    (["--end-length", "0.5"], "--end-length must exceed --start-length = 1.0 m, got 0.5"),
+    (["--theta", "4"], "--theta must lie in (-pi, pi] rad, got 4.0"),
+    (["--theta", "-3.1416"], "--theta must lie in (-pi, pi] rad, got -3.1416"),
+    (["--theta", "nan"], "--theta must be a finite number, got nan"),
+    (["--theta", "0"], "--theta must not be 0"),
+    (["--days", "nan"], "--days must be a number, got nan"),
+    (["--days", "0"], "--days must be positive, got 0.0"),
+    (["--dt", "0.5"], "--dt must be at most"),
+])
+def test_bad_input_is_one_line_and_exit_2(argv, named, tmp_path, capsys):
+    status = main(["poe", "--quiet", "--out", str(tmp_path / "out"), *argv])
+    err = capsys.readouterr().err
+    assert status == 2
+    assert err.count("\n") == 1 and named in err and "Traceback" not in err
+    assert not (tmp_path / "out").exists()  # refused before any work
+
+
+def test_scenario_refuses_bad_values():
+    with pytest.raises(InputError, match="end_length must exceed start_length"):
+        PoeScenario(start_length=2.0, end_length=2.0)
+
+
+def test_quick_command_writes_the_files(tmp_path):
+    out = tmp_path / "poe"
+    argv = ["poe", "--quiet", "--out", str(out), "--end-length", "1.2", "--days", "0.02",
+            "--descents", "2", "--rows", "50"]
+    assert main(argv) == 0
+    direct = pd.read_csv(out / "poe_direct.csv")
+    assert list(direct.columns) == ["forcing", "t", "r", "amplitude"]
+    assert set(direct["forcing"]) == set(FORCINGS)
+    assert direct.groupby("forcing").size().max() <= 51
+    assert direct["r"].max() == pytest.approx(1.2, rel=1e-3) and direct["t"].min() == 0
+    slow = pd.read_csv(out / "poe_slowflow.csv")
+    assert list(slow.columns) == ["forcing", "t", "r", "amplitude"]
+    assert set(slow["forcing"]) == {*FORCINGS, "adiabatic", "power_law"}
+    summary = json.loads((out / "poe_summary.json").read_text())
+    assert summary["success"] and summary["initial_state"]["theta_rad"] == 0.05
+    assert set(summary["answers"]) == set(FORCINGS)
+    assert all(cell["status"] == "Solve_Succeeded" for cell in summary["periodic_ocp"])
+    assert summary["rates"]["mean_lengthening_m_per_s"] == pytest.approx(0.2 / 1728.0)
+    assert {"direct_s", "slowflow_s", "periodic_table_s", "total_s"} <= set(
+        summary["timings_s"])
+    for name in ("poe_descent", "poe_periodic"):
+        assert (out / f"{name}.png").stat().st_size > 10_000
