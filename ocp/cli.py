@@ -47,12 +47,15 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+_TOP_LEVEL_FLAGS = ("--quiet",)
+
+
 def _with_default_command(argv: list[str]) -> list[str]:
     """No subcommand named (``run_ocp.py``, ``run_ocp.py --out DIR``): the whole study."""
-    if any(word in ("-h", "--help") for word in argv[:1]):
+    rest = [word for word in argv if word not in _TOP_LEVEL_FLAGS]
+    if argv[:1] in (["-h"], ["--help"]) or (rest and rest[0] in SUBCOMMANDS):
         return argv
-    words = [word for word in argv if not word.startswith("-")]
-    return argv if words and words[0] in SUBCOMMANDS else ["all", *argv]
+    return ["all", *argv]
 
 
 def main(argv: list[str] | None = None) -> int:

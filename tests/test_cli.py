@@ -36,6 +36,8 @@ def test_no_subcommand_runs_the_whole_study():
     assert _with_default_command([]) == ["all"]
     assert _with_default_command(["--out", "x"]) == ["all", "--out", "x"]
     assert _with_default_command(["--quiet", "paper"]) == ["--quiet", "paper"]
+    # an option's value that names a subcommand is not the subcommand
+    assert _with_default_command(["--skip", "poe"]) == ["all", "--skip", "poe"]
 
 
 def test_help_exits_zero(capsys):
