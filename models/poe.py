@@ -28,7 +28,15 @@ swing released at rest at ``theta0`` (0.05 rad). Three forcings share that mean 
     let-out arc around each extreme, of half-widths ``w`` and centre offsets ``c`` (fractions
     of the quarter, ``c > 0``: later than the bottom or extreme) interpolated bilinearly in
     a table over amplitude and descent per swing at every event. The part of an arc before
-    its bottom or extreme is scheduled from the predicted quarter and ends at the event.
+    its bottom or extreme (its head) is timed from the predicted quarter (the last measured
+    quarter of the same kind, upswing or downswing, as the two differ by O(descent)) to
+    end at the predicted event; the part after it (its tail) starts at the event and also
+    runs whatever the head had not yet done, so that every arc keeps its planned travel
+    whatever the prediction error.
+
+For both phase-locked laws the first quarter (a downswing from the release at rest) is
+predicted as the free quarter-period ``K(sin^2(theta0/2)) sqrt(r/g)`` (the paper's rule
+uses the small-angle value; they differ by 0.016 % at 0.05 rad).
 
 Events (bottom crossings, turning points) are located on cubic Hermite interpolants inside
 the step with the primitives of :mod:`models.fastsim`. Only the turning points are kept
