@@ -59,6 +59,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from numba import njit, prange
+from numpy.typing import ArrayLike
 from scipy.special import ellipk
 
 from models.checks import InputError, check_angle, check_positive
@@ -87,7 +88,7 @@ _SLOTS = 8
 _START, _END, _SPEED, _HEAD = 0, 1, 2, 3  # columns of an arc slot
 
 
-def free_period(amplitude, length, g: float = G):
+def free_period(amplitude: ArrayLike, length: ArrayLike, g: float = G) -> np.ndarray:
     """Period of the free pendulum, s: ``4 K(sin^2(A/2)) sqrt(r/g)``.
 
     Notes
@@ -175,7 +176,7 @@ class PoeScenario:
         """Speed of the scaled heuristic's let-out impulse (and the OCP's bound), m/s."""
         return 2.0 * self.rate / self.impulse_fraction
 
-    def descent_per_swing(self, amplitude, length):
+    def descent_per_swing(self, amplitude: ArrayLike, length: ArrayLike) -> np.ndarray:
         """Net lengthening per swing in units of the length: ``v P(A, r) / r``."""
         return self.rate * free_period(amplitude, length, self.g) / np.asarray(length)
 
@@ -233,6 +234,8 @@ class PoeRun:
     steps : int
         RK4 steps taken.
     success : bool
+    status : str
+        ``"reached"`` (the end length), ``"over_the_top"`` or ``"failed"``.
     message : str
     """
 
@@ -247,6 +250,7 @@ class PoeRun:
     amplitude_end: float
     steps: int
     success: bool
+    status: str
     message: str
 
 
@@ -527,15 +531,16 @@ def _run(name: str, turns: np.ndarray, status: np.ndarray) -> PoeRun:
     t, r, amplitude = (turns[:stored, j].copy() for j in range(3))
     over = math.isfinite(t_over)
     if not law_ok:
-        success, message = False, "more arcs active at once than the kernel's slots"
+        status, message = "failed", "more arcs active at once than the kernel's slots"
     elif n_turns > turns.shape[0]:
-        success, message = False, f"turn capacity {turns.shape[0]} exceeded: data truncated"
+        status, message = "failed", f"turn capacity {turns.shape[0]} exceeded: data truncated"
     elif over:
-        success, message = True, (f"over the top at t = {t_over:.6g} s (r = {r_over:.6g} m): "
-                                  "run stopped there")
+        status, message = "over_the_top", (f"over the top at t = {t_over:.6g} s "
+                                           f"(r = {r_over:.6g} m): run stopped there")
     else:
-        success, message = True, f"reached r = {r_end:.6g} m at t = {t_end:.6g} s"
+        status, message = "reached", f"reached r = {r_end:.6g} m at t = {t_end:.6g} s"
     return PoeRun(forcing=name, t=t, r=r, amplitude=amplitude, t_over=float(t_over),
                   r_over=float(r_over), t_end=float(t_end), r_end=float(r_end),
                   amplitude_end=float(amplitude[-1]) if stored else math.nan,
-                  steps=int(steps), success=success, message=message)
+                  steps=int(steps), success=status != "failed", status=status,
+                  message=message)

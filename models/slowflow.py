@@ -21,6 +21,7 @@ gives ``theta_amp ∝ r^(-3/4)`` (SPEC §2).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -183,7 +184,7 @@ class GainTable:
         """``kappa = ln G / ln(1 + delta) - 1 = d ln(eps) / d ln(r)``, shape (nA, nD)."""
         return np.log(self.gain) / np.log1p(self.descents)[None, :] - 1.0
 
-    def interpolant(self):
+    def interpolant(self) -> Callable[[float, float], float]:
         """``kappa(A, delta)``: a spline in A and ln(delta) (cubic where the grid allows),
         evaluated with A and delta clamped into the table."""
         a, d = np.asarray(self.amplitudes), np.log(np.asarray(self.descents))
@@ -238,9 +239,13 @@ class SlowFlow:
     amplitude_end : float
         Amplitude at the end length, rad (NaN if over the top before).
     success : bool
+    status : str
+        ``"reached"`` (the end length), ``"over_the_top"`` or ``"failed"``.
     message : str
     evaluations : int
         Right-hand-side evaluations.
+    beyond_table : bool
+        The amplitude left the range of the gain table (the exponent was held there).
     """
 
     label: str
@@ -251,13 +256,16 @@ class SlowFlow:
     r_over: float
     amplitude_end: float
     success: bool
+    status: str
     message: str
     evaluations: int
+    beyond_table: bool = False
 
 
 def slow_flow(kappa, start_length: float, end_length: float, rate: float,
               start_amplitude: float, *, g: float = G, samples: int = 400,
-              label: str = "", rtol: float = 1e-9) -> SlowFlow:
+              label: str = "", rtol: float = 1e-9,
+              amplitude_range: tuple[float, float] | None = None) -> SlowFlow:
     """Integrate ``d ln(eps)/d ln(r) = kappa(A, delta)`` from ``start_length`` to
     ``end_length`` at the mean rate ``rate`` (m/s), with ``delta = rate P(A, r) / r``.
 
@@ -273,6 +281,11 @@ def slow_flow(kappa, start_length: float, end_length: float, rate: float,
         rad.
     samples : int
         Output lengths, evenly spaced in r.
+    label : str
+    rtol : float
+        Relative tolerance of the integration (RK45).
+    amplitude_range : (float, float), optional
+        Amplitudes covered by ``kappa``'s table, rad, to report ``beyond_table``.
 
     Returns
     -------
@@ -309,5 +322,9 @@ def slow_flow(kappa, start_length: float, end_length: float, rate: float,
         label=label, t=(r - start_length) / rate, r=r, amplitude=amplitude,
         t_over=(r_over - start_length) / rate, r_over=r_over,
         amplitude_end=math.nan if over else float(amplitude[-1]),
-        success=sol.status >= 0, message=str(sol.message), evaluations=calls[0],
+        success=sol.status >= 0,
+        status="failed" if sol.status < 0 else "over_the_top" if over else "reached",
+        message=str(sol.message), evaluations=calls[0],
+        beyond_table=bool(amplitude_range is not None and amplitude.size and (
+            amplitude.max() > amplitude_range[1] or amplitude.min() < amplitude_range[0])),
     )

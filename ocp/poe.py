@@ -138,6 +138,8 @@ class PoeStudy:
                 "slowflow_amplitude_at_prisoner_rad": flow.amplitude_end,
                 "slowflow_over_the_top_time_h": flow.t_over / _SECONDS_PER_HOUR,
                 "slowflow_max_relative_error": agreement(run, flow),
+                "slowflow_beyond_table": flow.beyond_table,
+                "status": run.status,
                 "direct_message": run.message,
             }
         return out
@@ -200,8 +202,10 @@ def run_poe(scenario: PoeScenario, *, amplitudes=TABLE_AMPLITUDES, n_descents: i
     started = time.perf_counter()
     kappas = {"uniform": uniform_exponent, "heuristic": heuristic.interpolant(),
               "optimal": periodic.gain_table().interpolant()}
+    span = (float(amps[0]), float(amps[-1]))
     flows = {name: slow_flow(kappa, scenario.start_length, scenario.end_length, scenario.rate,
-                             scenario.theta0, g=scenario.g, label=name)
+                             scenario.theta0, g=scenario.g, label=name,
+                             amplitude_range=None if name == "uniform" else span)
              for name, kappa in kappas.items()}
     timings["slowflow_s"] = time.perf_counter() - started
     return PoeStudy(scenario, runs, flows, periodic, heuristic, timings)

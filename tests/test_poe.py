@@ -34,6 +34,7 @@ def short_study():
 def test_slow_flow_predicts_the_direct_simulation_to_2_percent(short_study, forcing):
     run, flow = short_study.runs[forcing], short_study.flows[forcing]
     assert run.success and flow.success and math.isnan(run.t_over)
+    assert run.status == flow.status == "reached" and not flow.beyond_table
     assert run.r[-1] == pytest.approx(SHORT.end_length, rel=2e-3)  # the whole descent
     assert run.t.size > 8000  # every turning point was kept
     assert agreement(run, flow) < 0.02
@@ -67,11 +68,12 @@ def test_over_the_top_is_recorded_and_stops_the_run():
     flows = run_poe(scenario, amplitudes=(0.5, 1.5, 2.5, 3.0), n_descents=2).flows
     runs, _ = simulate_poe(scenario, ("uniform", "heuristic"))
     over = runs["heuristic"]
-    assert over.success and math.isfinite(over.t_over)
+    assert over.success and over.status == "over_the_top" and math.isfinite(over.t_over)
     assert over.t[-1] <= over.t_over < scenario.duration and over.r_over < 2.0
     assert over.steps == pytest.approx(over.t_over / scenario.dt, abs=1)
     assert math.isnan(runs["uniform"].t_over) and runs["uniform"].r_end == pytest.approx(2.0)
     # the slow flow reaches the separatrix close to where the direct run does
+    assert flows["heuristic"].status == "over_the_top"
     assert flows["heuristic"].r_over == pytest.approx(over.r_over, rel=0.02)
 
 
