@@ -5,9 +5,9 @@ The transcription is a fixed sequence of small steps:
 1. collocation coefficients for the scheme and degree (:func:`collocation_coefficients`);
 2. one interval's equations as a named CasADi Function, mapped over all N intervals
    (:func:`interval_function`) – the dynamics come from :func:`models.dynamics.pendulum_rhs`;
-3. the decision vector, laid out interval by interval so that the KKT matrix is banded:
-   ``[x_k (3), x_k,1..d (3d), u_k (1, or u+_k, u-_k with a stroke budget)]`` for each k,
-   then ``x_N``;
+3. the decision vector, laid out interval by interval so that the KKT matrix is banded
+   (:class:`Layout`; with Radau points the interval's end state is its last collocation
+   state, stored once);
 4. bounds, constraints, objective, and the IPOPT solver (:class:`Transcription`).
 
 The interval Function is SX; the NLP is an MX graph over its N-fold ``map``, so building
@@ -83,37 +83,59 @@ def interval_function(problem: Problem, method: Collocation, h: float) -> ca.Fun
 
 @dataclass(frozen=True)
 class Layout:
-    """Where each quantity sits in the decision vector ``w``."""
+    """Where each quantity sits in the decision vector ``w``.
+
+    ``w = [x_0 (3), block_0, ..., block_{N-1}]`` with ``block_k = [x_k,1..d (3d, the
+    collocation states), u_k (1, or u+_k and u-_k with a stroke budget), x_{k+1} (3)]``.
+    With ``shared_end`` (Radau points, whose last point is the interval's end) x_{k+1} *is*
+    the last collocation state and is not stored again: 23 % fewer variables and no
+    continuity constraints.
+    """
 
     intervals: int
     degree: int
     controls: int  # 1: u; 2: u+ and u- (stroke budget)
+    shared_end: bool = False
+
+    @classmethod
+    def for_method(cls, method: Collocation, controls: int) -> Layout:
+        """The layout of ``method``'s mesh (shared end states for Radau)."""
+        return cls(method.intervals, method.degree, controls, method.scheme == "radau")
 
     @property
     def block(self) -> int:
-        return NX * (1 + self.degree) + self.controls
+        return NX * self.degree + self.controls + (0 if self.shared_end else NX)
 
     @property
     def size(self) -> int:
-        return self.intervals * self.block + NX
+        return NX + self.intervals * self.block
+
+    @property
+    def final_length_index(self) -> int:
+        """Index of r(T) in ``w``."""
+        if self.shared_end:  # r of the last collocation state of the last block
+            return NX + (self.intervals - 1) * self.block + NX * self.degree - 1
+        return self.size - 1
 
     def unpack(self, w: np.ndarray) -> dict[str, np.ndarray]:
-        """Named arrays from a numeric ``w``: x (3, N+1), xc (3, d, N), u (N,)."""
+        """Named arrays from a numeric ``w``: x (3, N+1), xc (3, d, N), u (N,), u_split."""
         w = np.asarray(w, dtype=float).ravel()
-        n, d = self.intervals, self.degree
-        blocks = w[: n * self.block].reshape(n, self.block).T
-        x = np.hstack([blocks[:NX], w[-NX:, None]])
-        xc = blocks[NX : NX * (1 + d)].reshape(d, NX, n).transpose(1, 0, 2)
-        u = blocks[-self.controls :]
-        return {"x": x, "xc": xc, "u": u[0] - u[1] if self.controls == 2 else u[0],
-                "u_split": u}
+        n, d, c = self.intervals, self.degree, self.controls
+        blocks = w[NX:].reshape(n, self.block).T
+        xc = blocks[: NX * d].reshape(d, NX, n).transpose(1, 0, 2)
+        u = blocks[NX * d : NX * d + c]
+        x_next = xc[:, -1, :] if self.shared_end else blocks[NX * d + c :]
+        return {"x": np.hstack([w[:NX, None], x_next]), "xc": xc,
+                "u": u[0] - u[1] if c == 2 else u[0], "u_split": u}
 
     def pack(self, x: np.ndarray, xc: np.ndarray, u_split: np.ndarray) -> np.ndarray:
         """Inverse of :meth:`unpack`: x (3, N+1), xc (3, d, N), u_split (controls, N)."""
         n, d = self.intervals, self.degree
-        blocks = np.vstack([x[:, :n], xc.transpose(1, 0, 2).reshape(NX * d, n),
-                            np.reshape(u_split, (self.controls, n))])
-        return np.concatenate([blocks.T.ravel(), x[:, n]])
+        parts = [xc.transpose(1, 0, 2).reshape(NX * d, n),
+                 np.reshape(u_split, (self.controls, n))]
+        if not self.shared_end:
+            parts.append(x[:, 1:])
+        return np.concatenate([x[:, 0], np.vstack(parts).T.ravel()])
 
 
 class Transcription:
@@ -133,25 +155,27 @@ class Transcription:
         self.method = method
         self.h = problem.horizon.duration / method.intervals
         budget = problem.limits.has_stroke_budget
-        self.layout = Layout(method.intervals, method.degree, 2 if budget else 1)
+        self.layout = Layout.for_method(method, 2 if budget else 1)
         self._build(ipopt_options or {})
 
     def _build(self, ipopt_options: dict) -> None:
         lay, n, d = self.layout, self.method.intervals, self.method.degree
         w = ca.MX.sym("w", lay.size)
-        blocks = ca.reshape(w[: n * lay.block], lay.block, n)
-        x = blocks[:NX, :]
-        xc = blocks[NX : NX * (1 + d), :]
-        u_split = blocks[NX * (1 + d) :, :]
+        blocks = ca.reshape(w[NX:], lay.block, n)
+        xc = blocks[: NX * d, :]
+        u_split = blocks[NX * d : NX * d + lay.controls, :]
         u = u_split[0, :] - u_split[1, :] if lay.controls == 2 else u_split
-        x_next = ca.horzcat(x[:, 1:], w[-NX:])
+        x_next = xc[NX * (d - 1) :, :] if lay.shared_end else blocks[NX * d + lay.controls :, :]
+        x = ca.horzcat(w[:NX], x_next[:, :-1])
         step = interval_function(self.problem, self.method, self.h).map(n)
         out = step(x0=x, xc=xc, u=u)
-        constraints = [ca.vec(out["residual"]), ca.vec(x_next - out["x_end"])]
+        constraints = [ca.vec(out["residual"])]
+        if not lay.shared_end:
+            constraints.append(ca.vec(x_next - out["x_end"]))
         if lay.controls == 2:
             constraints.append(self.h * ca.sum2(ca.sum1(u_split)))
         g = ca.vertcat(*constraints)
-        theta_T, omega_T, r_T = w[-3], w[-2], w[-1]
+        theta_T, omega_T, r_T = x_next[0, -1], x_next[1, -1], x_next[2, -1]
         pend = self.problem.pendulum
         gain = angular_energy(theta_T, omega_T, r_T, pend.g) / pend.initial_energy
         options = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
@@ -172,13 +196,14 @@ class Transcription:
             u_low, u_high = np.zeros(2), np.array([lim.let_speed, lim.pull_speed])
         else:
             u_low, u_high = np.array([-lim.pull_speed]), np.array([lim.let_speed])
-        block_low = np.concatenate([np.tile(state_low, 1 + d), u_low])
-        block_high = np.concatenate([np.tile(state_high, 1 + d), u_high])
-        r_low, r_high = self.problem.final_length_bounds
-        lbw = np.concatenate([np.tile(block_low, n), [-np.inf, -np.inf, r_low]])
-        ubw = np.concatenate([np.tile(block_high, n), [np.inf, np.inf, r_high]])
-        lbw[:NX] = ubw[:NX] = pend.initial_state
-        n_g = NX * d * n + NX * n
+        states = d if lay.shared_end else d + 1
+        block_low = np.insert(np.tile(state_low, states), NX * d, u_low)
+        block_high = np.insert(np.tile(state_high, states), NX * d, u_high)
+        lbw = np.concatenate([pend.initial_state, np.tile(block_low, n)])
+        ubw = np.concatenate([pend.initial_state, np.tile(block_high, n)])
+        lbw[lay.final_length_index], ubw[lay.final_length_index] = \
+            self.problem.final_length_bounds
+        n_g = NX * d * n + (0 if lay.shared_end else NX * n)
         lbg, ubg = np.zeros(n_g), np.zeros(n_g)
         if lay.controls == 2:
             lbg, ubg = np.append(lbg, 0.0), np.append(ubg, lim.stroke)

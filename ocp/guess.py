@@ -89,7 +89,7 @@ def prolong(w: np.ndarray, coarse_method: Collocation, fine_method: Collocation,
     refine, rest = divmod(fine_method.intervals, coarse_method.intervals)
     if rest:
         raise ValueError("the fine mesh must refine the coarse one by a whole factor")
-    values = Layout(coarse_method.intervals, coarse_method.degree, controls).unpack(w)
+    values = Layout.for_method(coarse_method, controls).unpack(w)
     tau_c, _, _ = collocation_coefficients(coarse_method.degree, coarse_method.scheme)
     tau_f, _, _ = collocation_coefficients(fine_method.degree, fine_method.scheme)
     # fine points inside one coarse interval, in the coarse interval's unit time
@@ -103,7 +103,7 @@ def prolong(w: np.ndarray, coarse_method: Collocation, fine_method: Collocation,
     x = np.concatenate([samples[:, :, :, 0].reshape(3, n_fine), values["x"][:, -1:]], axis=1)
     xc = samples[:, :, :, 1:].reshape(3, n_fine, d_fine).transpose(0, 2, 1)
     u_split = np.repeat(values["u_split"], refine, axis=1)
-    return Layout(n_fine, d_fine, controls).pack(x, xc, u_split)
+    return Layout.for_method(fine_method, controls).pack(x, xc, u_split)
 
 
 def _lagrange_matrix(nodes: np.ndarray, points: np.ndarray) -> np.ndarray:

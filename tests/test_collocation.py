@@ -55,13 +55,19 @@ def test_measured_order_matches_theory(scheme, order):
     assert np.all(np.abs(measured - order) < 0.3), measured
 
 
-def test_layout_pack_unpack_round_trip():
+@pytest.mark.parametrize("shared_end", [False, True])
+def test_layout_pack_unpack_round_trip(shared_end):
     rng = np.random.default_rng(0)
-    lay = Layout(intervals=7, degree=3, controls=2)
+    lay = Layout(intervals=7, degree=3, controls=2, shared_end=shared_end)
     x, xc, u = rng.normal(size=(3, 8)), rng.normal(size=(3, 3, 7)), rng.normal(size=(2, 7))
-    values = lay.unpack(lay.pack(x, xc, u))
+    if shared_end:  # the end state is the last collocation state
+        x[:, 1:] = xc[:, -1, :]
+    w = lay.pack(x, xc, u)
+    values = lay.unpack(w)
+    assert w.size == lay.size
     assert np.array_equal(values["x"], x) and np.array_equal(values["xc"], xc)
     assert np.array_equal(values["u"], u[0] - u[1])
+    assert w[lay.final_length_index] == x[2, -1]
 
 
 def test_prolongation_keeps_the_control_and_the_objective():
