@@ -10,10 +10,12 @@ What "one swing" is
 From an extreme (``theta = A``, ``omega = 0``, ``r = 1``) to the next same-side extreme, over
 a *fixed* duration: the free-swing period ``T = 4 K(sin^2(A/2))`` (complete elliptic
 integral, :func:`models.poe.free_period`). The forcing moves the true extreme by O(descent
-per swing) (< 1e-3 of the period here), which changes E(T) only at second order because
-E is stationary at the extremes of a free swing; a free final time would add a variable and
-a constraint for nothing measurable. The window starts at an extreme, so an arc around the
-extremes appears split between its start and its end (one periodic arc).
+per swing) (< 1e-3 of the period here); since dE/dt = -u (r omega^2 - g (1 - cos theta)) is
+itself of first order in the descent, E(T) differs from E at the true extreme only at
+second order. A free final time would add a variable and a constraint for nothing
+measurable, and the direct simulation locks its arcs to the measured quarters anyway.
+The window starts at an extreme, so an arc around the extremes appears split between its
+start and its end (one periodic arc).
 
 The problem
 -----------
