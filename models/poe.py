@@ -44,6 +44,12 @@ the step with the primitives of :mod:`models.fastsim`. Only the turning points a
 is the mean of the law over the step, so arcs that start or end inside a step keep their
 exact cable travel.
 
+Speed: the forcings advance in lockstep in one thread (independent RK4 chains interleaved,
+as in :mod:`models.fastsim`). Measured on the shared 2-core machine (load about 3), three
+forcings of 1.08e7 steps: 0.87 s all three in one thread (27 ns per trajectory-step), 1.05 s
+two plus one on two threads, 1.49 s one per thread. The full descent (3 x 2.16e8 steps) then
+takes about 18-25 s and leaves the second core to the rest of the study.
+
 Over the top: at every bottom crossing the angular energy is compared with ``2 g r`` (the
 energy of the unstable top, SPEC §1); the first bottom crossing at which it is exceeded (or
 a step at which ``|theta| > pi``) is recorded as the over-the-top time, and that forcing's
@@ -411,47 +417,76 @@ def _events(law, p, arcs, k, dt, g, x0, x1, u, turns, ev, amps, descents, table)
 
 
 @njit(cache=True, fastmath=False)
-def _descend(law, p, x0, n_steps, dt, g, amps, descents, table, turns, status):
-    """One forcing's whole descent from an extreme at t = 0.
-
-    ``status`` receives ``[n_turns, t_over, r_over, t_end, r_end, steps, law_ok]``.
-    """
-    theta, omega, r = x0[0], x0[1], x0[2]
-    arcs = np.zeros((_SLOTS, 4))
-    coast = p[7]
-    ev = np.array([1.0, abs(theta), 0.0, p[6], np.nan, np.nan, 1.0, 0.0])
-    turns[0, 0], turns[0, 1], turns[0, 2] = 0.0, r, abs(theta)
-    if not _schedule(law, p, arcs, False, 0.0, 0.0, p[6], r, abs(theta), amps, descents,
-                     table):
+def _start_lane(law, p, x0, arcs, ev, turns, amps, descents, table):
+    """State of one lane at t = 0 (an extreme); ``ev`` as in :func:`_events`."""
+    ev[0], ev[1], ev[2], ev[3] = 1.0, abs(x0[0]), 0.0, p[6]
+    ev[4], ev[5], ev[6], ev[7] = np.nan, np.nan, 1.0, 0.0
+    turns[0, 0], turns[0, 1], turns[0, 2] = 0.0, x0[2], abs(x0[0])
+    if not _schedule(law, p, arcs, False, 0.0, 0.0, p[6], x0[2], abs(x0[0]), amps,
+                     descents, table):
         ev[6] = 0.0
-    next_boundary, after, steps = -1.0, coast, n_steps
+
+
+@njit(cache=True, fastmath=False)
+def _descend_group(first, lanes, laws, params, x0, n_steps, dt, g, amps, descents, table,
+                   turns, status):
+    """Forcings ``first .. first + lanes - 1``: the whole descent from an extreme at t = 0,
+    advanced in lockstep (independent RK4 chains interleaved hide the latency of sin and
+    of the divisions, as in :mod:`models.fastsim`).
+
+    ``status[i]`` receives ``[n_turns, t_over, r_over, t_end, r_end, steps, law_ok]``.
+    """
+    arcs, ev = np.zeros((lanes, _SLOTS, 4)), np.zeros((lanes, 8))
+    theta, omega, r = np.full(lanes, x0[0]), np.full(lanes, x0[1]), np.full(lanes, x0[2])
+    u, after, next_boundary = np.zeros(lanes), np.zeros(lanes), np.full(lanes, -1.0)
+    theta1, omega1, r1 = np.zeros(lanes), np.zeros(lanes), np.zeros(lanes)
+    steps, running = np.full(lanes, n_steps), lanes
+    for j in range(lanes):
+        i = first + j
+        _start_lane(laws[i], params[i], x0, arcs[j], ev[j], turns[i], amps, descents, table)
     for k in range(n_steps):
         t0, t1 = k * dt, (k + 1) * dt
-        if t1 > next_boundary:
-            u, next_boundary, after = _arc_speed(arcs, t0, t1, coast)
-        else:
-            u = after
-        theta1, omega1, r1 = _rk4_step(theta, omega, r, u, dt, g, False)
-        if _crossed(theta, theta1) or _crossed(omega, omega1):
-            if _events(law, p, arcs, k, dt, g, (theta, omega, r), (theta1, omega1, r1), u,
-                       turns, ev, amps, descents, table):
-                steps = k + 1
-                break
-            next_boundary = -1.0  # the law may have changed
-        theta, omega, r = theta1, omega1, r1
-        if abs(theta) > math.pi:  # over the top between two bottom checks
-            ev[4], ev[5] = t1, r
-            steps = k + 1
+        for j in range(lanes):  # the law: mostly the cached speed
+            if t1 > next_boundary[j]:
+                u[j], next_boundary[j], after[j] = _arc_speed(arcs[j], t0, t1,
+                                                              params[first + j, 7])
+            else:
+                u[j] = after[j]
+        for j in range(lanes):  # the RK4 steps: independent chains, interleaved
+            theta1[j], omega1[j], r1[j] = _rk4_step(theta[j], omega[j], r[j], u[j], dt, g,
+                                                    False)
+        for j in range(lanes):  # the events: rare
+            if steps[j] < n_steps:  # this lane has stopped
+                continue
+            i = first + j
+            if _crossed(theta[j], theta1[j]) or _crossed(omega[j], omega1[j]):
+                over = _events(laws[i], params[i], arcs[j], k, dt, g,
+                               (theta[j], omega[j], r[j]), (theta1[j], omega1[j], r1[j]),
+                               u[j], turns[i], ev[j], amps, descents, table)
+                next_boundary[j] = -1.0  # the law may have changed
+                if over:
+                    steps[j], running = k + 1, running - 1
+                    continue
+            theta[j], omega[j], r[j] = theta1[j], omega1[j], r1[j]
+            if abs(theta[j]) > math.pi:  # over the top between two bottom checks
+                ev[j, 4], ev[j, 5] = t1, r[j]
+                steps[j], running = k + 1, running - 1
+        if running == 0:
             break
-    status[0], status[1], status[2] = ev[0], ev[4], ev[5]
-    status[3], status[4], status[5], status[6] = steps * dt, r, steps, ev[6]
+    for j in range(lanes):
+        st = status[first + j]
+        st[0], st[1], st[2] = ev[j, 0], ev[j, 4], ev[j, 5]
+        st[3], st[4], st[5], st[6] = steps[j] * dt, r[j], steps[j], ev[j, 6]
 
 
 @njit(cache=True, parallel=True, fastmath=False)
-def _descend_batch(laws, params, x0, n_steps, dt, g, amps, descents, table, turns, status):
-    for i in prange(laws.size):
-        _descend(laws[i], params[i], x0, n_steps, dt, g, amps, descents, table, turns[i],
-                 status[i])
+def _descend_batch(laws, params, x0, n_steps, dt, g, amps, descents, table, turns, status,
+                   lanes):
+    groups = (laws.size + lanes - 1) // lanes
+    for group in prange(groups):
+        first = group * lanes
+        _descend_group(first, min(lanes, laws.size - first), laws, params, x0, n_steps, dt,
+                       g, amps, descents, table, turns, status)
 
 
 # ------------------------------------------------------------------------ python side
@@ -489,7 +524,7 @@ def _table_arrays(arc_table: ArcTable | None) -> tuple[np.ndarray, np.ndarray, n
 
 def simulate_poe(scenario: PoeScenario, forcings: tuple[str, ...] = FORCINGS,
                  arc_table: ArcTable | None = None) -> tuple[dict[str, PoeRun], float]:
-    """Simulate the whole descent under each forcing, all in one parallel kernel call.
+    """Simulate the whole descent under each forcing, in lockstep in one kernel call.
 
     Parameters
     ----------
@@ -508,8 +543,8 @@ def simulate_poe(scenario: PoeScenario, forcings: tuple[str, ...] = FORCINGS,
     """
     forcings = tuple(forcings)
     unknown = sorted(set(forcings) - set(FORCINGS))
-    if unknown or not forcings:
-        raise InputError(f"forcings must be among {FORCINGS}, got {forcings!r}")
+    if unknown or not forcings or len(set(forcings)) != len(forcings):
+        raise InputError(f"forcings must be distinct names among {FORCINGS}, got {forcings!r}")
     if "optimal" in forcings and arc_table is None:
         raise InputError("the optimal forcing needs an arc_table (from ocp.periodic)")
     amps, descents, table = _table_arrays(arc_table)
@@ -518,8 +553,9 @@ def simulate_poe(scenario: PoeScenario, forcings: tuple[str, ...] = FORCINGS,
     turns = np.full((len(forcings), _turn_capacity(scenario), 3), np.nan)
     status = np.zeros((len(forcings), 7))
     started = time.perf_counter()
+    lanes = len(forcings)  # all in lockstep in one thread: fastest measured (module doc)
     _descend_batch(laws, params, x0, np.int64(scenario.n_steps), float(scenario.dt),
-                   float(scenario.g), amps, descents, table, turns, status)
+                   float(scenario.g), amps, descents, table, turns, status, np.int64(lanes))
     wall = time.perf_counter() - started
     runs = {name: _run(name, turns[i], status[i]) for i, name in enumerate(forcings)}
     return runs, wall
