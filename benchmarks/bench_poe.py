@@ -85,9 +85,10 @@ def _direct_row(scenario: PoeScenario, arcs):
     runs, wall = simulate_poe(scenario, FORCINGS, arcs)
     steps = sum(run.steps for run in runs.values())
     ends = ", ".join(f"{name} {run.amplitude_end:.4g} rad" for name, run in runs.items())
-    row = {"case": f"direct_{scenario.days:g}d", "tool": "poe RK4 kernel (numba, parallel)",
+    row = {"case": f"direct_{scenario.days:g}d",
+           "tool": "poe RK4 kernel (numba, lockstep, one thread)",
            "size": len(runs), "wall_s": wall, "iterations": steps,
-           "result": f"{ends}; {wall / steps * 1e9 * 2:.0f} ns per step per core",
+           "result": f"{ends}; {wall / steps * 1e9:.0f} ns per trajectory-step",
            "result_check": "target < 60 s at 2.5 d"}
     return row, runs
 
