@@ -128,12 +128,25 @@ def _charts_section(root: Path) -> list[str]:
     return lines + _figures(folder, root) + [""]
 
 
+def _sweep_section(root: Path) -> list[str]:
+    folder = root / "sweep"
+    table = folder / "sweep.csv"
+    if not table.is_file():
+        return ["## 4. Trade-offs", "", "Not run.", ""]
+    frame = pd.read_csv(table)
+    varied = [c for c in frame.columns if "." in c]
+    columns = [*varied, "success", "resimulated_gain", "verified", "pull_phase", "let_phase"]
+    return ["## 4. Trade-offs: stroke budget and descent rate (`sweep`)", "",
+            "The default problem solved for every combination; E(T)/E(0) re-simulated.", "",
+            _table(frame[columns]), ""] + _figures(folder, root) + [""]
+
+
 def _poe_section(root: Path) -> list[str]:
     folder = root / "poe"
     summary = _load_json(folder / "poe_summary.json")
     if summary is None:
-        return ["## 4. Poe's scythe at full scale", "", "Not run.", ""]
-    lines = ["## 4. Poe's scythe at full scale", "", "```json",
+        return ["## 5. Poe's scythe at full scale", "", "Not run.", ""]
+    lines = ["## 5. Poe's scythe at full scale", "", "```json",
              json.dumps(summary.get("answers", summary), indent=1)[:4000], "```", ""]
     return lines + _figures(folder, root) + [""]
 
@@ -150,9 +163,9 @@ def build_report(root: str | Path, wall_s: float | None = None) -> str:
               f"casadi {casadi.__version__}, on {platform.machine()}."
               + (f" Whole study: {wall_s:.0f} s." if wall_s is not None else ""), ""]
     bench = root / "bench" / "BENCH.md"
-    footer = ["## 5. Benchmarks", "",
+    footer = ["## 6. Benchmarks", "",
               "See [bench/BENCH.md](bench/BENCH.md) (`python benchmarks/run.py`)."
               if bench.is_file() else "Not run (`python benchmarks/run.py`).", ""]
     parts = [header, _paper_section(root), _solve_section(root), _charts_section(root),
-             _poe_section(root), footer]
+             _sweep_section(root), _poe_section(root), footer]
     return "\n".join(line for part in parts for line in part)

@@ -1,8 +1,9 @@
 """``run_ocp.py`` with no subcommand (or ``all``): the whole study into results/.
 
 The paper's scenarios, the default OCP with its comparison and mesh refinement, the
-stability charts with every studied forcing placed on them, Poe's full-scale descent,
-and results/REPORT.md. Every input is checked before the first part starts.
+stability charts with every studied forcing placed on them, a trade-off sweep over stroke
+budget and descent rate, Poe's full-scale descent, and results/REPORT.md. Every input is
+checked before the first part starts.
 """
 
 from __future__ import annotations
@@ -25,7 +26,11 @@ __all__ = ["add_parser", "run", "PARTS"]
 
 log = logging.getLogger(__name__)
 
-PARTS = ("paper", "solve", "mathieu", "poe")
+PARTS = ("paper", "solve", "mathieu", "sweep", "poe")
+
+DEFAULT_SWEEP = (("limits.stroke", "2,4,8,16,inf"), ("limits.min_descent_rate", "0,0.02"))
+"""The trade-off sweep of the default study: the default problem over stroke budgets (m)
+and minimum descent rates (m/s)."""
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -75,6 +80,10 @@ def _part_argv(part: str, args: argparse.Namespace, out: Path) -> list[str]:
         argv = ["mathieu", "--out", str(out / "mathieu"), "--resolution", str(args.resolution)]
         return argv + (["--forcings", str(out / "mathieu" / "forcings.csv")]
                        if (out / "mathieu" / "forcings.csv").is_file() else []) + quiet
+    if part == "sweep":
+        varied = [arg for key, values in DEFAULT_SWEEP for arg in ("--vary", f"{key}={values}")]
+        return ["sweep", "--config", str(EXAMPLE_CONFIG), *varied, "--out", str(out / "sweep"),
+                *quiet]
     return ["poe", "--out", str(out / "poe"), *quiet]
 
 
