@@ -46,6 +46,7 @@ __all__ = [
     "heuristic_gain_table",
     "uniform_exponent",
     "slow_flow",
+    "critical_amplitude",
 ]
 
 
@@ -328,3 +329,26 @@ def slow_flow(kappa, start_length: float, end_length: float, rate: float,
         beyond_table=bool(amplitude_range is not None and amplitude.size and (
             amplitude.max() > amplitude_range[1] or amplitude.min() < amplitude_range[0])),
     )
+
+
+def critical_amplitude(kappa, start_length: float, end_length: float, rate: float, *,
+                       g: float = G, tolerance: float = 1e-6) -> float:
+    """Smallest initial amplitude (rad) whose slow flow reaches the separatrix
+    ``E = 2 g r`` before ``end_length``, by bisection on the outcome of :func:`slow_flow`.
+
+    Returns NaN if even a swing released just below the top does not get there (the forcing
+    loses energy) and 0 if every swing does.
+    """
+    def over(a0: float) -> bool:
+        return slow_flow(kappa, start_length, end_length, rate, a0, g=g,
+                         samples=2).status == "over_the_top"
+
+    low, high = tolerance, math.pi - tolerance
+    if not over(high):
+        return math.nan
+    if over(low):
+        return 0.0
+    while high - low > tolerance:
+        mid = 0.5 * (low + high)
+        low, high = (low, mid) if over(mid) else (mid, high)
+    return 0.5 * (low + high)

@@ -12,7 +12,9 @@ One call, :func:`run_poe`, does the whole study in this order (each step timed):
    lengthening from the adiabatic invariant, the heuristic and the optimum from their
    tables;
 5. the answers: the amplitude when the scythe reaches the prisoner (r = end length) and the
-   time it first swings over the top, direct and predicted, and their agreement.
+   time it first swings over the top, direct and predicted, and their agreement; and, from
+   the slow flow, the smallest release angle that would throw it over the top before it
+   reaches the prisoner.
 """
 
 from __future__ import annotations
@@ -29,6 +31,7 @@ from models.slowflow import (
     GainTable,
     SlowFlow,
     adiabatic_amplitude,
+    critical_amplitude,
     heuristic_gain_table,
     power_law_amplitude,
     slow_flow,
@@ -68,6 +71,9 @@ class PoeStudy:
     periodic: PeriodicTable
     heuristic_table: GainTable
     timings: dict[str, float]
+    critical_angles: dict[str, float]
+    """Per forcing, the smallest release angle (rad) that the slow flow throws over the top
+    before the end length (NaN: none does)."""
 
     @property
     def success(self) -> bool:
@@ -139,6 +145,7 @@ class PoeStudy:
                 "slowflow_over_the_top_time_h": flow.t_over / _SECONDS_PER_HOUR,
                 "slowflow_max_relative_error": agreement(run, flow),
                 "slowflow_beyond_table": flow.beyond_table,
+                "slowflow_critical_release_angle_rad": self.critical_angles[name],
                 "status": run.status,
                 "direct_message": run.message,
             }
@@ -208,7 +215,12 @@ def run_poe(scenario: PoeScenario, *, amplitudes=TABLE_AMPLITUDES, n_descents: i
                              amplitude_range=None if name == "uniform" else span)
              for name, kappa in kappas.items()}
     timings["slowflow_s"] = time.perf_counter() - started
-    return PoeStudy(scenario, runs, flows, periodic, heuristic, timings)
+    started = time.perf_counter()
+    critical = {name: critical_amplitude(kappa, scenario.start_length, scenario.end_length,
+                                         scenario.rate, g=scenario.g)
+                for name, kappa in kappas.items()}
+    timings["critical_angle_s"] = time.perf_counter() - started
+    return PoeStudy(scenario, runs, flows, periodic, heuristic, timings, critical)
 
 
 def study_summary(study: PoeStudy) -> dict:

@@ -3,6 +3,7 @@ adiabatic law, the over-the-top rule, and the ``poe`` command."""
 
 import json
 import math
+from dataclasses import replace
 
 import numpy as np
 import pandas as pd
@@ -13,12 +14,14 @@ from models.poe import FORCINGS, PoeScenario, simulate_poe
 from models.slowflow import (
     action,
     adiabatic_amplitude,
+    critical_amplitude,
+    heuristic_gain_table,
     power_law_amplitude,
     slow_flow,
     uniform_exponent,
 )
 from ocp.cli import main
-from ocp.poe import agreement, run_poe
+from ocp.poe import agreement, run_poe, table_grid
 
 SHORT = PoeScenario(start_length=1.0, end_length=2.0, days=3.0 / 24.0, theta0=0.05)
 SMALL_TABLE = {"amplitudes": (0.02, 0.15, 0.3), "n_descents": 2}
@@ -124,3 +127,17 @@ def test_quick_command_writes_the_files(tmp_path):
         summary["timings_s"])
     for name in ("poe_descent", "poe_periodic"):
         assert (out / f"{name}.png").stat().st_size > 10_000
+
+
+def test_critical_release_angle_separates_direct_outcomes():
+    """Just below the slow flow's critical angle the direct run reaches the prisoner, just
+    above it the swing goes over the top first."""
+    amplitudes, descents = table_grid(SHORT, (0.02, 1.0, 2.0, 2.5, 3.0), 2)
+    kappa = heuristic_gain_table(amplitudes, descents).interpolant()
+    critical = critical_amplitude(kappa, SHORT.start_length, SHORT.end_length, SHORT.rate)
+    assert 0.1 < critical < 3.0
+    assert math.isnan(critical_amplitude(uniform_exponent, 1.0, 2.0, SHORT.rate))
+    for factor, goes_over in ((0.97, False), (1.03, True)):
+        scenario = replace(SHORT, theta0=factor * critical)
+        run = simulate_poe(scenario, ("heuristic",))[0]["heuristic"]
+        assert (run.status == "over_the_top") is goes_over
