@@ -92,6 +92,20 @@ class PoeStudy:
                                        "amplitude": run.amplitude[keep]}))
         return pd.concat(parts, ignore_index=True)
 
+    def agreement_frame(self, max_rows: int = 2000) -> pd.DataFrame:
+        """Columns forcing, t (s), r (m), relative_difference: ``A_direct / A_slow(r) - 1`` at
+        the turning points of :meth:`direct_frame` (the slow flow interpolated in r)."""
+        direct = self.direct_frame(max_rows)
+        parts = []
+        for name, rows in direct.groupby("forcing", sort=False):
+            flow = self.flows[name]
+            inside = rows[(rows["r"] >= flow.r[0]) & (rows["r"] <= flow.r[-1])]
+            predicted = np.interp(inside["r"], flow.r, flow.amplitude)
+            parts.append(pd.DataFrame({"forcing": name, "t": inside["t"], "r": inside["r"],
+                                       "relative_difference": inside["amplitude"] / predicted
+                                       - 1.0}))
+        return pd.concat(parts, ignore_index=True)
+
     def slowflow_frame(self) -> pd.DataFrame:
         """Columns forcing, t (s), r (m), amplitude (rad) of each slow-flow prediction, and
         ``adiabatic`` (the action invariant) and ``power_law`` (r^(-3/4)) for reference."""

@@ -106,8 +106,9 @@ def run(args: argparse.Namespace) -> int:
     write_csv(out / "poe_answers.csv", _answers_frame(answers))
     write_csv(out / "poe_tables.csv", study.exponent_frame())
     caption = scenario.caption()
-    save_figure(out / "poe_descent.png", descent_figure(study.direct_frame(args.rows),
-                                                        slowflow, answers, caption))
+    save_figure(out / "poe_descent.png", descent_figure(
+        study.direct_frame(args.rows), slowflow, study.agreement_frame(args.rows), answers,
+        caption))
     save_figure(out / "poe_periodic.png", periodic_figure(study.exponent_frame(),
                                                           study.swing_frame(), caption))
     summary["timings_s"]["total_s"] = time.perf_counter() - started

@@ -31,19 +31,31 @@ def _finish(figure: Figure, title: str, caption: str) -> Figure:
 
 def _answer_line(name: str, answer: dict) -> str:
     if answer["over_the_top"]:
-        return (f"{name}: over the top at {answer['over_the_top_time_h']:.3g} h "
+        line = (f"{name}: over the top at {answer['over_the_top_time_h']:.3g} h "
                 f"(r = {answer['over_the_top_length_m']:.3g} m)")
-    return (f"{name}: {answer['amplitude_at_prisoner_rad']:.3g} rad at the prisoner "
-            f"(slow flow {answer['slowflow_amplitude_at_prisoner_rad']:.3g})")
+    else:
+        line = (f"{name}: {answer['amplitude_at_prisoner_rad']:.3g} rad at the prisoner "
+                f"(slow flow {answer['slowflow_amplitude_at_prisoner_rad']:.3g})")
+    critical = answer.get("slowflow_critical_release_angle_rad", math.nan)
+    if math.isfinite(critical):
+        line += f"; over the top first if θ(0) > {critical:.3g} rad"
+    return line
 
 
-def descent_figure(direct: pd.DataFrame, slowflow: pd.DataFrame, answers: dict,
-                   caption: str) -> Figure:
-    """Amplitude (log scale) and cable length against time in hours, per forcing: the
-    direct simulation's turning points (solid), the slow-flow prediction (dashed), the
-    r^(-3/4) law (dotted); over-the-top points marked with a cross."""
-    figure, (top, bottom) = plt.subplots(2, 1, figsize=(8.5, 7.5), sharex=True,
-                                         gridspec_kw={"height_ratios": (2.2, 1)})
+def descent_figure(direct: pd.DataFrame, slowflow: pd.DataFrame, agreement: pd.DataFrame,
+                   answers: dict, caption: str) -> Figure:
+    """Amplitude (log scale), its relative difference to the slow flow, and the cable length
+    against time in hours, per forcing: the direct simulation's turning points (solid), the
+    slow-flow prediction (dashed), the r^(-3/4) law (dotted); over-the-top points marked
+    with a cross."""
+    figure, (top, middle, bottom) = plt.subplots(
+        3, 1, figsize=(8.5, 9.0), sharex=True, gridspec_kw={"height_ratios": (2.2, 0.9, 1)})
+    for name, rows in agreement.groupby("forcing", sort=False):
+        middle.plot(rows["t"] / _HOUR, 100 * rows["relative_difference"], lw=0.8,
+                    color=_COLOURS.get(name, "k"), label=name)
+    middle.axhline(0.0, color="0.6", lw=0.6)
+    middle.set_ylabel("direct / slow flow - 1 (%)")
+    middle.legend(fontsize=7, loc="upper left", ncol=3)
     for name, run in direct.groupby("forcing", sort=False):
         colour = _COLOURS.get(name, "k")
         top.plot(run["t"] / _HOUR, run["amplitude"], lw=1.2, color=colour,
