@@ -19,9 +19,10 @@ swing released at rest at ``theta0`` (0.05 rad). Three forcings share that mean 
     ``2 v Q``, so the impulse speeds are constant, ``v / f`` (pull) and ``2 v / f`` (let),
     and the cable travel is ``3 v`` per unit time. (Keeping the paper's pull impulse of
     0.04 m per quarter instead, with the let impulse chosen for the net rate, would pump 4 %
-    of a 1 m cable per quarter and throw the scythe over the top within seconds: not a
-    descent.) The whole law is then self-similar: in units of r and sqrt(r/g) it depends
-    on the amplitude and the descent per swing only.
+    of a 1 m cable per quarter and throw the scythe over the top in 37 s from 0.05 rad at
+    1 m (measured with :func:`models.heuristic.simulate_heuristic`): not a descent.) The
+    whole law is then self-similar: in units of r and sqrt(r/g) it depends on the
+    amplitude and the descent per swing only.
 ``optimal``
     Phase-locked arcs at the cable-speed bounds (the heuristic's own speeds), taken from
     the per-swing periodic OCP (:mod:`ocp.periodic`): a pull-in arc around each bottom and a
