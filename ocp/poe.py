@@ -15,6 +15,13 @@ One call, :func:`run_poe`, does the whole study in this order (each step timed):
    time it first swings over the top, direct and predicted, and their agreement; and, from
    the slow flow, the smallest release angle that would throw it over the top before it
    reaches the prisoner.
+
+Agreement: the optimum's slow flow uses the OCP table's gains on its mesh (N = 160), whose
+pull and let arcs are quantised to the mesh, while the direct run plays the extracted arcs
+at their exact widths (the N -> infinity limit). Measured at A = 1 rad, descent 4e-5: the
+exponent of the exact arcs is 2.9717 against 2.9684 on the mesh (+0.11 %), which over the
+full descent (ln 10 in ln r) makes the slow flow's final amplitude 0.5 % low. The heuristic
+and uniform lengthening have no such gap (their gains are re-simulated exactly).
 """
 
 from __future__ import annotations
