@@ -218,7 +218,8 @@ def _interval_function(method: Collocation, h: float, speed_scale: float) -> ca.
 
 class PeriodicTranscription:
     """The NLP of one swing on one mesh (variables laid out as :class:`ocp.collocation.Layout`
-    with two control rows ``u+, u-``, scaled by the largest speed bound).
+    for the method, end states shared with the last Radau point, with two control rows
+    ``u+, u-`` scaled by the largest speed bound).
 
     Parameters
     ----------
@@ -232,7 +233,7 @@ class PeriodicTranscription:
                  ipopt_options: dict | None = None) -> None:
         self.problem, self.method = problem, method
         self.h = problem.duration / method.intervals
-        self.layout = Layout(method.intervals, method.degree, 2)
+        self.layout = Layout.for_method(method, 2)  # end states shared for Radau
         self.speed_scale = max(problem.pull_speed, problem.let_speed)
         # the objective in units of the largest possible change of r: order one
         travel = problem.stroke if math.isfinite(problem.stroke) else (
@@ -243,16 +244,21 @@ class PeriodicTranscription:
     def _build(self, ipopt_options: dict) -> None:
         lay, n, d = self.layout, self.method.intervals, self.method.degree
         w = ca.MX.sym("w", lay.size)
-        blocks = ca.reshape(w[: n * lay.block], lay.block, n)
-        x, xc, u_split = blocks[:NX, :], blocks[NX: NX * (1 + d), :], blocks[NX * (1 + d):, :]
+        blocks = ca.reshape(w[NX:], lay.block, n)
+        xc = blocks[: NX * d, :]
+        u_split = blocks[NX * d: NX * d + 2, :]
+        x_next = xc[NX * (d - 1):, :] if lay.shared_end else blocks[NX * d + 2:, :]
         step = _interval_function(self.method, self.h, self.speed_scale).map(n)
-        out = step(x0=x, xc=xc, u=u_split[0, :] - u_split[1, :])
-        x_next = ca.horzcat(x[:, 1:], w[-NX:])
-        constraints = [ca.vec(out["residual"]), ca.vec(x_next - out["x_end"])]
+        out = step(x0=ca.horzcat(w[:NX], x_next[:, :-1]), xc=xc,
+                   u=u_split[0, :] - u_split[1, :])
+        constraints = [ca.vec(out["residual"])]
+        if not lay.shared_end:
+            constraints.append(ca.vec(x_next - out["x_end"]))
         if math.isfinite(self.problem.stroke):  # stroke, in units of the budget
             constraints.append(self.h * self.speed_scale / self.problem.stroke
                                * ca.sum2(ca.sum1(u_split)))
-        gain = angular_energy(w[-3], w[-2], w[-1], 1.0) / self.problem.initial_energy
+        gain = (angular_energy(x_next[0, -1], x_next[1, -1], x_next[2, -1], 1.0)
+                / self.problem.initial_energy)
         options = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
                    "ipopt.tol": 1e-10, "ipopt.constr_viol_tol": 1e-10,
                    "ipopt.max_iter": 500, "ipopt.mu_init": 1e-3}
@@ -265,19 +271,19 @@ class PeriodicTranscription:
         self._bounds()
 
     def _bounds(self) -> None:
-        n, d, p = self.method.intervals, self.method.degree, self.problem
+        lay, n, d, p = self.layout, self.method.intervals, self.method.degree, self.problem
         T = p.duration
         r_low, r_high = 1.0 - p.pull_speed * T, 1.0 + p.let_speed * T  # reachable lengths
-        state_low, state_high = np.array([-np.inf, -np.inf, r_low]), np.array([np.inf,
-                                                                                np.inf, r_high])
+        state_low = np.array([-np.inf, -np.inf, r_low])
+        state_high = np.array([np.inf, np.inf, r_high])
         u_high = np.array([p.let_speed, p.pull_speed]) / self.speed_scale
-        block_low = np.concatenate([np.tile(state_low, 1 + d), np.zeros(2)])
-        block_high = np.concatenate([np.tile(state_high, 1 + d), u_high])
-        end_r = 1.0 + p.descent
-        lbw = np.concatenate([np.tile(block_low, n), [-np.inf, -np.inf, end_r]])
-        ubw = np.concatenate([np.tile(block_high, n), [np.inf, np.inf, end_r]])
-        lbw[:NX] = ubw[:NX] = p.initial_state
-        n_g = NX * d * n + NX * n
+        states = d if lay.shared_end else d + 1
+        block_low = np.insert(np.tile(state_low, states), NX * d, np.zeros(2))
+        block_high = np.insert(np.tile(state_high, states), NX * d, u_high)
+        lbw = np.concatenate([p.initial_state, np.tile(block_low, n)])
+        ubw = np.concatenate([p.initial_state, np.tile(block_high, n)])
+        lbw[lay.final_length_index] = ubw[lay.final_length_index] = 1.0 + p.descent
+        n_g = NX * d * n + (0 if lay.shared_end else NX * n)
         lbg, ubg = np.zeros(n_g), np.zeros(n_g)
         if math.isfinite(p.stroke):
             lbg, ubg = np.append(lbg, 0.0), np.append(ubg, 1.0)
