@@ -218,8 +218,8 @@ def _interval_function(method: Collocation, h: float, speed_scale: float) -> ca.
 
 class PeriodicTranscription:
     """The NLP of one swing on one mesh (variables laid out as :class:`ocp.collocation.Layout`
-    for the method, end states shared with the last Radau point, with two control rows
-    ``u+, u-`` scaled by the largest speed bound).
+    with the end states stored, two control rows ``u+, u-`` scaled by the largest speed
+    bound).
 
     Parameters
     ----------
@@ -233,7 +233,11 @@ class PeriodicTranscription:
                  ipopt_options: dict | None = None) -> None:
         self.problem, self.method = problem, method
         self.h = problem.duration / method.intervals
-        self.layout = Layout.for_method(method, 2)  # end states shared for Radau
+        # end states stored apart from the collocation states (shared_end=False): measured
+        # with them shared (Radau), IPOPT stops (Solve_Succeeded) at descent 1e-5 with u+ and
+        # u- both ~2e-5 of the bound on every coasting interval, 0.07 % of the budget unspent
+        # and the exponent 0.16 % low; stored apart it converges to the LP limit to 3e-4
+        self.layout = Layout(method.intervals, method.degree, 2, shared_end=False)
         self.speed_scale = max(problem.pull_speed, problem.let_speed)
         # the objective in units of the largest possible change of r: order one
         travel = problem.stroke if math.isfinite(problem.stroke) else (
