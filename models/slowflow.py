@@ -27,13 +27,14 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.integrate import solve_ivp
 from scipy.interpolate import RectBivariateSpline
-from scipy.optimize import brentq
 from scipy.special import ellipe, ellipk
 
 from models.checks import InputError, check_angle, check_positive
 from models.dynamics import G, angular_energy
 from models.poe import PAPER_IMPULSE_FRACTION, free_period
 from models.reference import simulate_piecewise_constant
+
+_BISECTIONS = 60  # halvings of (0, pi): below double-precision spacing near pi
 
 __all__ = [
     "GainTable",
@@ -91,10 +92,14 @@ def adiabatic_amplitude(length, start_length: float, start_amplitude: float) -> 
     a0 = abs(check_angle("start_amplitude", start_amplitude))
     lengths = np.atleast_1d(np.asarray(length, dtype=float))
     target = action(a0) * (start_length / lengths) ** 1.5
-    top = float(action(math.pi))  # the separatrix: 16
-    out = np.array([brentq(lambda a, j=j: float(action(a)) - j, 0.0, math.pi, xtol=1e-15)
-                    if 0 < j < top else math.nan for j in target])
-    return out if np.ndim(length) else out[0]
+    # j(A) increases on (0, pi): vectorised bisection to double precision
+    low, high = np.zeros_like(target), np.full_like(target, math.pi)
+    for _ in range(_BISECTIONS):
+        mid = 0.5 * (low + high)
+        below = action(mid) < target
+        low, high = np.where(below, mid, low), np.where(below, high, mid)
+    out = np.where((target > 0) & (target < action(math.pi)), 0.5 * (low + high), math.nan)
+    return out if np.ndim(length) else float(out[0])
 
 
 def power_law_amplitude(length, start_length: float, start_amplitude: float) -> np.ndarray:
