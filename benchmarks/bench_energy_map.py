@@ -3,11 +3,22 @@
 1681 trajectories of 300 s at dt = 1 ms (5.0e8 RK4 steps) in one parallel numba kernel
 call, against (a) the same batch as vectorised numpy RK4 (constant cable speed, no events,
 no scheduling: a lower bound of that approach's cost), run for a few thousand steps and
-scaled, and (b) a loop of per-trajectory scipy DOP853 runs of the adaptive reference
+scaled, (b) a plain-Python RK4 loop (floats and ``math.sin``, constant cable speed, no
+events: again a lower bound), run on a few whole trajectories and scaled to the map, and (c)
+a loop of per-trajectory scipy DOP853 runs of the adaptive reference
 heuristic (models.heuristic.simulate_heuristic_reference, same start grid) on a random
 subset, scaled to 1681. Compilation is excluded from the timed run by a warm-up call; the
 cold compile time (fresh numba cache, in a subprocess) and the warm-up (cache load) are
 reported on their own rows.
+
+Beside the project's number sits a physical-limit estimate: steps x ``FLOPS_PER_STEP`` over
+the machine's floating-point rate, measured in this run with a float64 numpy matmul (BLAS,
+all cores: close to the peak rate). An RK4 step of :func:`models.fastsim._rk4_step` is 57
+arithmetic operations (4 right-hand sides of 5, 18 for the stage arguments, 18 for the
+update, 1 for dt/2) and 4 sines, counted here as one flop each; events and the impulse
+schedule are not counted. The work is thus underestimated, so the limit is optimistic: no
+implementation can be faster, and the gap says how far a chain of dependent sin and
+division latencies sits from the machine's throughput.
 
 Usage: ``python -m benchmarks.bench_energy_map [--quick]``.
 """
@@ -15,6 +26,7 @@ Usage: ``python -m benchmarks.bench_energy_map [--quick]``.
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import subprocess
 import sys
@@ -30,6 +42,8 @@ __all__ = ["run"]
 
 X0 = (1.0, 0.0, 10.0)
 DT = 1e-3
+FLOPS_PER_STEP = 61
+"""Operations in one RK4 step, sines counted as one (see the module docstring)."""
 _COMPILE_SNIPPET = (
     "import time; start = time.perf_counter(); "
     "from models.heuristic import energy_map; "
@@ -121,7 +135,7 @@ def _numpy_rows(n: int, horizon: float, map_wall: float, probe_steps: int) -> li
     return rows
 
 
-def _scipy_rows(frame, horizon: float, subset: int, map_wall: float) -> list[dict]:
+def _scipy_rows(frame, n: int, horizon: float, subset: int, map_wall: float) -> list[dict]:
     pick = np.random.default_rng(0).choice(len(frame), size=subset, replace=False)
     cells = frame.iloc[pick]
     start = time.perf_counter()
@@ -135,15 +149,73 @@ def _scipy_rows(frame, horizon: float, subset: int, map_wall: float) -> list[dic
     error = float(np.max(np.abs(np.array(ratios) / cells["energy_ratio"].to_numpy() - 1)))
     scaled = wall * len(frame) / subset
     return [
-        {"case": f"energy_map_{horizon:g}s", "tool": "scipy DOP853 reference loop (subset)",
+        {"case": f"energy_map_{n}x{n}_{horizon:g}s",
+         "tool": "scipy DOP853 reference loop (subset)",
          "size": subset, "wall_s": wall, "iterations": subset,
          "result": "same start grid as the kernel",
          "result_check": f"max rel |E_ref - E_kernel| = {error:.1e}"},
-        {"case": f"energy_map_{horizon:g}s", "tool": "scipy DOP853 reference loop (scaled)",
+        {"case": f"energy_map_{n}x{n}_{horizon:g}s",
+         "tool": "scipy DOP853 reference loop (scaled)",
          "size": len(frame), "wall_s": scaled, "iterations": len(frame),
          "result": f"ratio scipy/poe-ocp = {scaled / map_wall:.0f}x",
          "result_check": "target: poe-ocp < 20 s (41 x 41)"},
     ]
+
+
+def _python_rk4(n_steps: int, speed: float = 0.0) -> float:
+    """One trajectory in plain Python floats, constant cable speed; returns the wall time."""
+    theta, omega, r = X0
+    half, sixth, sin = 0.5 * DT, DT / 6.0, math.sin
+    start = time.perf_counter()
+    for _ in range(n_steps):
+        r_half, r_full = r + half * speed, r + DT * speed
+        a1, b1 = omega, (-2.0 * speed * omega - G * sin(theta)) / r
+        a2 = omega + half * b1
+        b2 = (-2.0 * speed * a2 - G * sin(theta + half * a1)) / r_half
+        a3 = omega + half * b2
+        b3 = (-2.0 * speed * a3 - G * sin(theta + half * a2)) / r_half
+        a4 = omega + DT * b3
+        b4 = (-2.0 * speed * a4 - G * sin(theta + DT * a3)) / r_full
+        theta += sixth * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+        omega += sixth * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
+        r = r_full
+    return time.perf_counter() - start
+
+
+def _python_row(n: int, horizon: float, trajectories: int, map_wall: float) -> dict:
+    steps = int(round(horizon / DT))
+    wall = sum(_python_rk4(steps) for _ in range(trajectories))
+    scaled = wall * n * n / trajectories
+    return {"case": f"energy_map_{n}x{n}_{horizon:g}s",
+            "tool": "plain-Python RK4 loop, constant u, no events (scaled)", "size": n * n,
+            "wall_s": scaled, "iterations": trajectories,
+            "result": f"ratio python/poe-ocp = {scaled / map_wall:.0f}x; timed {trajectories} "
+                      f"whole trajectories ({wall:.3g} s), scaled to {n * n}",
+            "result_check": "lower bound: no events, no impulse scheduling"}
+
+
+def _flop_rate(size: int = 1500, repeats: int = 3) -> float:
+    """Measured float64 matmul rate of this machine, flop/s (best of ``repeats``)."""
+    a = np.random.default_rng(1).standard_normal((size, size))
+    best = math.inf
+    for _ in range(repeats):
+        start = time.perf_counter()
+        a @ a
+        best = min(best, time.perf_counter() - start)
+    return 2.0 * size**3 / best
+
+
+def _limit_row(n: int, horizon: float, map_wall: float) -> dict:
+    rate = _flop_rate()
+    steps = n * n * int(round(horizon / DT))
+    limit = steps * FLOPS_PER_STEP / rate
+    return {"case": f"energy_map_{n}x{n}_{horizon:g}s",
+            "tool": "physical limit: steps x flops/step / measured matmul rate",
+            "size": n * n, "wall_s": limit, "iterations": steps,
+            "result": f"{steps:.3g} steps x {FLOPS_PER_STEP} flops / {rate / 1e9:.3g} GFLOP/s "
+                      f"(numpy float64 matmul, this run); poe-ocp is "
+                      f"{map_wall / limit:.0f}x the limit",
+            "result_check": "optimistic: sin counted as 1 flop, events not counted"}
 
 
 def run(quick: bool = False) -> list[dict]:
@@ -156,7 +228,9 @@ def run(quick: bool = False) -> list[dict]:
         row["result_check"] = "PASS < 20 s" if row["wall_s"] < 20 else "FAIL >= 20 s"
     rows.append(row)
     rows += _numpy_rows(n, horizon, row["wall_s"], probe)
-    rows += _scipy_rows(frame, horizon, subset, row["wall_s"])
+    rows += _scipy_rows(frame, n, horizon, subset, row["wall_s"])
+    rows.append(_python_row(n, horizon, 1 if quick else 2, row["wall_s"]))
+    rows.append(_limit_row(n, horizon, row["wall_s"]))
     return rows
 
 

@@ -1,0 +1,259 @@
+"""Tables, ratios, headline checks, regression comparison and figures of a benchmark run.
+
+Everything here is computed from the rows of one run (keys ``COLUMNS``); nothing is typed
+in by hand. Numbers that a table needs beyond wall time and iterations are read from the
+``key=value`` tokens of a row's ``result`` (:func:`result_value`), e.g. ``gain=35.3``.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from ocp.io import save_figure
+
+__all__ = ["COLUMNS", "REGRESSION", "OCP_HEADLINE_SIZE", "SPEEDUP_TARGET", "result_value",
+           "ratio_rows", "compare_rows", "markdown_table", "headline_lines", "bench_markdown",
+           "figures"]
+
+COLUMNS = ("case", "tool", "size", "wall_s", "iterations", "result", "result_check")
+REGRESSION = 0.20
+"""A case is flagged when its wall time exceeds the previous one by more than this."""
+
+OCP_HEADLINE_SIZE = 400
+SPEEDUP_TARGET = 10.0
+GAIN_RTOL = 1e-4
+"""Gains within this relative gap count as equal (the verification tolerance)."""
+
+OCP_CASE = "ocp_T60"
+ROCKIT_DC = "rockit DirectCollocation radau 3"
+SLOPE_TOOL = "scaling_mesh_one_start: time_per_iteration vs N"
+
+
+def result_value(row: dict, key: str) -> float:
+    """The number after ``key=`` in a row's ``result`` (NaN if absent)."""
+    found = re.search(rf"(?:^|\s){re.escape(key)}=([-+0-9.eE]+|nan|inf)", str(row["result"]))
+    return float(found.group(1)) if found else math.nan
+
+
+def _is_reference(tool: str) -> bool:
+    return tool.startswith("poe-ocp") and "one start" not in tool and "subset" not in tool
+
+
+def ratio_rows(rows: list[dict]) -> list[dict]:
+    """For every (case, size) with a project row and other tools: ``ratio = other wall /
+    project wall`` (> 1: the project is faster), with both gains where rows carry one."""
+    frame = pd.DataFrame(rows, columns=list(COLUMNS))
+    out = []
+    for (case, size), group in frame.groupby(["case", "size"], sort=False):
+        refs = group[group["tool"].map(_is_reference)]
+        if refs.empty or not np.isfinite(float(refs["wall_s"].iloc[0])):
+            continue
+        ref = refs.iloc[0].to_dict()
+        for other in group.to_dict("records"):
+            if other["tool"] == ref["tool"]:
+                continue
+            out.append({"case": case, "size": size, "project": ref["tool"],
+                        "project_s": float(ref["wall_s"]), "other": other["tool"],
+                        "other_s": float(other["wall_s"]),
+                        "ratio": float(other["wall_s"]) / float(ref["wall_s"]),
+                        "project_gain": result_value(ref, "gain"),
+                        "other_gain": result_value(other, "gain"),
+                        "note": other["result_check"]})
+    return out
+
+
+def compare_rows(new: list[dict], old: list[dict],
+                 threshold: float = REGRESSION) -> tuple[list[dict], int]:
+    """Match two runs on (case, tool, size).
+
+    Returns
+    -------
+    matched : list of dict
+        case, tool, size, old_s, new_s, ``ratio = new / old`` and ``regression`` (True when
+        ``ratio > 1 + threshold``), for rows timed in both runs.
+    unmatched : int
+        Rows of ``new`` with no timed match in ``old``.
+    """
+    def key(row: dict) -> tuple[str, str, int]:
+        return (str(row["case"]), str(row["tool"]), int(row["size"]))
+
+    previous = {key(r): float(r["wall_s"]) for r in old}
+    matched, unmatched = [], 0
+    for row in new:
+        before, now = previous.get(key(row), math.nan), float(row["wall_s"])
+        if not (math.isfinite(before) and math.isfinite(now) and before > 0):
+            unmatched += 1
+            continue
+        matched.append({"case": row["case"], "tool": row["tool"], "size": row["size"],
+                        "old_s": before, "new_s": now, "ratio": now / before,
+                        "regression": now / before > 1 + threshold})
+    return matched, unmatched
+
+
+def _cell(value) -> str:
+    if isinstance(value, (float, np.floating)):
+        return "—" if not math.isfinite(value) else f"{value:.4g}"
+    return str(value).replace("|", "\\|")
+
+
+def markdown_table(rows: list[dict], columns=COLUMNS) -> str:
+    """A GitHub-flavoured markdown table of ``rows`` (floats to 4 significant digits)."""
+    lines = ["| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)]
+    lines += ["| " + " | ".join(_cell(row.get(c, "")) for c in columns) + " |" for row in rows]
+    return "\n".join(lines)
+
+
+def _ocp_headline(rows: list[dict]) -> list[str]:
+    ratios = [r for r in ratio_rows(rows) if r["case"] == OCP_CASE
+              and r["size"] == OCP_HEADLINE_SIZE and r["other"] == ROCKIT_DC]
+    if not ratios:
+        return [f"- OCP at N = {OCP_HEADLINE_SIZE}: no project/rockit pair in this run."]
+    r = ratios[0]
+    fast = r["ratio"] >= SPEEDUP_TARGET
+    as_good = r["project_gain"] >= r["other_gain"] * (1 - GAIN_RTOL)
+    return [f"- OCP at N = {OCP_HEADLINE_SIZE}, end to end: poe-ocp {r['project_s']:.3g} s, "
+            f"rockit collocation {r['other_s']:.3g} s: **{r['ratio']:.1f}x** "
+            f"(target >= {SPEEDUP_TARGET:g}x: {'PASS' if fast else 'FAIL'}); re-simulated "
+            f"gain poe-ocp {r['project_gain']:.5g} vs rockit {r['other_gain']:.5g} (target: "
+            f"at least as high: {'PASS' if as_good else 'FAIL'})."]
+
+
+def _slope_headline(rows: list[dict]) -> list[str]:
+    lines = []
+    for row in rows:
+        if row["case"] == "scaling_slope" and "time_per_iteration" in row["tool"]:
+            marker = " (**the issue's check**)" if row["tool"] == SLOPE_TOOL else ""
+            lines.append(f"- {row['tool']}: {row['result']} {row['result_check']}{marker}")
+    return lines or ["- scaling: no slope rows in this run."]
+
+
+def _map_headline(rows: list[dict]) -> list[str]:
+    lines = []
+    for r in ratio_rows(rows):
+        if r["other"].startswith("physical limit"):
+            lines.append(f"- {r['case']} (size {r['size']}): {r['project']} takes "
+                         f"**{1 / r['ratio']:.3g}x** the {r['other']} ({r['project_s']:.4g} s "
+                         f"vs {r['other_s']:.4g} s)")
+        elif r["case"] != OCP_CASE:
+            lines.append(f"- {r['case']} (size {r['size']}): {r['other']} / {r['project']} "
+                         f"= **{r['ratio']:.3g}x** ({r['other_s']:.4g} s vs "
+                         f"{r['project_s']:.4g} s)")
+    return lines
+
+
+def headline_lines(rows: list[dict]) -> list[str]:
+    """The headline checks, each a markdown bullet computed from ``rows``."""
+    return _ocp_headline(rows) + _slope_headline(rows) + _map_headline(rows)
+
+
+def _ocp_pivot(rows: list[dict]) -> str:
+    picked = [r for r in rows if r["case"] == OCP_CASE]
+    if not picked:
+        return ""
+    lines = ["| N | tool | wall_s | iterations | re-simulated gain | wall / poe-ocp solve "
+             "| check |", "|---|---|---|---|---|---|---|"]
+    ratios = {(r["size"], r["other"]): r["ratio"] for r in ratio_rows(picked)}
+    order = {tool: i for i, tool in enumerate(dict.fromkeys(r["tool"] for r in picked))}
+    for r in sorted(picked, key=lambda r: (r["size"], order[r["tool"]])):
+        lines.append(f"| {r['size']} | {r['tool']} | {_cell(float(r['wall_s']))} | "
+                     f"{_cell(float(r['iterations']))} | {_cell(result_value(r, 'gain'))} | "
+                     f"{_cell(ratios.get((r['size'], r['tool']), math.nan))} | "
+                     f"{_cell(r['result_check'])} |")
+    return "\n".join(lines)
+
+
+def bench_markdown(results: dict[str, list[dict]], machine: dict[str, str],
+                   notes: list[str], images: list[str]) -> str:
+    """The text of BENCH.md for one run: ``results`` maps module name to its rows."""
+    rows = [row for module_rows in results.values() for row in module_rows]
+    parts = ["# Benchmarks, side by side", "",
+             "Generated by `python benchmarks/run.py`; every number and ratio below comes "
+             "from the rows of this one run on this machine (see `bench.csv`). Timings on a "
+             "shared machine are noisy: compare ratios, not absolute times.", "",
+             "## Machine", ""]
+    parts += [f"- {key}: {value}" for key, value in machine.items()]
+    parts += ["", "## Headline checks", "", *headline_lines(rows), ""]
+    if notes:
+        parts += ["## Notes", "", *[f"- {note}" for note in notes], ""]
+    pivot = _ocp_pivot(rows)
+    if pivot:
+        parts += ["## OCP: the same problem, every tool", "", pivot, ""]
+    ratios = ratio_rows(rows)
+    if ratios:
+        parts += ["## Ratios (other tool / poe-ocp wall time, same case and size)", "",
+                  markdown_table(ratios, ("case", "size", "other", "other_s", "project_s",
+                                          "ratio", "note")), ""]
+    parts += [f"![{Path(image).stem}]({image})" for image in images] + [""]
+    for name, module_rows in results.items():
+        parts += [f"## `{name}`", "", markdown_table(module_rows), ""]
+    return "\n".join(parts)
+
+
+def _loglog(axis, rows: list[dict], case: str, quantity: str, label_by: str) -> None:
+    groups: dict[str, list[tuple[float, float]]] = {}
+    for r in rows:
+        if r["case"] != case:
+            continue
+        wall, iters = float(r["wall_s"]), float(r["iterations"])
+        value = {"wall_s": wall, "iterations": iters,
+                 "per_iteration": wall / iters if iters > 0 else math.nan}[quantity]
+        if math.isfinite(value) and value > 0:
+            groups.setdefault(r[label_by], []).append((float(r["size"]), value))
+    for label, points in groups.items():
+        n, value = np.array(sorted(points)).T
+        axis.loglog(n, value, "o-", label=label)
+    axis.grid(True, which="both", alpha=0.3)
+
+
+def _linear_guide(axis) -> None:
+    """A dashed line proportional to N through the lowest first point of the axis."""
+    lines = [line for line in axis.get_lines() if len(line.get_xdata())]
+    if not lines:
+        return
+    n0 = min(float(line.get_xdata()[0]) for line in lines)
+    y0 = min(float(line.get_ydata()[0]) for line in lines if line.get_xdata()[0] == n0)
+    n1 = max(float(line.get_xdata()[-1]) for line in lines)
+    axis.loglog([n0, n1], [y0, y0 * n1 / n0], "k--", lw=1, label="∝ N")
+
+
+def figures(rows: list[dict], out: Path) -> list[str]:
+    """Write the log-log figures into ``out``; return their file names."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = []
+    if any(r["case"] == OCP_CASE for r in rows):
+        fig, axes = plt.subplots(1, 2, figsize=(12, 4.6), layout="constrained")
+        _loglog(axes[0], rows, OCP_CASE, "wall_s", "tool")
+        _loglog(axes[1], rows, OCP_CASE, "iterations", "tool")
+        _linear_guide(axes[0])
+        axes[0].set(xlabel="intervals N", ylabel="wall time, s", title="OCP, T = 60 s")
+        axes[1].set(xlabel="intervals N", ylabel="IPOPT iterations", title="iterations")
+        axes[0].legend(fontsize=7)
+        save_figure(out / "bench_ocp_time.png", fig)
+        names.append("bench_ocp_time.png")
+    cases = [c for c in ("scaling_mesh_one_start", "scaling_mesh_solve",
+                         "scaling_horizon_one_start") if any(r["case"] == c for r in rows)]
+    if cases:
+        fig, axes = plt.subplots(1, 3, figsize=(15, 4.6), layout="constrained")
+        for case in cases:
+            for axis, quantity in zip(axes, ("wall_s", "iterations", "per_iteration"),
+                                      strict=True):
+                _loglog(axis, [dict(r, label=case) for r in rows], case, quantity, "label")
+        _linear_guide(axes[2])
+        for axis, label in zip(axes, ("wall time, s", "IPOPT iterations",
+                                      "time per IPOPT iteration, s"), strict=True):
+            axis.set(xlabel="intervals N", ylabel=label)
+        axes[0].set_title("poe-ocp: T = 60 s (mesh) and 5-40 swings (horizon)")
+        axes[0].legend(fontsize=7)
+        axes[2].legend(fontsize=7)
+        save_figure(out / "bench_scaling.png", fig)
+        names.append("bench_scaling.png")
+    return names
