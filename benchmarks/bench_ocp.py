@@ -56,7 +56,7 @@ import casadi as ca
 import numpy as np
 
 from models.dynamics import angular_energy
-from ocp.collocation import Transcription
+from ocp.collocation import IPOPT_DEFAULTS, Transcription
 from ocp.guess import phase_locked_guess, simulated_guess
 from ocp.problem import Collocation, Horizon, Limits, Pendulum, Problem
 from ocp.solve import solve
@@ -78,10 +78,8 @@ EXTERNAL_TOOLS = {
 SWITCH_PHASE = 0.75
 """Switch phase of the phase-locked guess that every tool starts from."""
 
-IPOPT_OPTIONS = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
-                 "ipopt.tol": 1e-9, "ipopt.constr_viol_tol": 1e-9, "ipopt.max_iter": 1000,
-                 "ipopt.mu_init": 1e-3}
-"""The defaults of :class:`ocp.collocation.Transcription`, spelled out for the other tools."""
+IPOPT_OPTIONS = IPOPT_DEFAULTS
+"""The options of :class:`ocp.collocation.Transcription`, given to every other tool too."""
 
 DEGREE = 3
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))

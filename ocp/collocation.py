@@ -26,9 +26,17 @@ import numpy as np
 from models.dynamics import angular_energy, pendulum_rhs
 from ocp.problem import Collocation, Problem
 
-__all__ = ["collocation_coefficients", "interval_function", "Layout", "Transcription"]
+__all__ = ["collocation_coefficients", "interval_function", "Layout", "Transcription",
+           "IPOPT_DEFAULTS"]
 
 NX = 3
+
+IPOPT_DEFAULTS = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
+                  "ipopt.tol": 1e-9, "ipopt.constr_viol_tol": 1e-9, "ipopt.max_iter": 1000,
+                  "ipopt.mu_init": 1e-3}
+"""nlpsol options of every transcription (quiet; tight tolerances so that re-simulation
+can verify to 1e-4; mu_init 1e-3, measured to find better optima than IPOPT's 0.1 from
+the structured guesses). Callers' options are merged over these."""
 
 
 def collocation_coefficients(degree: int, scheme: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -178,9 +186,7 @@ class Transcription:
         theta_T, omega_T, r_T = x_next[0, -1], x_next[1, -1], x_next[2, -1]
         pend = self.problem.pendulum
         gain = angular_energy(theta_T, omega_T, r_T, pend.g) / pend.initial_energy
-        options = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
-                   "ipopt.tol": 1e-9, "ipopt.constr_viol_tol": 1e-9,
-                   "ipopt.max_iter": 1000, "ipopt.mu_init": 1e-3}
+        options = dict(IPOPT_DEFAULTS)
         options.update({k if k.startswith("ipopt.") or k in ("print_time",) else f"ipopt.{k}": v
                         for k, v in ipopt_options.items()})
         self.solver = ca.nlpsol("pendulum_ocp", "ipopt", {"x": w, "f": -gain, "g": g}, options)
