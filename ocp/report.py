@@ -61,7 +61,8 @@ def _paper_section(root: Path) -> list[str]:
             lines.append(f"- (0.05, 0.95) against (0.95, 0.05): {pick[(0.05, 0.95)]:.4g} "
                          f"against {pick[(0.95, 0.05)]:.4g}, a factor "
                          f"{pick[(0.05, 0.95)] / pick[(0.95, 0.05)]:.3g}.")
-    lines += [f"- Wall time of the parts, s: {config.get('wall_s', {})}", ""]
+    lines += ["- Wall time of the parts, s: " + ", ".join(
+        f"{name} {_cell(value, '.3g')}" for name, value in config.get("wall_s", {}).items()), ""]
     return lines + _figures(folder, root) + [""]
 
 
@@ -146,9 +147,21 @@ def _poe_section(root: Path) -> list[str]:
     summary = _load_json(folder / "poe_summary.json")
     if summary is None:
         return ["## 5. Poe's scythe at full scale", "", "Not run.", ""]
-    lines = ["## 5. Poe's scythe at full scale", "", "```json",
-             json.dumps(summary.get("answers", summary), indent=1)[:4000], "```", ""]
-    return lines + _figures(folder, root) + [""]
+    scenario = summary["scenario"]
+    lines = ["## 5. Poe's scythe at full scale (`poe`)", "",
+             f"The cable lengthens from {scenario['start_length']:g} m to "
+             f"{scenario['end_length']:g} m over {scenario['days']:g} days from a swing released "
+             f"at θ(0) = {scenario['theta0']:g} rad; RK4 at dt = {scenario['dt'] * 1e3:g} ms "
+             "for the whole descent, against the slow-flow prediction. Amplitudes in rad, "
+             "times in hours:", ""]
+    answers = folder / "poe_answers.csv"
+    if answers.is_file():
+        lines += [_table(pd.read_csv(answers)), ""]
+    for key in ("adiabatic_check", "timings_s"):
+        if key in summary:
+            lines.append(f"- {key.replace('_', ' ')}: " + ", ".join(
+                f"{name} {_cell(value, '.4g')}" for name, value in summary[key].items()))
+    return lines + [""] + _figures(folder, root) + [""]
 
 
 def build_report(root: str | Path, wall_s: float | None = None) -> str:
