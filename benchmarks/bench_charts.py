@@ -109,18 +109,9 @@ def run(quick: bool = False) -> list[dict]:
     return [_cold_compile(), jit, row, *_scipy_subset(n, subset, trace, row["wall_s"])]
 
 
-def _table(rows: list[dict]) -> str:
-    keys = ["case", "tool", "size", "wall_s", "iterations", "result", "result_check"]
-    cells = [[f"{r[k]:.4g}" if isinstance(r[k], float) else str(r[k]) for k in keys]
-             for r in rows]
-    widths = [max(len(k), *(len(c[i]) for c in cells)) for i, k in enumerate(keys)]
-    lines = ["  ".join(k.ljust(w) for k, w in zip(keys, widths, strict=True)).rstrip()]
-    lines += ["  ".join(c.ljust(w) for c, w in zip(cell, widths, strict=True)).rstrip()
-              for cell in cells]
-    return "\n".join(lines)
-
-
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="100 x 100, small subset")
-    print(_table(run(parser.parse_args().quick)))
+    from benchmarks.report import markdown_table
+
+    print(markdown_table(run(parser.parse_args().quick)))
