@@ -107,8 +107,18 @@ class Layout:
 
     @classmethod
     def for_method(cls, method: Collocation, controls: int) -> Layout:
-        """The layout of ``method``'s mesh (shared end states for Radau)."""
-        return cls(method.intervals, method.degree, controls, method.scheme == "radau")
+        """The layout of ``method``'s mesh: end states shared for Radau without a stroke
+        budget, stored apart otherwise.
+
+        Both are the same NLP, but IPOPT's path differs. Measured at N = 400, default problem
+        with the heuristic's descent: with a stroke budget of 2, 4.4, 8, 16 m, separate end
+        states reached gains 1.2343, 1.7883, 3.1265, 10.272 and shared ones 1.2343, 1.7782,
+        3.1265, 8.938 (never better); without a budget shared ones reached 39.86 (default
+        problem) and 36.11 (descent >= 1 m) against 39.70 and 35.32, 12-24 % faster per
+        iteration.
+        """
+        shared = method.scheme == "radau" and controls == 1
+        return cls(method.intervals, method.degree, controls, shared)
 
     @property
     def block(self) -> int:
