@@ -110,12 +110,13 @@ class Layout:
         """The layout of ``method``'s mesh: end states shared for Radau without a stroke
         budget, stored apart otherwise.
 
-        Both are the same NLP, but IPOPT's path differs. Measured at N = 400, default problem
-        with the heuristic's descent: with a stroke budget of 2, 4.4, 8, 16 m, separate end
-        states reached gains 1.2343, 1.7883, 3.1265, 10.272 and shared ones 1.2343, 1.7782,
-        3.1265, 8.938 (never better); without a budget shared ones reached 39.86 (default
-        problem) and 36.11 (descent >= 1 m) against 39.70 and 35.32, 12-24 % faster per
-        iteration.
+        Both are the same NLP, but IPOPT's path, and so the local optimum it reaches,
+        differs. Measured at N = 400 on twelve budgeted problems (the default problem with the
+        heuristic's descent and stroke 2, 4.4, 8, 16 m; the default study's sweep over stroke
+        2-16 m and descent rate 0, 0.02 m/s), separate end states reached the better optimum
+        six times, the worse one twice (by 1 % and 4 %), and the same four times. Without a
+        budget shared ones reached 39.86 (default problem) and 36.11 (descent >= 1 m) against
+        39.70 and 35.32, and are 12-24 % faster per iteration.
         """
         shared = method.scheme == "radau" and controls == 1
         return cls(method.intervals, method.degree, controls, shared)
