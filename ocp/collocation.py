@@ -123,10 +123,12 @@ class Layout:
 
     @property
     def block(self) -> int:
+        """Entries of ``w`` per interval."""
         return NX * self.degree + self.controls + (0 if self.shared_end else NX)
 
     @property
     def size(self) -> int:
+        """Length of ``w``."""
         return NX + self.intervals * self.block
 
     @property

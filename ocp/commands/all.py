@@ -34,6 +34,7 @@ and minimum descent rates (m/s)."""
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
+    """Register the ``all`` subcommand (the default)."""
     parser = subparsers.add_parser(
         "all", help="the whole study into results/ (the default)",
         description="Run every part of the study and write results/REPORT.md.")
@@ -88,6 +89,9 @@ def _part_argv(part: str, args: argparse.Namespace, out: Path) -> list[str]:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Run every part of the study into ``--out`` and write REPORT.md.
+
+    Returns 0, or the worst status of a part (the study goes on past a failed part)."""
     from ocp.cli import build_parser
 
     check_int_range("--grid", args.grid, 2)

@@ -18,6 +18,7 @@ log = logging.getLogger(__name__)
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
+    """Register the ``solve`` subcommand."""
     parser = subparsers.add_parser(
         "solve", help="solve one optimal-forcing problem, verify it, compare it",
         description="Maximise E(T)/E(0) by direct collocation (CasADi + IPOPT), re-simulate "
@@ -63,6 +64,9 @@ def refinement_summary(coarse, fine) -> dict:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Solve, verify, refine if asked, compare, and write the outputs.
+
+    Returns 0, or 1 if the solve failed (then only summary.json is written)."""
     problem, method = load_config(args.config)
     ipopt_options = parse_ipopt_options(args.ipopt)
     out = prepare_out_dir(args.out)

@@ -34,6 +34,7 @@ log = logging.getLogger(__name__)
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
+    """Register the ``sweep`` subcommand."""
     parser = subparsers.add_parser(
         "sweep", help="solve the optimal-forcing problem over a product of parameter values",
         description="Solve the OCP for every combination of the --vary values (in parallel, "
@@ -62,6 +63,8 @@ def figure_name(key: str) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Validate every case, solve what the cache lacks, write the tables; 0, or 1 if a case
+    failed."""
     problem, method = load_config(args.config)
     base = config_to_dict(problem, method)
     version = code_version()
