@@ -15,13 +15,12 @@ from dataclasses import dataclass, replace
 import numpy as np
 import pandas as pd
 
-from models.dynamics import angular_energy
 from models.heuristic import simulate_heuristic
 from models.reference import Trajectory, simulate_reference
 from ocp.problem import Collocation, Problem
 from ocp.result import OCPResult
 from ocp.solve import solve
-from ocp.verify import forcing_statistics, verify_control
+from ocp.verify import energy_gain, forcing_statistics, verify_control
 
 __all__ = ["Comparison", "compare_forcings", "grid_average", "HEURISTIC_PHASES"]
 
@@ -81,12 +80,6 @@ def _row(forcing, label, traj: Trajectory, gain, stroke, ocp: OCPResult | None =
             "verified": True if ocp is None else ocp.verified}
 
 
-def _gain(problem: Problem, traj: Trajectory) -> float:
-    g = problem.pendulum.g
-    return float(angular_energy(traj.theta[-1], traj.omega[-1], traj.r[-1], g)
-                 / problem.pendulum.initial_energy)
-
-
 def compare_forcings(problem: Problem, method: Collocation | None = None, *,
                      ipopt_options: dict | None = None, progress: bool = False) -> Comparison:
     """Uniform lengthening, the heuristic (raw and grid-feasible) and two optima.
@@ -122,8 +115,10 @@ def compare_forcings(problem: Problem, method: Collocation | None = None, *,
     free = solve(free_problem, method, guesses=guess, ipopt_options=ipopt_options,
                  progress=progress)
     rows = [
-        _row("uniform", "uniform lengthening", uniform, _gain(problem, uniform), abs(descent)),
-        _row("heuristic", f"heuristic {HEURISTIC_PHASES}", heur, _gain(problem, heur), stroke),
+        _row("uniform", "uniform lengthening", uniform, energy_gain(problem, uniform),
+             abs(descent)),
+        _row("heuristic", f"heuristic {HEURISTIC_PHASES}", heur, energy_gain(problem, heur),
+             stroke),
         _row("heuristic_grid", "heuristic averaged on the OCP mesh", on_grid.trajectory,
              on_grid.gain, on_grid.stroke_used),
         _row("ocp_stroke_budget", "OCP, the heuristic's stroke as budget",

@@ -14,7 +14,8 @@ from models.dynamics import amplitude_from_energy, angular_energy, rhs_scalar
 from ocp.collocation import Layout, Transcription, collocation_coefficients
 from ocp.problem import Collocation, Problem
 
-__all__ = ["simulated_guess", "prolong", "pumping_guess", "phase_locked_guess"]
+__all__ = ["simulated_guess", "prolong", "pumping_guess", "phase_locked_guess",
+           "steady_speed"]
 
 
 def _rk4(x: np.ndarray, u: float, span: float, g: float, substeps: int) -> np.ndarray:
@@ -60,17 +61,24 @@ def _split(u: np.ndarray, lay: Layout) -> np.ndarray:
     return np.vstack([np.maximum(u, 0.0), np.maximum(-u, 0.0)])
 
 
+def steady_speed(problem: Problem) -> float:
+    """The constant cable speed closest to zero that the descent and length bounds allow
+    for r(T), m/s."""
+    low, high = problem.final_length_bounds
+    r0, T = problem.pendulum.length, problem.horizon.duration
+    return float(np.clip(0.0, (low - r0) / T, (high - r0) / T))
+
+
 def pumping_guess(problem: Problem, intervals: int, depth: float,
                   phase: float = 0.0) -> np.ndarray:
     """Cable speed that pumps at twice the small-swing frequency, m/s, shape (N,).
 
     ``u = v_mean + depth * cos(2 omega0 t + phase)``: with phase 0 and a swing released from
     an extreme at t = 0, this pulls in at the bottoms and lets out at the extremes. ``v_mean``
-    is the slowest mean speed that the descent bounds allow.
+    is :func:`steady_speed`.
     """
     omega0 = np.sqrt(problem.pendulum.g / problem.pendulum.length)
-    low, _ = problem.final_length_bounds
-    v_mean = max(low - problem.pendulum.length, 0.0) / problem.horizon.duration
+    v_mean = steady_speed(problem)
     h = problem.horizon.duration / intervals
     t_mid = h * (np.arange(intervals) + 0.5)
     return v_mean + depth * np.cos(2 * omega0 * t_mid + phase)

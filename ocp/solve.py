@@ -4,12 +4,15 @@ The NLP has many local optima (one per number and placement of pumping strokes),
 solve from one guess lands almost anywhere. The strategy, fixed and reported in every
 result:
 
-1. on a mesh of N/4 intervals, solve from several structured guesses (scaled into the
-   stroke budget): steady descent; a phase-locked feedback law (pull in below a switch
-   phase, let out above it) at four switch phases; pumping at twice the small-swing
-   frequency at three phases; plus any guesses the caller adds (e.g. the impulse heuristic);
-2. carry the best exactly onto N/2 intervals (:func:`ocp.guess.prolong`) and solve
-   again, then onto N (the coarse levels at IPOPT tolerance 1e-6, the final one at 1e-9);
+1. on the coarsest halving of the mesh with at least ``MIN_COARSE_INTERVALS`` intervals
+   (:func:`mesh_levels`: 100 for N = 400), solve from several structured guesses made on
+   the final mesh and averaged onto it, each scaled into the stroke budget: steady descent;
+   a phase-locked feedback law (pull in below a switch phase, let out above it) at three
+   switch phases; with a budget, phase-locked impulses as wide as the budget allows;
+   pumping at twice the small-swing frequency; plus any guesses the caller adds (e.g. the
+   impulse heuristic);
+2. carry the best exactly onto each finer level in turn (:func:`ocp.guess.prolong`) and
+   solve again (the coarse levels at IPOPT tolerance 1e-6, the final one at 1e-9);
 3. re-simulate the result with the reference integrator (:func:`ocp.verify.verify_control`).
 """
 
@@ -24,7 +27,13 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from ocp.collocation import Transcription
-from ocp.guess import phase_locked_guess, prolong, pumping_guess, simulated_guess
+from ocp.guess import (
+    phase_locked_guess,
+    prolong,
+    pumping_guess,
+    simulated_guess,
+    steady_speed,
+)
 from ocp.problem import Collocation, Problem
 from ocp.result import OCPResult, StartRecord
 from ocp.verify import CONSTRAINT_TOLERANCE, GAIN_TOLERANCE, verify_control
@@ -49,12 +58,6 @@ COARSE_TOLERANCE = 1e-6
 """IPOPT tolerance on the coarser levels, which only rank and prepare the final solve."""
 
 
-def _steady_speed(problem: Problem) -> float:
-    low, high = problem.final_length_bounds
-    r0, T = problem.pendulum.length, problem.horizon.duration
-    return float(np.clip(0.0, (low - r0) / T, (high - r0) / T))
-
-
 def _fit_stroke(u: np.ndarray, steady: float, h: float, stroke: float) -> np.ndarray:
     """Shrink the oscillating part of ``u`` until its cable travel fits the budget."""
     if h * np.sum(np.abs(u)) <= stroke:
@@ -70,7 +73,7 @@ def _fit_stroke(u: np.ndarray, steady: float, h: float, stroke: float) -> np.nda
 def default_guesses(problem: Problem, intervals: int) -> dict[str, np.ndarray]:
     """The structured cable-speed guesses on a mesh of ``intervals`` (label -> u, m/s)."""
     lim = problem.limits
-    steady = _steady_speed(problem)
+    steady = steady_speed(problem)
     h = problem.horizon.duration / intervals
     guesses = {"steady descent": np.full(intervals, steady)}
     for switch in SWITCH_PHASES:

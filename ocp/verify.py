@@ -13,7 +13,7 @@ from models.reference import Trajectory, simulate_piecewise_constant
 from models.spectrum import dominant_modulation
 from ocp.problem import Problem
 
-__all__ = ["Verification", "verify_control", "forcing_statistics", "GAIN_TOLERANCE",
+__all__ = ["Verification", "verify_control", "forcing_statistics", "energy_gain", "GAIN_TOLERANCE",
            "CONSTRAINT_TOLERANCE"]
 
 GAIN_TOLERANCE = 1e-4
@@ -72,8 +72,7 @@ def verify_control(problem: Problem, t_mesh: np.ndarray, u: np.ndarray,
     pend, lim, T = problem.pendulum, problem.limits, problem.horizon.duration
     traj = simulate_piecewise_constant(t_mesh, u, pend.initial_state, g=pend.g, rtol=rtol,
                                        samples_per_interval=samples_per_interval)
-    gain = float(angular_energy(traj.theta[-1], traj.omega[-1], traj.r[-1], pend.g)
-                 / pend.initial_energy)
+    gain = energy_gain(problem, traj)
     stroke = float(np.sum(np.diff(t_mesh) * np.abs(u)))
     descent = traj.r[-1] - traj.r[0]
     violations = [
@@ -85,6 +84,13 @@ def verify_control(problem: Problem, t_mesh: np.ndarray, u: np.ndarray,
     pull_phase, let_phase, ratio = forcing_statistics(traj)
     return Verification(traj, gain, float(max(0.0, *violations)), stroke, pull_phase,
                         let_phase, ratio)
+
+
+def energy_gain(problem: Problem, trajectory: Trajectory) -> float:
+    """E(T)/E(0): the angular energy at the trajectory's end over the problem's initial one."""
+    g = problem.pendulum.g
+    return float(angular_energy(trajectory.theta[-1], trajectory.omega[-1], trajectory.r[-1],
+                                g) / problem.pendulum.initial_energy)
 
 
 def forcing_statistics(trajectory: Trajectory) -> tuple[float, float, float]:
