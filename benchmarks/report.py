@@ -30,6 +30,9 @@ GAIN_RTOL = 1e-4
 """Gains within this relative gap count as equal (the verification tolerance)."""
 
 OCP_CASE = "ocp_T60"
+PROJECT_SOLVE = "poe-ocp solve (end to end)"
+SPEED_TARGETS_S = {400: 2.0, 800: 5.0}
+"""The issue's wall-time targets for the OCP end to end, by N, s."""
 ROCKIT_DC = "rockit DirectCollocation radau 3"
 SLOPE_TOOL = "scaling_mesh_one_start: time_per_iteration vs N"
 
@@ -123,6 +126,28 @@ def _ocp_headline(rows: list[dict]) -> list[str]:
             f"at least as high: {'PASS' if as_good else 'FAIL'})."]
 
 
+def _speed_headline(rows: list[dict]) -> list[str]:
+    lines = []
+    for n, limit in SPEED_TARGETS_S.items():
+        for r in rows:
+            if r["case"] == OCP_CASE and r["tool"] == PROJECT_SOLVE and r["size"] == n:
+                verdict = "PASS" if r["wall_s"] < limit else "FAIL"
+                lines.append(f"- OCP at N = {n}, end to end (best optimum included): "
+                             f"{r['wall_s']:.3g} s, re-simulated gain "
+                             f"{result_value(r, 'gain'):.5g} (target < {limit:g} s: "
+                             f"{verdict}).")
+    return lines
+
+
+def _mesh_headline(rows: list[dict]) -> list[str]:
+    lines = []
+    for r in rows:
+        if r["case"].startswith("mesh_") and r["result_check"]:
+            lines.append(f"- {r['case']}, {r['tool']}, N = {r['size']}: {r['result']} "
+                         f"({r['result_check']})")
+    return lines
+
+
 def _slope_headline(rows: list[dict]) -> list[str]:
     lines = []
     for row in rows:
@@ -148,7 +173,8 @@ def _map_headline(rows: list[dict]) -> list[str]:
 
 def headline_lines(rows: list[dict]) -> list[str]:
     """The headline checks, each a markdown bullet computed from ``rows``."""
-    return _ocp_headline(rows) + _slope_headline(rows) + _map_headline(rows)
+    return (_ocp_headline(rows) + _speed_headline(rows) + _slope_headline(rows)
+            + _mesh_headline(rows) + _map_headline(rows))
 
 
 def _ocp_pivot(rows: list[dict]) -> str:

@@ -51,7 +51,8 @@ __all__ = ["MODULES", "collect", "machine_info", "main"]
 
 log = logging.getLogger("benchmarks.run")
 
-MODULES = ("bench_energy_map", "bench_charts", "bench_ocp", "bench_scaling", "bench_poe")
+MODULES = ("bench_energy_map", "bench_charts", "bench_ocp", "bench_scaling", "bench_mesh",
+           "bench_poe")
 ROOT = Path(__file__).resolve().parent.parent
 
 

@@ -115,8 +115,9 @@ class Layout:
         heuristic's descent and stroke 2, 4.4, 8, 16 m; the default study's sweep over stroke
         2-16 m and descent rate 0, 0.02 m/s), separate end states reached the better optimum
         six times, the worse one twice (by 1 % and 4 %), and the same four times. Without a
-        budget shared ones reached 39.86 (default problem) and 36.11 (descent >= 1 m) against
-        39.70 and 35.32, and are 12-24 % faster per iteration.
+        budget, with the multi-start of :mod:`ocp.solve` as it now is, shared ones reach
+        47.85 (default problem) and 41.73 (descent >= 1 m) against 47.92 and 41.61 for
+        separate ones, 13-15 % faster per iteration (4.8-5.0 against 5.6-5.7 ms).
         """
         shared = method.scheme == "radau" and controls == 1
         return cls(method.intervals, method.degree, controls, shared)
@@ -232,9 +233,17 @@ class Transcription:
         """Run IPOPT from ``w0``; return the raw solution with IPOPT's statistics."""
         sol = self.solver(x0=w0, **self.bounds)
         stats = self.solver.stats()
-        return {"w": np.asarray(sol["x"]).ravel(), "gain": -float(sol["f"]),
+        w = np.asarray(sol["x"]).ravel()
+        return {"w": w, "gain": -float(sol["f"]), "swings": self.swings(w),
                 "success": bool(stats["success"]), "status": str(stats["return_status"]),
                 "iterations": int(stats.get("iter_count", -1))}
+
+    def swings(self, w: np.ndarray) -> bool:
+        """Whether the angular energy stays at most ``2 g r`` at every mesh point of ``w``
+        (the pendulum swings back rather than going round)."""
+        theta, omega, r = self.layout.unpack(w)["x"]
+        g = self.problem.pendulum.g
+        return bool(np.all(angular_energy(theta, omega, r, g) <= 2 * g * r))
 
     def gain(self, w: np.ndarray) -> float:
         """The NLP's objective E(T)/E(0) at ``w``."""

@@ -15,6 +15,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 import pandas as pd
 
+from models.dynamics import amplitude_from_energy, angular_energy
 from models.heuristic import simulate_heuristic
 from models.reference import Trajectory, simulate_reference
 from ocp.problem import Collocation, Problem
@@ -28,7 +29,7 @@ HEURISTIC_PHASES = (0.05, 0.95)
 """(p_pull, p_let) of the paper's best impulse timing."""
 
 COLUMNS = ["forcing", "label", "gain", "descent_m", "stroke_m", "pull_phase", "let_phase",
-           "modulation_ratio", "success", "status", "verified"]
+           "modulation_ratio", "max_amplitude", "success", "status", "verified"]
 """Columns of the comparison table: deterministic, so the same configuration always gives
 the same CSV (solve times go to :attr:`Comparison.solve_times`)."""
 
@@ -70,11 +71,16 @@ def grid_average(t: np.ndarray, u: np.ndarray, mesh: np.ndarray) -> np.ndarray:
     return np.diff(np.interp(mesh, t, travel)) / np.diff(mesh)
 
 
-def _row(forcing, label, traj: Trajectory, gain, stroke, ocp: OCPResult | None = None):
+def _row(forcing, label, traj: Trajectory, gain, stroke, g: float,
+         ocp: OCPResult | None = None):
     pull, let, ratio = forcing_statistics(traj)
+    amplitude = amplitude_from_energy(angular_energy(traj.theta, traj.omega, traj.r, g),
+                                      traj.r, g)
+    max_amplitude = float(np.pi if np.isnan(amplitude).any() else amplitude.max())
     return {"forcing": forcing, "label": label, "gain": gain,
             "descent_m": float(traj.r[-1] - traj.r[0]), "stroke_m": stroke,
             "pull_phase": pull, "let_phase": let, "modulation_ratio": ratio,
+            "max_amplitude": max_amplitude,
             "success": True if ocp is None else ocp.success,
             "status": "simulated" if ocp is None else ocp.status,
             "verified": True if ocp is None else ocp.verified}
@@ -114,18 +120,19 @@ def compare_forcings(problem: Problem, method: Collocation | None = None, *,
                      progress=progress)
     free = solve(free_problem, method, guesses=guess, ipopt_options=ipopt_options,
                  progress=progress)
+    g = pend.g
     rows = [
         _row("uniform", "uniform lengthening", uniform, energy_gain(problem, uniform),
-             abs(descent)),
+             abs(descent), g),
         _row("heuristic", f"heuristic {HEURISTIC_PHASES}", heur, energy_gain(problem, heur),
-             stroke),
+             stroke, g),
         _row("heuristic_grid", "heuristic averaged on the OCP mesh", on_grid.trajectory,
-             on_grid.gain, on_grid.stroke_used),
+             on_grid.gain, on_grid.stroke_used, g),
         _row("ocp_stroke_budget", "OCP, the heuristic's stroke as budget",
              budgeted.verification.trajectory, budgeted.resimulated_gain,
-             budgeted.verification.stroke_used, budgeted),
+             budgeted.verification.stroke_used, g, budgeted),
         _row("ocp_free", "OCP, no stroke budget", free.verification.trajectory,
-             free.resimulated_gain, free.verification.stroke_used, free),
+             free.resimulated_gain, free.verification.stroke_used, g, free),
     ]
     curves = [("uniform", uniform), ("heuristic", _thin(heur, 10)),
               ("heuristic_grid", on_grid.trajectory),

@@ -126,7 +126,7 @@ def _lagrange_matrix(nodes: np.ndarray, points: np.ndarray) -> np.ndarray:
 
 def phase_locked_guess(problem: Problem, intervals: int, pull_below: float,
                        let_above: float | None = None, coast: float = 0.0,
-                       substeps: int = 4) -> np.ndarray:
+                       substeps: int = 4, return_below: float | None = None) -> np.ndarray:
     """Cable speed of a phase-locked feedback law, simulated in closed loop, m/s, shape (N,).
 
     On each interval, from the swing's quarter phase at its start (0 at the bottom, 1 at the
@@ -134,13 +134,28 @@ def phase_locked_guess(problem: Problem, intervals: int, pull_below: float,
     below ``pull_below``, let out at full speed above ``let_above`` (default: the same
     phase), and move at ``coast`` m/s in between. Unlike a fixed-frequency pumping guess it
     stays in step with the swing as the amplitude and the length change.
+
+    With ``return_below``, the law shortens the cable and then lengthens it back: once the
+    length still missing to the lowest allowed r(T) needs the rest of the horizon at the
+    mean speed of a law switching at ``return_below``, it switches there for good. (In a
+    small swing the quarter phase runs uniformly in time, so a law switching at s moves the
+    cable at ``let_speed (1 - s) - pull_speed s`` on average; larger swings let out faster
+    than that, so r(T) ends at or somewhat above the bound.) Shorter swings are faster and pump
+    more often, so this is the shape of the best optima found without a stroke budget.
     """
     let_above = pull_below if let_above is None else let_above
     lim, g = problem.limits, problem.pendulum.g
-    h = problem.horizon.duration / intervals
+    T = problem.horizon.duration
+    h = T / intervals
+    r_final = problem.final_length_bounds[0]
+    if return_below is not None:
+        return_speed = lim.let_speed * (1 - return_below) - lim.pull_speed * return_below
     x = np.array(problem.pendulum.initial_state, dtype=float)
     u = np.zeros(intervals)
     for k in range(intervals):
+        if (return_below is not None and return_speed > 0
+                and r_final - x[2] > return_speed * (T - (k + 2) * h)):
+            pull_below = let_above = return_below
         phase = _quarter_phase_of_state(x, g)
         u[k] = (-lim.pull_speed if phase < pull_below
                 else lim.let_speed if phase > let_above else coast)

@@ -85,6 +85,10 @@ def _solve_section(root: Path) -> list[str]:
         f"- Optimum phase: pull-in {summary['pull_phase']:.3f}, let-out "
         f"{summary['let_phase']:.3f} (0 = bottom, 1 = extreme); r(t) modulated at "
         f"{summary['modulation_ratio']:.3f} × the swing frequency.",
+        f"- Swing: largest amplitude {summary['max_amplitude']:.3f} rad, over the top: "
+        f"{summary['over_the_top']}, smallest cable tension {summary['min_tension']:.3g} "
+        "m/s² per unit mass (between the switches of u; negative: a cable would go slack, "
+        "which the problem as specified does not forbid).",
         f"- Found by: {summary['strategy']}; {summary['iterations']} IPOPT iterations, "
         f"{summary['solve_time_s']:.2f} s (building the NLPs and every start included).",
     ]
@@ -136,7 +140,8 @@ def _sweep_section(root: Path) -> list[str]:
         return ["## 4. Trade-offs", "", "Not run.", ""]
     frame = pd.read_csv(table)
     varied = [c for c in frame.columns if "." in c]
-    columns = [*varied, "success", "resimulated_gain", "verified", "pull_phase", "let_phase"]
+    columns = [*varied, "success", "resimulated_gain", "verified", "pull_phase", "let_phase",
+               "max_amplitude"]
     return ["## 4. Trade-offs: stroke budget and descent rate (`sweep`)", "",
             "The default problem solved for every combination; E(T)/E(0) re-simulated.", "",
             _table(frame[columns]), ""] + _figures(folder, root) + [""]

@@ -27,6 +27,8 @@ class StartRecord:
     gain: float
     status: str
     iterations: int
+    swings: bool = True
+    """Angular energy at most 2 g r at every mesh point (the mass never goes round)."""
 
 
 @dataclass(frozen=True)
@@ -104,6 +106,8 @@ class OCPResult:
             "final_length": float(self.r[-1]), "stroke_used": v.stroke_used,
             "pull_phase": v.pull_phase, "let_phase": v.let_phase,
             "modulation_ratio": v.modulation_ratio,
+            "max_amplitude": v.max_amplitude, "over_the_top": v.over_the_top,
+            "min_tension": v.min_tension,
             "solve_time_s": self.solve_time_s, "iterations": self.iterations,
             "scheme": self.method.scheme, "degree": self.method.degree,
             "intervals": self.method.intervals, "strategy": self.strategy,

@@ -8,11 +8,16 @@ result:
    (:func:`mesh_levels`: 100 for N = 400), solve from several structured guesses made on
    the final mesh and averaged onto it, each scaled into the stroke budget: steady descent;
    a phase-locked feedback law (pull in below a switch phase, let out above it) at three
-   switch phases; with a budget, phase-locked impulses as wide as the budget allows;
+   switch phases, and at two that first shorten the cable and then let it back out to the
+   lowest allowed r(T); with a budget, phase-locked impulses as wide as the budget allows;
    pumping at twice the small-swing frequency; plus any guesses the caller adds (e.g. the
    impulse heuristic);
 2. carry the best exactly onto each finer level in turn (:func:`ocp.guess.prolong`) and
-   solve again (the coarse levels at IPOPT tolerance 1e-6, the final one at 1e-9);
+   solve again (the coarse levels at IPOPT tolerance 1e-6, the final one at 1e-9). Optima
+   that keep swinging rank before those that go over the top (where the phases of SPEC
+   section 3 are undefined and a cable goes slack); if the carried candidate does not
+   converge or goes over the top on the finer mesh, the next one is tried, up to
+   ``FALLBACKS`` times, and the strategy says so;
 3. re-simulate the result with the reference integrator (:func:`ocp.verify.verify_control`).
 """
 
@@ -49,13 +54,22 @@ intervals (below it a quarter-swing spans too few intervals to resolve the pumpi
 PUMP_DEPTHS = (1.0,)
 PUMP_PHASES = (0.5,)
 SWITCH_PHASES = (0.67, 0.7, 0.75)
-KEEP = 1
-"""Candidates carried from each mesh level to the next (measured: carrying the second best
-too cost 15-30 % more time and never changed the optimum on the default, descent and
-stroke-budget problems)."""
+RETURN_SWITCH_PHASES = ((0.78, 0.4), (0.78, 0.5))
+"""(shorten, return) switch phases of the phase-locked guesses that shorten the cable and
+then let it back out to the lowest allowed r(T) (:func:`ocp.guess.phase_locked_guess`)."""
+FALLBACKS = 2
+"""One candidate is carried from each mesh level to the next (measured: carrying the second
+best too cost 15-30 % more time and never changed the optimum on the default, descent and
+stroke-budget problems). Only if it fails to converge or goes over the top on the finer
+mesh are the next ones tried, up to this many."""
 
 COARSE_TOLERANCE = 1e-6
 """IPOPT tolerance on the coarser levels, which only rank and prepare the final solve."""
+
+COARSE_MAX_ITER = 300
+"""IPOPT iteration limit on the coarser levels. A longer climb there has, in every case
+measured, been a swing on its way over the top (882 iterations on the default problem's
+400-interval level before this limit); cutting it short hands over to the next candidate."""
 
 
 def _fit_stroke(u: np.ndarray, steady: float, h: float, stroke: float) -> np.ndarray:
@@ -79,6 +93,10 @@ def default_guesses(problem: Problem, intervals: int) -> dict[str, np.ndarray]:
     for switch in SWITCH_PHASES:
         u = phase_locked_guess(problem, intervals, switch)
         guesses[f"phase-locked switch {switch:g}"] = _fit_stroke(u, steady, h, lim.stroke)
+    for switch, back in RETURN_SWITCH_PHASES:
+        u = phase_locked_guess(problem, intervals, switch, return_below=back)
+        guesses[f"phase-locked switch {switch:g} then {back:g}"] = _fit_stroke(
+            u, steady, h, lim.stroke)
     if lim.has_stroke_budget:
         guesses["phase-locked impulses in budget"] = _impulses_in_budget(problem, intervals,
                                                                          steady)
@@ -150,7 +168,8 @@ def solve(problem: Problem, method: Collocation | None = None, *,
     method = method or Collocation()
     started = time.perf_counter()
     levels = mesh_levels(method)
-    coarse_options = {"tol": COARSE_TOLERANCE, **(ipopt_options or {})}
+    coarse_options = {"tol": COARSE_TOLERANCE, "max_iter": COARSE_MAX_ITER,
+                      **(ipopt_options or {})}
     first = Transcription(problem, levels[0],
                           coarse_options if levels[0] != method else ipopt_options)
     # guesses are made on the final mesh, where a feedback law resolves the swing, and
@@ -162,37 +181,73 @@ def solve(problem: Problem, method: Collocation | None = None, *,
     for label, u in tqdm(candidates.items(), desc="multi-start", disable=not progress,
                          leave=False):
         run = first.solve(simulated_guess(first, u))
-        records.append(StartRecord(label, levels[0].intervals, run["gain"], run["status"],
-                                   run["iterations"]))
+        records.append(_record(label, levels[0].intervals, run))
         runs.append((label, run))
-    transcription, previous = first, levels[0]
-    for level in levels[1:]:
-        kept = _best(runs, KEEP)
-        if not kept:
-            break  # nothing converged: report the failure on the mesh where it happened
-        transcription = Transcription(problem, level,
-                                      ipopt_options if level == method else coarse_options)
-        runs = [(label, transcription.solve(prolong(run["w"], previous, level,
-                                                    transcription.layout.controls)))
-                for label, run in kept]
-        records += [StartRecord(label, level.intervals, run["gain"], run["status"],
-                                run["iterations"]) for label, run in runs]
-        previous = level
-    converged = _best(runs, 1)
-    label, final = converged[0] if converged else runs[-1]
+    meshes = {levels[0]: first}
+
+    def transcription_of(level: Collocation) -> Transcription:
+        if level not in meshes:
+            meshes[level] = Transcription(problem, level, ipopt_options if level == method
+                                          else coarse_options)
+        return meshes[level]
+
+    ranked = _ranked(runs)
+    chains = ranked[: 1 + FALLBACKS]
+    finished, set_aside = [], []
+    for number, (label, run) in enumerate(chains):
+        last_chance = number == len(chains) - 1
+        level, run = _continue(run, levels, transcription_of, label, records, last_chance)
+        if level == method and run["success"]:
+            finished.append((label, run))
+            if run["swings"] or last_chance:
+                break
+        set_aside.append(f"{label} " + ("went over the top" if run["success"]
+                                        else "did not converge") + f" on {level.intervals}")
+    if finished:
+        level, (label, final) = method, _ranked(finished)[0]
+    elif chains:  # no chain reached the final mesh: report where the last one stopped
+        final = run
+    else:  # nothing converged on the coarsest mesh
+        level, (label, final) = levels[0], runs[-1]
     strategy = (f"best of {len(candidates)} starts on {levels[0].intervals} intervals ({label})"
                 + "".join(f", continued on {lv.intervals}" for lv in levels[1:]
-                          if lv.intervals <= previous.intervals))
-    if previous != method:
-        strategy += f"; stopped: no start converged on {previous.intervals} intervals"
+                          if lv.intervals <= level.intervals))
+    if set_aside:
+        strategy += "; set aside: " + ", ".join(set_aside)
+    if finished and not final["swings"]:
+        strategy += f"; no start kept swinging on {level.intervals}"
+    if level != method:
+        strategy += f"; stopped: no start converged on {level.intervals} intervals"
     elapsed = time.perf_counter() - started
-    return _result(problem, previous, transcription, final, elapsed, records, strategy)
+    return _result(problem, level, transcription_of(level), final, elapsed, records, strategy)
 
 
-def _best(runs: list, count: int) -> list:
-    """The ``count`` converged runs of highest gain (none if none converged)."""
+def _continue(run: dict, levels: list[Collocation], transcription_of, label: str,
+              records: list[StartRecord], to_the_end: bool) -> tuple[Collocation, dict]:
+    """Carry a coarsest-mesh run through the finer levels; stop at the first level where
+    it does not converge or (unless ``to_the_end``) goes over the top. Returns the level
+    reached and its run."""
+    previous = levels[0]
+    for level in levels[1:]:
+        fine = transcription_of(level)
+        run = fine.solve(prolong(run["w"], previous, level, fine.layout.controls))
+        records.append(_record(label, level.intervals, run))
+        previous = level
+        if not run["success"] or not (run["swings"] or to_the_end):
+            break
+    return previous, run
+
+
+def _record(label: str, intervals: int, run: dict) -> StartRecord:
+    return StartRecord(label, intervals, run["gain"], run["status"], run["iterations"],
+                       run["swings"])
+
+
+def _ranked(runs: list) -> list:
+    """The converged runs, best first: those that keep swinging (never over the top at a
+    mesh point) by gain, then the others by gain."""
     converged = [item for item in runs if item[1]["success"]]
-    return sorted(converged, key=lambda item: -item[1]["gain"])[:count]
+    return sorted(converged, key=lambda item: (not item[1]["swings"], -item[1]["gain"]))
 
 
 def refine(result: OCPResult, ipopt_options: dict | None = None) -> OCPResult:
@@ -207,12 +262,23 @@ def refine(result: OCPResult, ipopt_options: dict | None = None) -> OCPResult:
     final = fine.solve(prolong(result.decision, result.method, fine_method,
                                fine.layout.controls))
     elapsed = time.perf_counter() - started
-    records = (*result.starts, StartRecord(f"mesh refinement to {fine_method.intervals}",
-                                           fine_method.intervals, final["gain"],
-                                           final["status"], final["iterations"]))
+    records = (*result.starts, _record(f"mesh refinement to {fine_method.intervals}",
+                                       fine_method.intervals, final))
     strategy = f"{result.strategy}; refined to {fine_method.intervals} intervals"
     return _result(result.problem, fine_method, fine, final, result.solve_time_s + elapsed,
                    list(records), strategy)
+
+
+def _regime_note(check) -> str:
+    """A warning in words when the re-simulated swing leaves the regime of a taut cable."""
+    if check.over_the_top:
+        return ("; note: the mass swings over the top (angular energy above 2 g r), "
+                f"cable tension down to {check.min_tension:.3g} m/s^2 per unit mass")
+    if check.min_tension < 0:
+        return (f"; note: the swing reaches {np.degrees(check.max_amplitude):.0f} degrees, "
+                f"where a cable would go slack (tension down to {check.min_tension:.3g} "
+                "m/s^2 per unit mass)")
+    return ""
 
 
 def _result(problem, method, transcription, final, elapsed, records, strategy) -> OCPResult:
@@ -230,6 +296,7 @@ def _result(problem, method, transcription, final, elapsed, records, strategy) -
     else:
         message = (f"{strategy}; verified by re-simulation (relative gain gap "
                    f"{gain_error:.1e}, constraint violation {check.max_violation:.1e})")
+    message += _regime_note(check)
     x = values["x"]
     return OCPResult(
         success=success, status=final["status"], message=message, problem=problem,

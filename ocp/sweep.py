@@ -83,7 +83,7 @@ __all__ = [
 log = logging.getLogger(__name__)
 
 RESULT_COLUMNS = ("success", "status", "message", "gain", "resimulated_gain", "verified",
-                  "pull_phase", "let_phase", "case_id")
+                  "pull_phase", "let_phase", "max_amplitude", "over_the_top", "case_id")
 """Columns of sweep.csv after the varied keys: all fixed by the configuration and code."""
 
 TIMING_COLUMNS = ("case_id", "solve_time_s", "cached")
@@ -242,7 +242,8 @@ def _error_summary(status: str, message: str) -> dict:
     nan = math.nan
     return {"success": False, "status": status, "message": message, "gain": nan,
             "resimulated_gain": nan, "verified": False, "pull_phase": nan, "let_phase": nan,
-            "solve_time_s": nan, "exception": f"{status}: {message}"}
+            "max_amplitude": nan, "over_the_top": False, "solve_time_s": nan,
+            "exception": f"{status}: {message}"}
 
 
 def solve_case(config: dict) -> dict:
@@ -425,10 +426,11 @@ def _number(value: Any) -> float:
 
 def case_row(case: Case, summary: dict) -> dict:
     """The sweep.csv row of a case: its varied values, then ``RESULT_COLUMNS``."""
-    numbers = ("gain", "resimulated_gain", "pull_phase", "let_phase")
+    numbers = ("gain", "resimulated_gain", "pull_phase", "let_phase", "max_amplitude")
     row = dict(case.values)
     row.update({"success": bool(summary["success"]), "status": summary["status"],
                 "message": summary["message"], "verified": bool(summary["verified"]),
+                "over_the_top": bool(summary.get("over_the_top", False)),
                 "case_id": case.case_id})
     row.update({name: _number(summary.get(name)) for name in numbers})
     return {name: row[name] for name in [*dict(case.values), *RESULT_COLUMNS]}

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from models.dynamics import angular_energy
+from models.dynamics import amplitude_from_energy, angular_energy, tension
 from models.phase import arc_phases, quarter_phase
 from models.reference import Trajectory, simulate_piecewise_constant
 from models.spectrum import dominant_modulation
@@ -42,6 +42,16 @@ class Verification:
     modulation_ratio : float
         Dominant frequency of the detrended r, in cycles per swing cycle (see
         :func:`forcing_statistics`).
+    max_amplitude : float
+        Largest swing amplitude ``arccos(1 - E / (g r))`` on the re-simulated samples, rad
+        (pi once it swings over the top).
+    over_the_top : bool
+        The angular energy exceeds ``2 g r`` somewhere: the mass goes round, not back.
+    min_tension : float
+        Smallest cable tension per unit mass ``g cos theta + r omega^2`` on the samples,
+        m/s^2 (N/kg), leaving out the impulses of r'' where u jumps. Negative: a cable
+        would go slack there (a swing beyond 90 degrees, or over the top too slowly); the
+        problem, as SPEC section 3 states it, has no such constraint.
     """
 
     trajectory: Trajectory
@@ -51,6 +61,9 @@ class Verification:
     pull_phase: float
     let_phase: float
     modulation_ratio: float
+    max_amplitude: float
+    over_the_top: bool
+    min_tension: float
 
 
 def verify_control(problem: Problem, t_mesh: np.ndarray, u: np.ndarray,
@@ -82,8 +95,14 @@ def verify_control(problem: Problem, t_mesh: np.ndarray, u: np.ndarray,
         stroke - lim.stroke,
     ]
     pull_phase, let_phase, ratio = forcing_statistics(traj)
-    return Verification(traj, gain, float(max(0.0, *violations)), stroke, pull_phase,
-                        let_phase, ratio)
+    energy = angular_energy(traj.theta, traj.omega, traj.r, pend.g)
+    amplitude = amplitude_from_energy(energy, traj.r, pend.g)
+    over_the_top = bool(np.any(energy > 2 * pend.g * traj.r))
+    return Verification(
+        traj, gain, float(max(0.0, *violations)), stroke, pull_phase, let_phase, ratio,
+        max_amplitude=float(np.pi if over_the_top else np.nanmax(amplitude)),
+        over_the_top=over_the_top,
+        min_tension=float(np.min(tension(traj.theta, traj.omega, traj.r, g=pend.g))))
 
 
 def energy_gain(problem: Problem, trajectory: Trajectory) -> float:

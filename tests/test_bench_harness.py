@@ -66,6 +66,19 @@ def test_headline_passes_and_fails_on_the_measured_numbers(rows):
     assert "at least as high: FAIL" in "\n".join(report.headline_lines(worse))
 
 
+def test_speed_targets_of_the_issue_pass_and_fail_on_the_wall_time(rows):
+    """Rows at N = 400 (2 s target) and N = 800 (5 s target) of the end-to-end solve."""
+    timed = rows + [_row("ocp_T60", "poe-ocp solve (end to end)", 800, 6.0, 500, "gain=42")]
+    lines = [line for line in report.headline_lines(timed) if "best optimum included" in line]
+    assert len(lines) == 2
+    assert "N = 400" in lines[0] and "target < 2 s: FAIL" in lines[0]  # 2.0 s is not < 2
+    assert "N = 800" in lines[1] and "target < 5 s: FAIL" in lines[1]
+    fast = [dict(r, wall_s=1.5) if r["tool"] == "poe-ocp solve (end to end)" else r
+            for r in timed]
+    assert sum("PASS" in line for line in report.headline_lines(fast)
+               if "best optimum included" in line) == 2
+
+
 def test_markdown_table_has_every_column_and_escapes_pipes(rows):
     table = report.markdown_table([dict(rows[0], result="a|b")])
     header, rule, line = table.splitlines()

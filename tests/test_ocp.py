@@ -9,7 +9,7 @@ import pytest
 
 from ocp.compare import compare_forcings, grid_average
 from ocp.problem import EXAMPLE_CONFIG, Collocation, Horizon, Limits, Pendulum, Problem, load_config
-from ocp.solve import mesh_levels, refine, solve
+from ocp.solve import _ranked, mesh_levels, refine, solve
 from ocp.verify import CONSTRAINT_TOLERANCE, GAIN_TOLERANCE
 
 DESCENT_PROBLEM = Problem(Pendulum(theta=0.2, length=10.0),
@@ -37,6 +37,23 @@ def test_reports_the_best_optimum_not_the_first(descent_optimum):
     final_runs = [s.gain for s in descent_optimum.starts if s.intervals == 400]
     assert descent_optimum.gain == pytest.approx(max(final_runs))
     assert "best of" in descent_optimum.strategy
+
+
+def test_descent_optimum_keeps_the_strength_of_the_search(descent_optimum):
+    """Regression on the search: with the shorten-then-return starts the strategy reaches
+    41.73 (measured; 36.11 before them, and 42.25 is what the 800-interval optimum, averaged
+    onto 400 intervals, polishes to), swinging all the way (never over the top)."""
+    assert descent_optimum.resimulated_gain >= 41.0
+    assert not descent_optimum.verification.over_the_top
+    assert descent_optimum.r.min() < 6.0  # the optimum shortens the cable, then returns
+
+
+def test_swinging_runs_rank_before_those_that_go_over_the_top():
+    runs = [("round", {"success": True, "swings": False, "gain": 150.0}),
+            ("failed", {"success": False, "swings": True, "gain": 90.0}),
+            ("small", {"success": True, "swings": True, "gain": 30.0}),
+            ("large", {"success": True, "swings": True, "gain": 40.0})]
+    assert [label for label, _ in _ranked(runs)] == ["large", "small", "round"]
 
 
 def test_optimum_is_verified_by_resimulation(descent_optimum):

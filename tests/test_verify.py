@@ -1,0 +1,57 @@
+"""The verification's physical-regime figures against swings known in closed form, and the
+shape of the shorten-then-return guess."""
+
+import math
+
+import numpy as np
+import pytest
+
+from ocp.guess import phase_locked_guess
+from ocp.problem import Horizon, Limits, Pendulum, Problem
+from ocp.verify import verify_control
+
+G = 9.81
+
+
+def _free_swing(theta: float, omega: float, length: float = 2.0, duration: float = 6.0,
+                intervals: int = 600):
+    problem = Problem(Pendulum(theta=theta, omega=omega, length=length),
+                      Limits(pull_speed=0.4, let_speed=0.8), Horizon(duration=duration))
+    mesh = np.linspace(0.0, duration, intervals + 1)
+    return verify_control(problem, mesh, np.zeros(intervals))
+
+
+@pytest.mark.parametrize("amplitude", [0.3, 1.2, 2.0])
+def test_swing_at_constant_length_reports_its_amplitude_and_tension(amplitude):
+    """Released from rest at amplitude A: the amplitude is A all along, and the tension is
+    smallest at the extremes, g cos A (negative beyond 90 degrees: a cable would go slack)."""
+    check = _free_swing(amplitude, 0.0)
+    assert not check.over_the_top
+    assert check.max_amplitude == pytest.approx(amplitude, rel=1e-8)
+    # 4 samples per 10 ms interval: the sampled minimum is within g (1 - cos) of a few ms
+    assert check.min_tension == pytest.approx(G * math.cos(amplitude), abs=2e-3)
+
+
+def test_going_round_is_flagged_over_the_top():
+    """At the bottom with r omega^2 = 6 g the mass goes round (E = 3 g r > 2 g r); the
+    tension at the top is r omega_top^2 - g = g."""
+    length = 2.0
+    check = _free_swing(0.0, math.sqrt(6 * G / length), length)
+    assert check.over_the_top
+    assert check.max_amplitude == math.pi
+    assert check.min_tension == pytest.approx(G, rel=1e-2)
+
+
+def test_shorten_then_return_guess_comes_back_to_the_final_length_bound():
+    """The phase-locked law with ``return_below`` shortens the cable, then lets it back out
+    to at least the lowest allowed r(T), here r(0) + 1 m (the mean-speed estimate that
+    times the return is low for large swings, so it overshoots by up to a metre)."""
+    problem = Problem(Pendulum(theta=0.2, length=10.0),
+                      Limits(pull_speed=0.4, let_speed=0.8, min_descent_rate=1.0 / 60),
+                      Horizon(duration=60.0))
+    intervals = 400
+    u = phase_locked_guess(problem, intervals, 0.78, return_below=0.4)
+    r = 10.0 + np.concatenate([[0.0], np.cumsum(u) * 60.0 / intervals])
+    assert r.min() < 7.0  # it shortens: a law switching at 0.78 pulls in on average
+    assert 11.0 <= r[-1] <= 12.5
+    assert np.all(np.isin(u, [-0.4, 0.8]))  # bang-bang at the speed bounds
