@@ -15,8 +15,7 @@ At each point, one IPOPT solve from a fixed guess (the phase-locked law of
 guess excluded from the time), which gives a clean time per IPOPT iteration (the row also
 gives the part of it spent in the NLP's function evaluations, ``fun_ms_per_iter``, and the
 fraction of iterations that needed an inertia correction, i.e. extra factorisations); and,
-for the
-mesh sweep, the full :func:`ocp.solve.solve` (multi-start and mesh continuation, end to
+in both sweeps, the full :func:`ocp.solve.solve` (multi-start and mesh continuation, end to
 end). Log-log slopes (least squares of log y on log N) are reported on their own rows:
 time, iterations and time per iteration against N. The issue's check: time per iteration
 grows no faster than linearly, slope <= ``SLOPE_LIMIT``.
@@ -43,7 +42,8 @@ from ocp.problem import Collocation, Horizon, Problem
 from ocp.solve import solve
 
 __all__ = ["run", "fit_slope", "slope_rows", "SLOPE_LIMIT", "INTERVALS_PER_SWING",
-           "MESH_SINGLE", "HORIZON_SPEED_SCALE", "MESH_FULL", "HORIZON_SINGLE", "SLOPE_CASE"]
+           "MESH_SINGLE", "HORIZON_SPEED_SCALE", "MESH_FULL", "HORIZON_SINGLE", "HORIZON_FULL",
+           "SLOPE_CASE"]
 
 log = logging.getLogger(__name__)
 
@@ -56,6 +56,7 @@ HORIZON_SPEED_SCALE = 1 / 8
 MESH_SINGLE = "scaling_mesh_one_start"
 MESH_FULL = "scaling_mesh_solve"
 HORIZON_SINGLE = "scaling_horizon_one_start"
+HORIZON_FULL = "scaling_horizon_solve"
 SLOPE_CASE = "scaling_slope"
 TOOL_SINGLE = "poe-ocp one start (IPOPT call alone)"
 TOOL_FULL = "poe-ocp solve (end to end)"
@@ -89,13 +90,13 @@ def _one_start(problem: Problem, n: int, case: str, label: str) -> dict:
             "result_check": out["status"]}
 
 
-def _full(problem: Problem, n: int) -> dict:
+def _full(problem: Problem, n: int, case: str = MESH_FULL, label: str = "T=60s") -> dict:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)  # a failed solve is still a row
         result = solve(problem, Collocation(degree=3, intervals=n))
-    return {"case": MESH_FULL, "tool": TOOL_FULL, "size": n, "wall_s": result.solve_time_s,
+    return {"case": case, "tool": TOOL_FULL, "size": n, "wall_s": result.solve_time_s,
             "iterations": result.iterations,
-            "result": f"T=60s gain={result.resimulated_gain:.6g} starts={len(result.starts)}",
+            "result": f"{label} gain={result.resimulated_gain:.6g} starts={len(result.starts)}",
             "result_check": "verified" if result.verified else "NOT verified"}
 
 
@@ -111,7 +112,7 @@ def slope_rows(rows: list[dict]) -> list[dict]:
     ``rows``; ``result`` holds ``slope=...``, ``result_check`` the verdict on time per
     iteration."""
     out = []
-    for case in (MESH_SINGLE, MESH_FULL, HORIZON_SINGLE):
+    for case in (MESH_SINGLE, MESH_FULL, HORIZON_SINGLE, HORIZON_FULL):
         picked = [r for r in rows if r["case"] == case]
         if len(picked) < 2:
             continue
@@ -149,8 +150,9 @@ def run(quick: bool = False) -> list[dict]:
         n = INTERVALS_PER_SWING * count
         log.info("bench_scaling: horizon sweep, %d swings (T = %.1f s, N = %d)", count,
                  problem.horizon.duration, n)
-        rows.append(_one_start(problem, n, HORIZON_SINGLE,
-                               f"swings={count} T={problem.horizon.duration:.4g}s"))
+        label = f"swings={count} T={problem.horizon.duration:.4g}s"
+        rows.append(_one_start(problem, n, HORIZON_SINGLE, label))
+        rows.append(_full(problem, n, HORIZON_FULL, label))
     rows += slope_rows(rows)
     for row in rows:
         if row["case"] == SLOPE_CASE:

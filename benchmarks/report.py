@@ -266,7 +266,8 @@ def figures(rows: list[dict], out: Path) -> list[str]:
         save_figure(out / "bench_ocp_time.png", fig)
         names.append("bench_ocp_time.png")
     cases = [c for c in ("scaling_mesh_one_start", "scaling_mesh_solve",
-                         "scaling_horizon_one_start") if any(r["case"] == c for r in rows)]
+                         "scaling_horizon_one_start", "scaling_horizon_solve")
+             if any(r["case"] == c for r in rows)]
     if cases:
         fig, axes = plt.subplots(1, 3, figsize=(15, 4.6), layout="constrained")
         for case in cases:
