@@ -5,7 +5,8 @@ solve from one guess lands almost anywhere. The strategy, fixed and reported in 
 result:
 
 1. on the coarsest halving of the mesh with at least ``MIN_COARSE_INTERVALS`` intervals
-   (:func:`mesh_levels`: 100 for N = 400), solve from several structured guesses made on
+   and ``COARSE_INTERVALS_PER_SWING`` per small-angle swing period (:func:`mesh_levels`:
+   100 for N = 400 and T = 60 s), solve from several structured guesses made on
    the final mesh and averaged onto it, each scaled into the stroke budget: steady descent;
    a phase-locked feedback law (pull in below a switch phase, let out above it) at three
    switch phases, and at two that first shorten the cable and then let it back out to the
@@ -24,6 +25,7 @@ result:
 from __future__ import annotations
 
 import logging
+import math
 import time
 from collections.abc import Mapping
 from dataclasses import replace
@@ -31,6 +33,7 @@ from dataclasses import replace
 import numpy as np
 from tqdm.auto import tqdm
 
+from models.dynamics import small_angle_frequency
 from ocp.collocation import Transcription
 from ocp.guess import (
     phase_locked_guess,
@@ -43,13 +46,21 @@ from ocp.problem import Collocation, Problem
 from ocp.result import OCPResult, StartRecord
 from ocp.verify import CONSTRAINT_TOLERANCE, GAIN_TOLERANCE, verify_control
 
-__all__ = ["solve", "refine", "default_guesses", "MIN_COARSE_INTERVALS"]
+__all__ = ["solve", "refine", "default_guesses", "mesh_levels", "MIN_COARSE_INTERVALS",
+           "COARSE_INTERVALS_PER_SWING"]
 
 log = logging.getLogger(__name__)
 
 MIN_COARSE_INTERVALS = 100
 """The multi-start runs on the coarsest halving of the mesh with at least this many
 intervals (below it a quarter-swing spans too few intervals to resolve the pumping)."""
+
+COARSE_INTERVALS_PER_SWING = 10
+"""...and at least this many per small-angle period 2 pi sqrt(r(0)/g) of the horizon.
+Measured on the bench_scaling horizon problems (N = 40 per swing): with 40 swings the
+multi-start on 100, 200 and 400 intervals ends at 3.49, 3.77 and 3.93 (a single start from
+the phase-locked guess on the final mesh: 3.77); with 20 swings on 100, 200, 400 at 2.060,
+2.059, 2.054."""
 
 PUMP_DEPTHS = (1.0,)
 PUMP_PHASES = (0.5,)
@@ -126,12 +137,17 @@ def _impulses_in_budget(problem: Problem, intervals: int, steady: float) -> np.n
     return best
 
 
-def mesh_levels(method: Collocation) -> list[Collocation]:
+def mesh_levels(method: Collocation, problem: Problem | None = None) -> list[Collocation]:
     """The meshes of the continuation, coarsest first: N, N/2, N/4, ... halved while the
-    number of intervals stays even and at least ``MIN_COARSE_INTERVALS``."""
+    number of intervals stays even and at least ``MIN_COARSE_INTERVALS`` and (given the
+    problem) ``COARSE_INTERVALS_PER_SWING`` per small-angle swing period of the horizon."""
+    least = MIN_COARSE_INTERVALS
+    if problem is not None:
+        period = 2 * np.pi / small_angle_frequency(problem.pendulum.length, problem.pendulum.g)
+        least = max(least, math.ceil(COARSE_INTERVALS_PER_SWING
+                                     * problem.horizon.duration / period))
     levels = [method]
-    while (levels[0].intervals % 2 == 0
-           and levels[0].intervals >= 2 * MIN_COARSE_INTERVALS):
+    while levels[0].intervals % 2 == 0 and levels[0].intervals >= 2 * least:
         levels.insert(0, replace(method, intervals=levels[0].intervals // 2))
     return levels
 
@@ -167,7 +183,7 @@ def solve(problem: Problem, method: Collocation | None = None, *,
     """
     method = method or Collocation()
     started = time.perf_counter()
-    levels = mesh_levels(method)
+    levels = mesh_levels(method, problem)
     coarse_options = {"tol": COARSE_TOLERANCE, "max_iter": COARSE_MAX_ITER,
                       **(ipopt_options or {})}
     first = Transcription(problem, levels[0],

@@ -88,6 +88,17 @@ def test_mesh_levels_halve_down_to_about_a_hundred_intervals():
     assert [m.intervals for m in mesh_levels(Collocation(intervals=90))] == [90]
 
 
+def test_coarse_mesh_keeps_ten_intervals_per_swing():
+    """A 60 s horizon is 9.5 small-angle periods of a 10 m pendulum: 100 intervals suffice;
+    253.7 s (40 periods) needs at least 400."""
+    assert [m.intervals for m in mesh_levels(Collocation(intervals=400), DESCENT_PROBLEM)] \
+        == [100, 200, 400]
+    period = 2 * math.pi * math.sqrt(10.0 / 9.81)
+    long = replace(DESCENT_PROBLEM, horizon=Horizon(duration=40 * period))
+    assert [m.intervals for m in mesh_levels(Collocation(intervals=1600), long)] == [400, 800,
+                                                                                     1600]
+
+
 def test_radau_and_legendre_agree():
     problem = replace(DESCENT_PROBLEM, horizon=Horizon(duration=20.0))
     gains = [solve(problem, Collocation(scheme, 3, 200)).resimulated_gain
