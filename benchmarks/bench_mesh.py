@@ -10,6 +10,12 @@ problem. Two measurements per problem tell the search apart from the discretisat
   one IPOPT run: the same local optimum on each mesh, so its change from N to 2N is the
   discretisation alone (piecewise-constant u cannot switch between mesh points).
 
+A third row per run shows what lies above the swinging optima: on the default problem at
+N = 400, the start that pulls in for 85 % of each swing and then lets out
+(:func:`ocp.guess.phase_locked_guess` with switch 0.85, return 0.3) solved on 100 intervals
+and continued on 200 and 400 as the strategy continues its best start, re-simulated, with
+its swing regime (over the top, smallest cable tension).
+
 Problems: the default problem (``ocp/examples/default.toml``), and the comparison's
 budgeted problem (the same pendulum with the impulse heuristic's own descent and cable
 travel as limits, :func:`ocp.compare.compare_forcings`).
@@ -30,10 +36,11 @@ import numpy as np
 from models.heuristic import simulate_heuristic
 from ocp.collocation import Transcription
 from ocp.compare import HEURISTIC_PHASES
-from ocp.guess import simulated_guess
+from ocp.guess import phase_locked_guess, prolong, simulated_guess
 from ocp.problem import EXAMPLE_CONFIG, Collocation, Problem, load_config
 from ocp.result import SolveWarning
 from ocp.solve import refine, solve
+from ocp.verify import verify_control
 
 __all__ = ["run", "budgeted_problem", "TARGET", "SIZES", "QUICK_SIZES"]
 
@@ -102,6 +109,31 @@ def _one_optimum_rows(case: str, problem: Problem, finest, sizes) -> list[dict]:
     return rows[::-1]
 
 
+def _over_the_top_row(problem: Problem, method: Collocation) -> dict:
+    """One start that pulls in for most of each swing, continued 100 -> 200 -> 400 as the
+    strategy continues its best start: where the search goes without the preference for
+    swinging optima."""
+    started = time.perf_counter()
+    levels = [replace(method, intervals=n) for n in (100, 200, 400)]
+    coarse = Transcription(problem, levels[0], {"tol": 1e-6})
+    run = coarse.solve(simulated_guess(coarse, phase_locked_guess(
+        problem, method.intervals, 0.85, return_below=0.3).reshape(100, -1).mean(axis=1)))
+    iterations = run["iterations"]
+    for previous, level in zip(levels, levels[1:], strict=False):
+        mesh = Transcription(problem, level, {"tol": 1e-6} if level != levels[-1] else {})
+        run = mesh.solve(prolong(run["w"], previous, level, mesh.layout.controls))
+        iterations += run["iterations"]
+    wall = time.perf_counter() - started
+    values = mesh.layout.unpack(run["w"])
+    check = verify_control(problem, mesh.mesh, values["u"])
+    return {"case": "mesh_default", "tool": "one start (switch 0.85 then 0.3), continued",
+            "size": levels[-1].intervals, "wall_s": wall, "iterations": iterations,
+            "result": f"gain={check.gain:.6g} nlp={run['gain']:.6g} status={run['status']} "
+                      f"over_the_top={check.over_the_top} min_tension={check.min_tension:.3g} "
+                      f"min_length={values['x'][2].min():.3g}",
+            "result_check": ""}
+
+
 def run(quick: bool = False) -> list[dict]:
     """Rows with keys case, tool, size (N), wall_s, iterations, result, result_check."""
     default, method = load_config(EXAMPLE_CONFIG)
@@ -114,6 +146,7 @@ def run(quick: bool = False) -> list[dict]:
             warnings.simplefilter("ignore", SolveWarning)  # failures are in the rows
             refined, finest = _refinement_rows(case, problem, method, sizes)
             rows += refined + _one_optimum_rows(case, problem, finest, sizes)
+    rows.append(_over_the_top_row(default, method))
     return rows
 
 

@@ -41,8 +41,8 @@ def test_reports_the_best_optimum_not_the_first(descent_optimum):
 
 def test_descent_optimum_keeps_the_strength_of_the_search(descent_optimum):
     """Regression on the search: with the shorten-then-return starts the strategy reaches
-    41.73 (measured; 36.11 before them, and 42.25 is what the 800-interval optimum, averaged
-    onto 400 intervals, polishes to), swinging all the way (never over the top)."""
+    41.73 (BENCH.md, N = 400; 36.11 before them), swinging all the way (never over the
+    top)."""
     assert descent_optimum.resimulated_gain >= 41.0
     assert not descent_optimum.verification.over_the_top
     assert descent_optimum.r.min() < 6.0  # the optimum shortens the cable, then returns
