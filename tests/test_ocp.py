@@ -153,3 +153,29 @@ def test_failed_solve_is_a_result_not_a_crash():
     assert not result.success
     assert result.status == "Maximum_Iterations_Exceeded"
     assert math.isfinite(result.resimulated_gain)
+
+
+def test_a_start_that_goes_over_the_top_on_a_finer_mesh_hands_over_to_the_next(monkeypatch):
+    """The first run on the finer mesh is made to report 'over the top': the continuation
+    must set it aside, continue the second-best start instead, and say so."""
+    import ocp.solve as strategy
+
+    class FirstFineRunGoesRound(strategy.Transcription):
+        calls = 0
+
+        def solve(self, w0):
+            run = super().solve(w0)
+            if self.method.intervals == 200:
+                FirstFineRunGoesRound.calls += 1
+                if FirstFineRunGoesRound.calls == 1:
+                    run["swings"] = False
+            return run
+
+    monkeypatch.setattr(strategy, "Transcription", FirstFineRunGoesRound)
+    problem = replace(DESCENT_PROBLEM, horizon=Horizon(duration=20.0))
+    result = solve(problem, Collocation("radau", 3, 200))
+    coarse = sorted((s for s in result.starts if s.intervals == 100), key=lambda s: -s.gain)
+    fine = [s for s in result.starts if s.intervals == 200]
+    assert [s.label for s in fine] == [coarse[0].label, coarse[1].label]
+    assert result.success and "set aside: " + coarse[0].label in result.strategy
+    assert result.gain == pytest.approx(fine[1].gain)
