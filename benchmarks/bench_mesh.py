@@ -36,7 +36,7 @@ import numpy as np
 from models.heuristic import simulate_heuristic
 from ocp.collocation import Transcription
 from ocp.compare import HEURISTIC_PHASES
-from ocp.guess import phase_locked_guess, prolong, simulated_guess
+from ocp.guess import phase_locked_guess, prolong, restrict, simulated_guess
 from ocp.problem import EXAMPLE_CONFIG, Collocation, Problem, load_config
 from ocp.result import SolveWarning
 from ocp.solve import refine, solve
@@ -95,7 +95,7 @@ def _one_optimum_rows(case: str, problem: Problem, finest, sizes) -> list[dict]:
     gains, rows = {finest.method.intervals: finest.resimulated_gain}, []
     for n in sorted(sizes, reverse=True):
         mesh = Transcription(problem, replace(finest.method, intervals=n))
-        u = finest.u.reshape(n, -1).mean(axis=1)
+        u = restrict(finest.u, n)
         started = time.perf_counter()
         run = mesh.solve(simulated_guess(mesh, u))
         wall = time.perf_counter() - started
@@ -116,8 +116,8 @@ def _over_the_top_row(problem: Problem, method: Collocation) -> dict:
     started = time.perf_counter()
     levels = [replace(method, intervals=n) for n in (100, 200, 400)]
     coarse = Transcription(problem, levels[0], {"tol": 1e-6})
-    run = coarse.solve(simulated_guess(coarse, phase_locked_guess(
-        problem, method.intervals, 0.85, return_below=0.3).reshape(100, -1).mean(axis=1)))
+    u = phase_locked_guess(problem, method.intervals, 0.85, return_below=0.3)
+    run = coarse.solve(simulated_guess(coarse, restrict(u, levels[0].intervals)))
     iterations = run["iterations"]
     for previous, level in zip(levels, levels[1:], strict=False):
         mesh = Transcription(problem, level, {"tol": 1e-6} if level != levels[-1] else {})

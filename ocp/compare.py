@@ -15,13 +15,12 @@ from dataclasses import dataclass, replace
 import numpy as np
 import pandas as pd
 
-from models.dynamics import amplitude_from_energy, angular_energy
 from models.heuristic import simulate_heuristic
 from models.reference import Trajectory, simulate_reference
 from ocp.problem import Collocation, Problem
 from ocp.result import OCPResult
 from ocp.solve import solve
-from ocp.verify import energy_gain, forcing_statistics, verify_control
+from ocp.verify import energy_gain, forcing_statistics, largest_amplitude, verify_control
 
 __all__ = ["Comparison", "compare_forcings", "grid_average", "HEURISTIC_PHASES"]
 
@@ -74,13 +73,10 @@ def grid_average(t: np.ndarray, u: np.ndarray, mesh: np.ndarray) -> np.ndarray:
 def _row(forcing, label, traj: Trajectory, gain, stroke, g: float,
          ocp: OCPResult | None = None):
     pull, let, ratio = forcing_statistics(traj)
-    amplitude = amplitude_from_energy(angular_energy(traj.theta, traj.omega, traj.r, g),
-                                      traj.r, g)
-    max_amplitude = float(np.pi if np.isnan(amplitude).any() else amplitude.max())
     return {"forcing": forcing, "label": label, "gain": gain,
             "descent_m": float(traj.r[-1] - traj.r[0]), "stroke_m": stroke,
             "pull_phase": pull, "let_phase": let, "modulation_ratio": ratio,
-            "max_amplitude": max_amplitude,
+            "max_amplitude": largest_amplitude(traj, g),
             "success": True if ocp is None else ocp.success,
             "status": "simulated" if ocp is None else ocp.status,
             "verified": True if ocp is None else ocp.verified}

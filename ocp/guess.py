@@ -14,7 +14,7 @@ from models.dynamics import amplitude_from_energy, angular_energy, rhs_scalar
 from ocp.collocation import Layout, Transcription, collocation_coefficients
 from ocp.problem import Collocation, Problem
 
-__all__ = ["simulated_guess", "prolong", "pumping_guess", "phase_locked_guess",
+__all__ = ["simulated_guess", "prolong", "restrict", "pumping_guess", "phase_locked_guess",
            "steady_speed"]
 
 
@@ -112,6 +112,12 @@ def prolong(w: np.ndarray, coarse_method: Collocation, fine_method: Collocation,
     xc = samples[:, :, :, 1:].reshape(3, n_fine, d_fine).transpose(0, 2, 1)
     u_split = np.repeat(values["u_split"], refine, axis=1)
     return Layout.for_method(fine_method, controls).pack(x, xc, u_split)
+
+
+def restrict(u: np.ndarray, intervals: int) -> np.ndarray:
+    """Average a fine-mesh control onto a mesh with fewer intervals (a whole factor): the
+    opposite direction of :func:`prolong`, for controls only, m/s."""
+    return np.asarray(u, dtype=float).reshape(intervals, -1).mean(axis=1)
 
 
 def _lagrange_matrix(nodes: np.ndarray, points: np.ndarray) -> np.ndarray:

@@ -39,6 +39,7 @@ from ocp.guess import (
     phase_locked_guess,
     prolong,
     pumping_guess,
+    restrict,
     simulated_guess,
     steady_speed,
 )
@@ -152,11 +153,6 @@ def mesh_levels(method: Collocation, problem: Problem | None = None) -> list[Col
     return levels
 
 
-def _restrict(u: np.ndarray, intervals: int) -> np.ndarray:
-    """Average a fine-mesh control onto a mesh with fewer intervals (a whole factor)."""
-    return np.asarray(u, dtype=float).reshape(intervals, -1).mean(axis=1)
-
-
 def solve(problem: Problem, method: Collocation | None = None, *,
           guesses: Mapping[str, np.ndarray] | None = None, ipopt_options: dict | None = None,
           progress: bool = False) -> OCPResult:
@@ -190,7 +186,7 @@ def solve(problem: Problem, method: Collocation | None = None, *,
                           coarse_options if levels[0] != method else ipopt_options)
     # guesses are made on the final mesh, where a feedback law resolves the swing, and
     # averaged onto the coarse one
-    candidates = {label: _restrict(u, levels[0].intervals) for label, u in
+    candidates = {label: restrict(u, levels[0].intervals) for label, u in
                   {**default_guesses(problem, method.intervals), **(guesses or {})}.items()}
     records: list[StartRecord] = []
     runs = []
@@ -217,8 +213,8 @@ def solve(problem: Problem, method: Collocation | None = None, *,
             finished.append((label, run))
             if run["swings"] or last_chance:
                 break
-        set_aside.append(f"{label} " + ("went over the top" if run["success"]
-                                        else "did not converge") + f" on {level.intervals}")
+        set_aside.append((label, ("went over the top" if run["success"]
+                                  else "did not converge") + f" on {level.intervals}"))
     if finished:
         level, (label, final) = method, _ranked(finished)[0]
     elif chains:  # no chain reached the final mesh: report where the last one stopped
@@ -228,6 +224,8 @@ def solve(problem: Problem, method: Collocation | None = None, *,
     strategy = (f"best of {len(candidates)} starts on {levels[0].intervals} intervals ({label})"
                 + "".join(f", continued on {lv.intervals}" for lv in levels[1:]
                           if lv.intervals <= level.intervals))
+    # the reported start is not "set aside", even when it is the best of those that were
+    set_aside = [f"{other} {why}" for other, why in set_aside if other != label]
     if set_aside:
         strategy += "; set aside: " + ", ".join(set_aside)
     if finished and not final["swings"]:

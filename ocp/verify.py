@@ -13,8 +13,8 @@ from models.reference import Trajectory, simulate_piecewise_constant
 from models.spectrum import dominant_modulation
 from ocp.problem import Problem
 
-__all__ = ["Verification", "verify_control", "forcing_statistics", "energy_gain", "GAIN_TOLERANCE",
-           "CONSTRAINT_TOLERANCE"]
+__all__ = ["Verification", "verify_control", "forcing_statistics", "energy_gain",
+           "largest_amplitude", "GAIN_TOLERANCE", "CONSTRAINT_TOLERANCE"]
 
 GAIN_TOLERANCE = 1e-4
 """Largest relative gap between the NLP's and the re-simulated gain of a verified result."""
@@ -96,13 +96,19 @@ def verify_control(problem: Problem, t_mesh: np.ndarray, u: np.ndarray,
     ]
     pull_phase, let_phase, ratio = forcing_statistics(traj)
     energy = angular_energy(traj.theta, traj.omega, traj.r, pend.g)
-    amplitude = amplitude_from_energy(energy, traj.r, pend.g)
-    over_the_top = bool(np.any(energy > 2 * pend.g * traj.r))
     return Verification(
         traj, gain, float(max(0.0, *violations)), stroke, pull_phase, let_phase, ratio,
-        max_amplitude=float(np.pi if over_the_top else np.nanmax(amplitude)),
-        over_the_top=over_the_top,
+        max_amplitude=largest_amplitude(traj, pend.g),
+        over_the_top=bool(np.any(energy > 2 * pend.g * traj.r)),
         min_tension=float(np.min(tension(traj.theta, traj.omega, traj.r, g=pend.g))))
+
+
+def largest_amplitude(trajectory: Trajectory, g: float) -> float:
+    """Largest swing amplitude ``arccos(1 - E / (g r))`` over the trajectory's samples, rad;
+    pi once the angular energy exceeds ``2 g r`` (over the top: no turning point)."""
+    amplitude = amplitude_from_energy(
+        angular_energy(trajectory.theta, trajectory.omega, trajectory.r, g), trajectory.r, g)
+    return float(np.pi if np.isnan(amplitude).any() else amplitude.max())
 
 
 def energy_gain(problem: Problem, trajectory: Trajectory) -> float:
