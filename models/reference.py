@@ -8,7 +8,7 @@ points (omega = 0), located by scipy's root finding on the dense output.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.integrate import solve_ivp
@@ -33,6 +33,9 @@ class Trajectory:
         Angle (rad), angular velocity (rad/s), cable length (m) and cable speed (m/s).
     t_bottom, t_turn : ndarray
         Times of bottom crossings (theta = 0) and turning points (omega = 0), s.
+    x_turn : ndarray, shape (3, len(t_turn))
+        The state ``[theta, omega, r]`` at each turning point (where the cable tension and
+        ``|theta|`` have their extremes between jumps of u).
     success : bool
     message : str
     """
@@ -46,6 +49,7 @@ class Trajectory:
     t_turn: np.ndarray
     success: bool = True
     message: str = ""
+    x_turn: np.ndarray = field(default_factory=lambda: np.empty((3, 0)))
 
 
 def _bottom(t, x, *args):
@@ -164,10 +168,12 @@ def simulate_piecewise_constant(
     x = _check_state(x0)
     m = samples_per_interval
     times, states, speeds = [t_grid[:1]], [x[:, None]], [u[:1]]
-    bottoms, turns = [], []
+    bottoms, turns, turn_states = [], [], []
     ok, message = True, "integration successful"
     for k, speed in enumerate(u):
         t0, t1 = t_grid[k], t_grid[k + 1]
+        if not t1 > t0:  # an arc of zero duration (switching-time solutions have them)
+            continue
         sample = np.linspace(t0, t1, m + 1)[1:]
         sol = solve_ivp(
             lambda t, y, s=speed: rhs_scalar(y, s, g), (t0, t1), x, method="DOP853",
@@ -183,20 +189,25 @@ def simulate_piecewise_constant(
         speeds[-1][:-1] = speed
         bottoms.append(sol.t_events[0])
         turns.append(sol.t_events[1])
+        turn_states.append(sol.y_events[1].reshape(-1, 3))
     y = np.concatenate(states, axis=1)
+    t_turn, x_turn = _unique_events(turns, turn_states)
     return Trajectory(
         t=np.concatenate(times), theta=y[0], omega=y[1], r=y[2], u=np.concatenate(speeds),
-        t_bottom=_unique_events(bottoms), t_turn=_unique_events(turns),
-        success=ok, message=message,
+        t_bottom=_unique_events(bottoms), t_turn=t_turn, success=ok, message=message,
+        x_turn=x_turn,
     )
 
 
-def _unique_events(chunks: list[np.ndarray]) -> np.ndarray:
-    # an event exactly on a mesh point is reported by both neighbouring intervals
-    if not chunks:
-        return np.empty(0)
-    events = np.sort(np.concatenate(chunks))
-    if events.size == 0:
-        return events
-    keep = np.concatenate([[True], np.diff(events) > 1e-9])
-    return events[keep]
+def _unique_events(chunks: list[np.ndarray], states: list[np.ndarray] | None = None):
+    """Event times in order, each once (an event exactly on a mesh point is reported by
+    both neighbouring intervals); with ``states``, also the states there, shape (3, n)."""
+    events = np.concatenate(chunks) if chunks else np.empty(0)
+    order = np.argsort(events, kind="stable")
+    events = events[order]
+    keep = np.concatenate([[True], np.diff(events) > 1e-9]) if events.size else \
+        np.zeros(0, dtype=bool)
+    if states is None:
+        return events[keep]
+    rows = np.concatenate(states, axis=0) if states else np.empty((0, 3))
+    return events[keep], rows[order][keep].T

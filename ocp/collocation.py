@@ -1,42 +1,70 @@
-"""Direct collocation of the optimal-forcing problem in CasADi (SPEC §3).
+"""Direct collocation in CasADi: one builder for every optimal-control problem of the study.
 
-The transcription is a fixed sequence of small steps:
+The builder reads a :class:`ocp.declaration.Declaration` (dynamics, objective, constraints
+declared once) and a :class:`Grid` (how the horizon is cut), and makes the NLP in a fixed
+sequence of small steps:
 
 1. collocation coefficients for the scheme and degree (:func:`collocation_coefficients`);
-2. one interval's equations as a named CasADi Function, mapped over all N intervals
-   (:func:`interval_function`) – the dynamics come from :func:`models.dynamics.pendulum_rhs`;
+2. one interval's equations as a named CasADi Function of the interval's length, mapped
+   over all intervals (:func:`interval_function`); the dynamics come from
+   :func:`models.dynamics.pendulum_rhs`;
 3. the decision vector, laid out interval by interval so that the KKT matrix is banded
-   (:class:`Layout`; with Radau points the interval's end state is its last collocation
-   state, stored once);
-4. bounds, constraints, objective, and the IPOPT solver (:class:`Transcription`).
+   (:class:`Layout`), segment durations last;
+4. constraint rows, each appended together with its bounds under its name
+   (:class:`_Rows`, so rows and bounds can never disagree by position), variable bounds
+   from the declaration, the objective, and IPOPT (:class:`Transcription`).
 
-The interval Function is SX; the NLP is an MX graph over its N-fold ``map``, so building
-the NLP (derivatives included) costs the same at any N, while each evaluation runs the
-compiled SX kernel N times. Measured at N = 400 on this machine: building 0.1 s (MX) against
-0.46 s (SX fully expanded), with about the same time per IPOPT iteration (11 ms).
+Three configurations of the same builder:
+
+- the mesh stage: one segment of N equal intervals over the horizon, the cable speed free
+  on each interval (:meth:`Grid.uniform`);
+- the switching-time stage (:mod:`ocp.arcs`): one segment per arc, its duration a
+  decision variable, its cable speed fixed at a bound (or free on each interval of an
+  interior arc), with ``omega = 0`` imposed at the nodes that split an arc at a turning
+  point;
+- the periodic swing of :mod:`ocp.periodic` (dimensionless, its own declaration).
+
+The interval Function is SX; the NLP is an MX graph over its ``map``, so building the NLP
+(derivatives included) costs about the same at any N, while each evaluation runs the
+compiled SX kernel once per interval. Measured at N = 400 on this machine (first session):
+building 0.1 s (MX) against 0.46 s (SX fully expanded), with about the same time per
+IPOPT iteration.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
 
 from models.dynamics import angular_energy, pendulum_rhs
-from ocp.problem import Collocation, Problem
+from ocp.declaration import FINAL, INTEGRAL, PATH, Declaration
+from ocp.problem import Collocation
+from ocp.result import Run
 
-__all__ = ["collocation_coefficients", "interval_function", "Layout", "Transcription",
-           "IPOPT_DEFAULTS"]
+__all__ = ["collocation_coefficients", "interval_function", "Grid", "Layout",
+           "Transcription", "IPOPT_DEFAULTS", "ipopt_options"]
 
 NX = 3
+STATES = ("theta", "omega", "r")
 
 IPOPT_DEFAULTS = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
                   "ipopt.tol": 1e-9, "ipopt.constr_viol_tol": 1e-9, "ipopt.max_iter": 1000,
                   "ipopt.mu_init": 1e-3}
 """nlpsol options of every transcription (quiet; tight tolerances so that re-simulation
-can verify to 1e-4; mu_init 1e-3, measured to find better optima than IPOPT's 0.1 from
-the structured guesses). Callers' options are merged over these."""
+can verify; mu_init 1e-3, measured in the first session to find better optima than
+IPOPT's 0.1 from structured guesses). Callers' options are merged over these."""
+
+
+def ipopt_options(extra: dict | None = None) -> dict:
+    """:data:`IPOPT_DEFAULTS` with ``extra`` merged over them (``ipopt.`` prefix optional)."""
+    options = dict(IPOPT_DEFAULTS)
+    for key, value in (extra or {}).items():
+        name = key if key.startswith("ipopt.") or key == "print_time" else f"ipopt.{key}"
+        options[name] = value
+    return options
 
 
 def collocation_coefficients(degree: int, scheme: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -68,194 +96,377 @@ def collocation_coefficients(degree: int, scheme: str) -> tuple[np.ndarray, np.n
     return tau, C, D
 
 
-def interval_function(problem: Problem, method: Collocation, h: float) -> ca.Function:
+def interval_function(g: float, method: Collocation) -> ca.Function:
     """One interval's collocation residuals and end state.
 
-    ``interval(x0 (3), xc (3d, the d collocation states stacked), u) -> (residual (3d),
-    x_end (3))``; the residual is ``sum_r C[r, j] x_r - h f(x_j, u)`` for each point j.
+    ``interval(x0 (3), xc (3d, the d collocation states stacked), u, h) -> (residual (3d),
+    x_end (3))``; the residual is ``sum_r C[r, j] x_r - h f(x_j, u)`` for each point j, with
+    h the interval's length (s, or units of sqrt(r/g)).
     """
     d = method.degree
     _, C, D = collocation_coefficients(d, method.scheme)
-    f = pendulum_rhs(problem.pendulum.g)
-    x0 = ca.SX.sym("x0", NX)
-    xc = ca.SX.sym("xc", NX * d)
-    u = ca.SX.sym("u")
+    f = pendulum_rhs(g)
+    x0, xc = ca.SX.sym("x0", NX), ca.SX.sym("xc", NX * d)
+    u, h = ca.SX.sym("u"), ca.SX.sym("h")
     points = ca.horzcat(x0, ca.reshape(xc, NX, d))
-    slopes = points @ C
     rates = ca.horzcat(*[f(x=points[:, j + 1], u=u)["xdot"] for j in range(d)])
-    residual = ca.vec(slopes - h * rates)
-    x_end = points @ D
-    return ca.Function("interval", [x0, xc, u], [residual, x_end],
-                       ["x0", "xc", "u"], ["residual", "x_end"])
+    residual = ca.vec(points @ C - h * rates)
+    return ca.Function("interval", [x0, xc, u, h], [residual, points @ D],
+                       ["x0", "xc", "u", "h"], ["residual", "x_end"])
+
+
+@dataclass(frozen=True)
+class Grid:
+    """How the horizon is cut: segments, each of equal intervals.
+
+    Attributes
+    ----------
+    intervals : tuple of int
+        Intervals of each segment.
+    durations : tuple of float
+        Each segment's duration; with ``free_durations`` only the initial guess.
+    speeds : tuple of float
+        Each segment's fixed cable speed, or NaN: free on each of its intervals.
+    free_durations : bool
+        The durations are decision variables (>= 0, summing to the horizon).
+    turning_nodes : tuple of int
+        Mesh nodes (0 .. total intervals) where ``omega = 0`` is imposed.
+    longest_intervals : tuple of float
+        With ``free_durations``, the longest an interval of each segment may become (so
+        that a segment cannot stretch beyond what its intervals resolve); empty: the
+        horizon.
+    """
+
+    intervals: tuple[int, ...]
+    durations: tuple[float, ...]
+    speeds: tuple[float, ...]
+    free_durations: bool = False
+    turning_nodes: tuple[int, ...] = field(default=())
+    longest_intervals: tuple[float, ...] = field(default=())
+
+    @classmethod
+    def uniform(cls, duration: float, intervals: int) -> Grid:
+        """One segment of ``intervals`` equal intervals, cable speed free on each."""
+        return cls((intervals,), (duration,), (math.nan,))
+
+    @property
+    def total_intervals(self) -> int:
+        """Intervals of all segments together."""
+        return int(sum(self.intervals))
+
+    @property
+    def segment_of_interval(self) -> np.ndarray:
+        """Segment index of each interval, shape (M,)."""
+        return np.repeat(np.arange(len(self.intervals)), self.intervals)
+
+    def interval_lengths(self, durations=None) -> np.ndarray:
+        """Length of each interval for the given segment durations (default: the grid's)."""
+        durations = np.asarray(self.durations if durations is None else durations, float)
+        return (durations / np.asarray(self.intervals))[self.segment_of_interval]
+
+    def nodes(self, durations=None) -> np.ndarray:
+        """Node times t_0 .. t_M."""
+        return np.concatenate([[0.0], np.cumsum(self.interval_lengths(durations))])
+
+    @property
+    def fixed_speeds(self) -> np.ndarray:
+        """Each interval's fixed cable speed, NaN where it is free, shape (M,)."""
+        return np.asarray(self.speeds, float)[self.segment_of_interval]
 
 
 @dataclass(frozen=True)
 class Layout:
     """Where each quantity sits in the decision vector ``w``.
 
-    ``w = [x_0 (3), block_0, ..., block_{N-1}]`` with ``block_k = [x_k,1..d (3d, the
-    collocation states), u_k (1, or u+_k and u-_k with a stroke budget), x_{k+1} (3)]``.
-    With ``shared_end`` (Radau points, whose last point is the interval's end) x_{k+1} *is*
-    the last collocation state and is not stored again: 23 % fewer variables and no
-    continuity constraints.
+    ``w = [x_0 (3), block_0, ..., block_{M-1}]`` with ``block_k = [x_k,1..d (3d, the
+    collocation states), u_k (1, or u+_k and u-_k with a stroke budget), x_{k+1} (3),
+    h_k, t_{k+1}]``:
+
+    - with ``shared_end`` (Radau points, whose last point is the interval's end) x_{k+1}
+      *is* the last collocation state and is not stored again: 23 % fewer variables and no
+      continuity constraints (but then no continuity multipliers, i.e. no costate
+      estimate);
+    - with ``timed`` (free segment durations) each block also holds its interval's length
+      h_k and the time t_{k+1} of its end node, chained by ``t_{k+1} = t_k + h_k`` and
+      ``h_k = h_{k-1}`` inside a segment. A segment's duration is then a chain of local
+      variables rather than one variable every interval of the segment depends on, so the
+      KKT matrix stays banded (measured with one duration variable per segment, on the
+      default problem's 32 arcs: 36 ms per IPOPT iteration and MUMPS failing to factorise
+      at 800 sub-intervals).
     """
 
     intervals: int
     degree: int
     controls: int  # 1: u; 2: u+ and u- (stroke budget)
     shared_end: bool = False
-
-    @classmethod
-    def for_method(cls, method: Collocation, controls: int) -> Layout:
-        """The layout of ``method``'s mesh: end states shared for Radau without a stroke
-        budget, stored apart otherwise.
-
-        Both are the same NLP, but IPOPT's path, and so the local optimum it reaches,
-        differs. Measured at N = 400 on twelve budgeted problems (the default problem with the
-        heuristic's descent and stroke 2, 4.4, 8, 16 m; the default study's sweep over stroke
-        2-16 m and descent rate 0, 0.02 m/s), separate end states reached the better optimum
-        six times, the worse one twice (by 1 % and 4 %), and the same four times. Without a
-        budget, with the multi-start of :mod:`ocp.solve` as it now is, shared ones reach
-        47.85 (default problem) and 41.73 (descent >= 1 m) against 47.92 and 41.61 for
-        separate ones, 13-15 % faster per iteration (4.8-5.0 against 5.6-5.7 ms).
-        """
-        shared = method.scheme == "radau" and controls == 1
-        return cls(method.intervals, method.degree, controls, shared)
+    timed: bool = False
 
     @property
     def block(self) -> int:
         """Entries of ``w`` per interval."""
-        return NX * self.degree + self.controls + (0 if self.shared_end else NX)
+        return (NX * self.degree + self.controls + (0 if self.shared_end else NX)
+                + (2 if self.timed else 0))
 
     @property
     def size(self) -> int:
         """Length of ``w``."""
         return NX + self.intervals * self.block
 
-    @property
-    def final_length_index(self) -> int:
-        """Index of r(T) in ``w``."""
-        if self.shared_end:  # r of the last collocation state of the last block
-            return NX + (self.intervals - 1) * self.block + NX * self.degree - 1
-        return self.size - 1
+    def state_index(self, name: str) -> np.ndarray:
+        """Indices in ``w`` of every stored value of the state ``name`` (collocation and
+        end states, x_0 excluded)."""
+        values = self.unpack(np.arange(self.size, dtype=float))
+        row = STATES.index(name)
+        stored = [values["xc"][row].ravel()]
+        if not self.shared_end:
+            stored.append(values["x"][row, 1:])
+        return np.sort(np.concatenate(stored)).astype(int)
+
+    def final_index(self, name: str) -> int:
+        """Index in ``w`` of the state ``name`` at t = T."""
+        return int(self.unpack(np.arange(self.size, dtype=float))["x"][STATES.index(name), -1])
+
+    def _blocks(self, w):
+        return w[NX:].reshape(self.intervals, self.block).T
 
     def unpack(self, w: np.ndarray) -> dict[str, np.ndarray]:
-        """Named arrays from a numeric ``w``: x (3, N+1), xc (3, d, N), u (N,), u_split."""
+        """Named arrays from a numeric ``w``, in the NLP's units: x (3, M+1), xc (3, d, M),
+        u_split (c, M), and with ``timed`` h (M,) and t (M + 1,)."""
         w = np.asarray(w, dtype=float).ravel()
         n, d, c = self.intervals, self.degree, self.controls
-        blocks = w[NX:].reshape(n, self.block).T
+        blocks = self._blocks(w)
         xc = blocks[: NX * d].reshape(d, NX, n).transpose(1, 0, 2)
-        u = blocks[NX * d : NX * d + c]
-        x_next = xc[:, -1, :] if self.shared_end else blocks[NX * d + c :]
-        return {"x": np.hstack([w[:NX, None], x_next]), "xc": xc,
-                "u": u[0] - u[1] if c == 2 else u[0], "u_split": u}
+        states_end = NX * d + c + (0 if self.shared_end else NX)
+        x_next = xc[:, -1, :] if self.shared_end else blocks[NX * d + c: states_end]
+        out = {"x": np.hstack([w[:NX, None], x_next]), "xc": xc,
+               "u_split": blocks[NX * d: NX * d + c]}
+        if self.timed:
+            out["h"] = blocks[states_end]
+            out["t"] = np.concatenate([[0.0], blocks[states_end + 1]])
+        return out
 
-    def pack(self, x: np.ndarray, xc: np.ndarray, u_split: np.ndarray) -> np.ndarray:
-        """Inverse of :meth:`unpack`: x (3, N+1), xc (3, d, N), u_split (controls, N)."""
+    def pack(self, x: np.ndarray, xc: np.ndarray, u_split: np.ndarray,
+             h: np.ndarray | None = None) -> np.ndarray:
+        """Inverse of :meth:`unpack`: x (3, M+1), xc (3, d, M), u_split (c, M), and with
+        ``timed`` the interval lengths h (M,)."""
         n, d = self.intervals, self.degree
-        parts = [xc.transpose(1, 0, 2).reshape(NX * d, n),
-                 np.reshape(u_split, (self.controls, n))]
+        parts = [xc.transpose(1, 0, 2).reshape(NX * d, n), np.reshape(u_split, (self.controls, n))]
         if not self.shared_end:
             parts.append(x[:, 1:])
+        if self.timed:
+            h = np.asarray(h, float)
+            parts += [h[None, :], np.cumsum(h)[None, :]]
         return np.concatenate([x[:, 0], np.vstack(parts).T.ravel()])
 
 
+class _Rows:
+    """Constraint rows appended with their bounds, by name."""
+
+    def __init__(self) -> None:
+        self.expressions, self.low, self.high, self.slices = [], [], [], {}
+        self._count = 0
+
+    def add(self, name: str, expression, low, high) -> None:
+        expression = ca.vec(expression)
+        n = expression.shape[0]
+        self.expressions.append(expression)
+        self.low.append(np.broadcast_to(np.asarray(low, float), (n,)))
+        self.high.append(np.broadcast_to(np.asarray(high, float), (n,)))
+        self.slices[name] = slice(self._count, self._count + n)
+        self._count += n
+
+
 class Transcription:
-    """The NLP of one problem on one mesh, ready to solve from any initial guess.
+    """The NLP of one declared problem on one grid, ready to solve from any initial guess.
 
     Parameters
     ----------
-    problem : Problem
+    declaration : Declaration
     method : Collocation
+        Scheme and degree (and, without a ``grid``, the number of intervals).
+    grid : Grid, optional
+        Default: :meth:`Grid.uniform` over the horizon with ``method.intervals``.
     ipopt_options : dict, optional
-        Extra IPOPT options (merged over quiet defaults).
+        Extra IPOPT options (merged over :data:`IPOPT_DEFAULTS`).
+    store_end_states : bool, optional
+        Store every interval's end state apart, with continuity constraints whose
+        multipliers estimate the costates. Default: shared (not stored) for Radau without a
+        stroke budget on a fixed grid, stored otherwise.
     """
 
-    def __init__(self, problem: Problem, method: Collocation,
-                 ipopt_options: dict | None = None) -> None:
-        self.problem = problem
-        self.method = method
-        self.h = problem.horizon.duration / method.intervals
-        budget = problem.limits.has_stroke_budget
-        self.layout = Layout.for_method(method, 2 if budget else 1)
-        self._build(ipopt_options or {})
+    def __init__(self, declaration: Declaration, method: Collocation, grid: Grid | None = None,
+                 ipopt_options: dict | None = None, store_end_states: bool | None = None) -> None:
+        self.declaration, self.method = declaration, method
+        self.grid = grid or Grid.uniform(declaration.duration, method.intervals)
+        controls = 2 if declaration.has_stroke_budget else 1
+        if store_end_states is None:
+            store_end_states = not (method.scheme == "radau" and controls == 1
+                                    and not self.grid.free_durations)
+        if method.scheme != "radau" and not store_end_states:
+            raise ValueError("shared end states need Radau points")
+        self.layout = Layout(self.grid.total_intervals, method.degree, controls,
+                             shared_end=not store_end_states, timed=self.grid.free_durations)
+        self._build(ipopt_options)
 
-    def _build(self, ipopt_options: dict) -> None:
-        lay, n, d = self.layout, self.method.intervals, self.method.degree
+    # ------------------------------------------------------------------ building
+    def _build(self, extra_options: dict | None) -> None:
+        dec, lay, grid = self.declaration, self.layout, self.grid
+        n, d, c = lay.intervals, lay.degree, lay.controls
         w = ca.MX.sym("w", lay.size)
         blocks = ca.reshape(w[NX:], lay.block, n)
         xc = blocks[: NX * d, :]
-        u_split = blocks[NX * d : NX * d + lay.controls, :]
-        u = u_split[0, :] - u_split[1, :] if lay.controls == 2 else u_split
-        x_next = xc[NX * (d - 1) :, :] if lay.shared_end else blocks[NX * d + lay.controls :, :]
+        u_split = blocks[NX * d: NX * d + c, :]
+        u = dec.speed_scale * (u_split[0, :] - u_split[1, :] if c == 2 else u_split)
+        states_end = NX * d + c + (0 if lay.shared_end else NX)
+        x_next = xc[NX * (d - 1):, :] if lay.shared_end else blocks[NX * d + c: states_end, :]
         x = ca.horzcat(w[:NX], x_next[:, :-1])
-        step = interval_function(self.problem, self.method, self.h).map(n)
-        out = step(x0=x, xc=xc, u=u)
-        constraints = [ca.vec(out["residual"])]
-        if not lay.shared_end:
-            constraints.append(ca.vec(x_next - out["x_end"]))
-        if lay.controls == 2:
-            constraints.append(self.h * ca.sum2(ca.sum1(u_split)))
-        g = ca.vertcat(*constraints)
-        theta_T, omega_T, r_T = x_next[0, -1], x_next[1, -1], x_next[2, -1]
-        pend = self.problem.pendulum
-        gain = angular_energy(theta_T, omega_T, r_T, pend.g) / pend.initial_energy
-        options = dict(IPOPT_DEFAULTS)
-        options.update({k if k.startswith("ipopt.") or k in ("print_time",) else f"ipopt.{k}": v
-                        for k, v in ipopt_options.items()})
-        self.solver = ca.nlpsol("pendulum_ocp", "ipopt", {"x": w, "f": -gain, "g": g}, options)
-        self._gain = ca.Function("gain", [w], [gain], ["w"], ["gain"])
-        self._bounds()
-
-    def _bounds(self) -> None:
-        lay, n, d = self.layout, self.method.intervals, self.method.degree
-        lim, pend = self.problem.limits, self.problem.pendulum
-        state_low = np.array([-np.inf, -np.inf, lim.min_length])
-        state_high = np.array([np.inf, np.inf, lim.max_length])
-        if lay.controls == 2:
-            u_low, u_high = np.zeros(2), np.array([lim.let_speed, lim.pull_speed])
+        if lay.timed:
+            h, t_next = blocks[states_end, :], blocks[states_end + 1, :]
         else:
-            u_low, u_high = np.array([-lim.pull_speed]), np.array([lim.let_speed])
-        states = d if lay.shared_end else d + 1
-        block_low = np.insert(np.tile(state_low, states), NX * d, u_low)
-        block_high = np.insert(np.tile(state_high, states), NX * d, u_high)
-        lbw = np.concatenate([pend.initial_state, np.tile(block_low, n)])
-        ubw = np.concatenate([pend.initial_state, np.tile(block_high, n)])
-        lbw[lay.final_length_index], ubw[lay.final_length_index] = \
-            self.problem.final_length_bounds
-        n_g = NX * d * n + (0 if lay.shared_end else NX * n)
-        lbg, ubg = np.zeros(n_g), np.zeros(n_g)
-        if lay.controls == 2:
-            lbg, ubg = np.append(lbg, 0.0), np.append(ubg, lim.stroke)
-        self.bounds = {"lbx": lbw, "ubx": ubw, "lbg": lbg, "ubg": ubg}
+            h = ca.DM(grid.interval_lengths()).T
+        out = interval_function(dec.g, self.method).map(n)(x0=x, xc=xc, u=u, h=h)
+        rows = _Rows()
+        rows.add("collocation", out["residual"], 0.0, 0.0)
+        if not lay.shared_end:
+            rows.add("continuity", x_next - out["x_end"], 0.0, 0.0)
+        self._path_rows(rows, xc, x_next, u)
+        for con in dec.of_kind(INTEGRAL):  # |u| = u+ + u-, the only integrand known
+            rows.add(con.name, ca.sum2(h * dec.speed_scale * ca.sum1(u_split)) / con.scale,
+                     con.low / con.scale, con.high / con.scale)
+        for con in dec.of_kind(FINAL):
+            if con.variable is None:
+                rows.add(con.name, con.value(*ca.vertsplit(x_next[:, -1]), u[-1]) / con.scale,
+                         con.low / con.scale, con.high / con.scale)
+        if lay.timed:
+            rows.add("clock", t_next - ca.horzcat(0.0, t_next[:, :-1]) - h, 0.0, 0.0)
+            inner = np.flatnonzero(np.diff(grid.segment_of_interval) == 0)  # same segment
+            rows.add("equal intervals", h[:, list(inner + 1)] - h[:, list(inner)], 0.0, 0.0)
+        if grid.turning_nodes:
+            states = ca.horzcat(w[:NX], x_next)
+            rows.add("turning point", states[1, list(grid.turning_nodes)], 0.0, 0.0)
+        gain = angular_energy(x_next[0, -1], x_next[1, -1], x_next[2, -1], dec.g) \
+            / dec.initial_energy
+        objective = -(gain - dec.objective_offset) * dec.objective_scale
+        self.solver = ca.nlpsol("pendulum_ocp", "ipopt",
+                                {"x": w, "f": objective, "g": ca.vertcat(*rows.expressions)},
+                                ipopt_options(extra_options))
+        self._gain = ca.Function("gain", [w], [gain], ["w"], ["gain"])
+        self.rows = rows.slices
+        self.bounds = {"lbx": self._variable_bounds(True), "ubx": self._variable_bounds(False),
+                       "lbg": np.concatenate(rows.low), "ubg": np.concatenate(rows.high)}
 
-    def solve(self, w0: np.ndarray) -> dict:
-        """Run IPOPT from ``w0``; return the raw solution with IPOPT's statistics."""
+    def _path_rows(self, rows: _Rows, xc, x_next, u) -> None:
+        """General path constraints at every collocation state, and at the end states
+        where these are not collocation points (Legendre)."""
+        general = [con for con in self.declaration.of_kind(PATH) if con.variable is None]
+        if not general:
+            return
+        d = self.method.degree
+        points = ca.reshape(xc, NX, d * self.layout.intervals)  # interval by interval
+        speeds = ca.vec(ca.repmat(u, d, 1)).T
+        if self.method.scheme != "radau":
+            points = ca.horzcat(points, x_next)
+            speeds = ca.horzcat(speeds, u)
+        for con in general:
+            rows.add(con.name, con.value(points[0, :], points[1, :], points[2, :], speeds)
+                     / con.scale, con.low / con.scale, con.high / con.scale)
+
+    def _variable_bounds(self, lower: bool) -> np.ndarray:
+        dec, lay, grid = self.declaration, self.layout, self.grid
+        pick = 0 if lower else 1
+        bounds = np.full(lay.size, -np.inf if lower else np.inf)
+        bounds[:NX] = dec.initial_state
+        for name in ("theta", "r"):
+            bounds[lay.state_index(name)] = dec.bound(name)[pick]
+        for con in dec.of_kind(FINAL):
+            if con.variable is not None:
+                index = lay.final_index(con.variable)
+                bounds[index] = (max if lower else min)(bounds[index], (con.low, con.high)[pick])
+        u_low, u_high = np.asarray(dec.speed_bounds) / dec.speed_scale
+        fixed = grid.fixed_speeds / dec.speed_scale
+        free = np.isnan(fixed)
+        u_rows = np.arange(NX, NX + lay.intervals * lay.block, lay.block) + NX * lay.degree
+        if lay.controls == 1:
+            bounds[u_rows] = np.where(free, (u_low, u_high)[pick], fixed)
+        else:
+            bounds[u_rows] = np.where(free, (0.0, u_high)[pick], np.maximum(fixed, 0.0))
+            bounds[u_rows + 1] = np.where(free, (0.0, -u_low)[pick], np.maximum(-fixed, 0.0))
+        if lay.timed:
+            h_rows = u_rows - NX * lay.degree + lay.block - 2
+            longest = (np.asarray(grid.longest_intervals, float)[grid.segment_of_interval]
+                       if grid.longest_intervals else dec.duration)
+            bounds[h_rows] = 0.0 if lower else np.minimum(longest, dec.duration)
+            bounds[h_rows + 1] = 0.0 if lower else dec.duration
+            bounds[h_rows[-1] + 1] = dec.duration  # t_M = T
+        return bounds
+
+    # ------------------------------------------------------------------ solving
+    def solve(self, w0: np.ndarray, label: str = "", stage: str = "mesh") -> Run:
+        """Run IPOPT from ``w0``; return the run with IPOPT's status and multipliers."""
         sol = self.solver(x0=w0, **self.bounds)
         stats = self.solver.stats()
         w = np.asarray(sol["x"]).ravel()
-        return {"w": w, "gain": -float(sol["f"]), "swings": self.swings(w),
-                "success": bool(stats["success"]), "status": str(stats["return_status"]),
-                "iterations": int(stats.get("iter_count", -1))}
+        lam_g = np.asarray(sol["lam_g"]).ravel()
+        return Run(label=label, stage=stage, intervals=self.layout.intervals,
+                   gain=self.gain(w), status=str(stats["return_status"]),
+                   success=bool(stats["success"]), iterations=int(stats.get("iter_count", -1)),
+                   swings=self.swings(w), w=w,
+                   multipliers={name: lam_g[s] for name, s in self.rows.items()},
+                   bound_multipliers=np.asarray(sol["lam_x"]).ravel())
+
+    def unpack(self, w: np.ndarray) -> dict[str, np.ndarray]:
+        """Named arrays in physical units: x (3, M+1), xc (3, d, M), u (M,), u_split,
+        durations (segments), t (nodes, M+1), h (M,)."""
+        values = self.layout.unpack(w)
+        scale = self.declaration.speed_scale
+        split = scale * values["u_split"]
+        values.update(u_split=split, u=split[0] - split[1] if self.layout.controls == 2
+                      else split[0])
+        if not self.layout.timed:
+            values.update(t=self.grid.nodes(), h=self.grid.interval_lengths())
+        first = np.concatenate([[0], np.cumsum(self.grid.intervals)[:-1]])
+        values["durations"] = values["h"][first] * np.asarray(self.grid.intervals)
+        return values
+
+    def pack(self, x: np.ndarray, xc: np.ndarray, u: np.ndarray,
+             durations: np.ndarray | None = None) -> np.ndarray:
+        """Decision vector from physical states, cable speeds (M,) and segment durations."""
+        u = np.asarray(u, float) / self.declaration.speed_scale
+        split = u[None, :] if self.layout.controls == 1 else np.vstack(
+            [np.maximum(u, 0.0), np.maximum(-u, 0.0)])
+        h = self.grid.interval_lengths(durations) if self.layout.timed else None
+        return self.layout.pack(x, xc, split, h)
 
     def swings(self, w: np.ndarray) -> bool:
-        """Whether the angular energy stays at most ``2 g r`` at every mesh point of ``w``
-        (the pendulum swings back rather than going round)."""
+        """Whether the angular energy stays at most ``2 g r`` at every node of ``w`` (the
+        pendulum swings back rather than going round)."""
         theta, omega, r = self.layout.unpack(w)["x"]
-        g = self.problem.pendulum.g
+        g = self.declaration.g
         return bool(np.all(angular_energy(theta, omega, r, g) <= 2 * g * r))
 
     def gain(self, w: np.ndarray) -> float:
-        """The NLP's objective E(T)/E(0) at ``w``."""
+        """The NLP's E(T)/E(0) at ``w``."""
         return float(self._gain(w=w)["gain"])
 
     @property
-    def mesh(self) -> np.ndarray:
-        """Mesh times t_0..t_N, s."""
-        return np.linspace(0.0, self.problem.horizon.duration, self.method.intervals + 1)
+    def collocation_fractions(self) -> np.ndarray:
+        """The collocation points as fractions of an interval, shape (d,)."""
+        return collocation_coefficients(self.method.degree, self.method.scheme)[0][1:]
 
-    @property
-    def collocation_times(self) -> np.ndarray:
-        """Collocation times, shape (d, N), s."""
-        tau, _, _ = collocation_coefficients(self.method.degree, self.method.scheme)
-        return self.mesh[:-1][None, :] + self.h * tau[1:, None]
+    def costates(self, run: Run) -> np.ndarray:
+        """Costates at the nodes t_1 .. t_M, shape (3, M): the sensitivity of the gain to a
+        jump of the state there, from the continuity constraints' multipliers.
+
+        Notes
+        -----
+        Relaxing the continuity row ``x_{k+1} - x_end,k = 0`` to ``= delta`` lets the state
+        jump by delta at t_{k+1}; the optimal NLP objective ``f`` then changes by
+        ``-lam_g . delta`` (CasADi's Lagrangian is ``f + lam_g' g``), and ``f`` is
+        ``-gain * objective_scale``. So ``lambda(t_{k+1}) = dgain/dx(t_{k+1}) =
+        lam_g / objective_scale``, the costate of Pontryagin's principle for maximising
+        the gain (Betts, *Practical Methods for Optimal Control*, 2nd ed., sec. 4.11).
+        """
+        if self.layout.shared_end:
+            raise ValueError("costates need end states stored apart (store_end_states=True)")
+        return run.multipliers["continuity"].reshape(self.layout.intervals, NX).T \
+            / self.declaration.objective_scale

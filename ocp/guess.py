@@ -1,5 +1,6 @@
-"""Initial guesses for the collocation NLP: simulated trajectories of simple cable laws,
-and the prolongation of a solution onto a mesh twice as fine.
+"""Initial guesses for the collocation NLP: the structured starts of the search (simple
+cable laws simulated in closed loop), the decision vector of a simulated control, and the
+prolongation of a solution onto a finer mesh.
 
 A guess must fill every collocation state, so each is built by integrating the dynamics
 (classical RK4 with sub-steps, on :func:`models.dynamics.rhs_scalar`) under a
@@ -11,11 +12,12 @@ from __future__ import annotations
 import numpy as np
 
 from models.dynamics import amplitude_from_energy, angular_energy, rhs_scalar
-from ocp.collocation import Layout, Transcription, collocation_coefficients
-from ocp.problem import Collocation, Problem
+from ocp.collocation import Transcription
+from ocp.problem import Problem
 
-__all__ = ["simulated_guess", "prolong", "restrict", "pumping_guess", "phase_locked_guess",
-           "steady_speed"]
+__all__ = ["simulated_guess", "prolong", "restrict", "grid_average", "pumping_guess",
+           "phase_locked_guess", "steady_speed", "default_guesses", "SWITCH_PHASES",
+           "RETURN_SWITCH_PHASES"]
 
 
 def _rk4(x: np.ndarray, u: float, span: float, g: float, substeps: int) -> np.ndarray:
@@ -29,36 +31,36 @@ def _rk4(x: np.ndarray, u: float, span: float, g: float, substeps: int) -> np.nd
     return x
 
 
-def simulated_guess(transcription: Transcription, u: np.ndarray, substeps: int = 4) -> np.ndarray:
+def simulated_guess(transcription: Transcription, u: np.ndarray, substeps: int = 4,
+                    durations: np.ndarray | None = None) -> np.ndarray:
     """The decision vector of the trajectory that the piecewise-constant ``u`` produces.
 
     Parameters
     ----------
     transcription : Transcription
-    u : ndarray, shape (N,)
-        Cable speed per interval, m/s (clipped into the speed bounds).
+    u : ndarray, shape (M,)
+        Cable speed per interval, m/s (clipped into the speed bounds; on intervals whose
+        speed the grid fixes, the fixed value is used).
     substeps : int
         RK4 steps per interval (the state need only be a good guess, not exact).
+    durations : ndarray, optional
+        Segment durations, for a grid whose durations are free (default: the grid's).
     """
-    lim = transcription.problem.limits
-    u = np.clip(np.asarray(u, dtype=float), -lim.pull_speed, lim.let_speed)
-    method, lay, h = transcription.method, transcription.layout, transcription.h
-    g = transcription.problem.pendulum.g
-    tau, _, _ = collocation_coefficients(method.degree, method.scheme)
-    x = np.zeros((3, method.intervals + 1))
-    xc = np.zeros((3, method.degree, method.intervals))
-    x[:, 0] = transcription.problem.pendulum.initial_state
-    for k, speed in enumerate(u):
-        for j, point in enumerate(tau[1:]):
-            xc[:, j, k] = _rk4(x[:, k], speed, point * h, g, max(1, round(point * substeps)))
-        x[:, k + 1] = _rk4(x[:, k], speed, h, g, substeps)
-    return lay.pack(x, xc, _split(u, lay))
-
-
-def _split(u: np.ndarray, lay: Layout) -> np.ndarray:
-    if lay.controls == 1:
-        return u[None, :]
-    return np.vstack([np.maximum(u, 0.0), np.maximum(-u, 0.0)])
+    dec, grid = transcription.declaration, transcription.grid
+    low, high = dec.speed_bounds
+    fixed = grid.fixed_speeds
+    u = np.where(np.isnan(fixed), np.clip(np.asarray(u, dtype=float), low, high), fixed)
+    lengths = grid.interval_lengths(durations)
+    fractions = transcription.collocation_fractions
+    n, d = grid.total_intervals, transcription.method.degree
+    x = np.zeros((3, n + 1))
+    xc = np.zeros((3, d, n))
+    x[:, 0] = dec.initial_state
+    for k, (speed, h) in enumerate(zip(u, lengths, strict=True)):
+        for j, point in enumerate(fractions):
+            xc[:, j, k] = _rk4(x[:, k], speed, point * h, dec.g, max(1, round(point * substeps)))
+        x[:, k + 1] = _rk4(x[:, k], speed, h, dec.g, substeps)
+    return transcription.pack(x, xc, u, durations if grid.free_durations else None)
 
 
 def steady_speed(problem: Problem) -> float:
@@ -84,22 +86,19 @@ def pumping_guess(problem: Problem, intervals: int, depth: float,
     return v_mean + depth * np.cos(2 * omega0 * t_mid + phase)
 
 
-def prolong(w: np.ndarray, coarse_method: Collocation, fine_method: Collocation,
-            controls: int) -> np.ndarray:
-    """Carry a solution onto a mesh with ``refine`` times as many intervals, exactly.
+def prolong(w: np.ndarray, coarse: Transcription, fine: Transcription) -> np.ndarray:
+    """Carry a solution onto a uniform mesh with a whole multiple of the intervals, exactly.
 
-    ``w`` is a decision vector on ``coarse_method``'s mesh with ``controls`` control rows
-    (see :class:`ocp.collocation.Layout`). Each coarse interval's state polynomial is
-    evaluated at the fine mesh and collocation
+    Each coarse interval's state polynomial is evaluated at the fine mesh and collocation
     points inside it; u keeps its value on every sub-interval, so the fine guess represents
     the same control.
     """
-    refine, rest = divmod(fine_method.intervals, coarse_method.intervals)
-    if rest:
-        raise ValueError("the fine mesh must refine the coarse one by a whole factor")
-    values = Layout.for_method(coarse_method, controls).unpack(w)
-    tau_c, _, _ = collocation_coefficients(coarse_method.degree, coarse_method.scheme)
-    tau_f, _, _ = collocation_coefficients(fine_method.degree, fine_method.scheme)
+    refine, rest = divmod(fine.grid.total_intervals, coarse.grid.total_intervals)
+    if rest or len(coarse.grid.intervals) != 1 or len(fine.grid.intervals) != 1:
+        raise ValueError("the fine mesh must refine the uniform coarse one by a whole factor")
+    values = coarse.unpack(w)
+    tau_c = np.append(0.0, coarse.collocation_fractions)
+    tau_f = np.append(0.0, fine.collocation_fractions)
     # fine points inside one coarse interval, in the coarse interval's unit time
     starts = np.arange(refine) / refine
     fine_points = (starts[:, None] + tau_f[None, :] / refine).ravel()
@@ -107,17 +106,92 @@ def prolong(w: np.ndarray, coarse_method: Collocation, fine_method: Collocation,
     nodes = np.concatenate([values["x"][:, :-1, None], values["xc"].transpose(0, 2, 1)],
                            axis=2)  # (3, N, d_c + 1)
     samples = np.einsum("knr,pr->knp", nodes, basis).reshape(3, -1, refine, tau_f.size)
-    n_fine, d_fine = fine_method.intervals, fine_method.degree
+    n_fine, d_fine = fine.grid.total_intervals, fine.method.degree
     x = np.concatenate([samples[:, :, :, 0].reshape(3, n_fine), values["x"][:, -1:]], axis=1)
     xc = samples[:, :, :, 1:].reshape(3, n_fine, d_fine).transpose(0, 2, 1)
-    u_split = np.repeat(values["u_split"], refine, axis=1)
-    return Layout.for_method(fine_method, controls).pack(x, xc, u_split)
+    return fine.pack(x, xc, np.repeat(values["u"], refine))
+
+
+def grid_average(t: np.ndarray, u: np.ndarray, mesh: np.ndarray) -> np.ndarray:
+    """Mean of a step function over each interval of ``mesh``, m/s.
+
+    ``u[k]`` holds on ``[t[k], t[k+1])`` (a last extra value is ignored); the integral of a
+    step function is piecewise linear, so interpolating it at the mesh nodes is exact: the
+    result has the same cable travel between nodes and no more stroke.
+    """
+    t, u = np.asarray(t, float), np.asarray(u, float)[: len(t) - 1]
+    travel = np.concatenate([[0.0], np.cumsum(u * np.diff(t))])
+    return np.diff(np.interp(mesh, t, travel)) / np.diff(mesh)
 
 
 def restrict(u: np.ndarray, intervals: int) -> np.ndarray:
     """Average a fine-mesh control onto a mesh with fewer intervals (a whole factor): the
     opposite direction of :func:`prolong`, for controls only, m/s."""
     return np.asarray(u, dtype=float).reshape(intervals, -1).mean(axis=1)
+
+
+# ------------------------------------------------------------ the structured starts
+PUMP_DEPTHS = (1.0,)
+PUMP_PHASES = (0.5,)
+SWITCH_PHASES = (0.67, 0.7, 0.75)
+"""Switch phases of the phase-locked guesses (pull in below, let out above)."""
+RETURN_SWITCH_PHASES = ((0.78, 0.4), (0.78, 0.5))
+"""(shorten, return) switch phases of the phase-locked guesses that shorten the cable and
+then let it back out to the lowest allowed r(T) (:func:`phase_locked_guess`)."""
+
+
+def _fit_stroke(u: np.ndarray, steady: float, h: float, stroke: float) -> np.ndarray:
+    """Shrink the oscillating part of ``u`` until its cable travel fits the budget."""
+    if h * np.sum(np.abs(u)) <= stroke:
+        return u
+    low, high = 0.0, 1.0
+    for _ in range(40):
+        mid = 0.5 * (low + high)
+        fits = h * np.sum(np.abs(steady + mid * (u - steady))) <= stroke
+        low, high = (mid, high) if fits else (low, mid)
+    return steady + low * (u - steady)
+
+
+def default_guesses(problem: Problem, intervals: int) -> dict[str, np.ndarray]:
+    """The structured cable-speed guesses on a mesh of ``intervals`` (label -> u, m/s)."""
+    lim = problem.limits
+    steady = steady_speed(problem)
+    h = problem.horizon.duration / intervals
+    guesses = {"steady descent": np.full(intervals, steady)}
+    for switch in SWITCH_PHASES:
+        u = phase_locked_guess(problem, intervals, switch)
+        guesses[f"phase-locked switch {switch:g}"] = _fit_stroke(u, steady, h, lim.stroke)
+    for switch, back in RETURN_SWITCH_PHASES:
+        u = phase_locked_guess(problem, intervals, switch, return_below=back)
+        guesses[f"phase-locked switch {switch:g} then {back:g}"] = _fit_stroke(
+            u, steady, h, lim.stroke)
+    if lim.has_stroke_budget:
+        guesses["phase-locked impulses in budget"] = _impulses_in_budget(problem, intervals,
+                                                                         steady)
+    scale = min(lim.pull_speed, lim.let_speed) or max(lim.pull_speed, lim.let_speed)
+    if scale > 0:
+        for depth in PUMP_DEPTHS:
+            for phase in PUMP_PHASES:
+                u = np.clip(pumping_guess(problem, intervals, depth * scale, phase),
+                            -lim.pull_speed, lim.let_speed)
+                guesses[f"pump depth {depth:g} phase {phase:+g}"] = _fit_stroke(
+                    u, steady, h, lim.stroke)
+    return guesses
+
+
+def _impulses_in_budget(problem: Problem, intervals: int, steady: float) -> np.ndarray:
+    """Phase-locked pull-in around the bottoms and let-out around the extremes, in windows
+    of quarter phase [0, w) and (1 - w, 1] with w as wide as the stroke budget allows."""
+    h = problem.horizon.duration / intervals
+    low, high, best = 0.0, 0.5, np.full(intervals, steady)
+    for _ in range(12):
+        width = 0.5 * (low + high)
+        u = phase_locked_guess(problem, intervals, width, 1 - width, coast=steady)
+        if h * np.sum(np.abs(u)) <= problem.limits.stroke:
+            low, best = width, u
+        else:
+            high = width
+    return best
 
 
 def _lagrange_matrix(nodes: np.ndarray, points: np.ndarray) -> np.ndarray:
@@ -165,6 +239,10 @@ def phase_locked_guess(problem: Problem, intervals: int, pull_below: float,
         phase = _quarter_phase_of_state(x, g)
         u[k] = (-lim.pull_speed if phase < pull_below
                 else lim.let_speed if phase > let_above else coast)
+        # the cable stops at its length bounds (a guess beyond them could reach r = 0)
+        if (x[2] + h * u[k] < lim.min_length and u[k] < 0) or \
+                (x[2] + h * u[k] > lim.max_length and u[k] > 0):
+            u[k] = 0.0
         x = _rk4(x, u[k], h, g, substeps)
     return u
 

@@ -1,5 +1,5 @@
-"""The per-swing periodic optimal-forcing problem, in dimensionless form, by the same
-direct collocation as the main OCP (:mod:`ocp.collocation`).
+"""The per-swing periodic optimal-forcing problem, in dimensionless form: a configuration
+of the main OCP's collocation builder (:mod:`ocp.collocation`) with its own declaration.
 
 Units: lengths in units of the cable length at the start of the swing, time in
 ``sqrt(r/g)``, so ``g = 1`` and the dynamics are :func:`models.dynamics.pendulum_rhs` with
@@ -19,15 +19,19 @@ start and its end (one periodic arc).
 
 The problem
 -----------
-Maximise ``E(T)/E(0)`` (angular energy, SPEC §1) over a piecewise-constant cable speed on N
-intervals, subject to ``r(T) - 1 = descent`` (the net descent per swing, an equality),
-``-pull_speed <= u <= let_speed`` and a stroke budget ``∫|u| dt <= stroke``
-(``u = u+ - u-``, as in :class:`ocp.collocation.Transcription`). With the bounds and the
+Maximise ``E(T)/E(0)`` (angular energy, docs/MODEL.md §1) over a piecewise-constant cable
+speed on N intervals, subject to ``r(T) - 1 = descent`` (the net descent per swing, an
+equality), ``-pull_speed <= u <= let_speed``, a stroke budget ``∫|u| dt <= stroke``
+(``u = u+ - u-``, as in :class:`ocp.collocation.Transcription`), and, as in the main
+problem, a taut cable (``cos(theta) + r omega^2 >= min_tension``, in units of g) and no
+full turn. A taut cable bounds the amplitude at the swing's extremes to pi/2. With the
+bounds and the
 budget of the scaled impulse heuristic (:meth:`PeriodicProblem.heuristic_terms`) the two
 compete on equal terms, and the heuristic (averaged over each interval) is a feasible point.
 
 Expected structure (the limit of small descent, where the problem is a linear programme in
-u): ``dE/dt = -u (r omega^2 - g (1 - cos theta))`` (SPEC §1, differentiated along the motion),
+u): ``dE/dt = -u (r omega^2 - g (1 - cos theta))`` (docs/MODEL.md §1, differentiated along
+the motion),
 so the optimum pulls in at full speed where ``r omega^2 - g (1 - cos theta)`` is largest
 (around the bottoms) and lets out at full speed where it is smallest (around the extremes),
 with arcs as wide as the budget allows: a bang-off-bang control.
@@ -37,27 +41,34 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
-import casadi as ca
 import numpy as np
 from tqdm.auto import tqdm
 
 from models.checks import InputError, check_nonnegative, check_positive
-from models.dynamics import angular_energy, pendulum_rhs, rhs_scalar
+from models.dynamics import angular_energy
 from models.phase import arc_phases, quarter_phase
 from models.poe import ArcTable, free_period
 from models.reference import simulate_piecewise_constant
 from models.slowflow import GainTable, heuristic_swing_control
-from ocp.collocation import Layout, collocation_coefficients
+from ocp.collocation import Transcription
+from ocp.declaration import (
+    FINAL,
+    Constraint,
+    Declaration,
+    path_constraints,
+    stroke_constraint,
+)
+from ocp.guess import simulated_guess
 from ocp.problem import Collocation
-from ocp.verify import GAIN_TOLERANCE
+from ocp.verify import constraint_violations
 
 __all__ = [
     "PERIODIC_METHOD",
     "PeriodicProblem",
     "PeriodicResult",
-    "PeriodicTranscription",
+    "swing_transcription",
     "solve_periodic",
     "heuristic_control",
     "centred_arcs_control",
@@ -65,7 +76,15 @@ __all__ = [
     "periodic_table",
 ]
 
-NX = 3
+SWING_GAIN_TOLERANCE = 1e-4
+"""Largest relative gap between a swing's NLP and re-simulated gain (its gain is
+1 + O(1e-4); the tests hold the increment itself to 1e-4)."""
+
+SWING_CONSTRAINT_TOLERANCE = 1e-6
+"""Largest violation of a declared constraint on the re-simulated swing."""
+PERIODIC_IPOPT = {"tol": 1e-10, "constr_viol_tol": 1e-10, "max_iter": 500}
+"""The per-swing gains are 1 + O(1e-4): tolerances one step tighter than the main OCP's."""
+
 PERIODIC_METHOD = Collocation(scheme="radau", degree=3, intervals=160)
 """Default transcription of one swing: 40 intervals per quarter, so that the arcs of the
 heuristic-sized budget (half-width 0.063 of a quarter) span a few intervals. Measured at
@@ -87,6 +106,11 @@ class PeriodicProblem:
         ``-pull_speed <= u <= let_speed``, units of ``sqrt(g r(0))``.
     stroke : float
         Cable travel budget ``∫|u| dt``, units of r(0) (inf: none).
+    min_tension : float
+        Cable tension ``cos(theta) + r omega^2 >= min_tension`` on every arc, units of g
+        (0: a taut cable, so A <= pi/2; -inf: a rigid rod).
+    max_angle : float
+        ``|theta| <= max_angle``, rad.
     """
 
     amplitude: float
@@ -94,6 +118,8 @@ class PeriodicProblem:
     pull_speed: float
     let_speed: float
     stroke: float = math.inf
+    min_tension: float = 0.0
+    max_angle: float = math.pi
 
     def __post_init__(self) -> None:
         check_positive("amplitude", self.amplitude)
@@ -103,6 +129,16 @@ class PeriodicProblem:
         check_nonnegative("pull_speed", self.pull_speed)
         check_positive("let_speed", self.let_speed)
         check_nonnegative("stroke", self.stroke, allow_inf=True)
+        if math.isnan(self.min_tension) or self.min_tension == math.inf:
+            raise InputError(f"min_tension must be a number below +inf, got {self.min_tension!r}")
+        check_positive("max_angle", self.max_angle, allow_inf=True)
+        if not math.cos(self.amplitude) >= self.min_tension:
+            raise InputError(f"amplitude={self.amplitude!r} rad: the tension at the extreme, "
+                             f"cos(A) = {math.cos(self.amplitude):.4g} g, is below "
+                             f"min_tension={self.min_tension!r} g")
+        if self.amplitude > self.max_angle:
+            raise InputError(f"amplitude={self.amplitude!r} rad exceeds max_angle="
+                             f"{self.max_angle!r} rad")
         if self.descent > self.let_speed * self.duration:
             raise InputError(f"infeasible: descent={self.descent!r} exceeds let_speed * T = "
                              f"{self.let_speed * self.duration:g}")
@@ -128,6 +164,29 @@ class PeriodicProblem:
         """``E(0) = 1 - cos A``, units of g r."""
         return float(angular_energy(self.amplitude, 0.0, 1.0, 1.0))
 
+    def declaration(self) -> Declaration:
+        """The swing as :mod:`ocp.collocation` reads it (dimensionless, g = 1): cable speed,
+        the lengths the speed bounds can reach, angle and tension on every arc, the final
+        length ``1 + descent`` and the stroke budget. The NLP's controls are in units of the
+        larger speed bound, its objective is the gain increment in units of the largest
+        possible change of r."""
+        T = self.duration
+        constraints = path_constraints(1.0, self.pull_speed, self.let_speed,
+                                       1.0 - self.pull_speed * T, 1.0 + self.let_speed * T,
+                                       self.min_tension, self.max_angle, "r(0)",
+                                       "sqrt(g r(0))", "g")
+        final = 1.0 + self.descent
+        constraints.append(Constraint("final length", FINAL, final, final, "r(0)",
+                                      lambda theta, omega, r, u: r, "r"))
+        if math.isfinite(self.stroke):
+            constraints.append(stroke_constraint(self.stroke, "r(0)"))
+        travel = self.stroke if math.isfinite(self.stroke) else (
+            (self.pull_speed + self.let_speed) * T)
+        return Declaration(1.0, self.initial_state, T, self.initial_energy, tuple(constraints),
+                           speed_scale=max(self.pull_speed, self.let_speed),
+                           objective_offset=1.0,
+                           objective_scale=1.0 / max(travel, self.descent, np.finfo(float).tiny))
+
     @classmethod
     def heuristic_terms(cls, amplitude: float, descent: float,
                         impulse_fraction: float) -> PeriodicProblem:
@@ -150,7 +209,9 @@ class PeriodicResult:
     Attributes
     ----------
     success : bool
-        IPOPT converged and the re-simulated gain matches the NLP's to ``GAIN_TOLERANCE``.
+        IPOPT converged, the re-simulated gain matches the NLP's to
+        ``SWING_GAIN_TOLERANCE`` and every constraint holds to
+        ``SWING_CONSTRAINT_TOLERANCE`` on the re-simulated swing.
     status, message : str
     t : ndarray, shape (N + 1,)
         Mesh times.
@@ -199,146 +260,16 @@ class PeriodicResult:
         return abs(self.gain - self.resimulated_gain) / abs(self.resimulated_gain)
 
 
-def _interval_function(method: Collocation, h: float, speed_scale: float) -> ca.Function:
-    """One interval's collocation residuals and end state, dimensionless (g = 1).
-
-    ``interval(x0 (3), xc (3d), u_dec) -> (residual (3d), x_end (3))`` with the cable speed
-    ``u = speed_scale * u_dec`` (decision variables of order one).
-    """
-    d = method.degree
-    _, C, D = collocation_coefficients(d, method.scheme)
-    f = pendulum_rhs(1.0)
-    x0, xc, u = ca.SX.sym("x0", NX), ca.SX.sym("xc", NX * d), ca.SX.sym("u")
-    points = ca.horzcat(x0, ca.reshape(xc, NX, d))
-    rates = ca.horzcat(*[f(x=points[:, j + 1], u=speed_scale * u)["xdot"] for j in range(d)])
-    residual = ca.vec(points @ C - h * rates)
-    return ca.Function("periodic_interval", [x0, xc, u], [residual, points @ D],
-                       ["x0", "xc", "u"], ["residual", "x_end"])
-
-
-class PeriodicTranscription:
-    """The NLP of one swing on one mesh (variables laid out as :class:`ocp.collocation.Layout`
-    with the end states stored, two control rows ``u+, u-`` scaled by the largest speed
-    bound).
-
-    Parameters
-    ----------
-    problem : PeriodicProblem
-    method : Collocation
-    ipopt_options : dict, optional
-        Extra IPOPT options (``ipopt.`` prefix optional).
-    """
-
-    def __init__(self, problem: PeriodicProblem, method: Collocation = PERIODIC_METHOD,
-                 ipopt_options: dict | None = None) -> None:
-        self.problem, self.method = problem, method
-        self.h = problem.duration / method.intervals
-        # end states stored apart from the collocation states (shared_end=False): measured
-        # with them shared (Radau), IPOPT stops (Solve_Succeeded) at descent 1e-5 with u+ and
-        # u- both ~2e-5 of the bound on every coasting interval, 0.07 % of the budget unspent
-        # and the exponent 0.16 % low; stored apart it converges to the LP limit to 3e-4
-        self.layout = Layout(method.intervals, method.degree, 2, shared_end=False)
-        self.speed_scale = max(problem.pull_speed, problem.let_speed)
-        # the objective in units of the largest possible change of r: order one
-        travel = problem.stroke if math.isfinite(problem.stroke) else (
-            (problem.pull_speed + problem.let_speed) * problem.duration)
-        self.objective_scale = 1.0 / max(travel, problem.descent, np.finfo(float).tiny)
-        self._build(ipopt_options or {})
-
-    def _build(self, ipopt_options: dict) -> None:
-        lay, n, d = self.layout, self.method.intervals, self.method.degree
-        w = ca.MX.sym("w", lay.size)
-        blocks = ca.reshape(w[NX:], lay.block, n)
-        xc = blocks[: NX * d, :]
-        u_split = blocks[NX * d: NX * d + 2, :]
-        x_next = xc[NX * (d - 1):, :] if lay.shared_end else blocks[NX * d + 2:, :]
-        step = _interval_function(self.method, self.h, self.speed_scale).map(n)
-        out = step(x0=ca.horzcat(w[:NX], x_next[:, :-1]), xc=xc,
-                   u=u_split[0, :] - u_split[1, :])
-        constraints = [ca.vec(out["residual"])]
-        if not lay.shared_end:
-            constraints.append(ca.vec(x_next - out["x_end"]))
-        if math.isfinite(self.problem.stroke):  # stroke, in units of the budget
-            constraints.append(self.h * self.speed_scale / self.problem.stroke
-                               * ca.sum2(ca.sum1(u_split)))
-        gain = (angular_energy(x_next[0, -1], x_next[1, -1], x_next[2, -1], 1.0)
-                / self.problem.initial_energy)
-        options = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
-                   "ipopt.tol": 1e-10, "ipopt.constr_viol_tol": 1e-10,
-                   "ipopt.max_iter": 500, "ipopt.mu_init": 1e-3}
-        options.update({k if k.startswith("ipopt.") or k == "print_time" else f"ipopt.{k}": v
-                        for k, v in ipopt_options.items()})
-        nlp = {"x": w, "f": -(gain - 1.0) * self.objective_scale,
-               "g": ca.vertcat(*constraints)}
-        self.solver = ca.nlpsol("periodic_swing", "ipopt", nlp, options)
-        self._gain = ca.Function("gain", [w], [gain], ["w"], ["gain"])
-        self._bounds()
-
-    def _bounds(self) -> None:
-        lay, n, d, p = self.layout, self.method.intervals, self.method.degree, self.problem
-        T = p.duration
-        r_low, r_high = 1.0 - p.pull_speed * T, 1.0 + p.let_speed * T  # reachable lengths
-        state_low = np.array([-np.inf, -np.inf, r_low])
-        state_high = np.array([np.inf, np.inf, r_high])
-        u_high = np.array([p.let_speed, p.pull_speed]) / self.speed_scale
-        states = d if lay.shared_end else d + 1
-        block_low = np.insert(np.tile(state_low, states), NX * d, np.zeros(2))
-        block_high = np.insert(np.tile(state_high, states), NX * d, u_high)
-        lbw = np.concatenate([p.initial_state, np.tile(block_low, n)])
-        ubw = np.concatenate([p.initial_state, np.tile(block_high, n)])
-        lbw[lay.final_length_index] = ubw[lay.final_length_index] = 1.0 + p.descent
-        n_g = NX * d * n + (0 if lay.shared_end else NX * n)
-        lbg, ubg = np.zeros(n_g), np.zeros(n_g)
-        if math.isfinite(p.stroke):
-            lbg, ubg = np.append(lbg, 0.0), np.append(ubg, 1.0)
-        self.bounds = {"lbx": lbw, "ubx": ubw, "lbg": lbg, "ubg": ubg}
-
-    @property
-    def mesh(self) -> np.ndarray:
-        """Mesh times t_0..t_N (units of sqrt(r/g))."""
-        return np.linspace(0.0, self.problem.duration, self.method.intervals + 1)
-
-    def guess(self, u: np.ndarray, substeps: int = 4) -> np.ndarray:
-        """Decision vector of the trajectory that the piecewise-constant ``u`` produces
-        (classical RK4 with ``substeps`` steps per interval, sampled at the collocation
-        points)."""
-        p, lay, h = self.problem, self.layout, self.h
-        u = np.clip(np.asarray(u, dtype=float), -p.pull_speed, p.let_speed)
-        tau, _, _ = collocation_coefficients(self.method.degree, self.method.scheme)
-        x = np.zeros((NX, self.method.intervals + 1))
-        xc = np.zeros((NX, self.method.degree, self.method.intervals))
-        x[:, 0] = p.initial_state
-        for k, speed in enumerate(u):
-            for j, point in enumerate(tau[1:]):
-                xc[:, j, k] = _rk4(x[:, k], speed, point * h, max(1, round(point * substeps)))
-            x[:, k + 1] = _rk4(x[:, k], speed, h, substeps)
-        u_split = np.vstack([np.maximum(u, 0.0), np.maximum(-u, 0.0)]) / self.speed_scale
-        return lay.pack(x, xc, u_split)
-
-    def solve(self, w0: np.ndarray) -> dict:
-        """Run IPOPT from ``w0``: the raw solution, the NLP's gain and IPOPT's statistics."""
-        sol = self.solver(x0=w0, **self.bounds)
-        stats = self.solver.stats()
-        w = np.asarray(sol["x"]).ravel()
-        return {"w": w, "gain": float(self._gain(w=w)["gain"]),
-                "success": bool(stats["success"]), "status": str(stats["return_status"]),
-                "iterations": int(stats.get("iter_count", -1))}
-
-    def unpack(self, w: np.ndarray) -> dict[str, np.ndarray]:
-        """Named arrays: x (3, N+1), u (N,) in units of sqrt(g r)."""
-        values = self.layout.unpack(w)
-        return {"x": values["x"], "u": self.speed_scale * values["u"]}
-
-
-def _rk4(x: np.ndarray, u: float, span: float, substeps: int) -> np.ndarray:
-    dt = span / substeps
-    for _ in range(substeps):
-        k1 = np.array(rhs_scalar(x, u, 1.0))
-        k2 = np.array(rhs_scalar(x + 0.5 * dt * k1, u, 1.0))
-        k3 = np.array(rhs_scalar(x + 0.5 * dt * k2, u, 1.0))
-        k4 = np.array(rhs_scalar(x + dt * k3, u, 1.0))
-        x = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-    return x
+def swing_transcription(problem: PeriodicProblem, method: Collocation = PERIODIC_METHOD,
+                        ipopt_options: dict | None = None) -> Transcription:
+    """The NLP of one swing on one uniform mesh: :class:`ocp.collocation.Transcription` of
+    :meth:`PeriodicProblem.declaration`, end states stored apart (measured with them
+    shared, Radau: IPOPT stops at descent 1e-5 with u+ and u- both ~2e-5 of the bound on
+    every coasting interval, 0.07 % of the budget unspent and the exponent 0.16 % low;
+    stored apart it converges to the small-descent LP limit to 3e-4)."""
+    return Transcription(problem.declaration(), method,
+                         ipopt_options={**PERIODIC_IPOPT, **(ipopt_options or {})},
+                         store_end_states=True)
 
 
 # ---------------------------------------------------------------------------- guesses
@@ -420,34 +351,38 @@ def solve_periodic(problem: PeriodicProblem, method: Collocation = PERIODIC_METH
         arrays then hold the last run, re-simulated all the same.
     """
     started = time.perf_counter()
-    tr = PeriodicTranscription(problem, method, ipopt_options)
-    starts = {"centred arcs": centred_arcs_control(problem, tr.mesh), **(guesses or {})}
-    runs = [tr.solve(tr.guess(u)) for u in starts.values()]
-    converged = [run for run in runs if run["success"]]
-    final = max(converged, key=lambda run: run["gain"]) if converged else runs[-1]
-    values = tr.unpack(final["w"])
+    tr = swing_transcription(problem, method, ipopt_options)
+    mesh = tr.grid.nodes()
+    starts = {"centred arcs": centred_arcs_control(problem, mesh), **(guesses or {})}
+    runs = [tr.solve(simulated_guess(tr, u), label=label) for label, u in starts.items()]
+    converged = [run for run in runs if run.success]
+    final = max(converged, key=lambda run: run.gain) if converged else runs[-1]
+    values = tr.unpack(final.w)
     x, u = values["x"], values["u"]
-    traj = simulate_piecewise_constant(tr.mesh, u, problem.initial_state, g=1.0, rtol=1e-11,
+    traj = simulate_piecewise_constant(mesh, u, problem.initial_state, g=1.0, rtol=1e-11,
                                        samples_per_interval=4)
     resimulated = float(angular_energy(traj.theta[-1], traj.omega[-1], traj.r[-1], 1.0)
                         / problem.initial_energy)
-    gap = abs(final["gain"] - resimulated) / abs(resimulated)
+    gap = abs(final.gain - resimulated) / abs(resimulated)
+    violation = max(constraint_violations(tr.declaration, traj, mesh, u).values())
     pull_phase, let_phase = arc_phases(quarter_phase(traj.t, traj.theta, traj.t_bottom),
                                        traj.u)
-    success = final["success"] and traj.success and gap <= GAIN_TOLERANCE
-    if not final["success"]:
-        message = f"IPOPT did not converge from any of {len(runs)} starts ({final['status']})"
-    elif gap > GAIN_TOLERANCE:
-        message = f"not verified: re-simulated gain {resimulated:.10g} vs NLP {final['gain']:.10g}"
+    verified = gap <= SWING_GAIN_TOLERANCE and violation <= SWING_CONSTRAINT_TOLERANCE
+    success = final.success and traj.success and verified
+    if not final.success:
+        message = f"IPOPT did not converge from any of {len(runs)} starts ({final.status})"
+    elif not verified:
+        message = (f"not verified: re-simulated gain {resimulated:.10g} vs NLP "
+                   f"{final.gain:.10g}, constraint violation {violation:.1e}")
     else:
         message = (f"best of {len(runs)} starts; re-simulated gain matches to {gap:.1e} "
-                   f"(increment {final['gain'] - 1:.4e})")
+                   f"(increment {final.gain - 1:.4e}), constraint violation {violation:.1e}")
     return PeriodicResult(
-        success=success, status=final["status"], message=message, problem=problem,
-        method=method, t=tr.mesh, theta=x[0], omega=x[1], r=x[2], u=u, gain=final["gain"],
-        resimulated_gain=resimulated, stroke_used=float(np.sum(tr.h * np.abs(u))),
-        **_arcs(problem, tr.mesh, u), pull_phase=pull_phase, let_phase=let_phase,
-        iterations=sum(run["iterations"] for run in runs),
+        success=success, status=final.status, message=message, problem=problem,
+        method=method, t=mesh, theta=x[0], omega=x[1], r=x[2], u=u, gain=final.gain,
+        resimulated_gain=resimulated, stroke_used=float(np.sum(np.diff(mesh) * np.abs(u))),
+        **_arcs(problem, mesh, u), pull_phase=pull_phase, let_phase=let_phase,
+        iterations=sum(run.iterations for run in runs),
         solve_time_s=time.perf_counter() - started,
     )
 
@@ -508,7 +443,7 @@ class PeriodicTable:
 
 def periodic_table(amplitudes, descents, impulse_fraction: float,
                    method: Collocation = PERIODIC_METHOD, *, progress: bool = False,
-                   ipopt_options: dict | None = None) -> PeriodicTable:
+                   ipopt_options: dict | None = None, min_tension: float = 0.0) -> PeriodicTable:
     """Solve the periodic OCP on the heuristic's terms at every (amplitude, descent).
 
     Parameters
@@ -520,6 +455,9 @@ def periodic_table(amplitudes, descents, impulse_fraction: float,
     method : Collocation
     progress : bool
         Progress bar over the cells.
+    ipopt_options : dict, optional
+    min_tension : float
+        Cable tension bound of every cell, units of g (0: taut; -inf: a rigid rod).
     """
     amps = np.asarray(amplitudes, dtype=float)
     descs = np.asarray(descents, dtype=float)
@@ -530,8 +468,8 @@ def periodic_table(amplitudes, descents, impulse_fraction: float,
     started = time.perf_counter()
     cells = [(a, d) for a in amps for d in descs]
     results = tuple(
-        solve_periodic(PeriodicProblem.heuristic_terms(a, d, impulse_fraction), method,
-                       ipopt_options=ipopt_options)
+        solve_periodic(replace(PeriodicProblem.heuristic_terms(a, d, impulse_fraction),
+                               min_tension=min_tension), method, ipopt_options=ipopt_options)
         for a, d in tqdm(cells, desc="periodic OCP", disable=not progress, leave=False))
     return PeriodicTable(amps, descs, results, float(impulse_fraction),
                          time.perf_counter() - started)

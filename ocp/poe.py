@@ -48,13 +48,24 @@ from ocp.periodic import PERIODIC_METHOD, PeriodicTable, heuristic_control, peri
 from ocp.problem import Collocation
 
 __all__ = ["TABLE_AMPLITUDES", "HEURISTIC_SCALING", "OVER_THE_TOP_RULE", "PoeStudy",
-           "table_grid", "run_poe", "agreement", "study_summary"]
+           "table_grid", "taut_amplitudes", "run_poe", "agreement", "study_summary"]
 
 TABLE_AMPLITUDES = (0.02, 0.5, 1.0, 1.5, 2.0, 2.5)
 """Amplitudes of the gain tables, rad; below the first the exponent is held (its
-small-amplitude limit is reached to O(A^2)), above the last too (reported when visited)."""
+small-amplitude limit is reached to O(A^2)), above the last too (reported when visited).
+The optimum's periodic OCP keeps a taut cable, so its table stops at the largest amplitude
+a taut cable allows (:func:`taut_amplitudes`)."""
 
 _SECONDS_PER_HOUR = 3600.0
+
+
+def taut_amplitudes(amplitudes, min_tension: float = 0.0) -> np.ndarray:
+    """The amplitudes (rad) at which the swing's extremes keep the cable tension
+    ``g cos A >= min_tension`` (units of g), closed by the largest such amplitude."""
+    largest = math.acos(max(-1.0, min(1.0, min_tension)))
+    amps = np.asarray(amplitudes, dtype=float)
+    return np.unique(np.append(amps[amps < largest], largest)) if amps.max() > largest \
+        else amps
 
 
 def table_grid(scenario: PoeScenario, amplitudes=TABLE_AMPLITUDES,
@@ -195,7 +206,8 @@ def _warm_up(scenario: PoeScenario, arc_table) -> float:
 
 
 def run_poe(scenario: PoeScenario, *, amplitudes=TABLE_AMPLITUDES, n_descents: int = 5,
-            method: Collocation = PERIODIC_METHOD, progress: bool = False) -> PoeStudy:
+            method: Collocation = PERIODIC_METHOD, progress: bool = False,
+            min_tension: float = 0.0) -> PoeStudy:
     """The whole full-scale study (see the module docstring for the steps).
 
     Parameters
@@ -209,6 +221,9 @@ def run_poe(scenario: PoeScenario, *, amplitudes=TABLE_AMPLITUDES, n_descents: i
         Transcription of the periodic OCP.
     progress : bool
         Progress bar over the periodic-OCP cells.
+    min_tension : float
+        The optimum's cable tension bound, units of g (0: taut, so its swing stays within
+        90 degrees; -inf: a rigid rod).
 
     Returns
     -------
@@ -217,8 +232,9 @@ def run_poe(scenario: PoeScenario, *, amplitudes=TABLE_AMPLITUDES, n_descents: i
     timings: dict[str, float] = {}
     amps, descents = table_grid(scenario, amplitudes, n_descents)
     started = time.perf_counter()
-    periodic = periodic_table(amps, descents, scenario.impulse_fraction, method,
-                              progress=progress)
+    periodic = periodic_table(taut_amplitudes(amps, min_tension), descents,
+                              scenario.impulse_fraction, method, progress=progress,
+                              min_tension=min_tension)
     timings["periodic_table_s"] = time.perf_counter() - started
     started = time.perf_counter()
     heuristic = heuristic_gain_table(amps, descents, scenario.p_pull, scenario.p_let,
@@ -230,10 +246,11 @@ def run_poe(scenario: PoeScenario, *, amplitudes=TABLE_AMPLITUDES, n_descents: i
     started = time.perf_counter()
     kappas = {"uniform": uniform_exponent, "heuristic": heuristic.interpolant(),
               "optimal": periodic.gain_table().interpolant()}
-    span = (float(amps[0]), float(amps[-1]))
+    spans = {"heuristic": (float(amps[0]), float(amps[-1])),
+             "optimal": (float(periodic.amplitudes[0]), float(periodic.amplitudes[-1]))}
     flows = {name: slow_flow(kappa, scenario.start_length, scenario.end_length, scenario.rate,
                              scenario.theta0, g=scenario.g, label=name,
-                             amplitude_range=None if name == "uniform" else span)
+                             amplitude_range=spans.get(name))
              for name, kappa in kappas.items()}
     timings["slowflow_s"] = time.perf_counter() - started
     started = time.perf_counter()

@@ -11,7 +11,7 @@ import pandas as pd
 from ocp.problem import Collocation, Problem, config_to_dict
 from ocp.verify import Verification
 
-__all__ = ["StartRecord", "OCPResult", "SolveWarning"]
+__all__ = ["Run", "LandscapeRow", "OCPResult", "SolveWarning"]
 
 
 class SolveWarning(RuntimeWarning):
@@ -19,16 +19,79 @@ class SolveWarning(RuntimeWarning):
 
 
 @dataclass(frozen=True)
-class StartRecord:
-    """One IPOPT run of a solve (a multi-start candidate or a mesh-continuation step)."""
+class Run:
+    """One IPOPT run: a start of the search, a mesh-continuation step or the polish.
+
+    Attributes
+    ----------
+    label : str
+        Which start or step it was.
+    stage : str
+        ``"mesh"`` (collocation on a uniform mesh) or ``"arcs"`` (switching times).
+    intervals : int
+        Intervals of its grid.
+    gain : float
+        The NLP's E(T)/E(0) at the returned point.
+    status : str
+        IPOPT's return status.
+    success : bool
+        IPOPT converged.
+    iterations : int
+    swings : bool
+        Angular energy at most 2 g r at every node (the mass never goes round).
+    w : ndarray
+        The decision vector returned (see :class:`ocp.collocation.Layout`).
+    multipliers : dict of str to ndarray
+        Constraint multipliers, by row name (CasADi's sign convention).
+    bound_multipliers : ndarray
+        Multipliers of the variable bounds.
+    """
 
     label: str
+    stage: str
     intervals: int
     gain: float
     status: str
+    success: bool
     iterations: int
     swings: bool = True
-    """Angular energy at most 2 g r at every mesh point (the mass never goes round)."""
+    w: np.ndarray = field(default=None, repr=False, compare=False)
+    multipliers: dict = field(default_factory=dict, repr=False, compare=False)
+    bound_multipliers: np.ndarray = field(default=None, repr=False, compare=False)
+
+    def record(self) -> dict:
+        """The scalars, as written to summary.json."""
+        return {"label": self.label, "stage": self.stage, "intervals": self.intervals,
+                "gain": self.gain, "status": self.status, "success": self.success,
+                "iterations": self.iterations, "swings": self.swings}
+
+
+@dataclass(frozen=True)
+class LandscapeRow:
+    """One start of the search, as it ended (a row of landscape.csv).
+
+    Attributes
+    ----------
+    label : str
+    coarse_gain : float
+        E(T)/E(0) of its solve on the coarsest mesh (NaN if it was not solved there).
+    final_gain : float
+        E(T)/E(0) on the final mesh (NaN if it was not carried there).
+    regime : str
+        ``"swinging"``, ``"over the top"`` or ``"failed"`` (IPOPT did not converge) on the
+        last mesh it reached.
+    iterations : int
+        IPOPT iterations over all its runs.
+    reported : bool
+        The reported optimum came from this start.
+    """
+
+    label: str
+    coarse_gain: float
+    final_gain: float
+    regime: str
+    iterations: int
+    reported: bool = False
 
 
 @dataclass(frozen=True)
@@ -41,27 +104,42 @@ class OCPResult:
         IPOPT converged on the reported solve *and* the re-simulation verified it.
     status, message : str
         IPOPT's return status; a sentence on how the result was found and checked.
-    t : ndarray, shape (N + 1,)
-        Mesh times, s.
-    theta, omega, r : ndarray, shape (N + 1,)
-        Collocation states at the mesh points (rad, rad/s, m).
-    u : ndarray, shape (N,)
+    t : ndarray, shape (M + 1,)
+        Nodes of the reported solution, s: the switching-time stage's sub-meshes, with a
+        node at every switch (or the uniform mesh, if that stage failed).
+    theta, omega, r : ndarray, shape (M + 1,)
+        Collocation states at the nodes (rad, rad/s, m).
+    u : ndarray, shape (M,)
         Cable speed, m/s, held on ``[t_k, t_{k+1})``.
     gain : float
         E(T)/E(0) according to the NLP.
     resimulated_gain : float
         E(T)/E(0) of the same u re-simulated by the reference integrator.
     verified : bool
-        ``|gain - resimulated_gain| / resimulated_gain <= 1e-4`` and every constraint holds
-        on the re-simulated trajectory to 1e-6.
+        ``|gain - resimulated_gain| / resimulated_gain <= GAIN_TOLERANCE`` and every
+        constraint holds on the re-simulated trajectory to ``CONSTRAINT_TOLERANCE``.
     solve_time_s : float
-        Wall time of building every NLP and solving it, all starts and steps included, s.
+        Wall time of the whole solve (search, collocation, switching times, verification), s.
     iterations : int
         IPOPT iterations, summed over every run.
     strategy : str
         How the reported optimum was found.
-    starts : tuple of StartRecord
+    starts : tuple of Run
         Every IPOPT run, in order.
+    arcs : tuple of ocp.arcs.Arc
+        The solution's arcs (u constant on each); empty if the switching-time stage failed.
+    gain_mesh : float
+        E(T)/E(0) of the mesh stage's solution (before the switching times), re-simulated.
+    certificate : ocp.certificate.Certificate or None
+        The first-order sign rule checked on the solution (None without the switching-time
+        stage).
+    landscape : tuple of LandscapeRow
+        Every start of the search.
+    stage_times : dict of str to float
+        Wall time of each stage, s.
+    verification : Verification
+    decision : ndarray
+        The mesh stage's decision vector (see :class:`ocp.collocation.Layout`).
     """
 
     success: bool
@@ -80,10 +158,14 @@ class OCPResult:
     solve_time_s: float
     iterations: int
     strategy: str
-    starts: tuple[StartRecord, ...]
-    verification: Verification = field(repr=False)
-    decision: np.ndarray = field(repr=False)
-    """The NLP's decision vector (see :class:`ocp.collocation.Layout`)."""
+    starts: tuple[Run, ...]
+    arcs: tuple = ()
+    gain_mesh: float = float("nan")
+    certificate: object = field(default=None, repr=False)
+    landscape: tuple[LandscapeRow, ...] = ()
+    stage_times: dict = field(default_factory=dict)
+    verification: Verification = field(default=None, repr=False)
+    decision: np.ndarray = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
         if not self.success:
@@ -95,27 +177,62 @@ class OCPResult:
         """Relative gap between the NLP's and the re-simulated gain."""
         return abs(self.gain - self.resimulated_gain) / abs(self.resimulated_gain)
 
+    @property
+    def switch_times(self) -> np.ndarray:
+        """Times where u jumps, s."""
+        return np.array([arc.start for arc in self.arcs[1:]])
+
     def summary(self) -> dict:
-        """The scalar results, as written to summary.json."""
+        """The scalars, as written to summary.json (one builder for the whole schema)."""
         v = self.verification
-        return {
+        summary = {
             "success": self.success, "status": self.status, "message": self.message,
             "gain": self.gain, "resimulated_gain": self.resimulated_gain,
             "gain_relative_error": self.gain_error, "verified": self.verified,
+            "gain_mesh": self.gain_mesh,
             "max_constraint_violation": v.max_violation,
+            "constraint_violations": dict(v.violations),
             "final_length": float(self.r[-1]), "stroke_used": v.stroke_used,
             "pull_phase": v.pull_phase, "let_phase": v.let_phase,
             "modulation_ratio": v.modulation_ratio,
             "max_amplitude": v.max_amplitude, "over_the_top": v.over_the_top,
-            "min_tension": v.min_tension,
-            "solve_time_s": self.solve_time_s, "iterations": self.iterations,
-            "scheme": self.method.scheme, "degree": self.method.degree,
-            "intervals": self.method.intervals, "strategy": self.strategy,
-            "starts": [vars(s) for s in self.starts],
-            "config": config_to_dict(self.problem, self.method),
+            "min_tension": v.min_tension, "max_abs_theta": v.max_abs_theta,
+            "arcs": [{"start": a.start, "duration": a.duration, "u": a.u} for a in self.arcs],
+            "switch_times": self.switch_times.tolist(),
         }
+        if self.certificate is not None:
+            summary.update(self.certificate.summary())
+        summary.update({
+            "solve_time_s": self.solve_time_s,
+            **{f"{stage}_time_s": wall for stage, wall in self.stage_times.items()},
+            "iterations": self.iterations, "scheme": self.method.scheme,
+            "degree": self.method.degree, "intervals": self.method.intervals,
+            "strategy": self.strategy, "starts": [run.record() for run in self.starts],
+            "config": config_to_dict(self.problem, self.method),
+        })
+        return summary
 
     def solution_frame(self) -> pd.DataFrame:
-        """Columns t, theta, omega, r, u at the N + 1 mesh points (u empty on the last)."""
+        """Columns t, theta, omega, r, u at the nodes (u empty on the last)."""
         return pd.DataFrame({"t": self.t, "theta": self.theta, "omega": self.omega,
                              "r": self.r, "u": np.append(self.u, np.nan)})
+
+    def arcs_frame(self) -> pd.DataFrame:
+        """Columns start, duration, u: one row per arc (u constant on each)."""
+        return pd.DataFrame({"start": [a.start for a in self.arcs],
+                             "duration": [a.duration for a in self.arcs],
+                             "u": [a.u for a in self.arcs]})
+
+    def landscape_frame(self) -> pd.DataFrame:
+        """One row per start: label, coarse_gain, final_gain, regime, iterations, reported."""
+        return pd.DataFrame([vars(row) for row in self.landscape],
+                            columns=["label", "coarse_gain", "final_gain", "regime",
+                                     "iterations", "reported"])
+
+    def certificate_frame(self) -> pd.DataFrame:
+        """Columns t, sigma, u (u of the interval starting at t) and the threshold mu."""
+        c = self.certificate
+        if c is None:
+            return pd.DataFrame(columns=["t", "sigma", "u", "threshold"])
+        return pd.DataFrame({"t": c.t, "sigma": c.sigma, "u": np.append(self.u, np.nan),
+                             "threshold": c.threshold})

@@ -1,25 +1,28 @@
-"""Solving the optimal-forcing problem: multi-start on a coarse mesh, then mesh continuation.
+"""Solving the optimal-forcing problem: a pipeline of four stages, each reported.
 
-The NLP has many local optima (one per number and placement of pumping strokes), so one
-solve from one guess lands almost anywhere. The strategy, fixed and reported in every
-result:
+1. **Global stage** (:mod:`ocp.global_search`): a dynamic programme over quarter swings
+   on the slow variables (amplitude, cable length, time left) plans the shape of the
+   optimum, played out on the exact dynamics. It is one start among the structured ones
+   of :func:`ocp.guess.default_guesses` (steady descent, phase-locked laws, shorten then
+   return, impulses in the budget, pumping) and any the caller adds.
+2. **Mesh stage** (:mod:`ocp.collocation`): every start is solved on the coarsest mesh of
+   the continuation (:func:`mesh_levels`); that is the landscape of local optima. The
+   programme's plan is also solved directly on the final mesh (it resolves the swing
+   better than a coarse mesh does), and the best coarse optima are carried to the final
+   mesh level by level. Optima that keep swinging rank before those that go over the top.
+3. **Switching times** (:mod:`ocp.arcs`): the best final-mesh optimum's arcs become the
+   decision variables; each arc has its own collocation sub-mesh, and the arcs are cut at
+   the turning points (omega = 0 imposed there), where the tension and the angle are
+   extreme. This takes the mesh out of the answer.
+4. **Verification and certificate** (:mod:`ocp.verify`, :mod:`ocp.certificate`): the
+   exact-switch control is re-simulated by DOP853 and every declared constraint checked
+   on the dense trajectory; the costates from the NLP's multipliers give the switching
+   function, whose sign rule the control must obey.
 
-1. on the coarsest halving of the mesh with at least ``MIN_COARSE_INTERVALS`` intervals
-   and ``COARSE_INTERVALS_PER_SWING`` per small-angle swing period (:func:`mesh_levels`:
-   100 for N = 400 and T = 60 s), solve from several structured guesses made on
-   the final mesh and averaged onto it, each scaled into the stroke budget: steady descent;
-   a phase-locked feedback law (pull in below a switch phase, let out above it) at three
-   switch phases, and at two that first shorten the cable and then let it back out to the
-   lowest allowed r(T); with a budget, phase-locked impulses as wide as the budget allows;
-   pumping at twice the small-swing frequency; plus any guesses the caller adds (e.g. the
-   impulse heuristic);
-2. carry the best exactly onto each finer level in turn (:func:`ocp.guess.prolong`) and
-   solve again (the coarse levels at IPOPT tolerance 1e-6, the final one at 1e-9). Optima
-   that keep swinging rank before those that go over the top (where the phases of SPEC
-   section 3 are undefined and a cable goes slack); if the carried candidate does not
-   converge or goes over the top on the finer mesh, the next one is tried, up to
-   ``FALLBACKS`` times, and the strategy says so;
-3. re-simulate the result with the reference integrator (:func:`ocp.verify.verify_control`).
+Why a dynamic programme (measured on the default problem, N = 400): the earlier search of
+seven hand-picked starts reported 47.85; an independent multi-start found 78.05 under the
+taut cable; the programme's plan alone, solved once on the final mesh, reaches 78.19, and
+the switching-time stage 78.64.
 """
 
 from __future__ import annotations
@@ -28,114 +31,56 @@ import logging
 import math
 import time
 from collections.abc import Mapping
-from dataclasses import replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 from tqdm.auto import tqdm
 
 from models.dynamics import small_angle_frequency
+from ocp.arcs import SwitchingSolution, SwitchingTimes, solve_switching_times
+from ocp.certificate import certify
 from ocp.collocation import Transcription
-from ocp.guess import (
-    phase_locked_guess,
-    prolong,
-    pumping_guess,
-    restrict,
-    simulated_guess,
-    steady_speed,
-)
+from ocp.declaration import declare
+from ocp.global_search import plan_forcing
+from ocp.guess import default_guesses, grid_average, prolong, restrict, simulated_guess
 from ocp.problem import Collocation, Problem
-from ocp.result import OCPResult, StartRecord
+from ocp.result import LandscapeRow, OCPResult, Run
 from ocp.verify import CONSTRAINT_TOLERANCE, GAIN_TOLERANCE, verify_control
 
-__all__ = ["solve", "refine", "default_guesses", "mesh_levels", "MIN_COARSE_INTERVALS",
-           "COARSE_INTERVALS_PER_SWING"]
+__all__ = ["solve", "refine", "mesh_levels", "MIN_COARSE_INTERVALS",
+           "COARSE_INTERVALS_PER_SWING", "PLAN_LABEL"]
 
 log = logging.getLogger(__name__)
 
+PLAN_LABEL = "dynamic programme"
+"""Label of the global stage's start."""
+
 MIN_COARSE_INTERVALS = 100
-"""The multi-start runs on the coarsest halving of the mesh with at least this many
+"""The coarse multi-start runs on the coarsest halving of the mesh with at least this many
 intervals (below it a quarter-swing spans too few intervals to resolve the pumping)."""
 
 COARSE_INTERVALS_PER_SWING = 10
-"""...and at least this many per small-angle period 2 pi sqrt(r(0)/g) of the horizon.
-Measured on the bench_scaling horizon problems (N = 40 per swing): with 40 swings the
-multi-start on 100, 200 and 400 intervals ends at 3.49, 3.77 and 3.93 (a single start from
-the phase-locked guess on the final mesh: 3.77); with 20 swings on 100, 200, 400 at 2.060,
-2.059, 2.054."""
+"""...and at least this many per small-angle period 2 pi sqrt(r(0)/g) of the horizon
+(measured in the first session on 40-swing horizons: 3.49 on 100 intervals against 3.93
+on 400)."""
 
-PUMP_DEPTHS = (1.0,)
-PUMP_PHASES = (0.5,)
-SWITCH_PHASES = (0.67, 0.7, 0.75)
-RETURN_SWITCH_PHASES = ((0.78, 0.4), (0.78, 0.5))
-"""(shorten, return) switch phases of the phase-locked guesses that shorten the cable and
-then let it back out to the lowest allowed r(T) (:func:`ocp.guess.phase_locked_guess`)."""
 FALLBACKS = 2
-"""One candidate is carried from each mesh level to the next (measured: carrying the second
-best too cost 15-30 % more time and never changed the optimum on the default, descent and
-stroke-budget problems). Only if it fails to converge or goes over the top on the finer
-mesh are the next ones tried, up to this many."""
+"""Besides the programme's plan, the best coarse optimum is carried to the final mesh; if
+it fails to converge or goes over the top there, the next ones are, up to this many."""
+
+RESTRUCTURES = 3
+"""Switching-time solves started again from the last one, at most, when an arc stretched
+to the bound of its sub-intervals (each start gives every arc sub-intervals for its new
+duration)."""
 
 COARSE_TOLERANCE = 1e-6
 """IPOPT tolerance on the coarser levels, which only rank and prepare the final solve."""
 
-COARSE_MAX_ITER = 300
-"""IPOPT iteration limit on the coarser levels. A longer climb there has, in every case
-measured, been a swing on its way over the top (882 iterations on the default problem's
-400-interval level before this limit); cutting it short hands over to the next candidate."""
-
-
-def _fit_stroke(u: np.ndarray, steady: float, h: float, stroke: float) -> np.ndarray:
-    """Shrink the oscillating part of ``u`` until its cable travel fits the budget."""
-    if h * np.sum(np.abs(u)) <= stroke:
-        return u
-    low, high = 0.0, 1.0
-    for _ in range(40):
-        mid = 0.5 * (low + high)
-        fits = h * np.sum(np.abs(steady + mid * (u - steady))) <= stroke
-        low, high = (mid, high) if fits else (low, mid)
-    return steady + low * (u - steady)
-
-
-def default_guesses(problem: Problem, intervals: int) -> dict[str, np.ndarray]:
-    """The structured cable-speed guesses on a mesh of ``intervals`` (label -> u, m/s)."""
-    lim = problem.limits
-    steady = steady_speed(problem)
-    h = problem.horizon.duration / intervals
-    guesses = {"steady descent": np.full(intervals, steady)}
-    for switch in SWITCH_PHASES:
-        u = phase_locked_guess(problem, intervals, switch)
-        guesses[f"phase-locked switch {switch:g}"] = _fit_stroke(u, steady, h, lim.stroke)
-    for switch, back in RETURN_SWITCH_PHASES:
-        u = phase_locked_guess(problem, intervals, switch, return_below=back)
-        guesses[f"phase-locked switch {switch:g} then {back:g}"] = _fit_stroke(
-            u, steady, h, lim.stroke)
-    if lim.has_stroke_budget:
-        guesses["phase-locked impulses in budget"] = _impulses_in_budget(problem, intervals,
-                                                                         steady)
-    scale = min(lim.pull_speed, lim.let_speed) or max(lim.pull_speed, lim.let_speed)
-    if scale > 0:
-        for depth in PUMP_DEPTHS:
-            for phase in PUMP_PHASES:
-                u = np.clip(pumping_guess(problem, intervals, depth * scale, phase),
-                            -lim.pull_speed, lim.let_speed)
-                guesses[f"pump depth {depth:g} phase {phase:+g}"] = _fit_stroke(
-                    u, steady, h, lim.stroke)
-    return guesses
-
-
-def _impulses_in_budget(problem: Problem, intervals: int, steady: float) -> np.ndarray:
-    """Phase-locked pull-in around the bottoms and let-out around the extremes, in windows
-    of quarter phase [0, w) and (1 - w, 1] with w as wide as the stroke budget allows."""
-    h = problem.horizon.duration / intervals
-    low, high, best = 0.0, 0.5, np.full(intervals, steady)
-    for _ in range(12):
-        width = 0.5 * (low + high)
-        u = phase_locked_guess(problem, intervals, width, 1 - width, coast=steady)
-        if h * np.sum(np.abs(u)) <= problem.limits.stroke:
-            low, best = width, u
-        else:
-            high = width
-    return best
+COARSE_MAX_ITER = 150
+"""IPOPT iteration limit of the multi-start runs. Converged starts take 10-100 iterations
+(default problem: 11-93); longer climbs were, in every case measured, a swing on its way
+over the top (before the taut cable) or a start that cannot meet the constraints (a 2-m
+cable released at 1.2 rad: five starts at the limit, 14 s of the 23-s solve at 300)."""
 
 
 def mesh_levels(method: Collocation, problem: Problem | None = None) -> list[Collocation]:
@@ -153,134 +98,258 @@ def mesh_levels(method: Collocation, problem: Problem | None = None) -> list[Col
     return levels
 
 
+@dataclass
+class _Search:
+    """The mesh stage's bookkeeping: one NLP per level, every run, every start's fate."""
+
+    problem: Problem
+    levels: list[Collocation]
+    ipopt_options: dict
+    runs: list
+    meshes: dict
+
+    def transcription(self, level: Collocation, final: bool | None = None) -> Transcription:
+        """The NLP on ``level``: at the final tolerance on the final mesh (unless ``final``
+        is False: the multi-start's capped, looser runs), else capped."""
+        final = level == self.levels[-1] if final is None else final
+        key = (level, final)
+        if key not in self.meshes:
+            options = self.ipopt_options if final else {
+                "tol": COARSE_TOLERANCE, "max_iter": COARSE_MAX_ITER, **self.ipopt_options}
+            self.meshes[key] = Transcription(declare(self.problem), level,
+                                             ipopt_options=options)
+        return self.meshes[key]
+
+    def run(self, level: Collocation, w0: np.ndarray, label: str,
+            final: bool | None = None) -> Run:
+        """Solve on ``level``; the run's stage is ``"multi-start"`` (capped), ``"mesh"``
+        (the final mesh at the final tolerance) or ``"continuation"`` (in between)."""
+        final = level == self.levels[-1] if final is None else final
+        stage = "mesh" if final else "multi-start" if level == self.levels[0] else \
+            "continuation"
+        run = self.transcription(level, final).solve(w0, label=label, stage=stage)
+        self.runs.append(run)
+        return run
+
+    def carry(self, run: Run, label: str, to_the_end: bool) -> Run:
+        """Carry a coarsest-level run through the finer levels; stop at the first level
+        where it does not converge or (unless ``to_the_end``) goes over the top."""
+        for coarse, fine in zip(self.levels[:-1], self.levels[1:], strict=True):
+            w0 = prolong(run.w, self.transcription(coarse), self.transcription(fine))
+            run = self.run(fine, w0, label)
+            if not run.success or not (run.swings or to_the_end):
+                break
+        return run
+
+
+def _ranked(runs: list[Run]) -> list[Run]:
+    """The converged runs, best first: those that keep swinging (never over the top at a
+    node) by gain, then the others by gain."""
+    return sorted((r for r in runs if r.success), key=lambda r: (not r.swings, -r.gain))
+
+
+def _starts(problem: Problem, method: Collocation, guesses, progress: bool):
+    """The global stage's plan and the structured starts, as cable speeds on the final
+    mesh (label -> u, m/s)."""
+    started = time.perf_counter()
+    plan = plan_forcing(problem, label=PLAN_LABEL)
+    mesh = np.linspace(0.0, problem.horizon.duration, method.intervals + 1)
+    starts = {PLAN_LABEL: grid_average(plan.t, plan.u, mesh),
+              **default_guesses(problem, method.intervals), **(guesses or {})}
+    log.debug("global stage: plan predicts %.4g in %.2f s", plan.predicted_gain, plan.wall_s)
+    return starts, time.perf_counter() - started
+
+
+def _mesh_stage(problem: Problem, method: Collocation, starts: dict, ipopt_options: dict,
+                progress: bool):
+    """Coarse multi-start, the plan on the final mesh, continuation of the best: returns
+    the best final-mesh run (or the last one tried), the search record and the strategy."""
+    levels = mesh_levels(method, problem)
+    search = _Search(problem, levels, ipopt_options, [], {})
+    coarse = search.transcription(levels[0], final=False)
+    first = {}
+    for label, u in tqdm(starts.items(), desc="multi-start", disable=not progress,
+                         leave=False):
+        first[label] = search.run(levels[0], simulated_guess(
+            coarse, restrict(u, levels[0].intervals)), label, final=False)
+    final = search.transcription(method)
+    finals = []
+    if len(levels) > 1:  # the plan, directly where it is resolved best
+        finals.append(search.run(method, simulated_guess(final, starts[PLAN_LABEL]),
+                                 PLAN_LABEL))
+    chains = _ranked(list(first.values()))
+    if len(levels) > 1:  # a structured start is carried only if it beat the plan on the
+        # coarse mesh (or the plan did not converge or keep swinging there)
+        plan = first[PLAN_LABEL]
+        plan_coarse = plan.gain if plan.success and plan.swings else -math.inf
+        chains = [r for r in chains if r.label != PLAN_LABEL and r.gain > plan_coarse]
+    for number, run in enumerate(chains[: 1 + FALLBACKS]):
+        if len(levels) > 1:
+            finals.append(search.carry(run, run.label, number == FALLBACKS))
+        else:  # one level: polish the multi-start's run at the final tolerance
+            finals.append(search.run(method, run.w, run.label))
+        if finals[-1].success and finals[-1].swings:
+            break
+    ranked = [r for r in _ranked(finals) if r.intervals == method.intervals]
+    best = ranked[0] if ranked else finals[-1]
+    strategy = (f"best of {len(starts)} starts on {levels[0].intervals} intervals"
+                + (f" and the programme's plan on {method.intervals}" if len(levels) > 1 else "")
+                + f" ({best.label}"
+                + (", continued on " + ", ".join(str(lv.intervals) for lv in levels[1:])
+                   if best.label != PLAN_LABEL and len(levels) > 1 else "") + ")")
+    if ranked and not best.swings:
+        strategy += f"; no start kept swinging on {method.intervals}"
+    return best, search, strategy
+
+
+def _landscape(search: _Search, reported: str) -> tuple[LandscapeRow, ...]:
+    rows = {}
+    for run in search.runs:
+        row = rows.setdefault(run.label, {"label": run.label, "coarse_gain": math.nan,
+                                          "final_gain": math.nan, "regime": "failed",
+                                          "iterations": 0})
+        row["iterations"] += run.iterations
+        if run.stage == "multi-start":
+            row["coarse_gain"] = run.gain
+        if run.stage == "mesh":
+            row["final_gain"] = run.gain
+        row["regime"] = ("failed" if not run.success else
+                         "swinging" if run.swings else "over the top")
+    return tuple(LandscapeRow(**row, reported=row["label"] == reported)
+                 for row in rows.values())
+
+
+def _turning_times(problem: Problem, trajectory) -> np.ndarray:
+    """Where to cut arcs at a turning point: everywhere the swing turns, when the tension
+    or the angle is bounded (else nowhere)."""
+    lim = problem.limits
+    if not (lim.taut or lim.bounds_angle):
+        return np.empty(0)
+    return trajectory.t_turn
+
+
+def _switching_stage(problem: Problem, method: Collocation, mesh_run: Run,
+                     transcription: Transcription, check, ipopt_options: dict,
+                     polish: SwitchingTimes | None = None) -> SwitchingSolution | None:
+    """Solve for the exact switching times from the mesh solution, its arcs cut at every
+    turning point of its re-simulation; if the solve stretched an arc to the bound of its
+    sub-intervals, solve again from there with the arcs' new lengths (at most
+    ``RESTRUCTURES`` times)."""
+    values = transcription.unpack(mesh_run.w)
+    polish = polish or SwitchingTimes.for_mesh(method)
+    dec = declare(problem)
+    t, u, r = values["t"], values["u"], values["x"][2]
+    cuts = _turning_times(problem, check.trajectory)
+    solution = solve_switching_times(dec, t, u, r, cuts, polish, ipopt_options)
+    if not solution.run.success:
+        log.info("switching times did not converge (%s); retrying without turning cuts",
+                 solution.run.status)
+        solution = solve_switching_times(dec, t, u, r, (), polish, ipopt_options)
+    for _ in range(RESTRUCTURES):
+        if not (solution.run.success and solution.stretched):
+            break
+        x = solution.transcription.unpack(solution.run.w)["x"]
+        moved = verify_control(problem, solution.t, solution.u)
+        again = solve_switching_times(dec, solution.t, solution.u, x[2],
+                                      _turning_times(problem, moved.trajectory), polish,
+                                      ipopt_options)
+        if not again.run.success:
+            break
+        solution = again
+    return solution if solution.run.success else None
+
+
 def solve(problem: Problem, method: Collocation | None = None, *,
           guesses: Mapping[str, np.ndarray] | None = None, ipopt_options: dict | None = None,
-          progress: bool = False) -> OCPResult:
-    """Find the best optimal forcing this strategy reaches, and verify it.
+          progress: bool = False, switching: SwitchingTimes | None = None) -> OCPResult:
+    """Find the best optimal forcing this pipeline reaches, make its switches exact, and
+    verify and certify it.
 
     Parameters
     ----------
     problem : Problem
     method : Collocation, optional
-        Transcription (default: Radau, degree 3, 400 intervals).
+        The mesh stage's transcription (default: Radau, degree 3, 400 intervals).
     guesses : mapping of str to ndarray, optional
-        Extra cable-speed guesses on the final mesh, shape (N,), m/s (for example the
+        Extra cable-speed starts on the final mesh, shape (N,), m/s (for example the
         impulse heuristic averaged over each interval).
     ipopt_options : dict, optional
-        Extra IPOPT options.
+        Extra IPOPT options for every NLP.
     progress : bool
         Show a progress bar over the starts.
+    switching : SwitchingTimes, optional
+        The switching-time stage's sub-meshes (default: :meth:`SwitchingTimes.for_mesh`).
 
     Returns
     -------
     OCPResult
-        ``success`` is False, with IPOPT's status, when no start converged or the final
-        solve did not; the arrays then hold the last iterate, re-simulated all the same.
+        ``success`` is False, with IPOPT's status, when the reported solve did not converge
+        or its re-simulation does not verify it; the arrays then hold what was reached,
+        re-simulated all the same.
     """
     method = method or Collocation()
+    ipopt_options = dict(ipopt_options or {})
     started = time.perf_counter()
-    levels = mesh_levels(method, problem)
-    coarse_options = {"tol": COARSE_TOLERANCE, "max_iter": COARSE_MAX_ITER,
-                      **(ipopt_options or {})}
-    first = Transcription(problem, levels[0],
-                          coarse_options if levels[0] != method else ipopt_options)
-    # guesses are made on the final mesh, where a feedback law resolves the swing, and
-    # averaged onto the coarse one
-    candidates = {label: restrict(u, levels[0].intervals) for label, u in
-                  {**default_guesses(problem, method.intervals), **(guesses or {})}.items()}
-    records: list[StartRecord] = []
-    runs = []
-    for label, u in tqdm(candidates.items(), desc="multi-start", disable=not progress,
-                         leave=False):
-        run = first.solve(simulated_guess(first, u))
-        records.append(_record(label, levels[0].intervals, run))
-        runs.append((label, run))
-    meshes = {levels[0]: first}
-
-    def transcription_of(level: Collocation) -> Transcription:
-        if level not in meshes:
-            meshes[level] = Transcription(problem, level, ipopt_options if level == method
-                                          else coarse_options)
-        return meshes[level]
-
-    ranked = _ranked(runs)
-    chains = ranked[: 1 + FALLBACKS]
-    finished, set_aside = [], []
-    for number, (label, run) in enumerate(chains):
-        last_chance = number == len(chains) - 1
-        level, run = _continue(run, levels, transcription_of, label, records, last_chance)
-        if level == method and run["success"]:
-            finished.append((label, run))
-            if run["swings"] or last_chance:
-                break
-        set_aside.append((label, ("went over the top" if run["success"]
-                                  else "did not converge") + f" on {level.intervals}"))
-    if finished:
-        level, (label, final) = method, _ranked(finished)[0]
-    elif chains:  # no chain reached the final mesh: report where the last one stopped
-        final = run
-    else:  # nothing converged on the coarsest mesh
-        level, (label, final) = levels[0], runs[-1]
-    strategy = (f"best of {len(candidates)} starts on {levels[0].intervals} intervals ({label})"
-                + "".join(f", continued on {lv.intervals}" for lv in levels[1:]
-                          if lv.intervals <= level.intervals))
-    # the reported start is not "set aside", even when it is the best of those that were
-    set_aside = [f"{other} {why}" for other, why in set_aside if other != label]
-    if set_aside:
-        strategy += "; set aside: " + ", ".join(set_aside)
-    if finished and not final["swings"]:
-        strategy += f"; no start kept swinging on {level.intervals}"
-    if level != method:
-        strategy += f"; stopped: no start converged on {level.intervals} intervals"
-    elapsed = time.perf_counter() - started
-    return _result(problem, level, transcription_of(level), final, elapsed, records, strategy)
+    starts, global_s = _starts(problem, method, guesses, progress)
+    mesh_started = time.perf_counter()
+    best, search, strategy = _mesh_stage(problem, method, starts, ipopt_options, progress)
+    transcription = search.transcription(method) if best.intervals == method.intervals \
+        else search.transcription(search.levels[0])
+    mesh_values = transcription.unpack(best.w)
+    mesh_check = verify_control(problem, mesh_values["t"], mesh_values["u"])
+    switching_started = time.perf_counter()
+    solution = None
+    if best.success and best.intervals == method.intervals:
+        solution = _switching_stage(problem, method, best, transcription, mesh_check,
+                                    ipopt_options, switching)
+    finished = time.perf_counter()
+    stage_times = {"global": global_s, "mesh": switching_started - mesh_started,
+                   "switching": finished - switching_started}
+    return _result(problem, method, best, transcription, mesh_check, solution, search,
+                   strategy, started, stage_times)
 
 
-def _continue(run: dict, levels: list[Collocation], transcription_of, label: str,
-              records: list[StartRecord], to_the_end: bool) -> tuple[Collocation, dict]:
-    """Carry a coarsest-mesh run through the finer levels; stop at the first level where
-    it does not converge or (unless ``to_the_end``) goes over the top. Returns the level
-    reached and its run."""
-    previous = levels[0]
-    for level in levels[1:]:
-        fine = transcription_of(level)
-        run = fine.solve(prolong(run["w"], previous, level, fine.layout.controls))
-        records.append(_record(label, level.intervals, run))
-        previous = level
-        if not run["success"] or not (run["swings"] or to_the_end):
-            break
-    return previous, run
-
-
-def _record(label: str, intervals: int, run: dict) -> StartRecord:
-    return StartRecord(label, intervals, run["gain"], run["status"], run["iterations"],
-                       run["swings"])
-
-
-def _ranked(runs: list) -> list:
-    """The converged runs, best first: those that keep swinging (never over the top at a
-    mesh point) by gain, then the others by gain."""
-    converged = [item for item in runs if item[1]["success"]]
-    return sorted(converged, key=lambda item: (not item[1]["swings"], -item[1]["gain"]))
-
-
-def refine(result: OCPResult, ipopt_options: dict | None = None) -> OCPResult:
-    """Solve again on twice as many intervals, starting from ``result`` carried over exactly.
-
-    The coarse control is feasible on the fine mesh, so a converged refinement is at least
-    as good up to the discretisation error.
-    """
-    started = time.perf_counter()
-    fine_method = result.method.refined()
-    fine = Transcription(result.problem, fine_method, ipopt_options)
-    final = fine.solve(prolong(result.decision, result.method, fine_method,
-                               fine.layout.controls))
-    elapsed = time.perf_counter() - started
-    records = (*result.starts, _record(f"mesh refinement to {fine_method.intervals}",
-                                       fine_method.intervals, final))
-    strategy = f"{result.strategy}; refined to {fine_method.intervals} intervals"
-    return _result(result.problem, fine_method, fine, final, result.solve_time_s + elapsed,
-                   list(records), strategy)
+def _result(problem, method, best, transcription, mesh_check, solution, search, strategy,
+            started, stage_times) -> OCPResult:
+    verify_started = time.perf_counter()
+    runs = list(search.runs)
+    if solution is not None:
+        runs.append(solution.run)
+        t, u, x = solution.t, solution.u, solution.transcription.unpack(solution.run.w)["x"]
+        reported, arcs = solution.run, solution.arcs
+        check = verify_control(problem, t, u)
+        certificate = certify(solution.transcription, solution.run)
+        strategy += f"; exact switching times ({len(arcs)} arcs)"
+    else:
+        values = transcription.unpack(best.w)
+        t, u, x, reported, arcs = values["t"], values["u"], values["x"], best, ()
+        check, certificate = mesh_check, None
+        if best.success:
+            strategy += "; switching times did not converge: the mesh solution is reported"
+    gain_error = abs(reported.gain - check.gain) / abs(check.gain)
+    verified = gain_error <= GAIN_TOLERANCE and check.max_violation <= CONSTRAINT_TOLERANCE
+    success = reported.success and verified
+    if not reported.success:
+        message = f"IPOPT did not converge ({reported.status}); {strategy}"
+    elif not verified:
+        worst = max(check.violations, key=check.violations.get)
+        message = (f"not verified: re-simulated gain {check.gain:.8g} against NLP "
+                   f"{reported.gain:.8g} (relative gap {gain_error:.2e}); largest constraint "
+                   f"violation {check.max_violation:.2e} ({worst}); {strategy}")
+    else:
+        message = (f"{strategy}; verified by re-simulation (relative gain gap "
+                   f"{gain_error:.1e}, constraint violation {check.max_violation:.1e})")
+    message += _regime_note(check)
+    stage_times = {**stage_times, "verify": time.perf_counter() - verify_started}
+    return OCPResult(
+        success=success, status=reported.status, message=message, problem=problem,
+        method=method, t=t, theta=x[0], omega=x[1], r=x[2], u=u, gain=reported.gain,
+        resimulated_gain=check.gain, verified=verified,
+        solve_time_s=time.perf_counter() - started,
+        iterations=sum(run.iterations for run in runs), strategy=strategy,
+        starts=tuple(runs), arcs=tuple(arcs), gain_mesh=mesh_check.gain,
+        certificate=certificate, landscape=_landscape(search, best.label),
+        stage_times=stage_times, verification=check, decision=best.w)
 
 
 def _regime_note(check) -> str:
@@ -295,27 +364,32 @@ def _regime_note(check) -> str:
     return ""
 
 
-def _result(problem, method, transcription, final, elapsed, records, strategy) -> OCPResult:
-    values = transcription.layout.unpack(final["w"])
-    check = verify_control(problem, transcription.mesh, values["u"])
-    gain_error = abs(final["gain"] - check.gain) / abs(check.gain)
+def refine(result: OCPResult, ipopt_options: dict | None = None) -> OCPResult:
+    """Solve the switching times again with every arc's sub-mesh twice as fine, from the
+    result's own arcs: the change of the gain measures what the sub-meshes still cost.
+
+    A result without arcs (its switching-time stage failed) is refined on the uniform
+    mesh of 2N intervals instead.
+    """
+    started = time.perf_counter()
+    problem = result.problem
+    if not result.arcs:
+        fine = replace(result.method, intervals=2 * result.method.intervals)
+        return solve(problem, fine, ipopt_options=ipopt_options)
+    dec = declare(problem)
+    polish = SwitchingTimes.for_mesh(result.method).refined()
+    cuts = _turning_times(problem, result.verification.trajectory)
+    solution = solve_switching_times(dec, result.t, result.u, result.r, cuts, polish,
+                                     ipopt_options, label="refined switching times")
+    check = verify_control(problem, solution.t, solution.u)
+    x = solution.transcription.unpack(solution.run.w)["x"]
+    gain_error = abs(solution.run.gain - check.gain) / abs(check.gain)
     verified = gain_error <= GAIN_TOLERANCE and check.max_violation <= CONSTRAINT_TOLERANCE
-    success = final["success"] and verified
-    if not final["success"]:
-        message = f"IPOPT did not converge ({final['status']}); {strategy}"
-    elif not verified:
-        message = (f"not verified: re-simulated gain {check.gain:.6g} against NLP "
-                   f"{final['gain']:.6g} (relative gap {gain_error:.2e}), constraint "
-                   f"violation {check.max_violation:.2e}")
-    else:
-        message = (f"{strategy}; verified by re-simulation (relative gain gap "
-                   f"{gain_error:.1e}, constraint violation {check.max_violation:.1e})")
-    message += _regime_note(check)
-    x = values["x"]
-    return OCPResult(
-        success=success, status=final["status"], message=message, problem=problem,
-        method=method, t=transcription.mesh, theta=x[0], omega=x[1], r=x[2], u=values["u"],
-        gain=final["gain"], resimulated_gain=check.gain, verified=verified,
-        solve_time_s=elapsed, iterations=sum(r.iterations for r in records),
-        strategy=strategy, starts=tuple(records), verification=check, decision=final["w"],
-    )
+    strategy = f"{result.strategy}; sub-meshes refined twice"
+    return replace(
+        result, success=solution.run.success and verified, status=solution.run.status,
+        message=strategy, t=solution.t, theta=x[0], omega=x[1], r=x[2], u=solution.u,
+        gain=solution.run.gain, resimulated_gain=check.gain, verified=verified,
+        solve_time_s=result.solve_time_s + time.perf_counter() - started,
+        strategy=strategy, starts=(*result.starts, solution.run), arcs=solution.arcs,
+        certificate=certify(solution.transcription, solution.run), verification=check)

@@ -11,16 +11,21 @@ from models.dynamics import amplitude_from_energy, angular_energy, tension
 from models.phase import arc_phases, quarter_phase
 from models.reference import Trajectory, simulate_piecewise_constant
 from models.spectrum import dominant_modulation
+from ocp.declaration import FINAL, PATH, Declaration, declare
 from ocp.problem import Problem
 
-__all__ = ["Verification", "verify_control", "forcing_statistics", "energy_gain",
-           "largest_amplitude", "GAIN_TOLERANCE", "CONSTRAINT_TOLERANCE"]
+__all__ = ["Verification", "verify_control", "constraint_violations", "forcing_statistics",
+           "energy_gain", "largest_amplitude", "GAIN_TOLERANCE", "CONSTRAINT_TOLERANCE"]
 
-GAIN_TOLERANCE = 1e-4
-"""Largest relative gap between the NLP's and the re-simulated gain of a verified result."""
+GAIN_TOLERANCE = 1e-6
+"""Largest relative gap between the NLP's and the re-simulated gain of a verified result.
+At the exact switching times the gap measured on the default problem is 1.4e-8; a
+uniform-mesh solution, whose collocation error is larger, typically misses this (4e-6 at
+N = 400, degree 3) and is reported as such."""
 
 CONSTRAINT_TOLERANCE = 1e-6
-"""Largest constraint violation on the re-simulated trajectory of a verified result."""
+"""Largest constraint violation on the re-simulated trajectory of a verified result, in
+each constraint's unit."""
 
 
 @dataclass(frozen=True)
@@ -33,8 +38,13 @@ class Verification:
         Re-simulated trajectory, sampled several times per interval.
     gain : float
         E(T)/E(0) of the re-simulation.
+    violations : dict of str to float
+        How far each declared constraint (:mod:`ocp.declaration`) is violated on the
+        re-simulated trajectory, in its unit: path constraints at every sample and at every
+        turning point (where the tension and |theta| are extreme between jumps of u), the
+        final ones at T, the stroke exactly.
     max_violation : float
-        Largest violation of any constraint (speed, length, descent, stroke), m or m/s.
+        The largest of them.
     stroke_used : float
         ``∫|u| dt``, m.
     pull_phase, let_phase : float
@@ -48,14 +58,17 @@ class Verification:
     over_the_top : bool
         The angular energy exceeds ``2 g r`` somewhere: the mass goes round, not back.
     min_tension : float
-        Smallest cable tension per unit mass ``g cos theta + r omega^2`` on the samples,
-        m/s^2 (N/kg), leaving out the impulses of r'' where u jumps. Negative: a cable
-        would go slack there (a swing beyond 90 degrees, or over the top too slowly); the
-        problem, as SPEC section 3 states it, has no such constraint.
+        Smallest cable tension per unit mass ``g cos theta + r omega^2`` on the samples and
+        turning points, m/s^2 (N/kg), leaving out the impulses of r'' where u jumps.
+        Negative: a cable would go slack there (allowed only with ``limits.min_tension``
+        below 0, e.g. -inf for a rigid rod).
+    max_abs_theta : float
+        Largest ``|theta|`` on the samples and turning points, rad.
     """
 
     trajectory: Trajectory
     gain: float
+    violations: dict
     max_violation: float
     stroke_used: float
     pull_phase: float
@@ -64,6 +77,29 @@ class Verification:
     max_amplitude: float
     over_the_top: bool
     min_tension: float
+    max_abs_theta: float
+
+
+def constraint_violations(declaration: Declaration, trajectory: Trajectory, t_nodes: np.ndarray,
+                          u: np.ndarray) -> dict[str, float]:
+    """Each declared constraint's violation on a trajectory of the piecewise-constant ``u``
+    (``u[k]`` on ``[t_nodes[k], t_nodes[k+1])``), in its unit."""
+    traj = trajectory
+    states = (np.concatenate([traj.theta, traj.x_turn[0]]),
+              np.concatenate([traj.omega, traj.x_turn[1]]),
+              np.concatenate([traj.r, traj.x_turn[2]]))
+    speeds = np.concatenate([traj.u, np.interp(traj.t_turn, traj.t, traj.u)])
+    lengths = np.diff(np.asarray(t_nodes, float))
+    out = {}
+    for con in declaration.constraints:
+        if con.where == PATH:
+            value = u if con.variable == "u" else con.value(*states, speeds)
+        elif con.where == FINAL:
+            value = con.value(traj.theta[-1], traj.omega[-1], traj.r[-1], traj.u[-1])
+        else:  # INTEGRAL of |u|, exact for a piecewise-constant u
+            value = float(np.sum(lengths * np.abs(u)))
+        out[con.name] = con.violation(value)
+    return out
 
 
 def verify_control(problem: Problem, t_mesh: np.ndarray, u: np.ndarray,
@@ -74,7 +110,7 @@ def verify_control(problem: Problem, t_mesh: np.ndarray, u: np.ndarray,
     ----------
     problem : Problem
     t_mesh : ndarray, shape (N + 1,)
-        Mesh times, s.
+        Nodes, s (any spacing: a uniform mesh or exact switching times).
     u : ndarray, shape (N,)
         Cable speed per interval, m/s.
     samples_per_interval : int
@@ -82,25 +118,22 @@ def verify_control(problem: Problem, t_mesh: np.ndarray, u: np.ndarray,
     rtol : float
         Relative tolerance of DOP853 (<= 1e-10 for verification).
     """
-    pend, lim, T = problem.pendulum, problem.limits, problem.horizon.duration
+    pend = problem.pendulum
     traj = simulate_piecewise_constant(t_mesh, u, pend.initial_state, g=pend.g, rtol=rtol,
                                        samples_per_interval=samples_per_interval)
-    gain = energy_gain(problem, traj)
-    stroke = float(np.sum(np.diff(t_mesh) * np.abs(u)))
-    descent = traj.r[-1] - traj.r[0]
-    violations = [
-        np.max(-lim.pull_speed - u), np.max(u - lim.let_speed),
-        lim.min_length - np.min(traj.r), np.max(traj.r) - lim.max_length,
-        lim.min_descent_rate * T - descent, descent - lim.max_descent_rate * T,
-        stroke - lim.stroke,
-    ]
+    violations = constraint_violations(declare(problem), traj, t_mesh, u)
     pull_phase, let_phase, ratio = forcing_statistics(traj)
     energy = angular_energy(traj.theta, traj.omega, traj.r, pend.g)
+    theta = np.concatenate([traj.theta, traj.x_turn[0]])
+    omega = np.concatenate([traj.omega, traj.x_turn[1]])
+    r = np.concatenate([traj.r, traj.x_turn[2]])
     return Verification(
-        traj, gain, float(max(0.0, *violations)), stroke, pull_phase, let_phase, ratio,
+        traj, energy_gain(problem, traj), violations, float(max(violations.values())),
+        float(np.sum(np.diff(t_mesh) * np.abs(u))), pull_phase, let_phase, ratio,
         max_amplitude=largest_amplitude(traj, pend.g),
         over_the_top=bool(np.any(energy > 2 * pend.g * traj.r)),
-        min_tension=float(np.min(tension(traj.theta, traj.omega, traj.r, g=pend.g))))
+        min_tension=float(np.min(tension(theta, omega, r, g=pend.g))),
+        max_abs_theta=float(np.max(np.abs(theta))))
 
 
 def largest_amplitude(trajectory: Trajectory, g: float) -> float:

@@ -11,7 +11,7 @@ from models.poe import PAPER_IMPULSE_FRACTION
 from models.slowflow import heuristic_swing_control, swing_gain
 from ocp.periodic import (
     PeriodicProblem,
-    PeriodicTranscription,
+    swing_transcription,
     heuristic_control,
     periodic_table,
     solve_periodic,
@@ -26,10 +26,10 @@ F = PAPER_IMPULSE_FRACTION
 def solved():
     """Optimal swings at three amplitudes, on the heuristic's terms."""
     return {a: solve_periodic(PeriodicProblem.heuristic_terms(a, DESCENT, F))
-            for a in (0.05, 1.0, 2.5)}
+            for a in (0.05, 1.0, 1.5)}
 
 
-@pytest.mark.parametrize("amplitude", [0.05, 1.0, 2.5])
+@pytest.mark.parametrize("amplitude", [0.05, 1.0, 1.5])
 def test_resimulated_gain_matches_the_nlp(solved, amplitude):
     res = solved[amplitude]
     assert res.success, res.message
@@ -47,7 +47,7 @@ def test_both_schemes_verify_and_agree(scheme):
     assert res.resimulated_gain - 1 == pytest.approx(reference.resimulated_gain - 1, rel=2e-3)
 
 
-@pytest.mark.parametrize("amplitude", [0.05, 1.0, 2.5])
+@pytest.mark.parametrize("amplitude", [0.05, 1.0, 1.5])
 def test_optimum_beats_the_heuristic_at_equal_descent(solved, amplitude):
     res = solved[amplitude]
     heuristic = swing_gain(*heuristic_swing_control(amplitude, DESCENT, impulse_fraction=F),
@@ -60,16 +60,17 @@ def test_optimum_beats_the_heuristic_at_equal_descent(solved, amplitude):
 
 def test_heuristic_is_a_feasible_point_of_the_nlp():
     problem = PeriodicProblem.heuristic_terms(1.0, DESCENT, F)
-    tr = PeriodicTranscription(problem)
-    u = heuristic_control(problem, tr.mesh, impulse_fraction=F)
-    h = np.diff(tr.mesh)
+    tr = swing_transcription(problem)
+    mesh = tr.grid.nodes()
+    u = heuristic_control(problem, mesh, impulse_fraction=F)
+    h = np.diff(mesh)
     assert np.sum(h * u) == pytest.approx(DESCENT, rel=1e-9)
     assert np.sum(h * np.abs(u)) <= problem.stroke * (1 + 1e-9)
     assert u.min() >= -problem.pull_speed * (1 + 1e-12)
     assert u.max() <= problem.let_speed * (1 + 1e-12)
 
 
-@pytest.mark.parametrize("amplitude", [0.05, 1.0, 2.5])
+@pytest.mark.parametrize("amplitude", [0.05, 1.0, 1.5])
 def test_pull_at_the_bottom_let_at_the_extremes(solved, amplitude):
     res = solved[amplitude]
     assert res.pull_phase < 0.1 and res.let_phase > 0.9

@@ -1,0 +1,213 @@
+"""A first-order certificate of an optimum: Pontryagin's sign rule for the cable speed.
+
+With costates ``lambda = (lambda_theta, lambda_omega, lambda_r)`` the Hamiltonian is
+``H = lambda . f(x, u)`` and, since u enters the dynamics affinely, the switching function
+is ``sigma = dH/du = lambda_r - 2 omega lambda_omega / r``. At a maximum of E(T)/E(0)
+(``lambda(T) = dE/dx / E(0)``, plus the multiplier of an active final-length bound), u
+maximises ``sigma u - mu |u|`` on every arc with no active path constraint, ``mu >= 0``
+being the multiplier of the stroke budget (0 without one):
+
+- ``u = +let_speed`` where ``sigma > mu``,
+- ``u = 0`` where ``|sigma| < mu``,
+- ``u = -pull_speed`` where ``sigma < -mu``,
+
+and sigma crosses the thresholds at the switches.
+
+The costates are estimated from the NLP's multipliers (:meth:`ocp.collocation.
+Transcription.costates`) of the switching-time stage, at every sub-mesh node. For any
+other control (to show the check fails on one that is not optimal), they solve the same
+collocation adjoint equations with the control held fixed (:func:`adjoint_costates`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.linalg import spsolve
+
+from ocp.collocation import Grid, Transcription
+from ocp.declaration import PATH, Declaration
+from ocp.guess import simulated_guess
+from ocp.problem import Collocation
+from ocp.result import Run
+
+__all__ = ["Certificate", "certify", "certify_control", "adjoint_costates",
+           "switching_function",
+           "ACTIVE_TOLERANCE", "SPEED_TOLERANCE"]
+
+ACTIVE_TOLERANCE = 1e-6
+"""A path constraint counts as active where it is within this of its bound (its unit)."""
+
+SPEED_TOLERANCE = 1e-3
+"""u agrees with the rule when within this fraction of the larger speed bound."""
+
+
+@dataclass(frozen=True)
+class Certificate:
+    """How well an optimum satisfies the sign rule.
+
+    Attributes
+    ----------
+    t : ndarray, shape (M + 1,)
+        Nodes, s.
+    costates : ndarray, shape (3, M + 1)
+        lambda at the nodes (gain per rad, per rad/s, per m).
+    sigma : ndarray, shape (M + 1,)
+        Switching function at the nodes, gain per (m/s) per s.
+    threshold : float
+        mu, the stroke budget's multiplier (gain per m); 0 without a budget.
+    agreement : float
+        Fraction of the checked time on which u agrees with the rule.
+    max_mismatch : float
+        Largest disagreement: how far the interval's mean sigma lies on the wrong side of
+        the threshold its u needs, in units of max |sigma|.
+    checked_fraction : float
+        Fraction of the horizon checked: every interval except those of interior arcs
+        (u inside its bounds), those touching an active path constraint, and the ones
+        right after (where the costates jump).
+    """
+
+    t: np.ndarray
+    costates: np.ndarray
+    sigma: np.ndarray
+    threshold: float
+    agreement: float
+    max_mismatch: float
+    checked_fraction: float
+
+    def summary(self) -> dict:
+        """The scalars, as written to summary.json."""
+        return {"certificate_agreement": self.agreement,
+                "certificate_max_mismatch": self.max_mismatch,
+                "certificate_checked_fraction": self.checked_fraction,
+                "stroke_multiplier": self.threshold}
+
+
+def switching_function(costates: np.ndarray, omega: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """``sigma = lambda_r - 2 omega lambda_omega / r`` (dH/du of the pendulum)."""
+    return costates[2] - 2.0 * omega * costates[1] / r
+
+
+def adjoint_costates(transcription: Transcription, w: np.ndarray) -> np.ndarray:
+    """Costates at the nodes t_1..t_M of the control in ``w`` held fixed: the solution of
+    the collocation adjoint equations (the NLP's stationarity in the states, with every
+    inequality multiplier zero). Needs a grid whose speeds and durations are all fixed and
+    end states stored apart."""
+    tr = transcription
+    solver = tr.solver
+    jac = ca.DM(solver.get_function("nlp_jac_g")(w, [])[1])
+    grad = np.asarray(solver.get_function("nlp_grad_f")(w, [])[1]).ravel()
+    rows, cols = jac.sparsity().get_triplet()
+    J = sp.csc_matrix((np.asarray(jac.nonzeros()).ravel(), (rows, cols)), shape=jac.shape)
+    bounds = tr.bounds
+    free = np.flatnonzero(bounds["lbx"] != bounds["ubx"])
+    equal = np.flatnonzero(bounds["lbg"] == bounds["ubg"])
+    if free.size != equal.size:
+        raise ValueError("adjoint_costates needs a control held fixed (as many equations "
+                         f"as states), got {equal.size} equations for {free.size} unknowns")
+    lam = np.zeros(jac.shape[0])
+    lam[equal] = spsolve(J[equal][:, free].T.tocsc(), -grad[free])
+    continuity = lam[tr.rows["continuity"]]
+    return continuity.reshape(tr.layout.intervals, 3).T / tr.declaration.objective_scale
+
+
+def certify_control(declaration: Declaration, t: np.ndarray, u: np.ndarray,
+                    method: Collocation | None = None, substeps: int = 20) -> Certificate:
+    """The sign rule checked on *any* piecewise-constant control (``u[k]`` on
+    ``[t[k], t[k+1])``), with the costates of that control held fixed
+    (:func:`adjoint_costates`) -- e.g. to show that a control which is not optimal fails.
+
+    Each interval is a segment of its own with its speed fixed; the states are the
+    control's RK4 trajectory (``substeps`` per interval) at the collocation points. The
+    costates are the control's sensitivities, without the multipliers an optimum would put
+    on its active bounds (the final length, above all), so compare it with a problem whose
+    final length is free.
+    """
+    method = method or Collocation("radau", 5, 2)
+    lengths = np.diff(np.asarray(t, float))
+    grid = Grid((1,) * lengths.size, tuple(lengths), tuple(np.asarray(u, float)))
+    tr = Transcription(declaration, method, grid, store_end_states=True)
+    w = simulated_guess(tr, grid.fixed_speeds, substeps=substeps)
+    lam = adjoint_costates(tr, w)
+    run = Run("fixed control", "arcs", tr.layout.intervals, tr.gain(w), "fixed control", True,
+              0, w=w)
+    # lambda(0) is not needed beyond the first interval's mean sigma: lambda(t_1) stands in
+    return certify(tr, run, costates=lam, initial_costate=lam[:, 0])
+
+
+def certify(transcription: Transcription, run: Run, costates: np.ndarray | None = None,
+            initial_costate: np.ndarray | None = None) -> Certificate:
+    """Check the sign rule on a solution of ``transcription``.
+
+    Parameters
+    ----------
+    transcription : Transcription
+        With end states stored apart.
+    run : Run
+        Its solution.
+    costates : ndarray, shape (3, M), optional
+        lambda at t_1..t_M; default: from the run's multipliers.
+    initial_costate : ndarray, shape (3,), optional
+        lambda(0); default: from the multipliers of the fixed initial state.
+    """
+    tr, dec = transcription, transcription.declaration
+    values = tr.unpack(run.w)
+    if costates is None:
+        costates = tr.costates(run)
+    if initial_costate is None:
+        initial_costate = run.bound_multipliers[:3] / dec.objective_scale
+    lam = np.hstack([np.asarray(initial_costate, float)[:, None], costates])
+    x, u, h = values["x"], values["u"], values["h"]
+    sigma = switching_function(lam, x[1], x[2])
+    mu = _stroke_multiplier(tr, run)
+    low, high = dec.speed_bounds
+    scale = max(abs(low), abs(high))
+    mean = 0.5 * (sigma[:-1] + sigma[1:])
+    wanted = np.where(mean > mu, high, np.where(mean < -mu, low, 0.0))
+    checked = _checked_intervals(tr, values) & (h > 0)
+    agree = np.abs(u - wanted) <= SPEED_TOLERANCE * scale
+    # how far the mean sigma is from the side of the threshold that u needs
+    need = np.where(np.isclose(u, high, atol=SPEED_TOLERANCE * scale), mu - mean,
+                    np.where(np.isclose(u, low, atol=SPEED_TOLERANCE * scale), mean + mu,
+                             np.abs(mean) - mu))
+    norm = max(float(np.max(np.abs(sigma))), np.finfo(float).tiny)
+    time_checked = float(np.sum(h[checked]))
+    return Certificate(
+        t=values["t"], costates=lam, sigma=sigma, threshold=mu,
+        agreement=float(np.sum(h[checked & agree]) / time_checked) if time_checked else
+        float("nan"),
+        max_mismatch=float(max(0.0, np.max(need[checked], initial=0.0)) / norm),
+        checked_fraction=time_checked / float(np.sum(h)))
+
+
+def _stroke_multiplier(tr: Transcription, run: Run) -> float:
+    """mu >= 0 of the stroke budget, gain per m (0 without a budget)."""
+    for con in tr.declaration.constraints:
+        if con.where == "integral" and con.name in run.multipliers:
+            return float(abs(run.multipliers[con.name][0]) / con.scale
+                         / tr.declaration.objective_scale)
+    return 0.0
+
+
+def _checked_intervals(tr: Transcription, values: dict) -> np.ndarray:
+    """Intervals where the rule must hold: u fixed by the grid or at a bound, no path
+    constraint active at any of the interval's points, not right after such a point."""
+    dec, grid = tr.declaration, tr.grid
+    n, d = tr.layout.intervals, tr.method.degree
+    free = np.isnan(grid.fixed_speeds)
+    points = np.concatenate([values["x"][:, :-1, None], values["xc"].transpose(0, 2, 1)],
+                            axis=2)  # (3, M, d + 1): the interval's start and its points
+    speeds = np.repeat(values["u"][:, None], d + 1, axis=1)
+    active = np.zeros(n, dtype=bool)
+    for con in dec.of_kind(PATH):
+        if con.variable == "u":
+            continue
+        value = np.asarray(con.value(points[0], points[1], points[2], speeds), float)
+        near = (value - con.low <= ACTIVE_TOLERANCE) | (con.high - value <= ACTIVE_TOLERANCE)
+        active |= np.any(near, axis=1)
+    touching = active | np.concatenate([[False], active[:-1]]) | \
+        np.concatenate([active[1:], [False]])
+    return ~free & ~touching

@@ -1,0 +1,337 @@
+"""The global stage: a dynamic programme over quarter swings finds the optimum's shape.
+
+The NLP of the optimal forcing has many local optima -- one per number and placement of
+strokes, and per how far the cable is first shortened -- and a local solver started from a
+guess lands in the basin of that guess. The shape of the best optimum is decided by slow
+variables: the swing's amplitude A, the cable length r and the time left. This module
+optimises over them directly.
+
+The programme
+-------------
+- Stages are quarter swings (extreme to bottom, bottom to extreme). The state at the start
+  of a quarter is ``(t, A, r)`` and which kind of quarter comes next.
+- An action is a phase-windowed law for the quarter (:mod:`models.quarter_swing`): without
+  a stroke budget, one switch phase s (pull in below s, let out above, at full speed);
+  with a budget, a pull window and a let window, coasting in between.
+- The quarter maps come from the exact dynamics, tabulated on a grid of (A, r) for every
+  action (:func:`models.quarter_swing.quarter_swing_table`); the value between grid
+  points is interpolated (trilinear in t, ln A, ln r).
+- The value is ``ln(E(T)/E(0))`` minus a penalty on a final length outside its bounds;
+  turning points beyond the amplitude a taut cable allows (tension ``g cos A >=
+  min_tension``) or beyond ``max_angle`` are not admitted.
+- With a stroke budget the cable travel is priced (``- price * stroke``, a Lagrangian
+  relaxation of the budget) and the price is bisected until the planned travel fits.
+
+The plan is then played out *in closed loop* on the exact dynamics (each quarter's action
+chosen from the value function at the state actually reached), which gives the cable
+speed u(t) that starts the collocation. What the programme decides is the shape: how far
+to shorten the cable, when to let it back out, where to stroke; collocation and the
+switching-time stage make it exact.
+
+The kernels run on one thread: the study's sweep already runs one solve per core, and
+numba's threads on a loaded machine made one plan 5 to 70 times slower (measured: the
+default problem's plan 5 s against 1 s single-threaded, a budgeted one 71 s).
+
+Measured on the default problem (60 s, no budget): the plan shortens the cable to 1.6 m
+in the first 22 s, pumps to 90 degrees there, then lets the cable out while pumping at
+the tension limit; collocation from it on 400 intervals reaches 78.19 in 88 IPOPT
+iterations (the earlier hand-picked multi-start: 47.85; an independent multi-start
+reported in the issue: 78.05).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, replace
+
+import numpy as np
+from numba import njit
+
+from models.dynamics import angular_energy
+from models.quarter_swing import quarter_swing, quarter_swing_table, windowed_speeds
+from ocp.problem import Problem
+
+__all__ = ["QuarterSwingProgramme", "Plan", "plan_forcing", "largest_turning_amplitude"]
+
+
+@dataclass(frozen=True)
+class QuarterSwingProgramme:
+    """The dynamic programme's grids (the method of the global stage).
+
+    Attributes
+    ----------
+    amplitudes, lengths : int
+        Grid points in ln A and in ln r.
+    time_steps : int
+        Grid steps over the horizon.
+    switch_phases : int
+        Actions without a stroke budget: switch phases ``linspace(0, 1, switch_phases)``.
+    windows : tuple of float
+        Actions with a budget: every (pull window, let window) pair of these.
+    rk4_step : float
+        Step of the quarter-swing tables and of the closed-loop play-out, s.
+    penalty : float
+        ln-gain lost per unit of relative violation of the final-length bounds.
+    price_steps : int
+        Bisection steps on the stroke price.
+    """
+
+    amplitudes: int = 30
+    lengths: int = 30
+    time_steps: int = 200
+    switch_phases: int = 21
+    windows: tuple[float, ...] = (0.0, 0.1, 0.25, 0.5)
+    rk4_step: float = 0.01
+    penalty: float = 20.0
+    price_steps: int = 6
+
+
+@dataclass(frozen=True)
+class Plan:
+    """A cable-speed history planned by the programme.
+
+    Attributes
+    ----------
+    label : str
+    t : ndarray, shape (n + 1,)
+        Times, s; ``u[k]`` holds on ``[t[k], t[k+1])``.
+    u : ndarray, shape (n,)
+        Cable speed, m/s.
+    predicted_gain : float
+        ``exp`` of the programme's value at the start (its own estimate of E(T)/E(0)).
+    stroke : float
+        Cable travel of the play-out, m.
+    price : float
+        Stroke price used (0 without a budget), ln-gain per m.
+    wall_s : float
+    """
+
+    label: str
+    t: np.ndarray
+    u: np.ndarray
+    predicted_gain: float
+    stroke: float
+    price: float
+    wall_s: float
+
+
+def largest_turning_amplitude(problem: Problem) -> float:
+    """The largest amplitude a turning point may have, rad: ``arccos(min_tension / g)``
+    for a cable (pi/2 when it must stay taut), and at most ``max_angle``; just below pi for
+    a rigid rod (the programme plans swings, not full turns)."""
+    lim, g = problem.limits, problem.pendulum.g
+    largest = math.pi * (1 - 1e-3)
+    if math.isfinite(lim.min_tension):
+        largest = min(largest, math.acos(max(-1.0, min(1.0, lim.min_tension / g))))
+    return min(largest, lim.max_angle)
+
+
+# --------------------------------------------------------------------------- kernels
+@njit(cache=True)
+def _locate(first, step, n, x):
+    f = (x - first) / step
+    if f <= 0.0:
+        return 0, 0.0
+    if f >= n - 1:
+        return n - 2, 1.0
+    i = min(int(f), n - 2)
+    return i, f - i
+
+
+@njit(cache=True)
+def _interpolate(values, t_grid, log_a, log_r, t, a, r):
+    """Trilinear interpolation of ``values[t, ln A, ln r]`` on uniform grids."""
+    i, fi = _locate(t_grid[0], t_grid[1] - t_grid[0], t_grid.size, t)
+    j, fj = _locate(log_a[0], log_a[1] - log_a[0], log_a.size, math.log(max(a, 1e-300)))
+    k, fk = _locate(log_r[0], log_r[1] - log_r[0], log_r.size, math.log(r))
+    total = 0.0
+    for di in range(2):
+        wi = fi if di else 1.0 - fi
+        for dj in range(2):
+            wj = fj if dj else 1.0 - fj
+            for dk in range(2):
+                wk = fk if dk else 1.0 - fk
+                total += wi * wj * wk * values[i + di, j + dj, k + dk]
+    return total
+
+
+@njit(cache=True)
+def _backward(table, t_grid, log_a, log_r, largest, terminal, price):
+    """Value ``V[kind, t, A, r]`` (kind 0: at an extreme, a downswing next; 1: at the
+    bottom, an upswing next) by backward induction over the time grid."""
+    n_t, n_a, n_r, n_k = t_grid.size, log_a.size, log_r.size, table.shape[3]
+    horizon = t_grid[n_t - 1]
+    values = np.empty((2, n_t, n_a, n_r))
+    values[0, n_t - 1] = terminal
+    values[1, n_t - 1] = terminal
+    for ti in range(n_t - 2, -1, -1):
+        for kind in range(2):
+            after = values[1 - kind]
+            for index in range(n_a * n_r):
+                i, j = index // n_r, index % n_r
+                best = terminal[i, j]  # coast out the time left
+                for k in range(n_k):
+                    a1, r1 = table[kind, i, j, k, 0], table[kind, i, j, k, 1]
+                    t1 = t_grid[ti] + table[kind, i, j, k, 2]
+                    if t1 > horizon or (kind == 1 and a1 > largest):
+                        continue
+                    v = _interpolate(after, t_grid, log_a, log_r, t1, a1, r1) \
+                        - price * table[kind, i, j, k, 3]
+                    best = max(best, v)
+                values[kind, ti, i, j] = best
+    return values
+
+
+@njit(cache=True)
+def _terminal_value(theta, omega, r, g, energy0, r_low, r_high, penalty):
+    energy = 0.5 * r * r * omega * omega + g * r * (1.0 - math.cos(theta))
+    miss = max(0.0, r_low - r) + max(0.0, r - r_high)
+    return math.log(max(energy, 1e-300) / energy0) - penalty * miss / r_low
+
+
+@njit(cache=True)
+def _play_out(values, t_grid, log_a, log_r, pulls, lets, x0, downswing0, horizon, pull_speed,
+              let_speed, coast, g, dt, min_length, max_length, largest, price, energy0,
+              r_low, r_high, penalty, speeds):
+    """Closed-loop play-out of the programme from ``x0``: per quarter, the action whose
+    exactly simulated end state has the best value; in the last quarter, the one whose
+    state at T does. Returns the number of speeds written and the cable travel."""
+    theta, omega, r = x0[0], x0[1], x0[2]
+    t, n, down, travel = 0.0, 0, downswing0, 0.0
+    while horizon - t > 1e-9 and n < speeds.size:
+        kind = 0 if down else 1
+        best, choice = -1e300, 0
+        for k in range(pulls.size):
+            th, om, r1, d, s = quarter_swing(theta, omega, r, down, pulls[k], lets[k],
+                                             pull_speed, let_speed, coast, g, dt,
+                                             min_length, max_length, horizon - t)
+            if t + d >= horizon - 1e-9:
+                v = _terminal_value(th, om, r1, g, energy0, r_low, r_high, penalty)
+            else:
+                from_a = _amplitude(th, om, r1, g)
+                if kind == 1 and from_a > largest:
+                    continue
+                v = _interpolate(values[1 - kind], t_grid, log_a, log_r, t + d, from_a, r1)
+            v -= price * s
+            if v > best:
+                best, choice = v, k
+        theta, omega, r, d, written = windowed_speeds(
+            theta, omega, r, down, pulls[choice], lets[choice], pull_speed, let_speed, coast,
+            g, dt, min_length, max_length, horizon - t, speeds[n:])
+        for m in range(n, n + written):
+            travel += abs(speeds[m]) * dt
+        n += written
+        t += d
+        down = not down
+    return n, travel
+
+
+@njit(cache=True)
+def _amplitude(theta, omega, r, g):
+    energy = 0.5 * r * r * omega * omega + g * r * (1.0 - math.cos(theta))
+    c = 1.0 - energy / (g * r)
+    return math.pi if c <= -1.0 else math.acos(min(c, 1.0))
+
+
+# ---------------------------------------------------------------------------- driver
+def _actions(problem: Problem, programme: QuarterSwingProgramme) -> tuple[np.ndarray, np.ndarray]:
+    if problem.limits.has_stroke_budget:
+        pairs = [(p, q) for p in programme.windows for q in programme.windows if p + q <= 1.0]
+        return np.array([p for p, _ in pairs]), np.array([q for _, q in pairs])
+    phases = np.linspace(0.0, 1.0, programme.switch_phases)
+    return phases, 1.0 - phases
+
+
+def _grids(problem: Problem, programme: QuarterSwingProgramme, largest: float):
+    pend, lim, T = problem.pendulum, problem.limits, problem.horizon.duration
+    a0 = float(np.arccos(np.clip(1 - pend.initial_energy / (pend.g * pend.length), -1, 1)))
+    log_a = np.linspace(math.log(max(0.25 * a0, 1e-4)), math.log(largest), programme.amplitudes)
+    shortest = max(lim.min_length, pend.length - lim.pull_speed * T)
+    longest = min(lim.max_length, pend.length + lim.let_speed * T)
+    longest = max(longest, shortest * (1 + 1e-6))
+    log_r = np.linspace(math.log(shortest), math.log(longest), programme.lengths)
+    t_grid = np.linspace(0.0, T, programme.time_steps + 1)
+    return t_grid, log_a, log_r
+
+
+def plan_forcing(problem: Problem, programme: QuarterSwingProgramme | None = None,
+                 label: str = "dynamic programme") -> Plan:
+    """Plan the cable speed over the horizon by the quarter-swing dynamic programme.
+
+    Parameters
+    ----------
+    problem : Problem
+    programme : QuarterSwingProgramme, optional
+    label : str
+
+    Returns
+    -------
+    Plan
+        Its play-out on the exact dynamics (RK4 at ``programme.rk4_step``), ready to be
+        averaged onto a collocation mesh.
+    """
+    started = time.perf_counter()
+    pend, lim, T = problem.pendulum, problem.limits, problem.horizon.duration
+    if programme is None:  # a budget prices the stroke: several passes, each on a coarser grid
+        programme = QuarterSwingProgramme()
+        if lim.has_stroke_budget:
+            programme = replace(programme, time_steps=150, amplitudes=20, lengths=20)
+    largest = largest_turning_amplitude(problem)
+    pulls, lets = _actions(problem, programme)
+    t_grid, log_a, log_r = _grids(problem, programme, largest)
+    coast = 0.0
+    table = quarter_swing_table(np.exp(log_a), np.exp(log_r), pulls, lets, lim.pull_speed,
+                                lim.let_speed, coast, pend.g, programme.rk4_step,
+                                lim.min_length, lim.max_length)
+    r_low, r_high = problem.final_length_bounds
+    amplitude, length = np.meshgrid(np.exp(log_a), np.exp(log_r), indexing="ij")
+    energy = angular_energy(amplitude, 0.0, length, pend.g)
+    miss = np.maximum(0.0, r_low - length) + np.maximum(0.0, length - r_high)
+    terminal = np.log(energy / pend.initial_energy) - programme.penalty * miss / r_low
+    steps = int(math.ceil(T / programme.rk4_step)) + 8
+    # moving towards the bottom (theta omega < 0) or released at rest: a downswing first
+    downswing = pend.theta * pend.omega < 0 or pend.omega == 0.0
+
+    def run(price: float):
+        values = _backward(table, t_grid, log_a, log_r, largest, terminal, price)
+        speeds = np.zeros(steps)
+        n, travel = _play_out(values, t_grid, log_a, log_r, pulls, lets,
+                              np.array(pend.initial_state, float), downswing, T,
+                              lim.pull_speed, lim.let_speed, coast, pend.g, programme.rk4_step,
+                              lim.min_length, lim.max_length, largest, price,
+                              pend.initial_energy, r_low, r_high, programme.penalty, speeds)
+        a0 = _amplitude(*pend.initial_state, pend.g)
+        value = _interpolate(values[0 if downswing else 1], t_grid, log_a, log_r, 0.0,
+                             max(a0, 1e-300), pend.length)
+        return speeds[:n], travel, value + price * travel
+
+    price = 0.0
+    speeds, travel, value = run(price)
+    if lim.has_stroke_budget and travel > lim.stroke:
+        speeds, travel, value, price = _priced(run, lim.stroke, programme.price_steps)
+    t = np.minimum(programme.rk4_step * np.arange(speeds.size + 1), T)
+    return Plan(label, t, speeds, float(math.exp(value)), float(travel), price,
+                time.perf_counter() - started)
+
+
+def _priced(run, stroke: float, steps: int):
+    """Bisect the stroke price (geometrically) until the play-out's travel fits."""
+    low, high = 0.0, 1.0
+    best = None
+    for _ in range(40):  # find a price high enough
+        speeds, travel, value = run(high)
+        if travel <= stroke:
+            best = (speeds, travel, value, high)
+            break
+        low, high = high, 4.0 * high
+    if best is None:
+        return speeds, travel, value, high
+    for _ in range(steps):
+        mid = math.sqrt(low * high) if low > 0 else 0.25 * high
+        speeds, travel, value = run(mid)
+        if travel <= stroke:
+            high, best = mid, (speeds, travel, value, mid)
+        else:
+            low = mid
+    return best

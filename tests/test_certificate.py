@@ -1,0 +1,109 @@
+"""The first-order certificate: costates from the NLP's multipliers against the terminal
+condition, an envelope-theorem finite difference and the adjoint of a fixed control; the
+sign rule holds at an optimum and fails for a control that is not one."""
+
+import numpy as np
+import pytest
+
+from models.dynamics import angular_energy
+from ocp.arcs import solve_switching_times
+from ocp.certificate import certify, certify_control, switching_function
+from ocp.collocation import Transcription
+from ocp.declaration import declare
+from ocp.guess import phase_locked_guess, simulated_guess
+from ocp.problem import Collocation, Horizon, Limits, Pendulum, Problem
+
+SHORT = Problem(Pendulum(length=3.0, theta=0.2), Limits(max_length=20.0),
+                Horizon(duration=10.0))
+FREE_END = Problem(SHORT.pendulum, Limits(max_length=20.0, min_descent_rate=-0.2),
+                   SHORT.horizon)
+"""SHORT with its final length free (r(T) >= 1 m, inactive at the optima)."""
+
+
+def _optimum(problem):
+    dec = declare(problem)
+    tr = Transcription(dec, Collocation(intervals=100))
+    run = tr.solve(simulated_guess(tr, phase_locked_guess(problem, 100, 0.75)))
+    values = tr.unpack(run.w)
+    return dec, values, solve_switching_times(dec, values["t"], values["u"], values["x"][2])
+
+
+@pytest.fixture(scope="module")
+def optimum():
+    return _optimum(SHORT)
+
+
+def _gradient_of_the_gain(x, e0, g=9.81):
+    theta, omega, r = x
+    return np.array([g * r * np.sin(theta), r**2 * omega,
+                     r * omega**2 + g * (1 - np.cos(theta))]) / e0
+
+
+def test_final_costate_is_the_gradient_of_the_gain_plus_the_final_bound(optimum):
+    """Here r(T) ends on its bound r(0): lambda(T) = dE/dx / E(0), but for lambda_r, which
+    the bound's multiplier raises (a longer r(T) would free the bound)."""
+    _, _, sol = optimum
+    lam = sol.transcription.costates(sol.run)[:, -1]
+    x = sol.transcription.unpack(sol.run.w)["x"][:, -1]
+    gradient = _gradient_of_the_gain(x, SHORT.pendulum.initial_energy)
+    assert x[2] == pytest.approx(3.0, abs=1e-6)
+    assert lam[:2] == pytest.approx(gradient[:2], rel=1e-6)
+    assert lam[2] > gradient[2] + 0.1
+
+
+def test_final_costate_without_an_active_final_bound():
+    problem = FREE_END
+    _, _, sol = _optimum(problem)
+    x = sol.transcription.unpack(sol.run.w)["x"][:, -1]
+    assert x[2] > 1.0 + 1e-3  # inside its bounds [1, 20] m
+    lam = sol.transcription.costates(sol.run)[:, -1]
+    assert lam == pytest.approx(_gradient_of_the_gain(x, problem.pendulum.initial_energy),
+                                rel=1e-6)
+
+
+def test_initial_costate_is_the_sensitivity_of_the_optimum(optimum):
+    """Envelope theorem: lambda_omega(0) = d(E(T)/E0)/d omega(0) at the optimum, E0 held."""
+    dec, values, sol = optimum
+    lam0 = certify(sol.transcription, sol.run).costates[:, 0]
+    step, gains = 1e-6, []
+    for sign in (1, -1):
+        problem = Problem(Pendulum(length=3.0, theta=0.2, omega=sign * step), SHORT.limits,
+                          SHORT.horizon)
+        moved = solve_switching_times(declare(problem), values["t"], values["u"],
+                                      values["x"][2])
+        gains.append(moved.run.gain * problem.pendulum.initial_energy
+                     / SHORT.pendulum.initial_energy)
+    assert (gains[0] - gains[1]) / (2 * step) == pytest.approx(lam0[1], rel=1e-3)
+
+
+def test_the_optimum_obeys_the_sign_rule(optimum):
+    _, _, sol = optimum
+    cert = certify(sol.transcription, sol.run)
+    assert cert.agreement >= 0.99 and cert.max_mismatch < 0.01
+    assert cert.checked_fraction > 0.5 and cert.threshold == 0.0
+
+
+def test_the_sign_rule_fails_for_a_control_that_is_not_optimal():
+    """A phase-locked law switching early (pull in only below phase 0.3) is not the optimum:
+    with its own costates (the adjoint of the control held fixed), its strokes sit on the
+    wrong side of sigma much of the time -- while the optimum's own control, held fixed
+    the same way, passes."""
+    t = np.linspace(0, 10, 101)
+    dec = declare(FREE_END)
+    wrong = certify_control(dec, t, phase_locked_guess(FREE_END, 100, 0.3))
+    assert wrong.agreement < 0.8 and wrong.max_mismatch > 0.1
+    _, _, sol = _optimum(FREE_END)
+    keep = np.concatenate([[True], np.diff(sol.t) > 0])  # drop zero-length arcs
+    right = certify_control(dec, sol.t[keep], sol.u[keep[1:]])
+    assert right.agreement >= 0.99
+
+
+def test_switching_function_is_dH_du():
+    """H = lambda . f(x, u) is affine in u with slope lambda_r - 2 omega lambda_omega / r."""
+    rng = np.random.default_rng(1)
+    lam, (theta, omega, r) = rng.normal(size=(3, 5)), rng.uniform(0.5, 2.0, size=(3, 5))
+
+    def hamiltonian(u):
+        return lam[0] * omega + lam[1] * (-2 * u * omega - 9.81 * np.sin(theta)) / r + lam[2] * u
+    assert switching_function(lam, omega, r) == pytest.approx(hamiltonian(1.0) - hamiltonian(0.0))
+    assert angular_energy(0.0, 0.0, 1.0) == 0.0
