@@ -1,24 +1,31 @@
-"""Benchmark (not a test): the 41 x 41 energy map of the impulse heuristic (paper fig. 8).
+"""Benchmark (not a test): the energy map of the impulse heuristic (paper fig. 8).
 
-1681 trajectories of 300 s at dt = 1 ms (5.0e8 RK4 steps) in one parallel numba kernel
-call, against (a) the same batch as vectorised numpy RK4 (constant cable speed, no events,
-no scheduling: a lower bound of that approach's cost), run for a few thousand steps and
-scaled, (b) a plain-Python RK4 loop (floats and ``math.sin``, constant cable speed, no
-events: again a lower bound), run on a few whole trajectories and scaled to the map, and (c)
-a loop of per-trajectory scipy DOP853 runs of the adaptive reference
-heuristic (models.heuristic.simulate_heuristic_reference, same start grid) on a random
-subset, scaled to 1681. Compilation is excluded from the timed run by a warm-up call; the
-cold compile time (fresh numba cache, in a subprocess) and the warm-up (cache load) are
-reported on their own rows.
+The 41 x 41 map of 300 s (1681 runs) and the 101 x 101 map (10201 runs), each in one
+parallel numba kernel call. The project's path is :mod:`models.fastmap`: Butcher's
+sixth-order Runge-Kutta with steps of up to 50 ms that never straddle a switch of the
+cable speed, events resolved on the 1-ms start grid (the impulse rule unchanged). It is
+compared with
 
-Beside the project's number sits a physical-limit estimate: steps x ``FLOPS_PER_STEP`` over
-the machine's floating-point rate, measured in this run with a float64 numpy matmul (BLAS,
-all cores: close to the peak rate). An RK4 step of :func:`models.fastsim._rk4_step` is 57
-arithmetic operations (4 right-hand sides of 5, 18 for the stage arguments, 18 for the
-update, 1 for dt/2) and 4 sines, counted here as one flop each; events and the impulse
-schedule are not counted. The work is thus underestimated, so the limit is optimistic: no
-implementation can be faster, and the gap says how far a chain of dependent sin and
-division latencies sits from the machine's throughput.
+- the previous path, fixed 1-ms RK4 steps (:mod:`models.fastsim`, kept as the reference
+  path), on the whole 41 x 41 map: wall time and the largest relative difference;
+- a loop of per-run scipy DOP853 runs of the adaptive reference heuristic
+  (models.heuristic.simulate_heuristic_reference, rtol 1e-12, the same start grid) on a
+  random subset: the accuracy check max |E - E_DOP853| / E <= 1e-6, and its time scaled;
+- vectorised numpy RK4 and a plain-Python RK4 loop at 1 ms (constant cable speed, no
+  events, no scheduling: lower bounds of those approaches), run for a few thousand steps
+  or a few whole runs and scaled.
+
+Timings are the best of ``REPEATS`` runs (other users share the machine). Compilation is
+excluded by a warm-up call; the cold compile time (fresh numba cache, in a subprocess) and
+the warm-up (cache load) are reported on their own rows.
+
+Beside the project's number sits a physical-limit estimate: the kernel's steps (at least
+``T / 50 ms`` per run; switches and events add about 10 %) x ``FLOPS_PER_STEP`` over the
+machine's floating-point rate, measured in this run with a float64 numpy matmul (BLAS, all
+cores: close to the peak rate). A step of :func:`models.fastmap.rk6_step` is 184
+arithmetic operations counted from its source (7 stages, 5 reciprocals), its 7 sines
+counted as one flop each; events and the
+impulse schedule are not counted, so the limit is optimistic.
 
 Usage: ``python -m benchmarks.bench_energy_map [--quick]``.
 """
@@ -42,14 +49,26 @@ __all__ = ["run"]
 
 X0 = (1.0, 0.0, 10.0)
 DT = 1e-3
-FLOPS_PER_STEP = 61
-"""Operations in one RK4 step, sines counted as one (see the module docstring)."""
+MAX_STEP = 0.05
+FLOPS_PER_STEP = 184
+"""Operations in one step of models.fastmap.rk6_step, sines counted as one."""
+REPEATS = 3
+ACCURACY = 1e-6
+"""The issue's accuracy check: max |E - E_DOP853| / E on the subset."""
+TARGETS_S = {41: 2.0, 101: 10.0}
+"""The issue's wall-time targets of the aligned kernel, by map size."""
+PROJECT = "poe-ocp aligned RK6 kernel (numba)"
 _COMPILE_SNIPPET = (
     "import time; start = time.perf_counter(); "
     "from models.heuristic import energy_map; "
-    "energy_map([0.0, 1.0], [0.0, 1.0], [1.0, 0.0, 10.0], 0.01); "
+    "energy_map([0.0, 1.0], [0.0, 1.0], [1.0, 0.0, 10.0], 0.1); "
+    "energy_map([0.0, 1.0], [0.0, 1.0], [1.0, 0.0, 10.0], 0.1, method='rk4'); "
     "print(time.perf_counter() - start)"
 )
+
+
+def _case(n: int, horizon: float) -> str:
+    return f"energy_map_{n}x{n}_{horizon:g}s"
 
 
 def _compile_rows() -> list[dict]:
@@ -60,14 +79,15 @@ def _compile_rows() -> list[dict]:
                               cwd=os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
     cold = float(done.stdout.strip().splitlines()[-1])
     start = time.perf_counter()
-    energy_map([0.0, 1.0], [0.0, 1.0], X0, 0.01)  # warm-up: cache load in this process
+    for method in ("aligned", "rk4"):  # warm-up: cache load in this process
+        energy_map([0.0, 1.0], [0.0, 1.0], X0, 0.1, method=method)
     warm = time.perf_counter() - start
     return [
         {"case": "jit_compile", "tool": "numba, fresh cache (subprocess, incl. imports)",
-         "size": 4, "wall_s": cold, "iterations": 1, "result": "",
+         "size": 8, "wall_s": cold, "iterations": 2, "result": "both kernels",
          "result_check": "excluded from the map timing"},
-        {"case": "jit_warmup", "tool": "numba first call here (compile or cache load)",
-         "size": 4, "wall_s": warm, "iterations": 1, "result": "",
+        {"case": "jit_warmup", "tool": "numba first calls here (compile or cache load)",
+         "size": 8, "wall_s": warm, "iterations": 2, "result": "both kernels",
          "result_check": "excluded from the map timing"},
     ]
 
@@ -104,31 +124,54 @@ def _numpy_rk4(n_traj: int, n_steps: int, speed: float = 0.0, masks: bool = Fals
     return time.perf_counter() - start
 
 
-def _map_row(n: int, horizon: float):
+def _timed_map(n: int, horizon: float, method: str, repeats: int):
     phases = np.linspace(0.0, 1.0, n)
-    start = time.perf_counter()
-    frame = energy_map(phases, phases, X0, horizon, dt=DT)
-    wall = time.perf_counter() - start
-    best = frame.loc[frame["energy_ratio"].idxmax()]
-    steps = int(round(horizon / DT))
-    row = {"case": f"energy_map_{n}x{n}_{horizon:g}s", "tool": "poe-ocp RK4 kernel (numba)",
-           "size": n * n, "wall_s": wall, "iterations": steps,
-           "result": f"max E/E0 {best['energy_ratio']:.4g} at ({best['p_pull']:g}, "
-                     f"{best['p_let']:g}); {wall / (n * n * steps) * 1e9:.1f} ns/traj-step",
-           "result_check": ""}
+    walls = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        frame = energy_map(phases, phases, X0, horizon, dt=DT, method=method,
+                           max_step=MAX_STEP)
+        walls.append(time.perf_counter() - start)
+    return min(walls), max(walls), frame
+
+
+def _map_row(n: int, horizon: float, repeats: int, target: float | None):
+    best, worst, frame = _timed_map(n, horizon, "aligned", repeats)
+    peak = frame.loc[frame["energy_ratio"].idxmax()]
+    ticks = int(round(horizon / DT))
+    check = ("" if target is None else
+             f"{'PASS' if best < target else 'FAIL'} < {target:g} s")
+    row = {"case": _case(n, horizon), "tool": PROJECT, "size": n * n, "wall_s": best,
+           "iterations": repeats,
+           "result": f"max E/E0 {peak['energy_ratio']:.4g} at ({peak['p_pull']:g}, "
+                     f"{peak['p_let']:g}); best of {repeats} (worst {worst:.3g} s); "
+                     f"{best / (n * n * ticks) * 1e9:.2f} ns per run-ms",
+           "result_check": check}
     return row, frame
+
+
+def _rk4_row(n: int, horizon: float, aligned, aligned_wall: float) -> dict:
+    wall, _, frame = _timed_map(n, horizon, "rk4", 1)
+    diff = float(np.nanmax(np.abs(aligned["energy_ratio"].to_numpy()
+                                  / frame["energy_ratio"].to_numpy() - 1)))
+    ticks = int(round(horizon / DT))
+    return {"case": _case(n, horizon), "tool": "1-ms RK4 kernel (numba, the reference path)",
+            "size": n * n, "wall_s": wall, "iterations": ticks,
+            "result": f"ratio rk4/aligned = {wall / aligned_wall:.1f}x; "
+                      f"{wall / (n * n * ticks) * 1e9:.1f} ns per run-step",
+            "result_check": f"max rel |E_aligned - E_rk4| over all cells = {diff:.1e}"}
 
 
 def _numpy_rows(n: int, horizon: float, map_wall: float, probe_steps: int) -> list[dict]:
     rows = []
     for masks, tool, check in (
-        (False, "numpy vectorised RK4, constant u, no events (scaled)",
+        (False, "numpy vectorised 1-ms RK4, constant u, no events (scaled)",
          "lower bound: no events, no impulse scheduling"),
-        (True, "numpy vectorised RK4 + event/start masks (scaled)",
+        (True, "numpy vectorised 1-ms RK4 + event/start masks (scaled)",
          "still a lower bound: masks only, no event handling"),
     ):
         wall = _numpy_rk4(n * n, probe_steps, masks=masks) * (horizon / DT) / probe_steps
-        rows.append({"case": f"energy_map_{n}x{n}_{horizon:g}s", "tool": tool,
+        rows.append({"case": _case(n, horizon), "tool": tool,
                      "size": n * n, "wall_s": wall, "iterations": probe_steps,
                      "result": f"ratio numpy/poe-ocp = {wall / map_wall:.1f}x",
                      "result_check": check})
@@ -146,19 +189,18 @@ def _scipy_rows(frame, n: int, horizon: float, subset: int, map_wall: float) -> 
         ratios.append(angular_energy(run.theta[-1], run.omega[-1], run.r[-1])
                       / angular_energy(*X0))
     wall = time.perf_counter() - start
-    error = float(np.max(np.abs(np.array(ratios) / cells["energy_ratio"].to_numpy() - 1)))
+    error = float(np.max(np.abs(cells["energy_ratio"].to_numpy() / np.array(ratios) - 1)))
     scaled = wall * len(frame) / subset
+    verdict = "PASS" if error <= ACCURACY else "FAIL"
     return [
-        {"case": f"energy_map_{n}x{n}_{horizon:g}s",
-         "tool": "scipy DOP853 reference loop (subset)",
+        {"case": _case(n, horizon), "tool": "scipy DOP853 reference loop (subset)",
          "size": subset, "wall_s": wall, "iterations": subset,
-         "result": "same start grid as the kernel",
-         "result_check": f"max rel |E_ref - E_kernel| = {error:.1e}"},
-        {"case": f"energy_map_{n}x{n}_{horizon:g}s",
-         "tool": "scipy DOP853 reference loop (scaled)",
+         "result": "rtol 1e-12, same start grid as the kernel",
+         "result_check": f"max |E - E_DOP853| / E = {error:.1e} ({verdict} <= {ACCURACY:g})"},
+        {"case": _case(n, horizon), "tool": "scipy DOP853 reference loop (scaled)",
          "size": len(frame), "wall_s": scaled, "iterations": len(frame),
          "result": f"ratio scipy/poe-ocp = {scaled / map_wall:.0f}x",
-         "result_check": "target: poe-ocp < 20 s (41 x 41)"},
+         "result_check": ""},
     ]
 
 
@@ -186,8 +228,8 @@ def _python_row(n: int, horizon: float, trajectories: int, map_wall: float) -> d
     steps = int(round(horizon / DT))
     wall = sum(_python_rk4(steps) for _ in range(trajectories))
     scaled = wall * n * n / trajectories
-    return {"case": f"energy_map_{n}x{n}_{horizon:g}s",
-            "tool": "plain-Python RK4 loop, constant u, no events (scaled)", "size": n * n,
+    return {"case": _case(n, horizon),
+            "tool": "plain-Python 1-ms RK4 loop, constant u, no events (scaled)", "size": n * n,
             "wall_s": scaled, "iterations": trajectories,
             "result": f"ratio python/poe-ocp = {scaled / map_wall:.0f}x; timed {trajectories} "
                       f"whole trajectories ({wall:.3g} s), scaled to {n * n}",
@@ -207,36 +249,45 @@ def _flop_rate(size: int = 1500, repeats: int = 3) -> float:
 
 def _limit_row(n: int, horizon: float, map_wall: float) -> dict:
     rate = _flop_rate()
-    steps = n * n * int(round(horizon / DT))
+    steps = n * n * math.ceil(horizon / MAX_STEP)
     limit = steps * FLOPS_PER_STEP / rate
-    return {"case": f"energy_map_{n}x{n}_{horizon:g}s",
+    return {"case": _case(n, horizon),
             "tool": "physical limit: steps x flops/step / measured matmul rate",
             "size": n * n, "wall_s": limit, "iterations": steps,
-            "result": f"{steps:.3g} steps x {FLOPS_PER_STEP} flops / {rate / 1e9:.3g} GFLOP/s "
-                      f"(numpy float64 matmul, this run); poe-ocp is "
-                      f"{map_wall / limit:.0f}x the limit",
+            "result": f"{steps:.3g} RK6 steps (at least T / {MAX_STEP:g} s per run) x "
+                      f"{FLOPS_PER_STEP} flops / {rate / 1e9:.3g} GFLOP/s (numpy float64 "
+                      f"matmul, this run); poe-ocp is {map_wall / limit:.0f}x the limit",
             "result_check": "optimistic: sin counted as 1 flop, events not counted"}
 
 
+def _large_rows(n: int, horizon: float, repeats: int, subset: int) -> list[dict]:
+    row, frame = _map_row(n, horizon, repeats, TARGETS_S.get(n))
+    return [row, _scipy_rows(frame, n, horizon, subset, row["wall_s"])[0],
+            _limit_row(n, horizon, row["wall_s"])]
+
+
 def run(quick: bool = False) -> list[dict]:
-    """Time the energy map; rows with keys case, tool, size, wall_s, iterations, result,
+    """Time the energy maps; rows with keys case, tool, size, wall_s, iterations, result,
     result_check."""
-    n, horizon, subset, probe = (11, 100.0, 4, 500) if quick else (41, 300.0, 8, 2000)
+    if quick:
+        (n, horizon, subset, probe), large = (11, 100.0, 4, 500), (21, 100.0, 2, 2)
+    else:
+        (n, horizon, subset, probe), large = (41, 300.0, 8, 2000), (101, 300.0, 8, 2)
     rows = _compile_rows()
-    row, frame = _map_row(n, horizon)
-    if not quick:
-        row["result_check"] = "PASS < 20 s" if row["wall_s"] < 20 else "FAIL >= 20 s"
+    row, frame = _map_row(n, horizon, 2 if quick else REPEATS, TARGETS_S.get(n))
     rows.append(row)
+    rows.append(_rk4_row(n, horizon, frame, row["wall_s"]))
     rows += _numpy_rows(n, horizon, row["wall_s"], probe)
     rows += _scipy_rows(frame, n, horizon, subset, row["wall_s"])
     rows.append(_python_row(n, horizon, 1 if quick else 2, row["wall_s"]))
     rows.append(_limit_row(n, horizon, row["wall_s"]))
+    rows += _large_rows(large[0], large[1], large[3], large[2])
     return rows
 
 
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="11 x 11 over 100 s")
+    parser.add_argument("--quick", action="store_true", help="11 x 11 and 21 x 21 over 100 s")
     from benchmarks.report import markdown_table
 
     print(markdown_table(run(parser.parse_args().quick)))

@@ -26,8 +26,11 @@ Rule, with the clarifications this implementation makes:
    exactly one pull and one let: net lengthening 4 (0.08 - 0.04) = 0.16 m per cycle.
 7. Overlapping impulses add their speeds.
 
-Two implementations: :func:`simulate_heuristic` and :func:`energy_map` use the fast
-fixed-step kernel of :mod:`models.fastsim`; :func:`simulate_heuristic_reference` integrates
+Three implementations: :func:`simulate_heuristic` uses the fast fixed-step kernel of
+:mod:`models.fastsim` (RK4 at dt); :func:`energy_map` by default the kernel of
+:mod:`models.fastmap` (the same law and start grid, sixth-order steps of up to 50 ms that
+never straddle a switch; ``method="rk4"`` is the 1-ms RK4 path);
+:func:`simulate_heuristic_reference` integrates
 segment by segment between switches with scipy's DOP853 (the integrator of
 :mod:`models.reference`), with events located exactly by root finding and impulses
 started at their exact scheduled times (or, with ``start_grid``, at the same step
@@ -46,6 +49,7 @@ from scipy.integrate import solve_ivp
 
 from models.checks import InputError, check_angle, check_finite, check_positive
 from models.dynamics import G, angular_energy, rhs_scalar
+from models.fastmap import final_states
 from models.fastsim import LAW_IMPULSE, simulate_batch
 from models.reference import Trajectory
 
@@ -151,6 +155,8 @@ def energy_map(
     let_speed: float = 0.8,
     impulse_duration: float = 0.1,
     dt: float = 1e-3,
+    method: str = "aligned",
+    max_step: float = 0.05,
 ) -> pd.DataFrame:
     """Energy gain ``E(T)/E(0)`` of the heuristic over a grid of phases (paper fig. 8).
 
@@ -163,8 +169,17 @@ def energy_map(
         Initial ``[theta (rad), omega (rad/s), r (m)]``, the same for every cell.
     duration : float
         Horizon T, s.
-    g, pull_speed, let_speed, impulse_duration, dt
+    g, pull_speed, let_speed, impulse_duration
         As in :func:`simulate_heuristic`.
+    dt : float
+        Start grid of the impulses, s (rule 5), and the RK4 step of ``method="rk4"``.
+    method : {"aligned", "rk4"}
+        ``aligned``: :func:`models.fastmap.final_states`, sixth-order steps of at most
+        ``max_step`` aligned with the switches; ``rk4``: the fixed-step RK4 kernel of
+        :func:`models.fastsim.simulate_batch` at ``dt`` (the reference path). Both start
+        the impulses on the same ticks; their maps agree to about 1e-9.
+    max_step : float
+        Longest step of ``aligned``, s; a multiple of ``dt``.
 
     Returns
     -------
@@ -189,12 +204,24 @@ def energy_map(
     if not energy0 > 0:
         raise InputError(f"x0={state.tolist()!r} has no angular energy: the ratio is undefined")
     states = np.tile(state, (rows.shape[0], 1))
-    batch = simulate_batch(states, duration, LAW_IMPULSE, rows, g=g, dt=dt,
-                           record_every=0, event_capacity=0)
-    theta, omega, r = batch.final.T
+    final, failed = _final_states(states, duration, rows, g, dt, method, max_step)
+    theta, omega, r = final.T
     ratio = angular_energy(theta, omega, r, g) / energy0
-    ratio = np.where(batch.law_failed, np.nan, ratio)
+    ratio = np.where(failed, np.nan, ratio)
     return pd.DataFrame({"p_pull": grid_pull, "p_let": grid_let, "energy_ratio": ratio})
+
+
+def _final_states(states, duration, rows, g, dt, method, max_step):
+    if method == "rk4":
+        batch = simulate_batch(states, duration, LAW_IMPULSE, rows, g=g, dt=dt,
+                               record_every=0, event_capacity=0)
+        return batch.final, batch.law_failed
+    if method != "aligned":
+        raise InputError(f"method must be 'aligned' or 'rk4', got {method!r}")
+    ticks = round(check_positive("max_step", max_step) / dt)
+    if ticks < 1 or abs(ticks * dt - max_step) > 1e-6 * dt:
+        raise InputError(f"max_step must be a positive multiple of dt={dt!r}, got {max_step!r}")
+    return final_states(states, duration, LAW_IMPULSE, rows, g=g, dt=dt, max_ticks=ticks)
 
 
 # ----------------------------------------------------------- adaptive reference version

@@ -115,12 +115,15 @@ def test_energy_map_peaks_near_pull_low_let_high():
     assert best["p_pull"] <= 0.25 and best["p_let"] >= 0.75
     worst = frame.loc[frame["energy_ratio"].idxmin()]
     assert worst["p_pull"] >= 0.75 and worst["p_let"] <= 0.25
-    # one cell of the batched map equals a separate run
+    # one cell of the batched 1-ms RK4 map equals a separate run; the default (aligned
+    # sixth-order) map differs from both only by the integration error
     single = simulate_heuristic(X0, 100.0, 0.25, 0.75, record_every=100)
     ratio = (angular_energy(single.theta[-1], single.omega[-1], single.r[-1])
              / angular_energy(*X0))
+    rk4 = energy_map([0.25], [0.75], X0, 100.0, method="rk4")["energy_ratio"]
+    assert float(rk4.iloc[0]) == pytest.approx(ratio, rel=1e-12)
     cell = frame[(frame["p_pull"] == 0.25) & (frame["p_let"] == 0.75)]["energy_ratio"]
-    assert float(cell.iloc[0]) == pytest.approx(ratio, rel=1e-12)
+    assert float(cell.iloc[0]) == pytest.approx(ratio, rel=1e-9)
 
 
 def test_paper_claims_of_fig7():

@@ -1,29 +1,35 @@
-"""``run_ocp.py mathieu``: the small-angle stability charts of SPEC §4.
+"""``run_ocp.py mathieu``: the stability charts, small-angle and at finite amplitude.
 
-Writes into ``--out``:
+Parses, calls :mod:`models.charts` and writes into ``--out``:
 
 - ``mathieu_chart.csv``: ``q, a, trace, stable`` (canonical Mathieu, full grid);
 - ``hill_chart.csv``: ``omega_ratio, epsilon, trace, stable`` (exact Hill, full grid);
 - ``tongue_boundaries.csv``: long format ``chart, source, tongue, side, q, a,
   omega_ratio, epsilon`` (NaN where a coordinate does not apply);
 - ``forcings_placed.csv`` (with ``--forcings``): the forcings with their first-order
-  ``a, q`` and the exact Hill ``trace, stable, growth_per_period`` at their point;
+  ``a, q`` and the exact Hill ``trace, stable, growth_per_period`` at their point, and,
+  when the forcings carry ``swing_ratio``, the same at ``Omega/omega(A)``;
 - ``hill_zoom_chart.csv`` (with ``--forcings``): the Hill chart on a finer grid around
   the forcings (same columns as ``hill_chart.csv``);
+- ``finite_amplitude_chart.csv`` (unless ``--amplitudes none``): ``amplitude,
+  omega_ratio, epsilon, growth``, the energy gain per modulation period at the best locked
+  phase of a swing of that amplitude (NaN: no phase locks), and
+  ``finite_amplitude_backbone.csv``, the measured tongue centre against 2 omega(A)/omega0;
 - ``mathieu_chart.png``, ``hill_chart.png``, ``hill_chart_forcings.png`` (with
-  ``--forcings``), and ``mathieu_config.json`` (ranges, resolution, g, L, omega0, checks).
+  ``--forcings``), ``finite_amplitude_chart.png``, and ``mathieu_config.json`` (ranges,
+  resolution, g, L, omega0, timings, checks).
 """
 
 from __future__ import annotations
 
 import argparse
 import logging
+import math
 import time
 
-import numpy as np
 import pandas as pd
-from scipy.special import mathieu_a, mathieu_b
 
+from models import charts
 from models.checks import (
     InputError,
     check_finite,
@@ -32,33 +38,29 @@ from models.checks import (
     check_positive,
 )
 from models.dynamics import G
-from models.hill import (
-    first_order_boundary,
-    hill_boundary,
-    hill_multipliers,
-    hill_to_mathieu,
-    hill_trace,
-)
 from models.linear import constant_length_model, natural_frequency
-from models.mathieu import characteristic_value, monodromy_trace
 from ocp.io import prepare_out_dir, save_figure, write_csv, write_json
 
-__all__ = ["add_parser", "run", "read_forcings", "chart_frames", "zoom_frame", "boundary_frame"]
+__all__ = ["add_parser", "run", "read_forcings", "DEFAULT_AMPLITUDES"]
 
 _LOG = logging.getLogger(__name__)
-BOUNDARY_COLUMNS = ("chart", "source", "tongue", "side", "q", "a", "omega_ratio", "epsilon")
-MAX_BOUNDARY_ERROR = 1e-5  # verification threshold vs scipy, in a
+DEFAULT_AMPLITUDES = "0.2,0.5,1,1.5"
+"""Swing amplitudes (rad) of the finite-amplitude chart by default."""
+_OPTIONAL_FORCING_COLUMNS = ("amplitude", "swing_ratio", "measured_swing_ratio")
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
     """Register ``mathieu`` and its options."""
     p = subparsers.add_parser(
-        "mathieu", help="Mathieu/Hill small-angle stability charts (SPEC §4)",
+        "mathieu", help="Mathieu/Hill stability charts, small-angle and at finite amplitude",
         description="Floquet stability charts of the canonical Mathieu equation and of the "
-        "pendulum with r = L(1 + eps cos Omega t), tongue boundaries, studied forcings.")
+        "pendulum with r = L(1 + eps cos Omega t), tongue boundaries, studied forcings, and "
+        "the tongues of the exact pendulum at finite swing amplitudes.")
     p.add_argument("--out", default="results/mathieu", help="output folder")
     p.add_argument("--resolution", type=int, default=200, help="grid points per axis (>= 2)")
-    p.add_argument("--forcings", default=None, help="CSV with label, omega_ratio, epsilon")
+    p.add_argument("--forcings", default=None,
+                   help="CSV with label, omega_ratio, epsilon [, amplitude, swing_ratio, "
+                   "measured_swing_ratio]")
     p.add_argument("--q-max", type=float, default=10.0, help="Mathieu chart: q in [0, q_max]")
     p.add_argument("--a-range", type=float, nargs=2, default=(-15.0, 30.0),
                    metavar=("A_MIN", "A_MAX"), help="Mathieu chart: range of a")
@@ -69,7 +71,29 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--tongues", type=int, default=5, help="tongues traced (n = 1..N)")
     p.add_argument("--length", type=float, default=10.0, help="L, m (sets omega0 = sqrt(g/L))")
     p.add_argument("--g", type=float, default=G, help="gravity, m/s^2")
+    p.add_argument("--amplitudes", default=DEFAULT_AMPLITUDES,
+                   help="finite-amplitude chart: swing amplitudes, rad, comma-separated, in "
+                   "(0, pi); 'none' skips it (default %(default)s)")
+    p.add_argument("--amplitude-grid", type=int, nargs=2, default=(141, 31),
+                   metavar=("N_OMEGA", "N_EPS"),
+                   help="finite-amplitude chart: grid points along Omega/omega0 and epsilon")
+    p.add_argument("--amplitude-omega-range", type=float, nargs=2, default=(1.2, 2.6),
+                   metavar=("MIN", "MAX"), help="finite-amplitude chart: Omega/omega0 range")
+    p.add_argument("--amplitude-epsilon-max", type=float, default=0.3,
+                   help="finite-amplitude chart: epsilon in [0, max], max < 1")
     return p
+
+
+def _amplitudes(text: str) -> list[float]:
+    if text.strip().lower() == "none":
+        return []
+    values = []
+    for item in text.split(","):
+        value = check_finite("--amplitudes", item.strip())
+        if not 0.0 < value < math.pi:
+            raise InputError(f"--amplitudes must lie in (0, pi) rad, got {item.strip()!r}")
+        values.append(value)
+    return sorted(set(values))
 
 
 def _settings(args) -> dict:
@@ -78,20 +102,31 @@ def _settings(args) -> dict:
     a_min, a_max = (check_finite("--a-range", v) for v in args.a_range)
     w_min, w_max = (check_positive("--omega-range", v) for v in args.omega_range)
     eps_max = check_positive("--epsilon-max", args.epsilon_max)
-    if not a_min < a_max or not w_min < w_max:
+    fa_lo, fa_hi = (check_positive("--amplitude-omega-range", v)
+                    for v in args.amplitude_omega_range)
+    fa_eps = check_positive("--amplitude-epsilon-max", args.amplitude_epsilon_max)
+    if not a_min < a_max or not w_min < w_max or not fa_lo < fa_hi:
         raise InputError(f"ranges must be increasing, got a {args.a_range}, "
-                         f"omega {args.omega_range}")
-    if eps_max >= 1:
-        raise InputError(f"--epsilon-max must be < 1 (r > 0), got {args.epsilon_max!r}")
+                         f"omega {args.omega_range}, amplitude omega "
+                         f"{args.amplitude_omega_range}")
+    for name, value in (("--epsilon-max", eps_max), ("--amplitude-epsilon-max", fa_eps)):
+        if value >= 1:
+            raise InputError(f"{name} must be < 1 (r > 0), got {value!r}")
     return {"resolution": res, "q_range": [0.0, q_max], "a_range": [a_min, a_max],
             "omega_ratio_range": [w_min, w_max], "epsilon_range": [0.0, eps_max],
             "tongues": check_int_range("--tongues", args.tongues, 1, 8),
             "length_m": check_positive("--length", args.length),
-            "g_m_s2": check_positive("--g", args.g)}
+            "g_m_s2": check_positive("--g", args.g),
+            "amplitudes_rad": _amplitudes(args.amplitudes),
+            "amplitude_grid": [check_int_range("--amplitude-grid", n, 3, 2000)
+                               for n in args.amplitude_grid],
+            "amplitude_omega_ratio_range": [fa_lo, fa_hi],
+            "amplitude_epsilon_range": [0.0, fa_eps]}
 
 
 def read_forcings(path: str) -> pd.DataFrame:
-    """Read and check a forcings CSV (``label, omega_ratio, epsilon``)."""
+    """Read and check a forcings CSV (``label, omega_ratio, epsilon`` and optional
+    ``amplitude, swing_ratio, measured_swing_ratio``)."""
     try:
         table = pd.read_csv(path)
     except (OSError, pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
@@ -99,151 +134,94 @@ def read_forcings(path: str) -> pd.DataFrame:
     missing = {"label", "omega_ratio", "epsilon"} - set(table.columns)
     if missing:
         raise InputError(f"--forcings {path!r} lacks column(s) {', '.join(sorted(missing))}")
+    extra = [c for c in _OPTIONAL_FORCING_COLUMNS if c in table.columns]
     for row in table.itertuples(index=False):
         check_positive(f"omega_ratio of forcing {row.label!r}", row.omega_ratio)
         eps = check_nonnegative(f"epsilon of forcing {row.label!r}", row.epsilon)
         if eps >= 1:
             raise InputError(f"epsilon of forcing {row.label!r} must be < 1, got {eps!r}")
-    return table[["label", "omega_ratio", "epsilon"]].astype(
-        {"omega_ratio": float, "epsilon": float})
+        for column in extra:
+            check_positive(f"{column} of forcing {row.label!r}", getattr(row, column))
+    return table[["label", "omega_ratio", "epsilon", *extra]].astype(
+        {c: float for c in ("omega_ratio", "epsilon", *extra)})
 
 
-def _include_forcings(settings: dict, forcings: pd.DataFrame) -> None:
-    lo, hi = settings["omega_ratio_range"]
-    settings["omega_ratio_range"] = [min(lo, 0.9 * forcings["omega_ratio"].min()),
-                                     max(hi, 1.1 * forcings["omega_ratio"].max())]
-    eps = settings["epsilon_range"][1]
-    settings["epsilon_range"][1] = min(max(eps, 1.1 * forcings["epsilon"].max()), 0.95)
+def _forcing_outputs(settings, forcings, hill, boundaries, omega0, out) -> None:
+    from ocp.figures.charts import hill_forcings_figure
+
+    placed = charts.place_forcings(forcings)
+    zoom = charts.zoom_chart(placed, settings["epsilon_range"][1], settings["resolution"])
+    write_csv(out / "forcings_placed.csv", placed)
+    write_csv(out / "hill_zoom_chart.csv", zoom)
+    save_figure(out / "hill_chart_forcings.png",
+                hill_forcings_figure(hill, boundaries, placed, omega0, zoom))
 
 
-def chart_frames(settings: dict) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """The Mathieu and Hill charts on ``resolution x resolution`` grids."""
-    n = settings["resolution"]
-    q, a = np.meshgrid(np.linspace(*settings["q_range"], n), np.linspace(*settings["a_range"], n))
-    trace = monodromy_trace(a, q)
-    mathieu = pd.DataFrame({"q": q.ravel(), "a": a.ravel(), "trace": trace.ravel(),
-                            "stable": np.abs(trace.ravel()) < 2.0})
-    rho, eps = np.meshgrid(np.linspace(*settings["omega_ratio_range"], n),
-                           np.linspace(*settings["epsilon_range"], n))
-    trace = hill_trace(rho, eps)
-    hill = pd.DataFrame({"omega_ratio": rho.ravel(), "epsilon": eps.ravel(),
-                         "trace": trace.ravel(), "stable": np.abs(trace.ravel()) < 2.0})
-    return mathieu, hill
+def _finite_amplitude_outputs(settings, boundaries, out) -> dict:
+    from ocp.figures.charts import finite_amplitude_figure
 
-
-def zoom_frame(settings: dict, forcings: pd.DataFrame) -> pd.DataFrame:
-    """The Hill chart on a finer grid around the forcings (same columns as hill_chart)."""
-    top = max(2.0 * forcings["epsilon"].max(), 0.01)
-    top = min(top, settings["epsilon_range"][1])
-    half = max(0.05, 3.0 * top)  # the first tongue's half-width in rho is ~1.5 eps
-    lo = max(forcings["omega_ratio"].min() - half, 0.5 * forcings["omega_ratio"].min())
-    n = settings["resolution"]
-    rho, eps = np.meshgrid(np.linspace(lo, forcings["omega_ratio"].max() + half, n),
-                           np.linspace(0.0, top, n))
-    trace = hill_trace(rho, eps)
-    return pd.DataFrame({"omega_ratio": rho.ravel(), "epsilon": eps.ravel(),
-                         "trace": trace.ravel(), "stable": np.abs(trace.ravel()) < 2.0})
-
-
-def _rows(chart, source, n, side, **columns) -> pd.DataFrame:
-    frame = pd.DataFrame(columns)
-    frame.insert(0, "side", side)
-    frame.insert(0, "tongue", n)
-    frame.insert(0, "source", source)
-    frame.insert(0, "chart", chart)
-    return frame.reindex(columns=list(BOUNDARY_COLUMNS))
-
-
-def _curves(tongues: int) -> list[tuple[int, str]]:
-    return [(n, s) for n in range(tongues + 1) for s in "ab" if not (s == "b" and n == 0)]
-
-
-def _mathieu_boundaries(settings: dict) -> list[pd.DataFrame]:
-    q_dense = np.linspace(*settings["q_range"], 201)
-    q_roots = np.linspace(*settings["q_range"], 41)
-    frames = []
-    for n, side in _curves(settings["tongues"]):
-        ref = mathieu_a if side == "a" else mathieu_b
-        frames.append(_rows("mathieu", "scipy", n, side, q=q_dense, a=ref(n, q_dense) + 0.0))
-        frames.append(_rows("mathieu", "floquet", n, side, q=q_roots,
-                            a=characteristic_value(n, side, q_roots)))
-    return frames
-
-
-def _hill_boundaries(settings: dict) -> list[pd.DataFrame]:
-    w_lo, w_hi = settings["omega_ratio_range"]
-    eps_max = settings["epsilon_range"][1]
-    eps = np.unique(np.concatenate([np.linspace(0.0, 0.05 * eps_max, 11),
-                                    np.linspace(0.0, eps_max, 41)]))  # dense near the tips
-    q = np.linspace(-8.0, 8.0, 1601)
-    frames = []
-    for n, side in _curves(settings["tongues"])[1:]:
-        rho = hill_boundary(n, side, eps)
-        frames.append(_rows("hill", "floquet", n, side, a=4.0 / rho**2, omega_ratio=rho,
-                            epsilon=eps))
-        rho1, eps1 = first_order_boundary(n, side, q)
-        a1 = mathieu_a(n, q) if side == "a" else mathieu_b(n, q)
-        keep = (eps1 >= 0) & (eps1 <= eps_max) & (rho1 >= w_lo) & (rho1 <= w_hi)
-        frames.append(_rows("hill", "first_order", n, side, q=q[keep], a=a1[keep],
-                            omega_ratio=rho1[keep], epsilon=eps1[keep]))
-    return frames
-
-
-def boundary_frame(settings: dict) -> pd.DataFrame:
-    """All tongue boundaries, long format (see the module docstring)."""
-    frames = _mathieu_boundaries(settings) + _hill_boundaries(settings)
-    table = pd.concat(frames, ignore_index=True)
-    return table[~(table["chart"].eq("hill") & table["omega_ratio"].isna())]
-
-
-def _boundary_error(boundaries: pd.DataFrame) -> float:
-    rows = boundaries[(boundaries["chart"] == "mathieu") & (boundaries["source"] == "floquet")]
-    errors = [np.max(np.abs(g["a"].to_numpy() - (mathieu_a if s == "a" else mathieu_b)(
-        n, g["q"].to_numpy()))) for (n, s), g in rows.groupby(["tongue", "side"])]
-    return float(max(errors))
-
-
-def _place(forcings: pd.DataFrame) -> pd.DataFrame:
-    rho, eps = forcings["omega_ratio"].to_numpy(), forcings["epsilon"].to_numpy()
-    a, q = hill_to_mathieu(rho, eps)
-    trace = hill_trace(rho, eps)
-    growth = np.abs(hill_multipliers(rho, eps)[..., 0])
-    return forcings.assign(a=a, q=q, trace=trace, stable=np.abs(trace) < 2.0,
-                           growth_per_period=growth)
+    amplitudes = settings["amplitudes_rad"]
+    start = time.perf_counter()
+    chart = charts.finite_amplitude_chart(
+        amplitudes, settings["amplitude_omega_ratio_range"],
+        settings["amplitude_epsilon_range"], settings["amplitude_grid"])
+    chart_s = time.perf_counter() - start
+    backbone = charts.backbone_frame(amplitudes)
+    smallest, offset = charts.limit_offset(chart)
+    write_csv(out / "finite_amplitude_chart.csv", chart)
+    write_csv(out / "finite_amplitude_backbone.csv", backbone)
+    save_figure(out / "finite_amplitude_chart.png",
+                finite_amplitude_figure(chart, boundaries, backbone))
+    worst = float(backbone["relative_error"].abs().max())
+    limit_ok = offset <= 1 or smallest > 0.2  # the limit is checked for small A only
+    return {"finite_amplitude_chart_seconds": chart_s,
+            "finite_amplitude_seconds": time.perf_counter() - start,
+            "backbone_max_relative_error": worst,
+            "backbone_check_passed": worst <= charts.MAX_BACKBONE_ERROR,
+            "small_amplitude": smallest, "small_amplitude_edge_offset_cells": offset,
+            "small_amplitude_check_passed": bool(limit_ok)}
 
 
 def run(args) -> int:
-    """Compute, write and check the charts; 0 if the boundaries match scipy to 1e-5."""
-    from ocp.figures.charts import hill_chart_figure, hill_forcings_figure, mathieu_chart_figure
+    """Compute, write and check the charts; 0 if every check passed, else 1."""
+    from ocp.figures.charts import hill_chart_figure, mathieu_chart_figure
 
     settings = _settings(args)
     forcings = read_forcings(args.forcings) if args.forcings else None
     if forcings is not None:
-        _include_forcings(settings, forcings)
+        settings["omega_ratio_range"], settings["epsilon_range"] = charts.covering_ranges(
+            settings["omega_ratio_range"], settings["epsilon_range"],
+            charts.place_forcings(forcings))
     out = prepare_out_dir(args.out)
     omega0, _ = natural_frequency(constant_length_model(settings["length_m"],
                                                         g=settings["g_m_s2"]))
     start = time.perf_counter()
-    mathieu, hill = chart_frames(settings)
+    mathieu = charts.mathieu_chart(settings["q_range"], settings["a_range"],
+                                   settings["resolution"])
+    hill = charts.hill_chart(settings["omega_ratio_range"], settings["epsilon_range"],
+                             settings["resolution"])
     chart_s = time.perf_counter() - start
-    boundaries = boundary_frame(settings)
-    error = _boundary_error(boundaries)
+    boundaries = charts.boundary_frame(settings["q_range"], settings["omega_ratio_range"],
+                                       settings["epsilon_range"][1], settings["tongues"])
+    error = charts.boundary_error(boundaries)
     write_csv(out / "mathieu_chart.csv", mathieu)
     write_csv(out / "hill_chart.csv", hill)
     write_csv(out / "tongue_boundaries.csv", boundaries)
     save_figure(out / "mathieu_chart.png", mathieu_chart_figure(mathieu, boundaries))
     save_figure(out / "hill_chart.png", hill_chart_figure(hill, boundaries, omega0))
     if forcings is not None:
-        zoom = zoom_frame(settings, forcings)
-        write_csv(out / "forcings_placed.csv", _place(forcings))
-        write_csv(out / "hill_zoom_chart.csv", zoom)
-        save_figure(out / "hill_chart_forcings.png",
-                    hill_forcings_figure(hill, boundaries, forcings, omega0, zoom))
-    ok = error <= MAX_BOUNDARY_ERROR
+        _forcing_outputs(settings, forcings, hill, boundaries, omega0, out)
+    finite = (_finite_amplitude_outputs(settings, boundaries, out)
+              if settings["amplitudes_rad"] else {})
+    checks = [error <= charts.MAX_BOUNDARY_ERROR] + [
+        finite[k] for k in ("backbone_check_passed", "small_amplitude_check_passed")
+        if k in finite]
     write_json(out / "mathieu_config.json", {
         **settings, "omega0_rad_s": omega0, "omega0_source": "control.damp of the "
         "constant-length model (models.linear)", "forcings": args.forcings,
         "chart_seconds": chart_s, "max_boundary_error_vs_scipy": error,
-        "boundary_check_passed": ok})
-    _LOG.info("mathieu: charts %.2f s, boundary error vs scipy %.2e -> %s", chart_s, error, out)
-    return 0 if ok else 1
+        "boundary_check_passed": error <= charts.MAX_BOUNDARY_ERROR, **finite})
+    _LOG.info("mathieu: charts %.2f s, boundary error vs scipy %.2e%s -> %s", chart_s, error,
+              "" if not finite else f", finite amplitude {finite['finite_amplitude_seconds']:.1f}"
+              f" s, backbone error {finite['backbone_max_relative_error']:.1e}", out)
+    return 0 if all(checks) else 1

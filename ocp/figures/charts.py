@@ -5,7 +5,10 @@ Inputs are the tables written by ``run_ocp.py mathieu``:
 - chart: columns ``x, y, trace, stable`` on a full grid (``q, a`` or
   ``omega_ratio, epsilon``);
 - boundaries: long format ``chart, source, tongue, side, q, a, omega_ratio, epsilon``;
-- forcings: ``label, omega_ratio, epsilon``.
+- forcings: ``label, omega_ratio, epsilon`` (and ``omega_ratio_swing``, the position
+  against the swing's own frequency, when known);
+- the finite-amplitude chart ``amplitude, omega_ratio, epsilon, growth`` and its backbone
+  table ``amplitude, swing_ratio, backbone, epsilon, left, right, measured``.
 """
 
 from __future__ import annotations
@@ -15,12 +18,14 @@ import matplotlib
 matplotlib.use("Agg")
 
 import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
-from matplotlib.colors import ListedColormap  # noqa: E402
+from matplotlib.colors import ListedColormap, LogNorm  # noqa: E402
 from matplotlib.lines import Line2D  # noqa: E402
 from matplotlib.patches import Patch  # noqa: E402
 
-__all__ = ["mathieu_chart_figure", "hill_chart_figure", "hill_forcings_figure"]
+__all__ = ["mathieu_chart_figure", "hill_chart_figure", "hill_forcings_figure",
+           "finite_amplitude_figure"]
 
 _SHADE = ListedColormap(["#f4c7a1", "#ffffff"])  # 0: unstable, 1: stable
 _TONGUE_COLOURS = plt.get_cmap("tab10")
@@ -115,9 +120,17 @@ def _physical_axis(ax, omega0: float | None) -> None:
 
 def _markers(ax, forcings: pd.DataFrame, labels: bool) -> None:
     markers = "o^sDvP*Xh<>"
+    swing = forcings["omega_ratio_swing"] if "omega_ratio_swing" in forcings else None
     for i, row in enumerate(forcings.itertuples(index=False)):
-        ax.plot(row.omega_ratio, row.epsilon, markers[i % len(markers)], ms=8, mfc="k",
-                mec="w", zorder=5, label=str(row.label))
+        marker = markers[i % len(markers)]
+        ax.plot(row.omega_ratio, row.epsilon, marker, ms=8, mfc="k", mec="w", zorder=5,
+                label=str(row.label))
+        if swing is not None and np.isfinite(swing.iloc[i]):
+            ax.annotate("", xy=(swing.iloc[i], row.epsilon), xytext=(row.omega_ratio, row.epsilon),
+                        zorder=5, arrowprops={"arrowstyle": "->", "color": "tab:purple",
+                                              "lw": 1.2, "shrinkA": 5, "shrinkB": 5})
+            ax.plot(swing.iloc[i], row.epsilon, marker, ms=8, mfc="none", mec="tab:purple",
+                    mew=1.5, zorder=5)
         if labels:
             ax.annotate(str(row.label), (row.omega_ratio, row.epsilon), xytext=(6, 6),
                         textcoords="offset points", fontsize=8, zorder=6,
@@ -157,7 +170,9 @@ def hill_forcings_figure(chart: pd.DataFrame, boundaries: pd.DataFrame,
     chart, boundaries, omega0
         As for :func:`hill_chart_figure`.
     forcings : DataFrame
-        Columns ``label, omega_ratio, epsilon`` (dominant modulation of each r(t)).
+        Columns ``label, omega_ratio, epsilon`` (dominant modulation of each r(t)); with
+        ``omega_ratio_swing`` an arrow leads from each filled marker (Omega/omega0) to a
+        hollow one at Omega/omega(A), the forcing against its swing's own frequency.
     zoom : DataFrame, optional
         A finer chart (same columns as ``chart``) around the forcings, drawn as a second
         panel (forcings usually have a small depth).
@@ -174,6 +189,107 @@ def hill_forcings_figure(chart: pd.DataFrame, boundaries: pd.DataFrame,
         axes[0, 1].set_title("zoom around the forcings (finer grid)", fontsize=10)
     for ax in axes.ravel():  # labels where the markers are apart: the last panel
         _markers(ax, forcings, labels=ax is axes[0, -1])
+    if "omega_ratio_swing" in forcings:
+        handles = handles + [Line2D([], [], color="tab:purple", marker="o", mfc="none",
+                                    label="→ at Ω/ω(A): against the swing's own\n"
+                                    "frequency ω(A) = ω0 π / (2K(sin(A/2)))")]
     _legend(axes[0, -1], handles + axes[0, 0].get_legend_handles_labels()[0])
     fig.tight_layout()
+    return fig
+
+
+def _growth_norm(chart: pd.DataFrame) -> LogNorm:
+    top = float(np.nanmax(chart["growth"].to_numpy(float), initial=1.0))
+    return LogNorm(vmin=1.0, vmax=max(top, 1.0 + 1e-6))
+
+
+def _amplitude_panel(ax, rows: pd.DataFrame, boundaries: pd.DataFrame, line: pd.Series,
+                     norm: LogNorm):
+    grid = rows.pivot_table(index="epsilon", columns="omega_ratio", values="growth",
+                            aggfunc="first", dropna=False)
+    values = np.ma.masked_where(~(grid.to_numpy(float) > 1.0), grid.to_numpy(float))
+    mesh = ax.pcolormesh(grid.columns, grid.index, values, cmap="magma_r", norm=norm,
+                         shading="nearest", rasterized=True)
+    first = boundaries[(boundaries["chart"] == "hill") & (boundaries["source"] == "floquet")
+                       & (boundaries["tongue"] == 1)]
+    for _, curve in first.groupby("side"):
+        curve = curve.sort_values("epsilon")
+        ax.plot(curve["omega_ratio"], curve["epsilon"], color="tab:blue", lw=1.4)
+    ax.axvline(line["backbone"], color="k", ls="--", lw=1.0)
+    ax.plot(line["measured"], line["epsilon"], "k|", ms=12, mew=2)
+    ax.set_xlim(grid.columns.min(), grid.columns.max())
+    ax.set_ylim(grid.index.min(), grid.index.max())
+    ax.set_title(f"A = {line['amplitude']:g} rad: ω(A)/ω0 = {line['swing_ratio']:.4f}",
+                 fontsize=10)
+    ax.set_xlabel("Ω/ω0")
+    ax.set_ylabel("ε")
+    return mesh
+
+
+def _overlay_panel(ax, chart: pd.DataFrame, boundaries: pd.DataFrame) -> None:
+    colours = plt.get_cmap("viridis")
+    amplitudes = sorted(chart["amplitude"].unique())
+    for i, amplitude in enumerate(amplitudes):
+        grid = chart[chart["amplitude"] == amplitude].pivot_table(
+            index="epsilon", columns="omega_ratio", values="growth", aggfunc="first",
+            dropna=False)
+        inside = (np.nan_to_num(grid.to_numpy(float), nan=0.0) > 1.0).astype(float)
+        colour = colours(i / max(len(amplitudes) - 1, 1))
+        ax.contour(grid.columns, grid.index, inside, levels=[0.5], colors=[colour],
+                   linewidths=1.5)
+        ax.plot([], [], color=colour, label=f"A = {amplitude:g} rad")
+    first = boundaries[(boundaries["chart"] == "hill") & (boundaries["source"] == "floquet")
+                       & (boundaries["tongue"] == 1)]
+    for side, curve in first.groupby("side"):
+        curve = curve.sort_values("epsilon")
+        ax.plot(curve["omega_ratio"], curve["epsilon"], color="tab:blue", lw=1.4, ls=":",
+                label="small angle (Floquet)" if side == "a" else None)
+    ax.set_xlim(chart["omega_ratio"].min(), chart["omega_ratio"].max())
+    ax.set_ylim(chart["epsilon"].min(), chart["epsilon"].max())
+    ax.set_title("tongue edges (gain > 1) for every A", fontsize=10)
+    ax.set_xlabel("Ω/ω0")
+    ax.set_ylabel("ε")
+    ax.legend(fontsize=7, loc="upper left")
+
+
+def finite_amplitude_figure(chart: pd.DataFrame, boundaries: pd.DataFrame,
+                            backbone: pd.DataFrame) -> plt.Figure:
+    """The principal tongue of the exact pendulum at each swing amplitude.
+
+    One panel per amplitude: the energy gain per modulation period at the best locked
+    phase, shaded where it exceeds 1, with the small-angle (Floquet) boundary of the first
+    tongue (blue), the backbone 2 omega(A)/omega0 (dashed) and the measured tongue centre
+    at the backbone table's epsilon (bar); a last panel overlays every amplitude's edges.
+
+    Parameters
+    ----------
+    chart : DataFrame
+        ``amplitude, omega_ratio, epsilon, growth`` on a full grid per amplitude.
+    boundaries : DataFrame
+        As for :func:`hill_chart_figure` (the Hill Floquet rows of tongue 1 are drawn).
+    backbone : DataFrame
+        One row per amplitude: ``amplitude, swing_ratio, backbone, epsilon, measured``.
+    """
+    amplitudes = sorted(chart["amplitude"].unique())
+    cols = 3 if len(amplitudes) > 2 else len(amplitudes) + 1
+    rows = int(np.ceil((len(amplitudes) + 1) / cols))
+    fig, axes = plt.subplots(rows, cols, figsize=(4.4 * cols + 1.0, 3.6 * rows),
+                             squeeze=False, layout="constrained")
+    norm = _growth_norm(chart)
+    lines = backbone.set_index("amplitude")
+    mesh = None
+    for ax, amplitude in zip(axes.ravel(), amplitudes, strict=False):
+        line = lines.loc[amplitude].copy()
+        line["amplitude"] = amplitude
+        mesh = _amplitude_panel(ax, chart[chart["amplitude"] == amplitude], boundaries, line,
+                                norm)
+    _overlay_panel(axes.ravel()[len(amplitudes)], chart, boundaries)
+    for ax in axes.ravel()[len(amplitudes) + 1:]:
+        ax.set_visible(False)
+    if mesh is not None:
+        fig.colorbar(mesh, ax=axes.ravel().tolist(), shrink=0.8,
+                     label="E(T)/E(0) per modulation period, best locked phase\n"
+                     "(capped at 2/(1 - cos A): a turning point lies below the top)")
+    fig.suptitle("Exact pendulum, r = L(1 + ε cos Ωt), swing of amplitude A: where it gains "
+                 "energy (blue: small-angle tongue; dashed: backbone 2ω(A)/ω0)", fontsize=10)
     return fig
