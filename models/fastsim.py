@@ -52,7 +52,10 @@ needs no batch-size temporaries, and keeps per-trajectory branching (events, pen
 impulses, future phase-locked laws) simple. The 41 x 41 map of 300 s (5.0e8 steps) took
 20-23 s wall while other users kept the load average at 2-3.7 (about one effective core);
 the 101 x 101 map (3.1e9 steps) ran at 19 ns per trajectory-step wall when both cores were
-available, i.e. about 10 s for 41 x 41 on a free machine.
+available, i.e. about 10 s for 41 x 41 on a free machine. The energy map now runs on
+:mod:`models.fastmap` (the same law functions, sixth-order steps of up to 50 ms between the
+switches, about 20x faster at the same result to 1e-9); this kernel stays the reference
+path (``energy_map(..., method="rk4")``) and runs every recorded trajectory.
 """
 
 from __future__ import annotations

@@ -10,7 +10,10 @@ Choices (the paper gives no numbers for them):
 - fig. 6: the run (p_pull, p_let) = (0.05, 0.95), from t = 0 (an extreme) to the second
   turning point, i.e. one full period of four quarters;
 - fig. 7: 300 s (the horizon of fig. 8); the uniform comparison uses the mean lengthening
-  rate of the four impulse runs, (r(T) - r(0)) / T averaged over them.
+  rate of the four impulse runs, (r(T) - r(0)) / T averaged over them;
+- "a longer impulse or a faster lengthening rate makes it swing all the way around": the
+  run (0.05, 0.95) over the same 300 s with 0.2-s impulses, and with both cable speeds
+  doubled (:data:`OVER_THE_TOP`).
 """
 
 from __future__ import annotations
@@ -28,7 +31,7 @@ from models.checks import (
     check_int_range,
     check_positive,
 )
-from models.dynamics import G, cartesian
+from models.dynamics import G, angular_energy, cartesian
 from models.fastsim import simulate_constant_speed
 from models.heuristic import energy_map, simulate_heuristic
 from models.reference import Trajectory
@@ -42,10 +45,15 @@ __all__ = [
     "impulse_period",
     "impulse_runs",
     "energy_map_grid",
+    "OVER_THE_TOP",
+    "over_the_top",
 ]
 
 FIG7_PAIRS = ((0.95, 0.05), (0.75, 0.25), (0.25, 0.75), (0.05, 0.95))
 """(p_pull, p_let) of the four runs of fig. 7: two pull-high, two pull-low."""
+
+OVER_THE_TOP = (("0.2-s impulses", 0.4, 0.8, 0.2), ("doubled speeds", 0.8, 1.6, 0.1))
+"""The paper's over-the-top claim: (label, pull speed m/s, let speed m/s, impulse s)."""
 
 
 @dataclass(frozen=True)
@@ -210,3 +218,62 @@ def energy_map_grid(setup: PaperSetup) -> pd.DataFrame:
     columns ``p_pull, p_let, energy_ratio``."""
     phases = np.linspace(0.0, 1.0, setup.grid)
     return energy_map(phases, phases, setup.x0, setup.map_horizon, g=setup.g, dt=setup.dt)
+
+
+def _first_crossing(t: np.ndarray, ratio: np.ndarray, r: np.ndarray) -> tuple[float, float]:
+    """Time and length where ``ratio`` first exceeds 1 (linear between samples); NaN if
+    it never does."""
+    above = np.flatnonzero(ratio > 1.0)
+    if above.size == 0:
+        return math.nan, math.nan
+    i = int(above[0])
+    if i == 0:
+        return float(t[0]), float(r[0])
+    w = (1.0 - ratio[i - 1]) / (ratio[i] - ratio[i - 1])
+    return float(t[i - 1] + w * (t[i] - t[i - 1])), float(r[i - 1] + w * (r[i] - r[i - 1]))
+
+
+def over_the_top(setup: PaperSetup, variants=OVER_THE_TOP) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """The heuristic ``fig6_pair`` with longer impulses or faster speeds: does it go round?
+
+    Each variant runs over ``impulse_horizon`` from the setup's initial state, recorded
+    every step to find the first time the angular energy reaches the top,
+    ``E / (2 g r) > 1`` (linear between steps), and the first full turn (``|theta| > pi``).
+    After the turn there are no bottom crossings or turning points left to time the
+    impulses by (rule 1 of :mod:`models.heuristic`), so the cable stays put and the mass
+    keeps going round.
+
+    Returns
+    -------
+    runs : pandas.DataFrame
+        Long format: ``run, t, theta, omega, r, u, x, y, energy_to_top`` (``E/(2 g r)``)
+        every ``impulse_every`` steps; theta is not wrapped.
+    summary : pandas.DataFrame
+        One row per variant: ``run, pull_speed, let_speed, impulse_duration, crossed,
+        t_cross, r_cross`` (s, m; where ``E/(2 g r)`` first exceeds 1), ``t_first_turn``
+        (s), ``max_energy_to_top``, ``success``.
+    """
+    p_pull, p_let = setup.fig6_pair
+    frames, rows = [], []
+    for label, pull, let, impulse in variants:
+        run = simulate_heuristic(setup.x0, setup.impulse_horizon, p_pull, p_let, g=setup.g,
+                                 pull_speed=pull, let_speed=let, impulse_duration=impulse,
+                                 dt=setup.dt)
+        to_top = angular_energy(run.theta, run.omega, run.r, setup.g) / (2 * setup.g * run.r)
+        t_cross, r_cross = _first_crossing(run.t, to_top, run.r)
+        turned = np.flatnonzero(np.abs(run.theta) > math.pi)
+        rows.append({"run": label, "pull_speed": pull, "let_speed": let,
+                     "impulse_duration": impulse, "crossed": bool(np.isfinite(t_cross)),
+                     "t_cross": t_cross, "r_cross": r_cross,
+                     "t_first_turn": float(run.t[turned[0]]) if turned.size else math.nan,
+                     "max_energy_to_top": float(np.max(to_top)),
+                     "success": bool(run.success)})
+        keep = slice(None, None, setup.impulse_every)
+        frame = trajectory_frame(run).iloc[keep].assign(energy_to_top=to_top[keep])
+        frame.insert(0, "run", label)
+        frames.append(frame)
+    runs = pd.concat(frames, ignore_index=True)
+    summary = pd.DataFrame(rows)
+    runs.attrs.update(success=bool(summary["success"].all()),
+                      message="ok" if summary["success"].all() else "a run failed")
+    return runs, summary

@@ -63,7 +63,21 @@ def _paper_section(root: Path) -> list[str]:
                          f"{pick[(0.05, 0.95)] / pick[(0.95, 0.05)]:.3g}.")
     lines += ["- Wall time of the parts, s: " + ", ".join(
         f"{name} {_cell(value, '.3g')}" for name, value in config.get("wall_s", {}).items()), ""]
-    return lines + _figures(folder, root) + [""]
+    return lines + _over_the_top_lines(folder) + _figures(folder, root) + [""]
+
+
+def _over_the_top_lines(folder: Path) -> list[str]:
+    table = folder / "over_the_top_summary.csv"
+    if not table.is_file():
+        return []
+    frame = pd.read_csv(table)
+    columns = ["run", "pull_speed", "let_speed", "impulse_duration", "crossed", "t_cross",
+               "r_cross", "t_first_turn"]
+    return ["The paper's claim that a longer impulse or a faster lengthening rate takes the "
+            "mass all the way round: the run (0.05, 0.95) over the same horizon with 0.2-s "
+            "impulses, and with both cable speeds doubled. t_cross and r_cross (s, m): where "
+            "E/(2 g r) first exceeds 1; t_first_turn: the first |θ| > π.", "",
+            _table(frame[columns]), ""]
 
 
 def _solve_section(root: Path) -> list[str]:
@@ -119,18 +133,46 @@ def _charts_section(root: Path) -> list[str]:
     config = _load_json(folder / "mathieu_config.json")
     if config is None:
         return ["## 3. Stability charts", "", "Not run.", ""]
-    lines = ["## 3. Small-angle stability charts (Mathieu and Hill, Floquet multipliers)", "",
+    lines = ["## 3. Stability charts (Mathieu and Hill, Floquet multipliers; finite amplitude)", "",
              f"Resolution {config.get('resolution')} per axis; largest tongue-boundary error "
              f"against scipy's characteristic values: "
              f"{config.get('max_boundary_error_vs_scipy', 'n/a')}.", ""]
     placed = folder / "forcings_placed.csv"
     if placed.is_file():
+        frame = pd.read_csv(placed)
+        columns = [c for c in ("label", "omega_ratio", "epsilon", "stable",
+                               "growth_per_period", "amplitude", "swing_ratio",
+                               "omega_ratio_swing", "stable_swing", "growth_per_period_swing")
+                   if c in frame.columns]
         lines += ["Forcings placed at their dominant modulation (spectrum of the detrended "
                   "r(t)); ω0 = √(g/L) at each run's mean length. The chart is small-angle: a "
                   "large swing is slower than ω0, so pumping locked to it sits below "
-                  "Ω/ω0 = 2 (the paper's run starts at θ = 1 rad).", "",
-                  _table(pd.read_csv(placed)), ""]
-    return lines + _figures(folder, root) + [""]
+                  "Ω/ω0 = 2. `amplitude` is the mean amplitude of the run's half swings (rad), "
+                  "`swing_ratio` = ω(A)/ω0 its mean frequency from the exact period "
+                  "4K(sin(A/2))/ω0 of each half swing, and `omega_ratio_swing` = Ω/ω(A) places "
+                  "the forcing against the swing's own frequency (the arrows on the chart), "
+                  "with the Hill chart's verdict there.", "", _table(frame[columns]), ""]
+    return lines + _finite_amplitude_lines(folder, config) + _figures(folder, root) + [""]
+
+
+def _finite_amplitude_lines(folder: Path, config: dict) -> list[str]:
+    table = folder / "finite_amplitude_backbone.csv"
+    if not table.is_file():
+        return []
+    frame = pd.read_csv(table)
+    return ["Finite amplitude (exact nonlinear pendulum, r = L(1 + ε cos Ωt)): a swing of "
+            "amplitude A is started at a turning point at every relative phase; a phase is "
+            "locked when the swing is at a turning point again after one modulation period, "
+            "and the tongue at amplitude A is where a locked phase gains energy. Grid "
+            f"{config.get('amplitude_grid')}, "
+            f"{_cell(config.get('finite_amplitude_seconds', float('nan')), '.3g')} s. "
+            f"Smallest amplitude {config.get('small_amplitude')} rad against the Floquet "
+            f"chart: tongue edges within {config.get('small_amplitude_edge_offset_cells')} "
+            "grid cell(s). The tongue's centre at ε = "
+            f"{_cell(float(frame.epsilon.iloc[0]), 'g')} against the backbone "
+            "2ω(A)/ω0 = π/K(sin²(A/2)):", "",
+            _table(frame[["amplitude", "swing_ratio", "backbone", "left", "right",
+                          "measured", "relative_error"]]), ""]
 
 
 def _sweep_section(root: Path) -> list[str]:

@@ -11,6 +11,8 @@ import pytest
 from ocp.cli import main
 
 RESOLUTION = 9
+AMPLITUDE_GRID = (15, 5)
+FAST = ["--amplitude-grid", *map(str, AMPLITUDE_GRID), "--amplitudes", "0.2,1.5"]
 
 
 @pytest.fixture(scope="module")
@@ -22,7 +24,21 @@ def outputs(tmp_path_factory):
                                                                               index=False)
     out = folder / "out"
     status = main(["mathieu", "--out", str(out), "--resolution", str(RESOLUTION), "--quiet",
-                   "--forcings", str(forcings)])
+                   "--forcings", str(forcings), *FAST])
+    return status, out
+
+
+@pytest.fixture(scope="module")
+def swing_outputs(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("mathieu_swing")
+    forcings = folder / "forcings.csv"
+    pd.DataFrame({"label": ["large swing", "no swing measured"], "omega_ratio": [1.676, 2.1],
+                  "epsilon": [0.002, 0.02], "amplitude": [1.62, np.nan],
+                  "swing_ratio": [0.8384, np.nan],
+                  "measured_swing_ratio": [0.838, np.nan]}).to_csv(forcings, index=False)
+    out = folder / "out"
+    status = main(["mathieu", "--out", str(out), "--resolution", str(RESOLUTION), "--quiet",
+                   "--forcings", str(forcings), "--amplitudes", "none"])
     return status, out
 
 
@@ -63,8 +79,32 @@ def test_forcings_are_placed_and_the_range_covers_them(outputs):
     assert config["omega0_rad_s"] == pytest.approx(np.sqrt(config["g_m_s2"] / config["length_m"]))
 
 
+def test_forcings_with_a_swing_are_placed_at_their_own_frequency(swing_outputs):
+    status, out = swing_outputs
+    assert status == 0
+    placed = pd.read_csv(out / "forcings_placed.csv")
+    large, none = placed.iloc[0], placed.iloc[1]
+    assert large["omega_ratio_swing"] == pytest.approx(1.676 / 0.8384)
+    assert bool(large["stable"]) and not bool(large["stable_swing"])
+    assert np.isnan(none["omega_ratio_swing"]) and np.isnan(none["trace_swing"])
+    assert not (out / "finite_amplitude_chart.csv").exists()  # --amplitudes none
+
+
+def test_finite_amplitude_chart_and_its_checks(outputs):
+    chart = pd.read_csv(outputs[1] / "finite_amplitude_chart.csv")
+    assert list(chart.columns) == ["amplitude", "omega_ratio", "epsilon", "growth"]
+    assert sorted(chart["amplitude"].unique()) == [0.2, 1.5]
+    assert len(chart) == 2 * AMPLITUDE_GRID[0] * AMPLITUDE_GRID[1]
+    assert (chart["growth"].dropna() > 0).all()
+    backbone = pd.read_csv(outputs[1] / "finite_amplitude_backbone.csv")
+    assert (backbone["relative_error"].abs() < 0.01).all()
+    config = json.loads((outputs[1] / "mathieu_config.json").read_text())
+    assert config["backbone_check_passed"] and config["small_amplitude_check_passed"]
+    assert config["small_amplitude"] == 0.2
+
+
 @pytest.mark.parametrize("name", ["mathieu_chart.png", "hill_chart.png",
-                                  "hill_chart_forcings.png"])
+                                  "hill_chart_forcings.png", "finite_amplitude_chart.png"])
 def test_figures_are_written(outputs, name):
     assert (outputs[1] / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
@@ -75,6 +115,10 @@ def test_figures_are_written(outputs, name):
     (["--omega-range", "0", "3"], "0.0"),
     (["--epsilon-max", "nan"], "nan"),
     (["--resolution", "abc"], "abc"),
+    (["--amplitudes", "0.5,abc"], "abc"),
+    (["--amplitudes", "3.5"], "3.5"),
+    (["--amplitude-grid", "2", "5"], "2"),
+    (["--amplitude-epsilon-max", "1.2"], "1.2"),
 ])
 def test_bad_options_exit_2_with_one_line(tmp_path, capsys, options, named):
     try:

@@ -51,7 +51,8 @@ def test_paper_command_writes_every_output(tmp_path):
     out = tmp_path / "paper"
     assert main(["paper", "--quiet", "--out", str(out), "--grid", "2"]) == 0
     for name in ("uniform_lengthening", "uniform_horizontal", "extended_period",
-                 "impulse_period", "impulse_runs", "energy_map"):
+                 "extended_path", "impulse_period", "impulse_runs", "energy_map",
+                 "over_the_top"):
         assert (out / f"{name}.png").stat().st_size > 10_000
     uniform = pd.read_csv(out / "uniform.csv")
     assert list(uniform.columns) == ["t", "theta", "omega", "r", "x", "y"]
@@ -64,6 +65,11 @@ def test_paper_command_writes_every_output(tmp_path):
     assert impulses.groupby(["p_pull", "p_let"]).ngroups == 4
     energy = pd.read_csv(out / "energy_map.csv")
     assert list(energy.columns) == ["p_pull", "p_let", "energy_ratio"] and len(energy) == 4
+    over = pd.read_csv(out / "over_the_top.csv")
+    assert list(over.columns) == ["run", "t", "theta", "omega", "r", "u", "x", "y",
+                                  "energy_to_top"]
+    summary = pd.read_csv(out / "over_the_top_summary.csv")
+    assert summary["crossed"].all() and (summary["t_cross"] < summary["t_first_turn"]).all()
     config = json.loads((out / "paper_config.json").read_text())
     assert config["setup"]["grid"] == 2 and config["setup"]["dt"] == 1e-3
     assert config["setup"]["theta0"] == 1.0 and config["setup"]["r0"] == 10.0

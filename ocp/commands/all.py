@@ -47,27 +47,38 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def _forcings(out: Path) -> pd.DataFrame:
-    """Each studied forcing at its dominant modulation frequency and depth."""
+    """Each studied forcing at its dominant modulation frequency and depth, with its
+    swing's amplitude and own frequency (:func:`models.swing.place_forcing_at_swing`)."""
+    from models.checks import InputError
     from models.hill import place_forcing
+    from models.swing import place_forcing_at_swing
 
-    rows = []
-    curves = out / "solve" / "comparison_trajectories.csv"
-    if curves.is_file():
-        table = pd.read_csv(curves)
+    curves = []
+    table = out / "solve" / "comparison_trajectories.csv"
+    if table.is_file():
+        frame = pd.read_csv(table)
         names = {"heuristic": "heuristic (0.05, 0.95), 60 s", "ocp_stroke_budget":
                  "OCP, heuristic's stroke budget", "ocp_free": "OCP, no stroke budget"}
-        for forcing, label in names.items():
-            curve = table[table.forcing == forcing]
-            if len(curve) > 8:
-                rows.append((label, *place_forcing(curve.t.to_numpy(), curve.r.to_numpy())))
+        curves += [(label, frame[frame.forcing == forcing]) for forcing, label in names.items()]
     runs = out / "paper" / "impulses.csv"
     if runs.is_file():
-        table = pd.read_csv(runs)
-        curve = table[(table.p_pull == 0.05) & (table.p_let == 0.95)]
-        if len(curve) > 8:
-            rows.append(("paper heuristic (0.05, 0.95), 300 s",
-                         *place_forcing(curve.t.to_numpy(), curve.r.to_numpy())))
-    return pd.DataFrame(rows, columns=["label", "omega_ratio", "epsilon"])
+        frame = pd.read_csv(runs)
+        curves.append(("paper heuristic (0.05, 0.95), 300 s",
+                       frame[(frame.p_pull == 0.05) & (frame.p_let == 0.95)]))
+    rows = []
+    for label, curve in curves:
+        if len(curve) <= 8:
+            continue
+        t, theta, r = curve.t.to_numpy(), curve.theta.to_numpy(), curve.r.to_numpy()
+        try:
+            placed = place_forcing_at_swing(t, theta, r)
+        except InputError:  # too few half swings (e.g. over the top): small-angle only
+            rows.append((label, *place_forcing(t, r), *[float("nan")] * 3))
+            continue
+        rows.append((label, placed.omega_ratio, placed.epsilon, placed.amplitude,
+                     placed.swing_ratio, placed.measured_swing_ratio))
+    return pd.DataFrame(rows, columns=["label", "omega_ratio", "epsilon", "amplitude",
+                                       "swing_ratio", "measured_swing_ratio"])
 
 
 def _part_argv(part: str, args: argparse.Namespace, out: Path) -> list[str]:

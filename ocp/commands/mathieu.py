@@ -140,8 +140,9 @@ def read_forcings(path: str) -> pd.DataFrame:
         eps = check_nonnegative(f"epsilon of forcing {row.label!r}", row.epsilon)
         if eps >= 1:
             raise InputError(f"epsilon of forcing {row.label!r} must be < 1, got {eps!r}")
-        for column in extra:
-            check_positive(f"{column} of forcing {row.label!r}", getattr(row, column))
+        for column in extra:  # optional: empty where a run has no swing to measure
+            if not pd.isna(getattr(row, column)):
+                check_positive(f"{column} of forcing {row.label!r}", getattr(row, column))
     return table[["label", "omega_ratio", "epsilon", *extra]].astype(
         {c: float for c in ("omega_ratio", "epsilon", *extra)})
 

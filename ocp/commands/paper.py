@@ -1,4 +1,5 @@
-"""``python run_ocp.py paper``: reproduce the paper's scenarios (figs. 2-8) into a folder.
+"""``python run_ocp.py paper``: reproduce the paper's scenarios (figs. 2-8) into a folder,
+with its over-the-top claim (longer impulses, or faster speeds, take the mass round).
 
 Writes the data (CSV), one PNG per figure and ``paper_config.json`` (initial state, step,
 horizons, grid, recording strides, status of every run). Bad input is refused before any
@@ -16,11 +17,13 @@ from tqdm import tqdm
 
 from models.paper import (
     FIG7_PAIRS,
+    OVER_THE_TOP,
     PaperSetup,
     energy_map_grid,
     extended_period,
     impulse_period,
     impulse_runs,
+    over_the_top,
     uniform_lengthening,
 )
 from ocp.figures import paper as figures
@@ -35,8 +38,9 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     """Register the ``paper`` subcommand."""
     parser = subparsers.add_parser(
         "paper", help="reproduce the paper's figures 2-8 (uniform lengthening, impulses)",
-        description="Uniform lengthening, the extended run, the impulse heuristic (one "
-        "period, four runs) and the energy map E(300 s)/E(0), with the fast RK4 simulator.",
+        description="Uniform lengthening, the extended run and its path, the impulse "
+        "heuristic (one period, four runs, two that go over the top) and the energy map "
+        "E(300 s)/E(0), with the fast simulators.",
     )
     parser.add_argument("--out", default="results/paper", help="output folder")
     parser.add_argument("--grid", type=int, default=21,
@@ -57,6 +61,8 @@ def _uniform_outputs(setup: PaperSetup, out) -> list[dict]:
     write_csv(out / "extended_period.csv", extended[["t", "theta", "omega", "r", "x", "y"]])
     save_figure(out / "extended_period.png",
                 figures.extended_period_figure(extended, setup.caption()))
+    save_figure(out / "extended_path.png",
+                figures.extended_path_figure(extended, setup.caption()))
     return [_status("uniform", frame), _status("extended_period", extended)]
 
 
@@ -75,6 +81,17 @@ def _impulse_outputs(setup: PaperSetup, out) -> list[dict]:
               _status("impulse_uniform", uniform)]
     status[-1]["rate_m_per_s"] = uniform.attrs["rate"]
     return status
+
+
+def _over_the_top_outputs(setup: PaperSetup, out) -> list[dict]:
+    runs, summary = over_the_top(setup)
+    write_csv(out / "over_the_top.csv", runs)
+    write_csv(out / "over_the_top_summary.csv", summary)
+    save_figure(out / "over_the_top.png",
+                figures.over_the_top_figure(runs, summary, setup.caption()))
+    status = _status("over_the_top", runs)
+    status["runs"] = summary.to_dict("records")
+    return [status]
 
 
 def _energy_map_outputs(setup: PaperSetup, out) -> list[dict]:
@@ -99,6 +116,7 @@ def run(args) -> int:
     setup = PaperSetup(theta0=args.theta0, r0=args.r0, grid=args.grid)  # checks at the door
     out = prepare_out_dir(args.out)
     stages = (("uniform lengthening", _uniform_outputs), ("impulse runs", _impulse_outputs),
+              ("over the top", _over_the_top_outputs),
               (f"energy map {setup.grid}x{setup.grid}", _energy_map_outputs))
     status, timings = [], {}
     for name, stage in tqdm(stages, desc="paper", disable=args.quiet):
@@ -106,13 +124,17 @@ def run(args) -> int:
         status += stage(setup, out)
         timings[name] = round(time.perf_counter() - start, 3)
         log.info("paper: %s done in %.1f s", name, timings[name])
-    config = {"setup": asdict(setup), "fig7_pairs": FIG7_PAIRS, "integrator":
+    config = {"setup": asdict(setup), "fig7_pairs": FIG7_PAIRS,
+              "over_the_top_variants": OVER_THE_TOP, "integrator":
               "fixed-step RK4 (models.fastsim), events on cubic Hermite interpolants",
+              "energy_map_integrator": "models.fastmap: sixth-order Runge-Kutta, steps of "
+              "at most 50 ms aligned with the impulse switches, events on the 1-ms start grid",
               "recording": {"uniform.csv": setup.uniform_every * setup.dt,
                             "extended_period.csv": setup.extended_every * setup.dt,
                             "impulses.csv": setup.impulse_every * setup.dt,
                             "impulse_uniform.csv": setup.impulse_every * setup.dt,
-                            "impulse_period.csv": setup.dt},
+                            "impulse_period.csv": setup.dt,
+                            "over_the_top.csv": setup.impulse_every * setup.dt},
               "runs": status, "wall_s": timings}
     write_json(out / "paper_config.json", config)
     failed = [s["run"] for s in status if not s["success"]]

@@ -21,6 +21,8 @@ __all__ = [
     "impulse_period_figure",
     "impulse_runs_figure",
     "energy_map_figure",
+    "extended_path_figure",
+    "over_the_top_figure",
 ]
 
 _PULL_COLOUR, _LET_COLOUR = "tab:blue", "tab:red"
@@ -145,3 +147,50 @@ def energy_map_figure(frame: pd.DataFrame, horizon: float, caption: str) -> Figu
     figure.colorbar(mesh, ax=axis, label=f"E({horizon:g} s) / E(0)")
     return _finish(figure, f"Energy gain after {horizon:g} s ({len(table.columns)} x "
                            f"{len(table.index)} phases)", caption)
+
+
+def extended_path_figure(frame: pd.DataFrame, caption: str) -> Figure:
+    """Fig. 4 for the extended run: the path (x, y) of the mass as the cable lengthens."""
+    figure, (axis,) = _new_figure(1, height=6.0)
+    points = axis.scatter(frame["x"], frame["y"], c=frame["t"], s=0.3, cmap="viridis",
+                          rasterized=True)
+    axis.plot(0.0, 0.0, "k+", ms=10)
+    axis.set_xlabel("x = r sin θ (m)")
+    axis.set_ylabel("y = −r cos θ (m)")
+    axis.set_aspect("equal", adjustable="datalim")
+    figure.colorbar(points, ax=axis, label="t (s)")
+    span = frame["t"].iloc[-1] - frame["t"].iloc[0]
+    return _finish(figure, f"Path of the mass over the extended run ({span:g} s, r from "
+                   f"{frame['r'].iloc[0]:g} to {frame['r'].iloc[-1]:.4g} m; pivot +)", caption)
+
+
+def over_the_top_figure(runs: pd.DataFrame, summary: pd.DataFrame, caption: str) -> Figure:
+    """The over-the-top runs: θ(t) in turns, E/(2 g r) with its first crossing of 1, and
+    the path of the mass, from ``over_the_top.csv`` and ``over_the_top_summary.csv``."""
+    labels = list(summary["run"])
+    figure, axes = plt.subplots(2, len(labels), figsize=(4.6 * len(labels), 8.0),
+                                squeeze=False)
+    for col, label in enumerate(labels):
+        run = runs[runs["run"] == label]
+        row = summary[summary["run"] == label].iloc[0]
+        top, bottom = axes[0, col], axes[1, col]
+        top.plot(run["t"], run["energy_to_top"], lw=0.6, color="tab:blue")
+        top.axhline(1.0, color="k", ls="--", lw=0.8)
+        if row["crossed"]:
+            top.plot(row["t_cross"], 1.0, "o", color="tab:red",
+                     label=f"E = 2gr at t = {row['t_cross']:.4g} s, r = {row['r_cross']:.4g} m")
+            top.legend(loc="lower right", fontsize=7)
+        turns = top.twinx()
+        turns.plot(run["t"], run["theta"] / (2 * np.pi), lw=0.6, color="0.5")
+        turns.set_ylabel("θ / 2π (turns, grey)")
+        top.set_xlabel("t (s)")
+        top.set_ylabel("E / (2 g r) (blue; > 1: over the top)")
+        top.set_title(f"{label}: pull {row['pull_speed']:g}, let {row['let_speed']:g} m/s, "
+                      f"{row['impulse_duration']:g} s", fontsize=9)
+        bottom.plot(run["x"], run["y"], lw=0.3, color="tab:blue")
+        bottom.plot(0.0, 0.0, "k+", ms=10)
+        bottom.set_aspect("equal", adjustable="datalim")
+        bottom.set_xlabel("x (m)")
+        bottom.set_ylabel("y (m)")
+    return _finish(figure, "The heuristic (0.05, 0.95) with longer impulses or faster "
+                           "speeds goes over the top", caption)
