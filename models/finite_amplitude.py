@@ -206,11 +206,12 @@ def finite_amplitude_chart(amplitudes, omega_range=(1.2, 2.6), epsilon_range=(0.
 
 
 def tongue_edges(amplitude: float, epsilon: float, omega_range=(1.0, 2.6), *,
-                 scan: int = 321, tol: float = 1e-6) -> tuple[float, float]:
+                 scan: int = 321, rounds: int = 3) -> tuple[float, float]:
     """Edges ``Omega/omega0`` of the principal tongue at amplitude A and depth epsilon.
 
     The region of gain > 1 around the largest gain on a ``scan``-point grid of
-    ``omega_range``, each edge refined by bisection on the gain-above-1 test to ``tol``.
+    ``omega_range``; each edge's bracket is then cut 16-fold ``rounds`` times by a
+    17-point grid (both edges in one kernel call per round), to ``spacing / 16**rounds``.
     Its midpoint at small epsilon is the measured backbone (compare :func:`backbone`).
     """
     rho = np.linspace(*omega_range, check_int_range("scan", scan, 3))
@@ -219,26 +220,19 @@ def tongue_edges(amplitude: float, epsilon: float, omega_range=(1.0, 2.6), *,
     if not inside.any():
         raise InputError(f"no tongue at amplitude {amplitude!r}, epsilon {epsilon!r} in "
                          f"omega_ratio {omega_range}")
-    peak = int(np.nanargmax(np.where(inside, gain, np.nan)))
-    lo, hi = peak, peak
-    while lo > 0 and inside[lo - 1]:
-        lo -= 1
-    while hi < rho.size - 1 and inside[hi + 1]:
-        hi += 1
+    lo, hi = _edges(inside, int(np.nanargmax(np.where(inside, gain, np.nan))))
     if lo == 0 or hi == rho.size - 1:
         raise InputError(f"the tongue at amplitude {amplitude!r} runs out of omega_ratio "
                          f"{omega_range}")
-
-    def edge(out: float, inn: float) -> float:
-        while abs(inn - out) > tol:
-            mid = 0.5 * (out + inn)
-            if locked_growth(amplitude, mid, epsilon) > 1.0:
-                inn = mid
-            else:
-                out = mid
-        return 0.5 * (out + inn)
-
-    return edge(rho[lo - 1], rho[lo]), edge(rho[hi + 1], rho[hi])
+    brackets = np.array([[rho[lo - 1], rho[lo]], [rho[hi + 1], rho[hi]]])  # (outside, inside)
+    for _ in range(check_int_range("rounds", rounds, 0)):
+        grids = np.linspace(brackets[:, 0], brackets[:, 1], 17, axis=1)
+        within = locked_growth(amplitude, grids, epsilon) > 1.0
+        for k in range(2):  # the first point inside along each grid, from the outside
+            first = int(np.argmax(within[k])) if within[k].any() else 16
+            brackets[k] = grids[k, max(first - 1, 0)], grids[k, first]
+    left, right = brackets.mean(axis=1)
+    return float(left), float(right)
 
 
 def _edges(inside: np.ndarray, column: int) -> tuple[int, int]:

@@ -5,6 +5,7 @@ against 2 omega(A)/omega0, the paper's run inside the tongue on the corrected ax
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
+from scipy.optimize import brentq
 
 from models.checks import InputError
 from models.fastsim import simulate_constant_speed
@@ -72,6 +73,32 @@ def test_small_amplitude_tongue_is_within_one_grid_cell_of_floquet():
     chart = finite_amplitude_chart([0.2], (1.2, 2.6), (0.0, 0.3), (141, 7))
     assert edge_offset_from_floquet(chart) <= 1
     assert (chart["growth"] > 1).sum() > 100
+
+
+def _dop853_period(amplitude, rho, eps, phi):
+    """theta'(T) and E(T)/E(0) over one period from a turning point, by DOP853."""
+    def rhs(t, y):
+        r = 1 + eps * np.cos(rho * t + phi)
+        r_dot = -eps * rho * np.sin(rho * t + phi)
+        return [y[1], -(2 * r_dot * y[1] + np.sin(y[0])) / r]
+
+    y = solve_ivp(rhs, (0, 2 * np.pi / rho), [amplitude, 0.0], method="DOP853", rtol=1e-11,
+                  atol=1e-12).y[:, -1]
+    r0 = 1 + eps * np.cos(phi)
+    return y[1], (0.5 * r0 * y[1] ** 2 + 1 - np.cos(y[0])) / (1 - np.cos(amplitude))
+
+
+@pytest.mark.parametrize(("amplitude", "rho", "eps"), [(1.0, 1.85, 0.1), (1.5, 1.3, 0.25)])
+def test_locked_growth_matches_a_dop853_root_find_over_the_phase(amplitude, rho, eps):
+    phases = np.linspace(0, 2 * np.pi, 73)
+    turn = np.array([_dop853_period(amplitude, rho, eps, p)[0] for p in phases])
+    gains = []
+    for i in np.flatnonzero(np.sign(turn[:-1]) * np.sign(turn[1:]) < 0):
+        root = brentq(lambda p: _dop853_period(amplitude, rho, eps, p)[0], phases[i],
+                      phases[i + 1], xtol=1e-12)
+        gains.append(_dop853_period(amplitude, rho, eps, root)[1])
+    assert max(gains) > 1.0
+    assert float(locked_growth(amplitude, rho, eps)) == pytest.approx(max(gains), rel=1e-3)
 
 
 @pytest.mark.parametrize("amplitude", [0.5, 1.5])
