@@ -18,9 +18,13 @@ longer than the tick is accurate, provided no step straddles a switch. This kern
    law's reaction from the next tick on).
 
 So the law sees the events in the same one-tick step, and impulses start on the same
-ticks, as with the 1-ms RK4 kernel; only the integration between switches differs. Both
-agree with scipy's DOP853 (rtol 1e-12, the same start grid) to about 1e-9 in E(T)/E(0)
-on the 41 x 41 map (``benchmarks/bench_energy_map.py``).
+ticks, as with the 1-ms RK4 kernel; only the integration between switches differs.
+Measured on the 300-s maps (``benchmarks/bench_energy_map.py``): against the 1-ms RK4 map
+at most 4.2e-10 relative in E(T)/E(0) over all 41 x 41 cells and 3.3e-7 over all
+101 x 101 (two cells above 1e-8, where one kernel or the other, one each, starts an impulse
+a tick apart: the start grid makes the map discontinuous in the event times); against
+scipy's DOP853 (rtol 1e-12, the same start grid) 4.0e-10 on 8 sampled cells. With
+``max_ticks`` = 80 the 41 x 41 map already has 6 cells off by 1e-6 to 1e-5.
 """
 
 from __future__ import annotations
@@ -50,8 +54,8 @@ from models.rk6 import rk6_pendulum_step
 __all__ = ["MAX_TICKS", "final_states"]
 
 MAX_TICKS = 50
-"""Default longest step, in ticks of the start grid (50 ms at dt = 1 ms): max |E/E_ref - 1|
-about 1e-9 on the 41 x 41 map against DOP853 (see ``tests/test_fastmap.py``)."""
+"""Default longest step, in ticks of the start grid (50 ms at dt = 1 ms); see the module
+docstring for the measured accuracy, ``tests/test_fastmap.py`` for the checks."""
 
 
 @njit(cache=True, fastmath=False)

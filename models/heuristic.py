@@ -177,7 +177,8 @@ def energy_map(
         ``aligned``: :func:`models.fastmap.final_states`, sixth-order steps of at most
         ``max_step`` aligned with the switches; ``rk4``: the fixed-step RK4 kernel of
         :func:`models.fastsim.simulate_batch` at ``dt`` (the reference path). Both start
-        the impulses on the same ticks; their maps agree to about 1e-9.
+        the impulses on the same ticks; their 41 x 41 maps of 300 s agree to 4.2e-10
+        (:mod:`models.fastmap`).
     max_step : float
         Longest step of ``aligned``, s; a multiple of ``dt``.
 
