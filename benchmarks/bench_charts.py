@@ -1,8 +1,11 @@
-"""Benchmark (not a test): the 400 x 400 Hill stability chart.
+"""Benchmark (not a test): the 400 x 400 Hill stability chart, and the finite-amplitude chart.
 
-The project's path (sixth-order Magnus over the half period, numba, parallel over points)
-against a per-point scipy ``solve_ivp`` (DOP853) loop over the full period on a random
-subset of the same grid, scaled to the whole grid. JIT compilation is excluded from the
+The project's Hill path (sixth-order Magnus over the half period, numba, parallel over
+points) against a per-point scipy ``solve_ivp`` (DOP853) loop over the full period on a
+random subset of the same grid, scaled to the whole grid. The finite-amplitude chart
+(A = 0.2, 0.5, 1, 1.5 rad on 141 x 31 points, 24 phases each: models.finite_amplitude)
+against a per-point DOP853 root find of the locked phase (73 phases scanned, Brent on each
+sign change) on a few points, scaled. JIT compilation is excluded from the
 timing by a warm-up call; the cold compile (fresh numba cache, in a subprocess) and the
 warm-up (cache load) are reported on their own rows.
 
@@ -19,7 +22,10 @@ import tempfile
 import time
 
 import numpy as np
+from scipy.integrate import solve_ivp
+from scipy.optimize import brentq
 
+from models.finite_amplitude import PHASES, finite_amplitude_chart, locked_growth
 from models.floquet import CHART_STEPS, monodromy_ivp
 from models.hill import hill_trace
 
@@ -100,13 +106,72 @@ def _scipy_subset(n: int, subset: int, trace: np.ndarray, project_wall: float) -
     ]
 
 
+AMPLITUDES = (0.2, 0.5, 1.0, 1.5)
+
+
+def _period_dop853(amplitude: float, rho: float, eps: float, phi: float):
+    """theta'(T) and E(T)/E(0) over one modulation period from a turning point (g = L = 1)."""
+    def rhs(t, y):
+        r = 1 + eps * np.cos(rho * t + phi)
+        return [y[1], -(2 * (-eps * rho * np.sin(rho * t + phi)) * y[1] + np.sin(y[0])) / r]
+
+    y = solve_ivp(rhs, (0, 2 * np.pi / rho), [amplitude, 0.0], method="DOP853", rtol=1e-11,
+                  atol=1e-12).y[:, -1]
+    r0 = 1 + eps * np.cos(phi)
+    return y[1], (0.5 * r0 * y[1] ** 2 + 1 - np.cos(y[0])) / (1 - np.cos(amplitude))
+
+
+def _locked_dop853(amplitude: float, rho: float, eps: float) -> float:
+    phases = np.linspace(0, 2 * np.pi, 73)
+    turn = np.array([_period_dop853(amplitude, rho, eps, p)[0] for p in phases])
+    gains = [_period_dop853(amplitude, rho, eps, brentq(
+        lambda p: _period_dop853(amplitude, rho, eps, p)[0], phases[i], phases[i + 1],
+        xtol=1e-12))[1] for i in np.flatnonzero(np.sign(turn[:-1]) * np.sign(turn[1:]) < 0)]
+    return max(gains) if gains else float("nan")
+
+
+def _finite_amplitude_rows(grid: tuple[int, int], subset: int, repeats: int) -> list[dict]:
+    case = f"finite_amplitude_chart_{grid[0]}x{grid[1]}x{len(AMPLITUDES)}"
+    locked_growth(0.5, np.full(8, 2.0), 0.1)  # warm-up: JIT compile or cache load
+    walls = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        chart = finite_amplitude_chart(AMPLITUDES, resolution=grid)
+        walls.append(time.perf_counter() - start)
+    inside = chart[chart["growth"] > 1.0]
+    pick = inside.iloc[np.random.default_rng(0).choice(len(inside), size=subset, replace=False)]
+    start = time.perf_counter()
+    reference = np.array([_locked_dop853(a, r, e) for a, r, e in
+                          zip(pick["amplitude"], pick["omega_ratio"], pick["epsilon"],
+                              strict=True)])
+    wall = time.perf_counter() - start
+    error = float(np.max(np.abs(pick["growth"].to_numpy() / reference - 1)))
+    scaled = wall * len(chart) / subset
+    return [
+        {"case": case, "tool": f"poe-ocp locked growth, RK6, {PHASES} phases (numba)",
+         "size": len(chart), "wall_s": min(walls), "iterations": repeats,
+         "result": f"best of {repeats} (worst {max(walls):.3g} s); gain > 1 at "
+                   f"{len(inside)} points", "result_check": ""},
+        {"case": case, "tool": "scipy DOP853 root find of the locked phase (subset)",
+         "size": subset, "wall_s": wall, "iterations": subset,
+         "result": "73 phases scanned, Brent on each sign change",
+         "result_check": f"max rel |growth - growth_ref| = {error:.1e}"},
+        {"case": case, "tool": "scipy DOP853 root find of the locked phase (scaled)",
+         "size": len(chart), "wall_s": scaled, "iterations": len(chart),
+         "result": f"ratio scipy/poe-ocp = {scaled / min(walls):.0f}x", "result_check": ""},
+    ]
+
+
 def run(quick: bool = False) -> list[dict]:
-    """Time the chart; rows with keys case, tool, size, wall_s, iterations, result,
+    """Time the charts; rows with keys case, tool, size, wall_s, iterations, result,
     result_check."""
     n, subset, repeats = (100, 40, 2) if quick else (400, 200, 3)
     row, jit, trace = _project(n, repeats)
     row["result_check"] = "PASS < 5 s" if row["wall_s"] < 5 else "FAIL >= 5 s"
-    return [_cold_compile(), jit, row, *_scipy_subset(n, subset, trace, row["wall_s"])]
+    finite = _finite_amplitude_rows((41, 11) if quick else (141, 31), 2 if quick else 6,
+                                    repeats)
+    return [_cold_compile(), jit, row, *_scipy_subset(n, subset, trace, row["wall_s"]),
+            *finite]
 
 
 if __name__ == "__main__":

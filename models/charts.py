@@ -12,6 +12,7 @@ import numpy as np
 import pandas as pd
 from scipy.special import mathieu_a, mathieu_b
 
+from models.checks import InputError
 from models.finite_amplitude import (
     backbone,
     edge_offset_from_floquet,
@@ -32,6 +33,7 @@ __all__ = [
     "BOUNDARY_COLUMNS",
     "MAX_BOUNDARY_ERROR",
     "MAX_BACKBONE_ERROR",
+    "BACKBONE_CHECK_MAX",
     "BACKBONE_EPSILON",
     "mathieu_chart",
     "hill_chart",
@@ -42,6 +44,7 @@ __all__ = [
     "place_forcings",
     "finite_amplitude_chart",
     "backbone_frame",
+    "backbone_passed",
     "limit_offset",
 ]
 
@@ -50,6 +53,10 @@ MAX_BOUNDARY_ERROR = 1e-5
 """Verification threshold of the Floquet boundaries against scipy's, in a."""
 MAX_BACKBONE_ERROR = 0.01
 """Verification threshold of the measured backbone against 2 omega(A)/omega0, relative."""
+BACKBONE_CHECK_MAX = 2.0
+"""Largest amplitude (rad) whose backbone is checked. Nearer the separatrix the locked
+region is no tongue around 2 omega(A)/omega0 any more (at A = 2.8, epsilon = 0.02, phases
+lock from Omega/omega0 = 0.7 to 1.1, gaining below 0.99 and losing above)."""
 BACKBONE_EPSILON = 0.02
 """Depth at which the backbone is measured (the tongue's midpoint; small, so that the
 O(epsilon^2) lean of the tongue itself stays below 1e-3)."""
@@ -201,9 +208,13 @@ def place_forcings(forcings: pd.DataFrame) -> pd.DataFrame:
     return placed
 
 
-def backbone_frame(amplitudes, omega_range=(1.0, 2.6),
-                   epsilon: float = BACKBONE_EPSILON) -> pd.DataFrame:
+def backbone_frame(amplitudes, epsilon: float = BACKBONE_EPSILON,
+                   window: float = 0.3) -> pd.DataFrame:
     """Measured backbone of the principal tongue against ``2 omega(A)/omega0``, per A.
+
+    The tongue is searched within ``window`` of the theory on either side (its width at
+    the default epsilon is about 0.06); a tongue not found there is a NaN row, and fails
+    the check.
 
     Returns
     -------
@@ -215,14 +226,25 @@ def backbone_frame(amplitudes, omega_range=(1.0, 2.6),
     """
     rows = []
     for amplitude in amplitudes:
-        left, right = tongue_edges(amplitude, epsilon, omega_range)
         theory = float(backbone(amplitude))
+        try:
+            left, right = tongue_edges(amplitude, epsilon,
+                                       (max(0.05, theory - window), theory + window))
+        except InputError:
+            left = right = float("nan")
         rows.append({"amplitude": float(amplitude),
                      "swing_ratio": float(swing_frequency_ratio(amplitude)),
                      "backbone": theory, "epsilon": epsilon, "left": left, "right": right,
                      "measured": 0.5 * (left + right),
                      "relative_error": 0.5 * (left + right) / theory - 1.0})
     return pd.DataFrame(rows)
+
+
+def backbone_passed(frame: pd.DataFrame) -> bool:
+    """Every backbone of ``amplitude <= BACKBONE_CHECK_MAX`` within ``MAX_BACKBONE_ERROR``
+    of the theory (a NaN row among them fails)."""
+    errors = frame.loc[frame["amplitude"] <= BACKBONE_CHECK_MAX, "relative_error"]
+    return bool(np.all(np.abs(errors.to_numpy(float)) <= MAX_BACKBONE_ERROR))
 
 
 def limit_offset(chart: pd.DataFrame) -> tuple[float, int]:

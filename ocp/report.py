@@ -49,7 +49,9 @@ def _paper_section(root: Path) -> list[str]:
              f"ω(0) = {setup['omega0']:g} rad/s, r(0) = {setup['r0']:g} m. Uniform lengthening "
              f"r = r(0) + {setup['uniform_speed']:g} t m over {setup['uniform_duration']:g} s; "
              f"energy map E({setup['map_horizon']:g} s)/E(0) on a {setup['grid']} × "
-             f"{setup['grid']} grid of (p_pull, p_let).", ""]
+             f"{setup['grid']} grid of (p_pull, p_let)"
+             + (f" ({config['energy_map_integrator']})" if "energy_map_integrator" in config
+                else "") + ".", ""]
     energy = folder / "energy_map.csv"
     if energy.is_file():
         grid = pd.read_csv(energy)

@@ -139,3 +139,17 @@ def test_bad_input_is_refused(args, match):
 def test_swing_frequency_ratio_refuses_amplitudes_beyond_the_top():
     with pytest.raises(InputError, match="amplitude"):
         swing_frequency_ratio(3.2)
+
+
+@pytest.mark.parametrize(("errors", "passed"), [
+    ([0.001, 0.005, np.nan], True),  # beyond BACKBONE_CHECK_MAX: not checked
+    ([0.001, np.nan, np.nan], False),  # a tongue not found is a failure
+    ([0.001, -0.02, 0.0], False),
+])
+def test_backbone_check_fails_on_a_missing_or_wrong_backbone(errors, passed):
+    import pandas as pd
+
+    from models.charts import backbone_passed
+
+    frame = pd.DataFrame({"amplitude": [0.5, 1.5, 2.8], "relative_error": errors})
+    assert backbone_passed(frame) is passed

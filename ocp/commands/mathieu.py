@@ -173,12 +173,12 @@ def _finite_amplitude_outputs(settings, boundaries, out) -> dict:
     write_csv(out / "finite_amplitude_backbone.csv", backbone)
     save_figure(out / "finite_amplitude_chart.png",
                 finite_amplitude_figure(chart, boundaries, backbone))
-    worst = float(backbone["relative_error"].abs().max())
+    worst = float(backbone["relative_error"].abs().max(skipna=False))
     limit_ok = offset <= 1 or smallest > 0.2  # the limit is checked for small A only
     return {"finite_amplitude_chart_seconds": chart_s,
             "finite_amplitude_seconds": time.perf_counter() - start,
             "backbone_max_relative_error": worst,
-            "backbone_check_passed": worst <= charts.MAX_BACKBONE_ERROR,
+            "backbone_check_passed": charts.backbone_passed(backbone),
             "small_amplitude": smallest, "small_amplitude_edge_offset_cells": offset,
             "small_amplitude_check_passed": bool(limit_ok)}
 
