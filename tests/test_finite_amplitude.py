@@ -3,10 +3,12 @@ the exact period against an integration, the A -> 0 limit against Floquet, the b
 against 2 omega(A)/omega0, the paper's run inside the tongue on the corrected axis."""
 
 import numpy as np
+import pandas as pd
 import pytest
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
+from models.charts import backbone_passed
 from models.checks import InputError
 from models.fastsim import simulate_constant_speed
 from models.finite_amplitude import (
@@ -147,9 +149,5 @@ def test_swing_frequency_ratio_refuses_amplitudes_beyond_the_top():
     ([0.001, -0.02, 0.0], False),
 ])
 def test_backbone_check_fails_on_a_missing_or_wrong_backbone(errors, passed):
-    import pandas as pd
-
-    from models.charts import backbone_passed
-
     frame = pd.DataFrame({"amplitude": [0.5, 1.5, 2.8], "relative_error": errors})
     assert backbone_passed(frame) is passed
