@@ -131,6 +131,8 @@ def _advance_one(i, x0, law, p, n_ticks, dt, g, max_ticks, events, counts, final
             k_event = _event_tick(k, k_end - k, x, (theta1, omega1, r1), u, dt, g)
             if k_event > k:  # no event before k_event: one step there
                 x = rk6_step(theta, omega, r, u, (k_event - k) * dt, g)
+                if _crossed(theta, x[0]) or _crossed(omega, x[1]):  # estimate too late
+                    k_event, x = k, (theta, omega, r)
             k, theta, omega, r = _to_event(i, k_event, k_end, x, u, law, p, st, dt, g,
                                            events, counts)
             next_change = min(next_change, float(k))  # the law may have reacted
