@@ -17,6 +17,9 @@ Tools and what each gets:
 - ``casadi Opti loop``: the transcription a CasADi user writes in an afternoon: Opti
   variables, a Python loop over the intervals adding the Radau collocation equations
   (``casadi.collocation_coeff``), IPOPT. Declaration and solve, end to end.
+- ``python-control``: ``control.optimal.solve_ocp`` on a ``NonlinearIOSystem`` of the
+  pendulum (:mod:`benchmarks.peer_control`: its own trapezoidal collocation and SLSQP; its
+  u is linear between the mesh points, and is re-simulated as such).
 
 The guess, identical for every tool except the end-to-end ``solve`` (which makes its own):
 the phase-locked feedback law ``ocp.guess.phase_locked_guess(problem, N, 0.75)`` (one of
@@ -55,6 +58,7 @@ import warnings
 import casadi as ca
 import numpy as np
 
+from benchmarks import peer_control
 from models.dynamics import angular_energy
 from ocp.collocation import IPOPT_DEFAULTS, Transcription
 from ocp.guess import phase_locked_guess, simulated_guess
@@ -74,6 +78,7 @@ EXTERNAL_TOOLS = {
     "rockit_dc": "rockit DirectCollocation radau 3",
     "rockit_ms": "rockit MultipleShooting rk",
     "opti": "casadi Opti loop radau 3",
+    "python_control": peer_control.TOOL,
 }
 SWITCH_PHASE = 0.75
 """Switch phase of the phase-locked guess that every tool starts from."""
@@ -224,6 +229,8 @@ def solve_external(tool: str, intervals: int) -> dict:
         return _solve_opti(problem, guess)
     if tool in ("rockit_dc", "rockit_ms"):
         return _solve_rockit(problem, guess, tool.removeprefix("rockit_"))
+    if tool == "python_control":
+        return peer_control.solve_control(problem, guess)
     raise ValueError(f"tool must be one of {sorted(EXTERNAL_TOOLS)}, got {tool!r}")
 
 
@@ -283,8 +290,11 @@ def _external_row(problem: Problem, tool: str, n: int, cap: float) -> dict:
         return _row(EXTERNAL_TOOLS[tool], n, math.nan, math.nan, "status=crashed",
                     f"child exited {done.returncode}: {tail[:120]}")
     out = json.loads(lines[-1])
-    result, check = _check(problem, np.linspace(0, problem.horizon.duration, n + 1), out["u"],
-                           out["nlp_gain"], out["status"])
+    mesh = np.linspace(0, problem.horizon.duration, n + 1)
+    resimulated = (peer_control.resimulate(problem, mesh, out["u"])
+                   if tool == "python_control" else None)  # its u: linear, at the mesh points
+    result, check = _check(problem, mesh, out["u"], out["nlp_gain"], out["status"],
+                           resimulated)
     split = " ".join(f"{k}_s={v:.3g}" for k, v in out["split"].items())
     return _row(EXTERNAL_TOOLS[tool], n, out["wall_s"], out["iterations"],
                 f"{result} {split}", check)

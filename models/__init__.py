@@ -1,4 +1,6 @@
-"""Physics of the radially driven, lengthening pendulum (no optimisation in here).
+"""Physics of the radially driven, lengthening pendulum (no optimisation, no plotting).
+
+The names below are the public interface; each lives in the module named beside it.
 
 Modules
 -------
@@ -12,7 +14,77 @@ paper      : the paper's scenarios (figs. 2-8).
 phase      : the quarter phase of a trajectory; arc phases of a forcing.
 spectrum   : dominant modulation of r(t); swing frequency.
 mathieu    : Floquet multipliers and tongues of the canonical Mathieu equation.
-hill       : the pendulum's exact small-angle Hill equation, and its map onto Mathieu's.
+hill       : the pendulum's exact small-angle Hill equation, its map onto Mathieu's, and
+             its stability chart as a table.
 floquet    : the shared monodromy kernel (numba Magnus integrator) and a DOP853 reference.
 linear     : the constant-length small-angle model as a python-control StateSpace.
+poe        : Poe's scythe at full scale: the days-long descent.
+slowflow   : per-swing gain tables and the slow-flow prediction of a slow descent.
+
+The equations and conventions are written out in docs/MODEL.md.
 """
+
+from models.checks import InputError
+from models.dynamics import (
+    G,
+    amplitude_from_energy,
+    angular_energy,
+    cartesian,
+    pendulum_rhs,
+    small_angle_frequency,
+    tension,
+    total_energy,
+)
+from models.exact import bessel_uniform_lengthening
+from models.fastsim import BatchResult, simulate_batch, simulate_constant_speed
+from models.floquet import monodromy_ivp, multipliers_from_trace
+from models.heuristic import energy_map, simulate_heuristic, simulate_heuristic_reference
+from models.hill import (
+    first_order_boundary,
+    hill_boundary,
+    hill_chart,
+    hill_is_stable,
+    hill_multipliers,
+    hill_to_mathieu,
+    hill_tongues,
+    hill_trace,
+    mathieu_to_hill,
+    place_forcing,
+)
+from models.linear import constant_length_model, natural_frequency
+from models.mathieu import (
+    characteristic_value,
+    floquet_multipliers,
+    is_stable,
+    monodromy_matrix,
+    monodromy_trace,
+)
+from models.phase import arc_phases, quarter_phase
+from models.poe import PoeScenario, simulate_poe
+from models.reference import Trajectory, simulate_piecewise_constant, simulate_reference
+from models.spectrum import dominant_modulation, swing_frequency
+from models.version import package_version
+
+__version__ = package_version()
+
+__all__ = [
+    "__version__",
+    "InputError",
+    # dynamics and energies
+    "G", "pendulum_rhs", "angular_energy", "amplitude_from_energy", "total_energy",
+    "tension", "cartesian", "small_angle_frequency",
+    # simulators
+    "Trajectory", "simulate_reference", "simulate_piecewise_constant", "BatchResult",
+    "simulate_batch", "simulate_constant_speed", "bessel_uniform_lengthening", "PoeScenario",
+    "simulate_poe",
+    # the paper's impulse heuristic
+    "simulate_heuristic", "simulate_heuristic_reference", "energy_map",
+    # phases and spectra
+    "quarter_phase", "arc_phases", "dominant_modulation", "swing_frequency",
+    # Mathieu, Hill and Floquet
+    "monodromy_trace", "monodromy_matrix", "floquet_multipliers", "is_stable",
+    "characteristic_value", "hill_to_mathieu", "mathieu_to_hill", "hill_trace",
+    "hill_multipliers", "hill_is_stable", "hill_boundary", "first_order_boundary",
+    "hill_chart", "hill_tongues", "place_forcing", "monodromy_ivp", "multipliers_from_trace",
+    "constant_length_model", "natural_frequency",
+]

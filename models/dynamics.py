@@ -1,4 +1,4 @@
-"""Equations of motion of the radially driven pendulum (SPEC §1), written once.
+"""Equations of motion of the radially driven pendulum (docs/MODEL.md §1), written once.
 
 State ``x = [theta, omega, r]`` (rad, rad/s, m), control ``u = r'`` (m/s)::
 

@@ -1,4 +1,4 @@
-"""Exact small-angle solution of the uniformly lengthening pendulum (SPEC §2).
+"""Exact small-angle solution of the uniformly lengthening pendulum (docs/MODEL.md §2).
 
 With ``L(t) = l0 + v t`` (v > 0) the linearised equation ``L theta'' + 2 v theta' +
 g theta = 0`` becomes Bessel's equation of order one in ``s = 2 sqrt(g L) / v``

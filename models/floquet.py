@@ -1,4 +1,4 @@
-"""Floquet machinery shared by the Mathieu and Hill charts (SPEC §4).
+"""Floquet machinery shared by the Mathieu and Hill charts (docs/MODEL.md §4).
 
 Both equations are Hill equations ``y'' + Q(tau) y = 0`` with a coefficient that is even
 and pi-periodic in ``tau``, of the common form::

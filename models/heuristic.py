@@ -1,4 +1,5 @@
-"""The paper's impulse heuristic (SPEC §2): one pull-in and one let-out impulse per quarter.
+"""The paper's impulse heuristic (docs/MODEL.md §2): one pull-in and one let-out impulse per
+quarter.
 
 Rule, with the clarifications this implementation makes:
 

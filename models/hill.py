@@ -1,4 +1,5 @@
-"""The pendulum's exact small-angle Hill equation and its first-order Mathieu map (SPEC §4).
+"""The pendulum's exact small-angle Hill equation and its first-order Mathieu map
+(docs/MODEL.md §4).
 
 Prescribed length ``r(t) = L (1 + epsilon cos Omega t)``; small angles; with ``x = r theta``
 the angular equation ``r theta'' + 2 r' theta' + g theta = 0`` becomes exactly::
@@ -19,9 +20,10 @@ function broadcasts its array arguments.
 from __future__ import annotations
 
 import numpy as np
+import pandas as pd
 from scipy.special import mathieu_a, mathieu_b
 
-from models.checks import InputError, check_nonnegative, check_positive
+from models.checks import InputError, check_int_range, check_nonnegative, check_positive
 from models.dynamics import G
 from models.floquet import (
     CHART_STEPS,
@@ -44,6 +46,11 @@ __all__ = [
     "hill_boundary",
     "first_order_boundary",
     "place_forcing",
+    "hill_chart",
+    "hill_tongues",
+    "chart_window",
+    "zoom_window",
+    "BOUNDARY_COLUMNS",
 ]
 
 _ALPHA, _BETA = 4.0, 1.0  # Q = (a + 4 eps c) / (1 + eps c) in the form of models.floquet
@@ -71,7 +78,7 @@ def hill_to_mathieu(omega_ratio, epsilon) -> tuple[np.ndarray, np.ndarray]:
     Notes
     -----
     Expand ``(a + 4 eps c)/(1 + eps c) = a + (4 - a) eps c + O(eps^2)`` and match
-    ``a - 2 q cos 2tau`` (SPEC §4; cf. McLachlan (1947), §1.3 for the pendulum with a
+    ``a - 2 q cos 2tau`` (docs/MODEL.md §4; cf. McLachlan (1947), §1.3 for the pendulum with a
     moving support). Principal resonance ``rho = 2``: ``a = 1``, ``q = -1.5 epsilon``.
     """
     rho, eps = _check_hill(omega_ratio, epsilon)
@@ -250,7 +257,7 @@ def place_forcing(t, r, omega0: float | None = None, *, g: float = G,
     Notes
     -----
     The dominant harmonic of the linearly detrended ``r(t)``
-    (:func:`models.spectrum.dominant_modulation`; SPEC §4).
+    (:func:`models.spectrum.dominant_modulation`; docs/MODEL.md §4).
     """
     t = np.asarray(t, dtype=float)
     r = np.asarray(r, dtype=float)
@@ -260,3 +267,115 @@ def place_forcing(t, r, omega0: float | None = None, *, g: float = G,
     omega0 = check_positive("omega0", omega0)
     mod = dominant_modulation(t, r, min_frequency=min_ratio * omega0)
     return mod.frequency / omega0, check_nonnegative("epsilon", mod.depth)
+
+
+BOUNDARY_COLUMNS = ("chart", "source", "tongue", "side", "q", "a", "omega_ratio", "epsilon")
+"""Columns of a tongue-boundary table (long format; NaN where a coordinate does not apply)."""
+
+
+def hill_chart(omega_range=(0.35, 4.5), epsilon_range=(0.0, 0.6),
+               resolution: int = 200) -> pd.DataFrame:
+    """The exact small-angle stability chart on a ``resolution x resolution`` grid.
+
+    Parameters
+    ----------
+    omega_range : (float, float)
+        Range of ``Omega/omega0`` (dimensionless), > 0.
+    epsilon_range : (float, float)
+        Range of the relative modulation depth epsilon, within [0, 1).
+    resolution : int
+        Grid points per axis, >= 2.
+
+    Returns
+    -------
+    DataFrame
+        Columns ``omega_ratio, epsilon, trace, stable`` (``trace``: tr M over one forcing
+        period, :func:`hill_trace`; ``stable``: ``|tr M| < 2``).
+    """
+    n = check_int_range("resolution", resolution, 2, 4000)
+    rho, eps = np.meshgrid(np.linspace(*omega_range, n), np.linspace(*epsilon_range, n))
+    trace = hill_trace(rho, eps)
+    return pd.DataFrame({"omega_ratio": rho.ravel(), "epsilon": eps.ravel(),
+                         "trace": trace.ravel(), "stable": np.abs(trace.ravel()) < 2.0})
+
+
+def _boundary_rows(source: str, n: int, side: str, **columns) -> pd.DataFrame:
+    frame = pd.DataFrame(columns)
+    for name, value in (("side", side), ("tongue", n), ("source", source), ("chart", "hill")):
+        frame.insert(0, name, value)
+    return frame.reindex(columns=list(BOUNDARY_COLUMNS))
+
+
+def hill_tongues(tongues: int = 5, omega_range=(0.35, 4.5),
+                 epsilon_max: float = 0.6) -> pd.DataFrame:
+    """Boundaries of the Hill tongues ``n = 1..tongues``, exact and to first order.
+
+    Parameters
+    ----------
+    tongues : int
+        Number of tongues traced (1 to 8).
+    omega_range : (float, float)
+        Chart range of ``Omega/omega0``; first-order curves are kept inside it.
+    epsilon_max : float
+        Largest depth traced, < 1.
+
+    Returns
+    -------
+    DataFrame
+        Long format with the columns of ``BOUNDARY_COLUMNS``, ``chart == "hill"``;
+        ``source`` is ``floquet`` (:func:`hill_boundary`, exact) or ``first_order``
+        (scipy's ``a_n, b_n`` through :func:`first_order_boundary`, with their ``q, a``).
+    """
+    tongues = check_int_range("tongues", tongues, 1, 8)
+    eps_max = check_positive("epsilon_max", epsilon_max)
+    w_lo, w_hi = omega_range
+    eps = np.unique(np.concatenate([np.linspace(0.0, 0.05 * eps_max, 11),
+                                    np.linspace(0.0, eps_max, 41)]))  # dense near the tips
+    q = np.linspace(-8.0, 8.0, 1601)
+    frames = []
+    for n in range(1, tongues + 1):
+        for side in "ab":
+            rho = hill_boundary(n, side, eps)
+            frames.append(_boundary_rows("floquet", n, side, a=4.0 / rho**2, omega_ratio=rho,
+                                         epsilon=eps))
+            rho1, eps1 = first_order_boundary(n, side, q)
+            a1 = mathieu_a(n, q) if side == "a" else mathieu_b(n, q)
+            keep = (eps1 >= 0) & (eps1 <= eps_max) & (rho1 >= w_lo) & (rho1 <= w_hi)
+            frames.append(_boundary_rows("first_order", n, side, q=q[keep], a=a1[keep],
+                                         omega_ratio=rho1[keep], epsilon=eps1[keep]))
+    table = pd.concat(frames, ignore_index=True)
+    return table[table["omega_ratio"].notna()].reset_index(drop=True)
+
+
+def chart_window(omega_range, epsilon_max: float, omega_ratio, epsilon):
+    """Chart ranges widened to show every point ``(omega_ratio, epsilon)`` with a margin.
+
+    Returns
+    -------
+    (tuple, float)
+        ``(omega_min, omega_max)`` and the largest epsilon (at most 0.95).
+    """
+    rho, eps = np.asarray(omega_ratio, dtype=float), np.asarray(epsilon, dtype=float)
+    lo, hi = omega_range
+    return ((min(lo, 0.9 * rho.min()), max(hi, 1.1 * rho.max())),
+            min(max(epsilon_max, 1.1 * eps.max()), 0.95))
+
+
+def zoom_window(omega_ratio, epsilon, epsilon_max: float = 0.95):
+    """Ranges of a finer chart around the points ``(omega_ratio, epsilon)``.
+
+    Forcings usually have a small depth; the window spans twice the largest depth (at
+    least 0.01, at most ``epsilon_max``) and, in ``Omega/omega0``, three times that on
+    either side: the first tongue's half-width is about 1.5 epsilon (``|q| = 1.5 epsilon``
+    at ``a = 1``; docs/MODEL.md, section 6).
+
+    Returns
+    -------
+    (tuple, tuple)
+        ``(omega_min, omega_max)`` and ``(0, epsilon_top)``.
+    """
+    rho, eps = np.asarray(omega_ratio, dtype=float), np.asarray(epsilon, dtype=float)
+    top = min(max(2.0 * eps.max(), 0.01), epsilon_max)
+    half = max(0.05, 3.0 * top)
+    lo = max(rho.min() - half, 0.5 * rho.min())
+    return (lo, rho.max() + half), (0.0, top)

@@ -1,5 +1,5 @@
 """Canonical Mathieu equation ``y'' + (a - 2 q cos 2tau) y = 0``: Floquet multipliers,
-stability and characteristic curves (SPEC §4).
+stability and characteristic curves (docs/MODEL.md §4).
 
 Every function is vectorised: ``a`` and ``q`` broadcast together and the result has their
 broadcast shape (multipliers add a trailing axis of length 2). The monodromy matrix ``M``

@@ -5,7 +5,7 @@ by default) and returns pandas DataFrames; the figures only read them. The setup
 state, step, horizons, grid) lives in one frozen :class:`PaperSetup`.
 
 Choices (the paper gives no numbers for them):
-- initial state of figs. 6-8: theta(0) = 1.0 rad, omega(0) = 0, r(0) = 10 m (SPEC §2);
+- initial state of figs. 6-8: theta(0) = 1.0 rad, omega(0) = 0, r(0) = 10 m (docs/MODEL.md §2);
 - "extended period" run: the same uniform law r = r(0) + 0.1 t over 1000 s (to 110 m);
 - fig. 6: the run (p_pull, p_let) = (0.05, 0.95), from t = 0 (an extreme) to the second
   turning point, i.e. one full period of four quarters;

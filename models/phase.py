@@ -1,4 +1,4 @@
-"""Where a trajectory is within its swing: the quarter phase of SPEC §2–3.
+"""Where a trajectory is within its swing: the quarter phase of docs/MODEL.md §2–3.
 
 The phase is 0 at the bottom (theta = 0) and 1 at either extreme (omega = 0), mirror
 symmetric; from a sampled trajectory it is ``(2/pi) arcsin(|theta| / theta_amp)`` with

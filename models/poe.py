@@ -1,4 +1,4 @@
-"""Poe's scythe at full scale (SPEC §2, last paragraph): a days-long descent, simulated
+"""Poe's scythe at full scale (docs/MODEL.md §2, last paragraph): a days-long descent, simulated
 directly, swing by swing, with a fixed-step RK4 kernel.
 
 The scenario: the cable lengthens from ``start_length`` (1 m) to ``end_length`` (10 m)
@@ -52,7 +52,7 @@ two plus one on two threads, 1.49 s one per thread. The full descent (3 x 2.16e8
 takes about 18-25 s and leaves the second core to the rest of the study.
 
 Over the top: at every bottom crossing the angular energy is compared with ``2 g r`` (the
-energy of the unstable top, SPEC §1); the first bottom crossing at which it is exceeded (or
+energy of the unstable top, docs/MODEL.md §1); the first bottom crossing at which it is exceeded (or
 a step at which ``|theta| > pi``) is recorded as the over-the-top time, and that forcing's
 run stops there: with no turning points there is no amplitude, and a phase-locked law has
 no phase to lock to.
@@ -86,7 +86,7 @@ __all__ = [
 
 FORCINGS = ("uniform", "heuristic", "optimal")
 SECONDS_PER_DAY = 86400.0
-_PAPER_LENGTH, _PAPER_IMPULSE = 10.0, 0.1  # m, s (SPEC §2)
+_PAPER_LENGTH, _PAPER_IMPULSE = 10.0, 0.1  # m, s (docs/MODEL.md §2)
 PAPER_IMPULSE_FRACTION = _PAPER_IMPULSE / (0.5 * math.pi * math.sqrt(_PAPER_LENGTH / G))
 """The paper's impulse duration as a fraction of the small-swing quarter at 10 m (0.063)."""
 
@@ -191,9 +191,9 @@ class PoeScenario:
         """The initial state and rates, for figures."""
         return (f"θ(0) = {self.theta0:g} rad, ω(0) = 0, r: {self.start_length:g} → "
                 f"{self.end_length:g} m in {self.days:g} d (mean {self.rate:.3g} m/s); "
-                f"RK4 dt = {self.dt * 1e3:g} ms; heuristic ({self.p_pull:g}, {self.p_let:g}) "
-                f"impulses {self.impulse_fraction:.3g} Q at {self.pull_speed:.3g} / "
-                f"{self.let_speed:.3g} m/s")
+                f"RK4 dt = {self.dt * 1e3:g} ms; heuristic ({self.p_pull:g}, {self.p_let:g}): "
+                f"each impulse lasts {self.impulse_fraction:.3g} of a quarter swing, pulling "
+                f"in at {self.pull_speed:.3g} m/s, letting out at {self.let_speed:.3g} m/s")
 
 
 @dataclass(frozen=True)

@@ -15,7 +15,7 @@ one-swing re-simulations (:func:`heuristic_gain_table`), the optimum's from the 
 invariant, the action ``J = ∮ p dtheta = sqrt(g) r^(3/2) j(A)`` with
 ``j(A) = 16 [E(k) - (1 - k^2) K(k)]``, ``k = sin(A/2)`` (Landau & Lifshitz, Mechanics, §49,
 and §11 for the elliptic form), whose small-amplitude limit ``j = pi A^2 (1 + O(A^2))``
-gives ``theta_amp ∝ r^(-3/4)`` (SPEC §2).
+gives ``theta_amp ∝ r^(-3/4)`` (docs/MODEL.md §2).
 """
 
 from __future__ import annotations
@@ -103,7 +103,8 @@ def adiabatic_amplitude(length, start_length: float, start_amplitude: float) -> 
 
 
 def power_law_amplitude(length, start_length: float, start_amplitude: float) -> np.ndarray:
-    """The small-amplitude adiabatic law ``theta_amp = A0 (r / r0)^(-3/4)``, rad (SPEC §2)."""
+    """The small-amplitude adiabatic law ``theta_amp = A0 (r / r0)^(-3/4)``, rad
+    (docs/MODEL.md §2)."""
     return abs(start_amplitude) * (np.asarray(length, dtype=float) / start_length) ** -0.75
 
 

@@ -1,7 +1,7 @@
 """Dominant modulation of a cable-length history r(t), and the swing frequency.
 
 A forcing is placed on the Mathieu/Hill charts at its dominant modulation frequency and
-depth: the largest peak of the spectrum of the linearly detrended r(t) (SPEC §4).
+depth: the largest peak of the spectrum of the linearly detrended r(t) (docs/MODEL.md §4).
 """
 
 from __future__ import annotations

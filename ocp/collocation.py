@@ -1,4 +1,4 @@
-"""Direct collocation of the optimal-forcing problem in CasADi (SPEC §3).
+"""Direct collocation of the optimal-forcing problem in CasADi (docs/MODEL.md §3).
 
 The transcription is a fixed sequence of small steps:
 

@@ -5,7 +5,7 @@ at the problem's speed bounds: its net descent over the horizon becomes an equal
 for every forcing, and its cable travel the OCP's stroke budget. The heuristic's own speed
 history is not piecewise constant on the OCP's mesh, so it is also averaged over each mesh
 interval: that *grid-feasible heuristic* has the same descent and no more travel, so it is
-a feasible point of the budgeted OCP, which must therefore do at least as well (SPEC §3).
+a feasible point of the budgeted OCP, which must therefore do at least as well (docs/MODEL.md §3).
 """
 
 from __future__ import annotations

@@ -19,7 +19,7 @@ start and its end (one periodic arc).
 
 The problem
 -----------
-Maximise ``E(T)/E(0)`` (angular energy, SPEC §1) over a piecewise-constant cable speed on N
+Maximise ``E(T)/E(0)`` (angular energy, docs/MODEL.md §1) over a piecewise-constant cable speed on N
 intervals, subject to ``r(T) - 1 = descent`` (the net descent per swing, an equality),
 ``-pull_speed <= u <= let_speed`` and a stroke budget ``∫|u| dt <= stroke``
 (``u = u+ - u-``, as in :class:`ocp.collocation.Transcription`). With the bounds and the
@@ -27,7 +27,8 @@ budget of the scaled impulse heuristic (:meth:`PeriodicProblem.heuristic_terms`)
 compete on equal terms, and the heuristic (averaged over each interval) is a feasible point.
 
 Expected structure (the limit of small descent, where the problem is a linear programme in
-u): ``dE/dt = -u (r omega^2 - g (1 - cos theta))`` (SPEC §1, differentiated along the motion),
+u): ``dE/dt = -u (r omega^2 - g (1 - cos theta))`` (docs/MODEL.md §1, differentiated along
+the motion),
 so the optimum pulls in at full speed where ``r omega^2 - g (1 - cos theta)`` is largest
 (around the bottoms) and lets out at full speed where it is smallest (around the extremes),
 with arcs as wide as the budget allows: a bang-off-bang control.
@@ -166,7 +167,7 @@ class PeriodicResult:
         Arcs: half-width at the speed bound and centre relative to the bottom (pull) or the
         extreme (let), fractions of the quarter T/4 (averaged over the swing's two arcs).
     pull_phase, let_phase : float
-        |u|-weighted mean quarter phase (SPEC §3) on the re-simulated trajectory.
+        |u|-weighted mean quarter phase (docs/MODEL.md §3) on the re-simulated trajectory.
     iterations : int
     solve_time_s : float
     """

@@ -1,4 +1,4 @@
-"""The optimal-forcing problem (SPEC §3), its transcription settings, and their TOML form.
+"""The optimal-forcing problem (docs/MODEL.md §3), its transcription settings, and their TOML form.
 
 Three frozen dataclasses describe the *problem* (:class:`Pendulum`, :class:`Limits`,
 :class:`Horizon`, gathered in :class:`Problem`); :class:`Collocation` is the *method*.
@@ -181,7 +181,7 @@ class Horizon:
 
 @dataclass(frozen=True)
 class Problem:
-    """Maximise E(T)/E(0) for a pendulum, under limits, over a horizon (SPEC §3)."""
+    """Maximise E(T)/E(0) for a pendulum, under limits, over a horizon (docs/MODEL.md §3)."""
 
     pendulum: Pendulum = field(default_factory=Pendulum)
     limits: Limits = field(default_factory=Limits)

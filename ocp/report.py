@@ -19,9 +19,32 @@ def _load_json(path: Path) -> dict | None:
     return json.loads(path.read_text()) if path.is_file() else None
 
 
-def _figures(folder: Path, root: Path) -> list[str]:
-    return [f"![{png.stem.replace('_', ' ')}]({png.relative_to(root).as_posix()})"
-            for png in sorted(folder.glob("*.png"))]
+PAPER_FIGURES = {
+    "uniform_lengthening": "Figs. 2-4: uniform lengthening, θ(t) and r(t)",
+    "uniform_horizontal": "Figs. 2-4: uniform lengthening, the horizontal motion",
+    "extended_period": "Figs. 2-4: uniform lengthening over an extended period",
+    "impulse_period": "Fig. 6: one period of the impulse heuristic",
+    "impulse_runs": "Fig. 7: four impulse timings against uniform lengthening",
+    "energy_map": "Fig. 8: the energy gain over the impulse phases",
+}
+"""The paper's figures in the paper's order (figure stem -> caption)."""
+
+SOLVE_FIGURES = {"solution": "The optimum", "comparison": "Forcings on identical terms"}
+CHART_FIGURES = {"mathieu_chart": "The canonical Mathieu chart (q, a)",
+                 "hill_chart": "The pendulum's chart (Ω/ω0, ε): exact and first order",
+                 "hill_chart_forcings": "The studied forcings on the pendulum's chart"}
+POE_FIGURES = {"poe_descent": "The descent: amplitude and reach",
+               "poe_periodic": "The per-swing optimum"}
+
+
+def _figures(folder: Path, root: Path, order: dict[str, str] | None = None) -> list[str]:
+    """The folder's PNGs: those named in ``order`` first, in that order and with those
+    captions, then any others alphabetically."""
+    order = order or {}
+    found = {png.stem: png for png in folder.glob("*.png")}
+    stems = [s for s in order if s in found] + sorted(s for s in found if s not in order)
+    return [f"![{order.get(stem, stem.replace('_', ' '))}]"
+            f"({found[stem].relative_to(root).as_posix()})" for stem in stems]
 
 
 def _table(frame: pd.DataFrame, floatfmt: str = ".4g") -> str:
@@ -63,7 +86,7 @@ def _paper_section(root: Path) -> list[str]:
                          f"{pick[(0.05, 0.95)] / pick[(0.95, 0.05)]:.3g}.")
     lines += ["- Wall time of the parts, s: " + ", ".join(
         f"{name} {_cell(value, '.3g')}" for name, value in config.get("wall_s", {}).items()), ""]
-    return lines + _figures(folder, root) + [""]
+    return lines + _figures(folder, root, PAPER_FIGURES) + [""]
 
 
 def _solve_section(root: Path) -> list[str]:
@@ -111,15 +134,21 @@ def _solve_section(root: Path) -> list[str]:
     config = (root / "solve" / "config.toml")
     if config.is_file():
         lines += ["", "Configuration:", "", "```toml", config.read_text().strip(), "```"]
-    return lines + [""] + _figures(folder, root) + [""]
+    gif = folder / "swing.gif"
+    if gif.is_file():
+        lines += ["", "The optimum (left) and the paper's heuristic (right) swinging, drawn to "
+                  "scale (`run_ocp.py animate`; blue: pulling in, red: letting out):", "",
+                  f"![the optimum and the heuristic swinging]"
+                  f"({gif.relative_to(root).as_posix()})"]
+    return lines + [""] + _figures(folder, root, SOLVE_FIGURES) + [""]
 
 
 def _charts_section(root: Path) -> list[str]:
     folder = root / "mathieu"
     config = _load_json(folder / "mathieu_config.json")
     if config is None:
-        return ["## 3. Stability charts", "", "Not run.", ""]
-    lines = ["## 3. Small-angle stability charts (Mathieu and Hill, Floquet multipliers)", "",
+        return ["## 4. Stability charts", "", "Not run.", ""]
+    lines = ["## 4. Small-angle stability charts (Mathieu and Hill, Floquet multipliers)", "",
              f"Resolution {config.get('resolution')} per axis; largest tongue-boundary error "
              f"against scipy's characteristic values: "
              f"{config.get('max_boundary_error_vs_scipy', 'n/a')}.", ""]
@@ -130,19 +159,19 @@ def _charts_section(root: Path) -> list[str]:
                   "large swing is slower than ω0, so pumping locked to it sits below "
                   "Ω/ω0 = 2 (the paper's run starts at θ = 1 rad).", "",
                   _table(pd.read_csv(placed)), ""]
-    return lines + _figures(folder, root) + [""]
+    return lines + _figures(folder, root, CHART_FIGURES) + [""]
 
 
 def _sweep_section(root: Path) -> list[str]:
     folder = root / "sweep"
     table = folder / "sweep.csv"
     if not table.is_file():
-        return ["## 4. Trade-offs", "", "Not run.", ""]
+        return ["## 3. Trade-offs", "", "Not run.", ""]
     frame = pd.read_csv(table)
     varied = [c for c in frame.columns if "." in c]
     columns = [*varied, "success", "resimulated_gain", "verified", "pull_phase", "let_phase",
                "max_amplitude"]
-    return ["## 4. Trade-offs: stroke budget and descent rate (`sweep`)", "",
+    return ["## 3. Trade-offs: stroke budget and descent rate (`sweep`)", "",
             "The default problem solved for every combination; E(T)/E(0) re-simulated.", "",
             _table(frame[columns]), ""] + _figures(folder, root) + [""]
 
@@ -166,7 +195,7 @@ def _poe_section(root: Path) -> list[str]:
         if key in summary:
             lines.append(f"- {key.replace('_', ' ')}: " + ", ".join(
                 f"{name} {_cell(value, '.4g')}" for name, value in summary[key].items()))
-    return lines + [""] + _figures(folder, root) + [""]
+    return lines + [""] + _figures(folder, root, POE_FIGURES) + [""]
 
 
 def build_report(root: str | Path, wall_s: float | None = None) -> str:
@@ -184,6 +213,7 @@ def build_report(root: str | Path, wall_s: float | None = None) -> str:
     footer = ["## 6. Benchmarks", "",
               "See [bench/BENCH.md](bench/BENCH.md) (`python benchmarks/run.py`)."
               if bench.is_file() else "Not run (`python benchmarks/run.py`).", ""]
-    parts = [header, _paper_section(root), _solve_section(root), _charts_section(root),
-             _sweep_section(root), _poe_section(root), footer]
+    # the paper's figures 2-8 first, then the optimal control, the charts and Poe
+    parts = [header, _paper_section(root), _solve_section(root), _sweep_section(root),
+             _charts_section(root), _poe_section(root), footer]
     return "\n".join(line for part in parts for line in part)

@@ -119,3 +119,27 @@ class OCPResult:
         """Columns t, theta, omega, r, u at the N + 1 mesh points (u empty on the last)."""
         return pd.DataFrame({"t": self.t, "theta": self.theta, "omega": self.omega,
                              "r": self.r, "u": np.append(self.u, np.nan)})
+
+    # -- convenience for interactive use (thin: the figures live in ocp.figures) --
+
+    def to_frame(self) -> pd.DataFrame:
+        """The solution as a DataFrame: t (s), theta (rad), omega (rad/s), r (m), u (m/s) at
+        the N + 1 mesh points (u holds on ``[t_k, t_{k+1})``, empty on the last row); the
+        table written to solution.csv."""
+        return self.solution_frame()
+
+    def plot(self, ax=None):
+        """Draw the solution and return the matplotlib Figure.
+
+        Parameters
+        ----------
+        ax : matplotlib Axes, optional
+            Without it: a new figure of θ, r and u against t (the solve command's
+            solution.png). With it: θ(t) in ``ax``, pull-in arcs shaded blue, let-out red.
+        """
+        from ocp.figures.ocp import solution_figure, swing_panel
+
+        if ax is None:
+            return solution_figure(self.to_frame(), self.summary())
+        swing_panel(ax, self.to_frame())
+        return ax.figure

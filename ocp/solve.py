@@ -15,8 +15,8 @@ result:
    impulse heuristic);
 2. carry the best exactly onto each finer level in turn (:func:`ocp.guess.prolong`) and
    solve again (the coarse levels at IPOPT tolerance 1e-6, the final one at 1e-9). Optima
-   that keep swinging rank before those that go over the top (where the phases of SPEC
-   section 3 are undefined and a cable goes slack); if the carried candidate does not
+   that keep swinging rank before those that go over the top (where the phases of
+   docs/MODEL.md §3 are undefined and a cable goes slack); if the carried candidate does not
    converge or goes over the top on the finer mesh, the next one is tried, up to
    ``FALLBACKS`` times, and the strategy says so;
 3. re-simulate the result with the reference integrator (:func:`ocp.verify.verify_control`).

@@ -51,7 +51,7 @@ class Verification:
         Smallest cable tension per unit mass ``g cos theta + r omega^2`` on the samples,
         m/s^2 (N/kg), leaving out the impulses of r'' where u jumps. Negative: a cable
         would go slack there (a swing beyond 90 degrees, or over the top too slowly); the
-        problem, as SPEC section 3 states it, has no such constraint.
+        problem, as docs/MODEL.md §3 states it, has no such constraint.
     """
 
     trajectory: Trajectory

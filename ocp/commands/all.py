@@ -1,9 +1,10 @@
 """``run_ocp.py`` with no subcommand (or ``all``): the whole study into results/.
 
-The paper's scenarios, the default OCP with its comparison and mesh refinement, the
-stability charts with every studied forcing placed on them, a trade-off sweep over stroke
-budget and descent rate, Poe's full-scale descent, and results/REPORT.md. Every input is
-checked before the first part starts.
+The paper's scenarios, the default OCP with its comparison, mesh refinement and an
+animation of it beside the heuristic (solve/swing.gif), the stability charts with every
+studied forcing placed on them, a trade-off sweep over stroke budget and descent rate,
+Poe's full-scale descent, and results/REPORT.md. Every input is checked before the first
+part starts.
 """
 
 from __future__ import annotations
@@ -114,6 +115,10 @@ def run(args: argparse.Namespace) -> int:
             shutil.copyfile(EXAMPLE_CONFIG, out / "solve" / "config.toml")
         part_args = parser.parse_args(_part_argv(part, args, out))
         code = int(part_args.run(part_args) or 0)
+        if part == "solve" and code == 0:  # the optimum and the heuristic, swinging
+            gif = parser.parse_args(["animate", "--solution", str(out / "solve"), "--out",
+                                     str(out / "solve" / "swing.gif")])
+            code = int(gif.run(gif) or 0)
         if code:
             log.error("part %s exited with status %d; the study goes on", part, code)
             status = max(status, code)

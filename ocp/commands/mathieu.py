@@ -1,4 +1,4 @@
-"""``run_ocp.py mathieu``: the small-angle stability charts of SPEC §4.
+"""``run_ocp.py mathieu``: the small-angle stability charts of docs/MODEL.md §4.
 
 Writes into ``--out``:
 
@@ -33,11 +33,14 @@ from models.checks import (
 )
 from models.dynamics import G
 from models.hill import (
-    first_order_boundary,
-    hill_boundary,
+    BOUNDARY_COLUMNS,
+    chart_window,
+    hill_chart,
     hill_multipliers,
     hill_to_mathieu,
+    hill_tongues,
     hill_trace,
+    zoom_window,
 )
 from models.linear import constant_length_model, natural_frequency
 from models.mathieu import characteristic_value, monodromy_trace
@@ -46,14 +49,13 @@ from ocp.io import prepare_out_dir, save_figure, write_csv, write_json
 __all__ = ["add_parser", "run", "read_forcings", "chart_frames", "zoom_frame", "boundary_frame"]
 
 _LOG = logging.getLogger(__name__)
-BOUNDARY_COLUMNS = ("chart", "source", "tongue", "side", "q", "a", "omega_ratio", "epsilon")
 MAX_BOUNDARY_ERROR = 1e-5  # verification threshold vs scipy, in a
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
     """Register ``mathieu`` and its options."""
     p = subparsers.add_parser(
-        "mathieu", help="Mathieu/Hill small-angle stability charts (SPEC §4)",
+        "mathieu", help="Mathieu/Hill small-angle stability charts (docs/MODEL.md §4)",
         description="Floquet stability charts of the canonical Mathieu equation and of the "
         "pendulum with r = L(1 + eps cos Omega t), tongue boundaries, studied forcings.")
     p.add_argument("--out", default="results/mathieu", help="output folder")
@@ -109,11 +111,10 @@ def read_forcings(path: str) -> pd.DataFrame:
 
 
 def _include_forcings(settings: dict, forcings: pd.DataFrame) -> None:
-    lo, hi = settings["omega_ratio_range"]
-    settings["omega_ratio_range"] = [min(lo, 0.9 * forcings["omega_ratio"].min()),
-                                     max(hi, 1.1 * forcings["omega_ratio"].max())]
-    eps = settings["epsilon_range"][1]
-    settings["epsilon_range"][1] = min(max(eps, 1.1 * forcings["epsilon"].max()), 0.95)
+    omega_range, eps_max = chart_window(settings["omega_ratio_range"],
+                                        settings["epsilon_range"][1], forcings["omega_ratio"],
+                                        forcings["epsilon"])
+    settings["omega_ratio_range"], settings["epsilon_range"][1] = list(omega_range), eps_max
 
 
 def chart_frames(settings: dict) -> tuple[pd.DataFrame, pd.DataFrame]:
@@ -123,26 +124,14 @@ def chart_frames(settings: dict) -> tuple[pd.DataFrame, pd.DataFrame]:
     trace = monodromy_trace(a, q)
     mathieu = pd.DataFrame({"q": q.ravel(), "a": a.ravel(), "trace": trace.ravel(),
                             "stable": np.abs(trace.ravel()) < 2.0})
-    rho, eps = np.meshgrid(np.linspace(*settings["omega_ratio_range"], n),
-                           np.linspace(*settings["epsilon_range"], n))
-    trace = hill_trace(rho, eps)
-    hill = pd.DataFrame({"omega_ratio": rho.ravel(), "epsilon": eps.ravel(),
-                         "trace": trace.ravel(), "stable": np.abs(trace.ravel()) < 2.0})
-    return mathieu, hill
+    return mathieu, hill_chart(settings["omega_ratio_range"], settings["epsilon_range"], n)
 
 
 def zoom_frame(settings: dict, forcings: pd.DataFrame) -> pd.DataFrame:
     """The Hill chart on a finer grid around the forcings (same columns as hill_chart)."""
-    top = max(2.0 * forcings["epsilon"].max(), 0.01)
-    top = min(top, settings["epsilon_range"][1])
-    half = max(0.05, 3.0 * top)  # the first tongue's half-width in rho is ~1.5 eps
-    lo = max(forcings["omega_ratio"].min() - half, 0.5 * forcings["omega_ratio"].min())
-    n = settings["resolution"]
-    rho, eps = np.meshgrid(np.linspace(lo, forcings["omega_ratio"].max() + half, n),
-                           np.linspace(0.0, top, n))
-    trace = hill_trace(rho, eps)
-    return pd.DataFrame({"omega_ratio": rho.ravel(), "epsilon": eps.ravel(),
-                         "trace": trace.ravel(), "stable": np.abs(trace.ravel()) < 2.0})
+    omega_range, epsilon_range = zoom_window(forcings["omega_ratio"], forcings["epsilon"],
+                                             settings["epsilon_range"][1])
+    return hill_chart(omega_range, epsilon_range, settings["resolution"])
 
 
 def _rows(chart, source, n, side, **columns) -> pd.DataFrame:
@@ -170,30 +159,11 @@ def _mathieu_boundaries(settings: dict) -> list[pd.DataFrame]:
     return frames
 
 
-def _hill_boundaries(settings: dict) -> list[pd.DataFrame]:
-    w_lo, w_hi = settings["omega_ratio_range"]
-    eps_max = settings["epsilon_range"][1]
-    eps = np.unique(np.concatenate([np.linspace(0.0, 0.05 * eps_max, 11),
-                                    np.linspace(0.0, eps_max, 41)]))  # dense near the tips
-    q = np.linspace(-8.0, 8.0, 1601)
-    frames = []
-    for n, side in _curves(settings["tongues"])[1:]:
-        rho = hill_boundary(n, side, eps)
-        frames.append(_rows("hill", "floquet", n, side, a=4.0 / rho**2, omega_ratio=rho,
-                            epsilon=eps))
-        rho1, eps1 = first_order_boundary(n, side, q)
-        a1 = mathieu_a(n, q) if side == "a" else mathieu_b(n, q)
-        keep = (eps1 >= 0) & (eps1 <= eps_max) & (rho1 >= w_lo) & (rho1 <= w_hi)
-        frames.append(_rows("hill", "first_order", n, side, q=q[keep], a=a1[keep],
-                            omega_ratio=rho1[keep], epsilon=eps1[keep]))
-    return frames
-
-
 def boundary_frame(settings: dict) -> pd.DataFrame:
     """All tongue boundaries, long format (see the module docstring)."""
-    frames = _mathieu_boundaries(settings) + _hill_boundaries(settings)
-    table = pd.concat(frames, ignore_index=True)
-    return table[~(table["chart"].eq("hill") & table["omega_ratio"].isna())]
+    hill = hill_tongues(settings["tongues"], settings["omega_ratio_range"],
+                        settings["epsilon_range"][1])
+    return pd.concat([*_mathieu_boundaries(settings), hill], ignore_index=True)
 
 
 def _boundary_error(boundaries: pd.DataFrame) -> float:

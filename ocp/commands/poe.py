@@ -2,8 +2,9 @@
 
 Writes into ``--out`` (default ``results/poe``):
 
-- ``poe_direct.csv``: ``forcing, t (s), r (m), amplitude (rad)`` at the turning points of the
-  direct simulation (every k-th, at most ``--rows`` per forcing, and the last);
+- ``poe_direct.csv``: ``forcing, t (s), r (m), amplitude (rad), reach (m)`` at the turning
+  points of the direct simulation (every k-th, at most ``--rows`` per forcing, and the
+  last); ``reach = r sin(min(amplitude, pi/2))`` is how far the scythe sweeps to either side;
 - ``poe_slowflow.csv``: the same columns for the slow-flow predictions, plus the
   ``adiabatic`` (action invariant) and ``power_law`` (r^(-3/4)) references;
 - ``poe_answers.csv``: per forcing, the amplitude at the prisoner and the over-the-top time,
@@ -24,9 +25,11 @@ import logging
 import math
 import time
 
+import numpy as np
 import pandas as pd
 
 from models.checks import InputError, check_angle, check_int_range, check_positive
+from models.dynamics import cartesian
 from models.poe import PoeScenario, free_period
 from ocp.figures.poe import descent_figure, periodic_figure
 from ocp.io import prepare_out_dir, save_figure, write_csv, write_json
@@ -89,6 +92,14 @@ def _answers_frame(answers: dict) -> pd.DataFrame:
                          for name, a in answers.items()])
 
 
+def _direct_frame(study, rows: int) -> pd.DataFrame:
+    """The direct runs' turning points with the swing's horizontal reach, m (beyond 90
+    degrees the mass passes r from the vertical on its way up)."""
+    direct = study.direct_frame(rows)
+    reach, _ = cartesian(np.minimum(direct["amplitude"], 0.5 * math.pi), direct["r"])
+    return direct.assign(reach=reach)
+
+
 def run(args: argparse.Namespace) -> int:
     """Run the study, write data, figures and summary; 0 if everything succeeded."""
     started = time.perf_counter()
@@ -100,14 +111,15 @@ def run(args: argparse.Namespace) -> int:
     study = run_poe(scenario, n_descents=args.descents, progress=not args.quiet)
     summary = study_summary(study)
     answers = summary["answers"]
-    write_csv(out / "poe_direct.csv", study.direct_frame(args.rows))
+    direct = _direct_frame(study, args.rows)
+    write_csv(out / "poe_direct.csv", direct)
     slowflow = study.slowflow_frame()
     write_csv(out / "poe_slowflow.csv", slowflow)
     write_csv(out / "poe_answers.csv", _answers_frame(answers))
     write_csv(out / "poe_tables.csv", study.exponent_frame())
     caption = scenario.caption()
     save_figure(out / "poe_descent.png", descent_figure(
-        study.direct_frame(args.rows), slowflow, study.agreement_frame(args.rows), answers,
+        direct, slowflow, study.agreement_frame(args.rows), answers,
         caption))
     save_figure(out / "poe_periodic.png", periodic_figure(study.exponent_frame(),
                                                           study.swing_frame(), caption))

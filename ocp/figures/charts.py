@@ -1,4 +1,4 @@
-"""Stability-chart figures (SPEC §4), drawn from DataFrames only: no physics in here.
+"""Stability-chart figures (docs/MODEL.md §4), drawn from DataFrames only: no physics in here.
 
 Inputs are the tables written by ``run_ocp.py mathieu``:
 
@@ -10,15 +10,11 @@ Inputs are the tables written by ``run_ocp.py mathieu``:
 
 from __future__ import annotations
 
-import matplotlib
-
-matplotlib.use("Agg")
-
-import matplotlib.pyplot as plt  # noqa: E402
-import pandas as pd  # noqa: E402
-from matplotlib.colors import ListedColormap  # noqa: E402
-from matplotlib.lines import Line2D  # noqa: E402
-from matplotlib.patches import Patch  # noqa: E402
+import matplotlib.pyplot as plt
+import pandas as pd
+from matplotlib.colors import ListedColormap
+from matplotlib.lines import Line2D
+from matplotlib.patches import Patch
 
 __all__ = ["mathieu_chart_figure", "hill_chart_figure", "hill_forcings_figure"]
 

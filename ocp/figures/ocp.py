@@ -2,11 +2,8 @@
 
 from __future__ import annotations
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import pandas as pd  # noqa: E402
+import matplotlib.pyplot as plt
+import pandas as pd
 
 __all__ = ["solution_figure", "comparison_figure"]
 
@@ -50,19 +47,36 @@ def solution_figure(solution: pd.DataFrame, summary: dict):
 
 
 def comparison_figure(trajectories: pd.DataFrame, table: pd.DataFrame, summary: dict):
-    """θ, r and u against time for every forcing of the comparison (long-format table)."""
-    fig, axes = plt.subplots(3, 1, figsize=(10, 8.5), sharex=True)
+    """θ and r against time for every forcing of the comparison (long-format table), and
+    below them u = r' in one small panel per forcing (bang-bang signals overlaid cannot be
+    told apart)."""
+    forcings = list(dict.fromkeys(trajectories.forcing))
+    fig = plt.figure(figsize=(10, 6.0 + 0.95 * len(forcings)))
+    grid = fig.add_gridspec(2 + len(forcings), 1, height_ratios=[2.2, 1.6] + [0.8] * len(
+        forcings), hspace=0.12)
+    top = fig.add_subplot(grid[0])
+    axes = [top] + [fig.add_subplot(grid[i], sharex=top) for i in range(1, 2 + len(forcings))]
     gains = dict(zip(table.forcing, table.gain, strict=True))
-    for forcing, curve in trajectories.groupby("forcing", sort=False):
+    for forcing, panel in zip(forcings, axes[2:], strict=True):
+        curve = trajectories[trajectories.forcing == forcing]
         label, color, line = STYLE.get(forcing, (forcing, None, "-"))
-        label = f"{label}: E(T)/E(0) = {gains[forcing]:.3g}"
-        axes[0].plot(curve.t, curve.theta, color=color, ls=line, lw=1, label=label)
+        axes[0].plot(curve.t, curve.theta, color=color, ls=line, lw=1,
+                     label=f"{label}: E(T)/E(0) = {gains[forcing]:.3g}")
         axes[1].plot(curve.t, curve.r, color=color, ls=line, lw=1)
-        axes[2].step(curve.t, curve.u, where="post", color=color, ls=line, lw=0.8)
+        panel.step(curve.t, curve.u, where="post", color=color, lw=0.7)
+        panel.axhline(0.0, color="0.6", lw=0.5)
+        panel.text(0.005, 0.9, label, transform=panel.transAxes, fontsize=7, va="top",
+                   bbox={"facecolor": "white", "alpha": 0.8, "lw": 0})
+    low, high = trajectories.u.min(), trajectories.u.max()
+    margin = 0.15 * (high - low) or 0.1
+    for panel in axes[2:]:  # one scale for every u panel, so they compare at a glance
+        panel.set_ylim(low - margin, high + margin)
     axes[0].set_ylabel("θ (rad)")
     axes[1].set_ylabel("r (m)")
-    axes[2].set_ylabel("u = r' (m/s)")
-    axes[2].set_xlabel("t (s)")
+    axes[2 + len(forcings) // 2].set_ylabel("u = r' (m/s)")
+    axes[-1].set_xlabel("t (s)")
+    for ax in axes[:-1]:
+        ax.tick_params(labelbottom=False)
     axes[0].legend(fontsize=7, loc="upper left", ncol=2)
     descent = table.descent_m.iloc[0]
     budget = table.loc[table.forcing == "heuristic", "stroke_m"].iloc[0]
@@ -71,5 +85,20 @@ def comparison_figure(trajectories: pd.DataFrame, table: pd.DataFrame, summary: 
     axes[0].set_title(_setup_text(summary), fontsize=8)
     for ax in axes:
         ax.grid(alpha=0.3)
-    fig.tight_layout()
+    fig.subplots_adjust(left=0.08, right=0.98, top=0.93, bottom=0.06)
     return fig
+
+
+def swing_panel(ax, solution: pd.DataFrame) -> None:
+    """θ(t) of one solution in ``ax`` (columns t, theta, u of solution.csv), the pull-in arcs
+    (u < 0) shaded blue and the let-out arcs (u > 0) red."""
+    t, u = solution.t.to_numpy(), solution.u.ffill().to_numpy()
+    span = ax.get_xaxis_transform()  # x in data, y across the whole axes
+    ax.fill_between(t, 0, 1, where=u < 0, step="post", transform=span, color="tab:blue",
+                    alpha=0.15, lw=0, label="pull-in (u < 0)")
+    ax.fill_between(t, 0, 1, where=u > 0, step="post", transform=span, color="tab:red",
+                    alpha=0.15, lw=0, label="let-out (u > 0)")
+    ax.plot(t, solution.theta, color="k", lw=0.8, label="θ")
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("θ (rad)")
+    ax.legend(fontsize=7, loc="upper left")

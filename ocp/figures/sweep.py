@@ -11,11 +11,8 @@ from __future__ import annotations
 import math
 from types import MappingProxyType
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import pandas as pd  # noqa: E402
+import matplotlib.pyplot as plt
+import pandas as pd
 
 __all__ = ["tradeoff_figures", "tradeoff_figure", "axis_label", "UNITS"]
 

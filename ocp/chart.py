@@ -1,0 +1,114 @@
+"""One call from a notebook: the pendulum's stability chart with your forcings on it.
+
+:func:`chart` computes with :mod:`models.hill` (the exact Hill chart, its tongues, and the
+dominant modulation of each length history) and draws with :mod:`ocp.figures.charts`,
+which only reads the tables. The same tables are what ``run_ocp.py mathieu`` writes; to
+keep them, call the models functions directly (:func:`models.hill.hill_chart`,
+:func:`models.hill.hill_tongues`, :func:`models.hill.place_forcing`). The maths is in
+docs/MODEL.md, section 4.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+
+import pandas as pd
+
+from models.checks import InputError, check_positive
+from models.dynamics import G
+from models.hill import (
+    chart_window,
+    hill_chart,
+    hill_tongues,
+    place_forcing,
+    zoom_window,
+)
+
+__all__ = ["chart", "place_forcings"]
+
+
+def place_forcings(forcings, g: float = G) -> pd.DataFrame:
+    """Chart coordinates of each forcing.
+
+    Parameters
+    ----------
+    forcings : Mapping or DataFrame
+        ``{label: (t, r)}`` with times (s) and cable lengths (m) of each forcing, or
+        ``{label: result}`` with anything that has arrays ``t`` and ``r`` (an
+        :class:`ocp.result.OCPResult`, a :class:`models.reference.Trajectory`); or a
+        DataFrame already placed, with columns ``label, omega_ratio, epsilon``.
+    g : float
+        Gravity, m/s^2 (for ω0 = √(g / mean length) of each forcing).
+
+    Returns
+    -------
+    DataFrame
+        Columns ``label, omega_ratio, epsilon`` (Ω/ω0 and ε of the dominant modulation).
+    """
+    if isinstance(forcings, pd.DataFrame):
+        missing = {"label", "omega_ratio", "epsilon"} - set(forcings.columns)
+        if missing:
+            raise InputError(f"forcings lacks column(s) {', '.join(sorted(missing))}")
+        return forcings[["label", "omega_ratio", "epsilon"]].reset_index(drop=True)
+    if not isinstance(forcings, Mapping) or not forcings:
+        raise InputError("forcings must be a non-empty {label: (t, r)} mapping or a "
+                         f"DataFrame, got {type(forcings).__name__}")
+    rows = []
+    for label, value in forcings.items():
+        t, r = (value.t, value.r) if hasattr(value, "r") else value
+        rows.append((str(label), *place_forcing(t, r, g=g)))
+    return pd.DataFrame(rows, columns=["label", "omega_ratio", "epsilon"])
+
+
+def chart(forcings=None, *, length: float | None = None, g: float = G,
+          omega_range: tuple[float, float] = (0.35, 4.5), epsilon_max: float = 0.6,
+          tongues: int = 3, resolution: int = 120):
+    """The small-angle stability chart over (Ω/ω0, ε), with ``forcings`` marked on it.
+
+    Parameters
+    ----------
+    forcings : Mapping or DataFrame, optional
+        See :func:`place_forcings`. With forcings, a second panel zooms in around them.
+    length : float, optional
+        Reference length L, m, for a top axis in rad/s (ω0 = √(g/L)); none if omitted.
+    g : float
+        Gravity, m/s^2.
+    omega_range : (float, float)
+        Range of Ω/ω0 (widened to show every forcing).
+    epsilon_max : float
+        Largest modulation depth ε shown, < 1 (widened to show every forcing).
+    tongues : int
+        Tongues traced, n = 1..tongues (tips at Ω/ω0 = 2/n).
+    resolution : int
+        Grid points per axis of each panel (cost grows as its square: 120 takes about a
+        second, most of it tracing the tongues).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+
+    Examples
+    --------
+    >>> import numpy as np, ocp
+    >>> t = np.linspace(0.0, 60.0, 6001)
+    >>> r = 10.0 * (1 + 0.05 * np.cos(2 * np.sqrt(9.81 / 10.0) * t))
+    >>> figure = ocp.chart({"pumping at 2 ω0": (t, r)}, length=10.0)  # doctest: +SKIP
+    """
+    from ocp.figures.charts import hill_chart_figure, hill_forcings_figure
+
+    check_positive("g", g)
+    if not 0 < epsilon_max < 1:
+        raise InputError(f"epsilon_max must lie in (0, 1), got {epsilon_max!r}")
+    omega0 = None if length is None else math.sqrt(g / check_positive("length", length))
+    placed = None if forcings is None else place_forcings(forcings, g)
+    if placed is not None:
+        omega_range, epsilon_max = chart_window(omega_range, epsilon_max,
+                                                placed["omega_ratio"], placed["epsilon"])
+    grid = hill_chart(omega_range, (0.0, epsilon_max), resolution)
+    boundaries = hill_tongues(tongues, omega_range, epsilon_max)
+    if placed is None:
+        return hill_chart_figure(grid, boundaries, omega0)
+    zoom = hill_chart(*zoom_window(placed["omega_ratio"], placed["epsilon"], epsilon_max),
+                      resolution)
+    return hill_forcings_figure(grid, boundaries, placed, omega0, zoom)

@@ -1,0 +1,158 @@
+"""The pendulum swinging, drawn to scale, one panel per forcing (a matplotlib animation).
+
+Reads trajectory tables only (columns ``t, theta, r, u``: solution.csv, or one forcing of
+comparison_trajectories.csv) and interpolates them in time; no physics is recomputed. The
+mass is at ``(r sin θ, -r cos θ)`` below the pivot; the cable and the recent path are blue
+while the cable is pulled in (u < 0), red while it is let out (u > 0), grey while it
+coasts. Saving (the Pillow GIF writer) is the command's job.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
+from matplotlib.animation import FuncAnimation
+from matplotlib.collections import LineCollection
+
+__all__ = ["SwingPanel", "swing_animation", "PULL_COLOUR", "LET_COLOUR", "COAST_COLOUR"]
+
+PULL_COLOUR, LET_COLOUR, COAST_COLOUR = "tab:blue", "tab:red", "0.55"
+
+TRAIL_S = 1.5
+"""Length of the drawn path behind the mass, s."""
+
+
+@dataclass(frozen=True)
+class SwingPanel:
+    """One forcing to animate.
+
+    Attributes
+    ----------
+    title : str
+        Panel title (e.g. the forcing and its E(T)/E(0)).
+    table : DataFrame
+        Columns ``t`` (s), ``theta`` (rad), ``r`` (m), ``u`` (m/s; holds from its row to
+        the next, may be empty on the last row).
+    """
+
+    title: str
+    table: pd.DataFrame
+
+    def at(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """θ and r interpolated linearly at times ``t``, and u of the row at or before."""
+        frame = self.table
+        times = frame["t"].to_numpy()
+        u = frame["u"].ffill().fillna(0.0).to_numpy()
+        row = np.clip(np.searchsorted(times, t, side="right") - 1, 0, times.size - 1)
+        return (np.interp(t, times, frame["theta"].to_numpy()),
+                np.interp(t, times, frame["r"].to_numpy()), u[row])
+
+
+def _colour(u: float) -> str:
+    return PULL_COLOUR if u < 0 else LET_COLOUR if u > 0 else COAST_COLOUR
+
+
+def _scale_bar(ax, reach: float) -> None:
+    """A bar of a round length in metres under the pivot's line (the panels have no ticks:
+    tick labels would cost most of each frame's drawing)."""
+    metres = float(10 ** np.floor(np.log10(reach)))
+    metres = 5 * metres if 5 * metres < reach else 2 * metres if 2 * metres < reach else metres
+    x0, y0 = -0.95 * reach, -0.95 * reach
+    ax.plot([x0, x0 + metres], [y0, y0], color="k", lw=2)
+    ax.text(x0 + 0.5 * metres, y0 + 0.03 * reach, f"{metres:g} m", ha="center", va="bottom",
+            fontsize=7)
+
+
+def _setup_axis(ax, panel: SwingPanel, reach: float, top: float) -> dict:
+    ax.set_xlim(-reach, reach)
+    ax.set_ylim(-reach, top)
+    ax.set_aspect("equal")
+    ax.set_axis_off()
+    ax.axhline(0.0, color="0.3", lw=2.5)
+    ax.plot([0.0], [0.0], marker="o", ms=3, color="k")
+    ax.set_title(panel.title, fontsize=9)
+    _scale_bar(ax, reach)
+    trail = LineCollection([], lw=1.6, alpha=0.8, animated=True)
+    ax.add_collection(trail)
+    cable, = ax.plot([], [], lw=1.4, animated=True)
+    mass, = ax.plot([], [], marker="o", ms=8, color="k", animated=True)
+    label = ax.text(0.98, 0.02, "", transform=ax.transAxes, fontsize=8, va="bottom",
+                    ha="right", animated=True)
+    return {"trail": trail, "cable": cable, "mass": mass, "label": label}
+
+
+def _draw(panel: SwingPanel, artists: dict, t: float) -> None:
+    times = np.linspace(max(t - TRAIL_S, 0.0), t, 24)
+    theta, r, u = panel.at(times)
+    x, y = r * np.sin(theta), -r * np.cos(theta)
+    points = np.column_stack([x, y])
+    artists["trail"].set_segments(np.stack([points[:-1], points[1:]], axis=1))
+    artists["trail"].set_color([_colour(v) for v in u[1:]])
+    artists["cable"].set_data([0.0, x[-1]], [0.0, y[-1]])
+    artists["cable"].set_color(_colour(u[-1]))
+    artists["mass"].set_data([x[-1]], [y[-1]])
+    artists["label"].set_text(f"t = {t:4.1f} s, r = {r[-1]:.2f} m")
+
+
+def _freeze_background(fig) -> None:
+    """Draw the static parts once and replace them by that picture (a figure image), so a
+    frame draws only the moving artists: text and axes drawn anew in every frame took
+    nearly all of the rendering time."""
+    fig.canvas.draw()
+    background = np.asarray(fig.canvas.buffer_rgba()).copy()
+    for artist in [fig.patch, *fig.texts, *([fig._suptitle] if fig._suptitle else [])]:
+        artist.set_visible(False)
+    for ax in fig.axes:
+        for child in ax.get_children():
+            if not child.get_animated():
+                child.set_visible(False)
+    fig.figimage(background, xo=0, yo=0, origin="upper", zorder=-10)
+
+
+def swing_animation(panels: list[SwingPanel], frames: int = 90, fps: float = 15.0,
+                    title: str = "", dpi: int = 80) -> FuncAnimation:
+    """Animate the forcings side by side over their common time span.
+
+    Parameters
+    ----------
+    panels : list of SwingPanel
+        One per forcing, drawn on the same scale.
+    frames : int
+        Number of frames, spread evenly over the span (the motion is sped up to fit).
+    fps : float
+        Frames per second of playback.
+    title : str
+        Figure title.
+    dpi : int
+        Resolution of the figure; save at this same dpi (the static background is a
+        picture of the figure at this resolution).
+
+    Returns
+    -------
+    matplotlib.animation.FuncAnimation
+        Its figure is ``animation._fig``; save with a Pillow writer at ``dpi``.
+    """
+    start = max(float(p.table["t"].iloc[0]) for p in panels)
+    end = min(float(p.table["t"].iloc[-1]) for p in panels)
+    reach = 1.05 * max(float(p.table["r"].max()) for p in panels)
+    highest = max(float(np.max(-p.table["r"] * np.cos(p.table["theta"]))) for p in panels)
+    top = max(0.15 * reach, 1.05 * highest)  # above the pivot only if a swing passes 90°
+    fig, axes = plt.subplots(1, len(panels), figsize=(3.6 * len(panels), 3.4), squeeze=False,
+                             dpi=dpi)
+    artists = [_setup_axis(ax, p, reach, top) for ax, p in zip(axes[0], panels, strict=True)]
+    speedup = (end - start) / (frames / fps)
+    fig.suptitle(f"{title}  (blue: pull-in, red: let-out, grey: coast; "
+                 f"played {speedup:.3g}x fast)".strip(), fontsize=9)
+    fig.tight_layout()
+    _freeze_background(fig)
+    times = np.linspace(start, end, frames)
+
+    def update(k: int):
+        for panel, drawn in zip(panels, artists, strict=True):
+            _draw(panel, drawn, float(times[k]))
+        return [a for drawn in artists for a in drawn.values()]
+
+    return FuncAnimation(fig, update, frames=frames, interval=1000.0 / fps, blit=True)
