@@ -367,7 +367,7 @@ def zoom_window(omega_ratio, epsilon, epsilon_max: float = 0.95):
     Forcings usually have a small depth; the window spans twice the largest depth (at
     least 0.01, at most ``epsilon_max``) and, in ``Omega/omega0``, three times that on
     either side: the first tongue's half-width is about 1.5 epsilon (``|q| = 1.5 epsilon``
-    at ``a = 1``; docs/MODEL.md, section 6).
+    at ``a = 1``; docs/MODEL.md §4).
 
     Returns
     -------

@@ -12,10 +12,15 @@ Use from Python::
 
 The names below are the public interface. Importing ``ocp`` never selects a matplotlib
 backend (the command line alone chooses Agg). The maths is in docs/MODEL.md.
+
+``ocp.solve`` is the function; the module that defines it (and the solve strategy's
+constants) is reached with ``from ocp.solve import ...`` or
+``importlib.import_module("ocp.solve")``, since ``import ocp.solve`` binds the package
+attribute, which is the function.
 """
 
 from models.version import package_version
-from ocp.chart import chart, place_forcings
+from ocp.charting import chart, place_forcings
 from ocp.compare import Comparison, compare_forcings
 from ocp.problem import (
     Collocation,

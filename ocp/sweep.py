@@ -32,6 +32,7 @@ time, whether the row came from the cache).
 from __future__ import annotations
 
 import functools
+import importlib
 import itertools
 import logging
 import math
@@ -48,7 +49,6 @@ from typing import Any, Protocol
 import pandas as pd
 from tqdm.auto import tqdm
 
-import ocp.solve
 from models.checks import InputError, check_int_range
 from ocp.cache import case_key, code_version, load_case, store_case
 from ocp.io import write_csv
@@ -265,7 +265,9 @@ def solve_case(config: dict) -> dict:
         problem, method = config_from_dict(config)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", SolveWarning)  # the failure is in the summary
-            return ocp.solve.solve(problem, method).summary()
+            # the module, looked up when called (a test may stand in for its solver);
+            # the package attribute ocp.solve is the function itself
+            return importlib.import_module("ocp.solve").solve(problem, method).summary()
     except Exception as exc:  # any failure inside the solve becomes a failed row
         return _error_summary(type(exc).__name__, str(exc).replace("\n", " "))
 

@@ -1,6 +1,7 @@
 """The optimal forcing: the best optimum, verified by re-simulation, at least as good as
 the heuristic on identical terms, with the optimum's phase under regression test."""
 
+import importlib
 import math
 from dataclasses import replace
 
@@ -158,7 +159,7 @@ def test_failed_solve_is_a_result_not_a_crash():
 def test_a_start_that_goes_over_the_top_on_a_finer_mesh_hands_over_to_the_next(monkeypatch):
     """The first run on the finer mesh is made to report 'over the top': the continuation
     must set it aside, continue the second-best start instead, and say so."""
-    import ocp.solve as strategy
+    strategy = importlib.import_module("ocp.solve")  # the module; ocp.solve is the function
 
     class FirstFineRunGoesRound(strategy.Transcription):
         calls = 0

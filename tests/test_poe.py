@@ -111,7 +111,10 @@ def test_quick_command_writes_the_files(tmp_path):
             "--descents", "2", "--rows", "50"]
     assert main(argv) == 0
     direct = pd.read_csv(out / "poe_direct.csv")
-    assert list(direct.columns) == ["forcing", "t", "r", "amplitude"]
+    assert list(direct.columns) == ["forcing", "t", "r", "amplitude", "reach"]
+    # the swing's horizontal reach: r sin A below 90 degrees, r beyond (the mass passes r)
+    assert np.allclose(direct["reach"], direct["r"] * np.sin(np.minimum(direct["amplitude"],
+                                                                       np.pi / 2)))
     assert set(direct["forcing"]) == set(FORCINGS)
     assert direct.groupby("forcing").size().max() <= 51
     assert direct["r"].max() == pytest.approx(1.2, rel=1e-3) and direct["t"].min() == 0

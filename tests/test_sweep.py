@@ -5,6 +5,7 @@ The code version is fixed per test session (see ``version``): other work in the 
 checkout must not turn a cache hit into a miss half-way through a test.
 """
 
+import importlib
 import json
 import os
 import signal
@@ -17,7 +18,6 @@ import pandas as pd
 import pytest
 
 import ocp.commands.sweep as sweep_command
-import ocp.solve
 import ocp.sweep as sweep
 from models.checks import InputError
 from ocp.cache import case_key, code_version, load_case, store_case
@@ -30,6 +30,8 @@ TINY = {"horizon": {"duration": 8.0}, "method": {"intervals": 40}}
 TINY_TOML = "[horizon]\nduration = 8.0\n\n[method]\nintervals = 40\n"
 STROKES = "limits.stroke=1,2"
 RATES = "limits.min_descent_rate=0,0.01"
+
+strategy = importlib.import_module("ocp.solve")  # the module (ocp.solve is the function)
 
 
 @pytest.fixture(scope="session")
@@ -55,13 +57,13 @@ def tiny_toml(tmp_path) -> Path:
 @pytest.fixture
 def solves(monkeypatch) -> list:
     """Count the solves made in this process (the serial backend's)."""
-    calls, real = [], ocp.solve.solve
+    calls, real = [], strategy.solve
 
     def counting(problem, method=None, **kwargs):
         calls.append(problem.limits)
         return real(problem, method, **kwargs)
 
-    monkeypatch.setattr(ocp.solve, "solve", counting)
+    monkeypatch.setattr(strategy, "solve", counting)
     return calls
 
 
@@ -252,7 +254,7 @@ def test_sweep_writes_the_documented_files(tiny_toml, tmp_path, version, solves)
 
 def test_a_failed_case_is_a_row_and_the_sweep_goes_on(tiny_toml, tmp_path, version,
                                                       monkeypatch):
-    real = ocp.solve.solve
+    real = strategy.solve
 
     def flaky(problem, method=None, **kwargs):
         if problem.limits.stroke == 2.0:
@@ -261,7 +263,7 @@ def test_a_failed_case_is_a_row_and_the_sweep_goes_on(tiny_toml, tmp_path, versi
             return real(problem, method, ipopt_options={"max_iter": 1})
         return real(problem, method, **kwargs)
 
-    monkeypatch.setattr(ocp.solve, "solve", flaky)
+    monkeypatch.setattr(strategy, "solve", flaky)
     out = tmp_path / "sw"
     assert _sweep(tiny_toml, out, "--workers", "1", varies=["limits.stroke=1,2,3,4"]) == 1
     rows = pd.read_csv(out / "sweep.csv").set_index("limits.stroke")
