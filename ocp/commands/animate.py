@@ -1,15 +1,17 @@
 """``run_ocp.py animate``: the solved optimum and the paper's heuristic swinging side by side.
 
 Reads ``--solution DIR`` (the folder ``run_ocp.py solve`` wrote): ``solution.csv`` (the
-optimum), and, if present, the ``heuristic`` rows of ``comparison_trajectories.csv`` and
-the gains of ``comparison.csv``. Writes one animated GIF (matplotlib's Pillow writer; no
-ffmpeg needed): the pendulum drawn to scale, the cable length changing, pull-in blue and
-let-out red. Only the tables are read; positions between their rows are interpolated.
+optimum) with its re-simulated gain from ``summary.json``, and, if present, the
+``heuristic`` rows of ``comparison_trajectories.csv`` with its gain from
+``comparison.csv``. Writes one animated GIF (matplotlib's Pillow writer; no ffmpeg
+needed): the pendulum drawn to scale, the cable length changing, pull-in blue and let-out
+red. Only the tables are read; positions between their rows are interpolated.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import logging
 from pathlib import Path
 
@@ -58,11 +60,19 @@ def _read(path: Path, what: str) -> pd.DataFrame:
 
 
 def _gains(folder: Path) -> dict[str, float]:
-    path = folder / "comparison.csv"
-    if not path.is_file():
-        return {}
-    table = pd.read_csv(path)
-    return dict(zip(table["forcing"], table["gain"], strict=True))
+    """Re-simulated E(T)/E(0): the optimum's (summary.json) and the comparison's forcings."""
+    gains = {}
+    comparison, summary = folder / "comparison.csv", folder / "summary.json"
+    if comparison.is_file():
+        table = pd.read_csv(comparison)
+        gains.update(zip(table["forcing"], table["gain"], strict=True))
+    if summary.is_file():
+        gains["optimum"] = json.loads(summary.read_text()).get("resimulated_gain")
+    return gains
+
+
+def _title(name: str, gain) -> str:
+    return f"{name}: E(T)/E(0) = {gain:.3g}" if isinstance(gain, (int, float)) else name
 
 
 def read_panels(folder: str | Path) -> list:
@@ -75,17 +85,15 @@ def read_panels(folder: str | Path) -> list:
     if not solution.is_file():
         raise InputError(f"--solution: no solution.csv in {str(folder)!r} (run `solve` first)")
     gains = _gains(folder)
-    optimum = gains.get("ocp_free")
-    title = "OCP optimum" + (f": E(T)/E(0) = {optimum:.3g}" if optimum else "")
-    panels = [SwingPanel(title, _read(solution, "the optimum"))]
+    panels = [SwingPanel(_title("OCP optimum", gains.get("optimum")),
+                         _read(solution, "the optimum"))]
     curves = folder / "comparison_trajectories.csv"
     if curves.is_file():
         table = _read(curves, "the comparison")
         rows = table[table["forcing"] == HEURISTIC].reset_index(drop=True)
         if len(rows) >= 2:
-            gain = gains.get(HEURISTIC)
-            panels.append(SwingPanel("heuristic (0.05, 0.95)" + (
-                f": E(T)/E(0) = {gain:.3g}" if gain else ""), rows[list(COLUMNS)]))
+            panels.append(SwingPanel(_title("heuristic (0.05, 0.95)", gains.get(HEURISTIC)),
+                                     rows[list(COLUMNS)]))
     return panels
 
 
@@ -112,6 +120,7 @@ def run(args: argparse.Namespace) -> int:
     panels = read_panels(args.solution)
     animation = swing_animation(panels, frames=frames, fps=fps, dpi=dpi,
                                 title="Radially driven pendulum, to scale")
+    logging.getLogger("matplotlib.animation").setLevel(logging.WARNING)  # its "using" line
     with atomic_path(out) as tmp:
         animation.save(tmp, writer=PillowWriter(fps=fps), dpi=dpi)
     plt.close(animation._fig)

@@ -79,8 +79,8 @@ def _setup_axis(ax, panel: SwingPanel, reach: float, top: float) -> dict:
     ax.add_collection(trail)
     cable, = ax.plot([], [], lw=1.4, animated=True)
     mass, = ax.plot([], [], marker="o", ms=8, color="k", animated=True)
-    label = ax.text(0.98, 0.02, "", transform=ax.transAxes, fontsize=8, va="bottom",
-                    ha="right", animated=True)
+    label = ax.text(0.99, 0.99, "", transform=ax.transAxes, fontsize=8, va="top",
+                    ha="right", animated=True)  # above the ceiling, clear of the swing
     return {"trail": trail, "cable": cable, "mass": mass, "label": label}
 
 
