@@ -1,5 +1,5 @@
 """The stability charts as tables: Mathieu and Hill grids, tongue boundaries, forcings
-placed on them, and the finite-amplitude tongues with their checks (SPEC §4).
+placed on them, and the finite-amplitude tongues with their checks (docs/MODEL.md §4).
 
 Everything ``run_ocp.py mathieu`` writes is computed here; the command parses, calls and
 writes. Every function returns pandas DataFrames (or plain numbers) in the columns of the
@@ -12,7 +12,7 @@ import numpy as np
 import pandas as pd
 from scipy.special import mathieu_a, mathieu_b
 
-from models.checks import InputError
+from models.checks import InputError, check_int_range, check_positive
 from models.finite_amplitude import (
     backbone,
     edge_offset_from_floquet,
@@ -37,6 +37,7 @@ __all__ = [
     "BACKBONE_EPSILON",
     "mathieu_chart",
     "hill_chart",
+    "hill_tongues",
     "zoom_chart",
     "boundary_frame",
     "boundary_error",
@@ -49,6 +50,7 @@ __all__ = [
 ]
 
 BOUNDARY_COLUMNS = ("chart", "source", "tongue", "side", "q", "a", "omega_ratio", "epsilon")
+"""Columns of a tongue-boundary table (long format; NaN where a coordinate does not apply)."""
 MAX_BOUNDARY_ERROR = 1e-5
 """Verification threshold of the Floquet boundaries against scipy's, in a."""
 MAX_BACKBONE_ERROR = 0.01
@@ -75,10 +77,28 @@ def mathieu_chart(q_range, a_range, resolution: int) -> pd.DataFrame:
                         np.linspace(*a_range, resolution), lambda q, a: monodromy_trace(a, q))
 
 
-def hill_chart(omega_range, epsilon_range, resolution: int) -> pd.DataFrame:
-    """Exact small-angle Hill chart: columns ``omega_ratio, epsilon, trace, stable``."""
-    return _trace_frame("omega_ratio", "epsilon", np.linspace(*omega_range, resolution),
-                        np.linspace(*epsilon_range, resolution), hill_trace)
+def hill_chart(omega_range=(0.35, 4.5), epsilon_range=(0.0, 0.6),
+               resolution: int = 200) -> pd.DataFrame:
+    """The exact small-angle stability chart on a ``resolution x resolution`` grid.
+
+    Parameters
+    ----------
+    omega_range : (float, float)
+        Range of ``Omega/omega0`` (dimensionless), > 0.
+    epsilon_range : (float, float)
+        Range of the relative modulation depth epsilon, within [0, 1).
+    resolution : int
+        Grid points per axis, 2 to 4000.
+
+    Returns
+    -------
+    pandas.DataFrame
+        Columns ``omega_ratio, epsilon, trace, stable`` (``trace``: tr M over one forcing
+        period, :func:`models.hill.hill_trace`; ``stable``: ``|tr M| < 2``).
+    """
+    n = check_int_range("resolution", resolution, 2, 4000)
+    return _trace_frame("omega_ratio", "epsilon", np.linspace(*omega_range, n),
+                        np.linspace(*epsilon_range, n), hill_trace)
 
 
 def zoom_chart(forcings: pd.DataFrame, epsilon_max: float, resolution: int) -> pd.DataFrame:
@@ -119,7 +139,29 @@ def _mathieu_boundaries(q_range, tongues: int) -> list[pd.DataFrame]:
     return frames
 
 
-def _hill_boundaries(omega_range, epsilon_max: float, tongues: int) -> list[pd.DataFrame]:
+def hill_tongues(tongues: int = 5, omega_range=(0.35, 4.5),
+                 epsilon_max: float = 0.6) -> pd.DataFrame:
+    """Boundaries of the Hill tongues ``n = 1..tongues``, exact and to first order.
+
+    Parameters
+    ----------
+    tongues : int
+        Number of tongues traced (1 to 8).
+    omega_range : (float, float)
+        Chart range of ``Omega/omega0``; first-order curves are kept inside it.
+    epsilon_max : float
+        Largest depth traced, < 1.
+
+    Returns
+    -------
+    pandas.DataFrame
+        Long format with the columns of ``BOUNDARY_COLUMNS``, ``chart == "hill"``;
+        ``source`` is ``floquet`` (:func:`models.hill.hill_boundary`, exact) or
+        ``first_order`` (scipy's ``a_n, b_n`` through
+        :func:`models.hill.first_order_boundary`, with their ``q, a``).
+    """
+    tongues = check_int_range("tongues", tongues, 1, 8)
+    epsilon_max = check_positive("epsilon_max", epsilon_max)
     w_lo, w_hi = omega_range
     eps = np.unique(np.concatenate([np.linspace(0.0, 0.05 * epsilon_max, 11),
                                     np.linspace(0.0, epsilon_max, 41)]))  # dense near tips
@@ -134,7 +176,8 @@ def _hill_boundaries(omega_range, epsilon_max: float, tongues: int) -> list[pd.D
         keep = (eps1 >= 0) & (eps1 <= epsilon_max) & (rho1 >= w_lo) & (rho1 <= w_hi)
         frames.append(_rows("hill", "first_order", n, side, q=q[keep], a=a1[keep],
                             omega_ratio=rho1[keep], epsilon=eps1[keep]))
-    return frames
+    table = pd.concat(frames, ignore_index=True)
+    return table[table["omega_ratio"].notna()].reset_index(drop=True)
 
 
 def boundary_frame(q_range, omega_range, epsilon_max: float, tongues: int) -> pd.DataFrame:
@@ -144,10 +187,8 @@ def boundary_frame(q_range, omega_range, epsilon_max: float, tongues: int) -> pd
     finder, Mathieu and exact Hill) and ``first_order`` (scipy's curves through the
     first-order map onto the pendulum chart); NaN where a coordinate does not apply.
     """
-    frames = (_mathieu_boundaries(q_range, tongues)
-              + _hill_boundaries(omega_range, epsilon_max, tongues))
-    table = pd.concat(frames, ignore_index=True)
-    return table[~(table["chart"].eq("hill") & table["omega_ratio"].isna())]
+    return pd.concat([*_mathieu_boundaries(q_range, tongues),
+                      hill_tongues(tongues, omega_range, epsilon_max)], ignore_index=True)
 
 
 def boundary_error(boundaries: pd.DataFrame) -> float:

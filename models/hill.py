@@ -1,4 +1,5 @@
-"""The pendulum's exact small-angle Hill equation and its first-order Mathieu map (SPEC §4).
+"""The pendulum's exact small-angle Hill equation and its first-order Mathieu map
+(docs/MODEL.md §4).
 
 Prescribed length ``r(t) = L (1 + epsilon cos Omega t)``; small angles; with ``x = r theta``
 the angular equation ``r theta'' + 2 r' theta' + g theta = 0`` becomes exactly::
@@ -71,7 +72,7 @@ def hill_to_mathieu(omega_ratio, epsilon) -> tuple[np.ndarray, np.ndarray]:
     Notes
     -----
     Expand ``(a + 4 eps c)/(1 + eps c) = a + (4 - a) eps c + O(eps^2)`` and match
-    ``a - 2 q cos 2tau`` (SPEC §4; cf. McLachlan (1947), §1.3 for the pendulum with a
+    ``a - 2 q cos 2tau`` (docs/MODEL.md §4; cf. McLachlan (1947), §1.3 for the pendulum with a
     moving support). Principal resonance ``rho = 2``: ``a = 1``, ``q = -1.5 epsilon``.
     """
     rho, eps = _check_hill(omega_ratio, epsilon)
@@ -250,7 +251,7 @@ def place_forcing(t, r, omega0: float | None = None, *, g: float = G,
     Notes
     -----
     The dominant harmonic of the linearly detrended ``r(t)``
-    (:func:`models.spectrum.dominant_modulation`; SPEC §4).
+    (:func:`models.spectrum.dominant_modulation`; docs/MODEL.md §4).
     """
     t = np.asarray(t, dtype=float)
     r = np.asarray(r, dtype=float)

@@ -1,4 +1,5 @@
-"""``run_ocp.py mathieu``: the stability charts, small-angle and at finite amplitude.
+"""``run_ocp.py mathieu``: the stability charts, small-angle and at finite amplitude
+(docs/MODEL.md §4).
 
 Parses, calls :mod:`models.charts` and writes into ``--out``:
 
