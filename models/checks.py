@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Iterable
 
 __all__ = [
@@ -14,7 +15,15 @@ __all__ = [
     "check_choice",
     "check_int_range",
     "reject_unknown",
+    "available_memory",
+    "check_memory",
+    "format_bytes",
+    "MEMORY_FRACTION",
 ]
+
+MEMORY_FRACTION = 0.5
+"""Work whose estimated memory exceeds this fraction of the memory available is refused
+at the door (:func:`check_memory`), rather than failing half-way with a MemoryError."""
 
 
 class InputError(ValueError):
@@ -94,3 +103,48 @@ def _real(name: str, value: float, allow_inf: bool) -> float:
     if math.isinf(number) and not (allow_inf and number > 0):
         raise InputError(f"{name} must be finite, got {value!r}")
     return number
+
+
+def format_bytes(count: float) -> str:
+    """``1536`` -> ``'1.5 KiB'``."""
+    for unit in ("B", "KiB", "MiB", "GiB", "TiB"):
+        if abs(count) < 1024 or unit == "TiB":
+            return f"{count:.0f} {unit}" if unit == "B" else f"{count:.1f} {unit}"
+        count /= 1024
+    return f"{count:.1f} PiB"  # pragma: no cover
+
+
+def available_memory() -> int | None:
+    """Bytes of memory a new allocation can use (Linux: ``MemAvailable``), or None if the
+    system does not say."""
+    try:
+        with open("/proc/meminfo", encoding="ascii") as handle:
+            for line in handle:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (AttributeError, OSError, ValueError):
+        return None
+
+
+def check_memory(name: str, value, needed_bytes: float, what: str) -> None:
+    """Raise if ``what`` (set by the option ``name = value``) would need more than
+    ``MEMORY_FRACTION`` of the available memory.
+
+    Parameters
+    ----------
+    name, value
+        The option or key responsible, and its value (named in the message).
+    needed_bytes : float
+        The estimate, bytes.
+    what : str
+        What needs it, e.g. ``"the energy map"``.
+    """
+    available = available_memory()
+    if available is not None and needed_bytes > MEMORY_FRACTION * available:
+        raise InputError(f"{name} = {value!r}: {what} would need about "
+                         f"{format_bytes(needed_bytes)} of memory, more than "
+                         f"{MEMORY_FRACTION:.0%} of the {format_bytes(available)} available")

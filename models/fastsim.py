@@ -57,6 +57,7 @@ available, i.e. about 10 s for 41 x 41 on a free machine.
 
 from __future__ import annotations
 
+import importlib
 import math
 from dataclasses import dataclass
 
@@ -83,6 +84,7 @@ __all__ = [
     "rhs_numba",
     "simulate_batch",
     "simulate_constant_speed",
+    "uncached_kernels",
 ]
 
 LAW_CONSTANT = 0
@@ -624,3 +626,34 @@ def simulate_constant_speed(
     batch = simulate_batch(states, duration, LAW_CONSTANT, [speed], g=g,
                            small_angle=small_angle, dt=dt, record_every=record_every)
     return batch.trajectory(0)
+
+
+KERNEL_MODULES = ("models.fastsim", "models.poe")
+"""Modules whose numba kernels are compiled on first use and cached on disk."""
+
+
+def uncached_kernels(modules: tuple[str, ...] = KERNEL_MODULES) -> list[str]:
+    """Names of the numba kernels in ``modules`` that have no valid on-disk cache, so that
+    their first call compiles them (seconds each; a caller can say so beforehand).
+
+    Reads numba's cache index (written beside the source, or in ``NUMBA_CACHE_DIR``) as
+    numba itself does: an index made for other source (its stamp differs) counts as
+    absent. Returns [] if numba's cache cannot be inspected.
+    """
+    missing, seen = [], set()
+    for name in modules:
+        module = importlib.import_module(name)
+        for attr, value in vars(module).items():
+            if id(value) in seen:  # imported from another kernel module
+                continue
+            seen.add(id(value))
+            cache = getattr(value, "_cache", None)
+            index = getattr(getattr(cache, "_cache_file", None), "_load_index", None)
+            if index is None:
+                continue
+            try:
+                if not index():
+                    missing.append(f"{name}.{attr}")
+            except Exception:  # numba's private cache layout changed: cannot tell
+                return []
+    return missing

@@ -60,8 +60,11 @@ no phase to lock to.
 
 from __future__ import annotations
 
+import functools
 import math
+import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -91,6 +94,9 @@ PAPER_IMPULSE_FRACTION = _PAPER_IMPULSE / (0.5 * math.pi * math.sqrt(_PAPER_LENG
 """The paper's impulse duration as a fraction of the small-swing quarter at 10 m (0.063)."""
 
 _UNIFORM, _HEURISTIC, _ARCS = 0, 1, 2
+_PROGRESS_STRIDE = 1 << 16  # steps between two progress counts written by the kernel
+PROGRESS_INTERVAL_S = 0.5
+"""Seconds between two progress reports of :func:`simulate_poe`."""
 _SLOTS = 8
 _START, _END, _SPEED, _HEAD = 0, 1, 2, 3  # columns of an arc slot
 
@@ -430,12 +436,14 @@ def _start_lane(law, p, x0, arcs, ev, turns, amps, descents, table):
 
 @njit(cache=True, fastmath=False)
 def _descend_group(first, lanes, laws, params, x0, n_steps, dt, g, amps, descents, table,
-                   turns, status):
+                   turns, status, done):
     """Forcings ``first .. first + lanes - 1``: the whole descent from an extreme at t = 0,
     advanced in lockstep (independent RK4 chains interleaved hide the latency of sin and
     of the divisions, as in :mod:`models.fastsim`).
 
-    ``status[i]`` receives ``[n_turns, t_over, r_over, t_end, r_end, steps, law_ok]``.
+    ``status[i]`` receives ``[n_turns, t_over, r_over, t_end, r_end, steps, law_ok]``;
+    ``done[first]`` the steps taken so far, every ``_PROGRESS_STRIDE`` steps (read by
+    another thread for a progress report).
     """
     arcs, ev = np.zeros((lanes, _SLOTS, 4)), np.zeros((lanes, 8))
     theta, omega, r = np.full(lanes, x0[0]), np.full(lanes, x0[1]), np.full(lanes, x0[2])
@@ -446,6 +454,8 @@ def _descend_group(first, lanes, laws, params, x0, n_steps, dt, g, amps, descent
         i = first + j
         _start_lane(laws[i], params[i], x0, arcs[j], ev[j], turns[i], amps, descents, table)
     for k in range(n_steps):
+        if k % _PROGRESS_STRIDE == 0:
+            done[first] = k
         t0, t1 = k * dt, (k + 1) * dt
         for j in range(lanes):  # the law: mostly the cached speed
             if t1 > next_boundary[j]:
@@ -474,20 +484,21 @@ def _descend_group(first, lanes, laws, params, x0, n_steps, dt, g, amps, descent
                 steps[j], running = k + 1, running - 1
         if running == 0:
             break
+    done[first] = n_steps
     for j in range(lanes):
         st = status[first + j]
         st[0], st[1], st[2] = ev[j, 0], ev[j, 4], ev[j, 5]
         st[3], st[4], st[5], st[6] = steps[j] * dt, r[j], steps[j], ev[j, 6]
 
 
-@njit(cache=True, parallel=True, fastmath=False)
+@njit(cache=True, parallel=True, fastmath=False, nogil=True)
 def _descend_batch(laws, params, x0, n_steps, dt, g, amps, descents, table, turns, status,
-                   lanes):
+                   lanes, done):
     groups = (laws.size + lanes - 1) // lanes
     for group in prange(groups):
         first = group * lanes
         _descend_group(first, min(lanes, laws.size - first), laws, params, x0, n_steps, dt,
-                       g, amps, descents, table, turns, status)
+                       g, amps, descents, table, turns, status, done)
 
 
 # ------------------------------------------------------------------------ python side
@@ -524,7 +535,9 @@ def _table_arrays(arc_table: ArcTable | None) -> tuple[np.ndarray, np.ndarray, n
 
 
 def simulate_poe(scenario: PoeScenario, forcings: tuple[str, ...] = FORCINGS,
-                 arc_table: ArcTable | None = None) -> tuple[dict[str, PoeRun], float]:
+                 arc_table: ArcTable | None = None, *,
+                 progress: Callable[[float], None] | None = None,
+                 ) -> tuple[dict[str, PoeRun], float]:
     """Simulate the whole descent under each forcing, in lockstep in one kernel call.
 
     Parameters
@@ -534,6 +547,10 @@ def simulate_poe(scenario: PoeScenario, forcings: tuple[str, ...] = FORCINGS,
         Any of ``FORCINGS``.
     arc_table : ArcTable, optional
         Arcs of the optimal forcing; required when ``"optimal"`` is among ``forcings``.
+    progress : callable, optional
+        Called from this thread with the fraction of the descent simulated (0 to 1) about
+        every ``PROGRESS_INTERVAL_S`` while the kernel runs in another thread, and with 1 at
+        the end.
 
     Returns
     -------
@@ -555,11 +572,39 @@ def simulate_poe(scenario: PoeScenario, forcings: tuple[str, ...] = FORCINGS,
     status = np.zeros((len(forcings), 7))
     started = time.perf_counter()
     lanes = len(forcings)  # all in lockstep in one thread: fastest measured (module doc)
-    _descend_batch(laws, params, x0, np.int64(scenario.n_steps), float(scenario.dt),
-                   float(scenario.g), amps, descents, table, turns, status, np.int64(lanes))
+    done = np.zeros(len(forcings), dtype=np.int64)
+    kernel = functools.partial(
+        _descend_batch, laws, params, x0, np.int64(scenario.n_steps), float(scenario.dt),
+        float(scenario.g), amps, descents, table, turns, status, np.int64(lanes), done)
+    if progress is None:
+        kernel()
+    else:
+        _run_reporting(kernel, lambda: float(done[0]) / max(scenario.n_steps, 1), progress)
     wall = time.perf_counter() - started
     runs = {name: _run(name, turns[i], status[i]) for i, name in enumerate(forcings)}
     return runs, wall
+
+
+def _run_reporting(kernel: Callable[[], None], fraction: Callable[[], float],
+                   progress: Callable[[float], None]) -> None:
+    """Run ``kernel`` (which releases the GIL) in a thread, reporting ``fraction()``."""
+    failure: list[BaseException] = []
+
+    def target() -> None:
+        try:
+            kernel()
+        except BaseException as exc:  # handed to the calling thread below
+            failure.append(exc)
+
+    # a daemon: an interrupted caller exits without waiting for the descent to end
+    worker = threading.Thread(target=target, name="poe-descent", daemon=True)
+    worker.start()
+    while worker.is_alive():
+        worker.join(PROGRESS_INTERVAL_S)
+        progress(fraction())
+    if failure:
+        raise failure[0]
+    progress(1.0)
 
 
 def _run(name: str, turns: np.ndarray, status: np.ndarray) -> PoeRun:

@@ -17,6 +17,7 @@ from __future__ import annotations
 import hashlib
 import json
 import logging
+from collections.abc import Callable
 from pathlib import Path
 
 import models
@@ -80,23 +81,45 @@ def case_path(folder: str | Path, key: str) -> Path:
     return Path(folder) / f"{key}.json"
 
 
-def load_case(folder: str | Path, key: str, config: dict, version: str) -> dict | None:
-    """The stored result of a case, or None if it is absent, unreadable or for another
-    configuration or code version."""
+def load_case(folder: str | Path, key: str, config: dict, version: str,
+              check: Callable[[dict], str | None] | None = None) -> dict | None:
+    """The stored result of a case, or None (with a warning, so that it is computed again)
+    if it is absent, unreadable, not of the stored shape, for another configuration or code
+    version, or refused by ``check``.
+
+    Parameters
+    ----------
+    folder, key, config, version
+        Where the case is stored, and what it must hold.
+    check : callable, optional
+        ``check(result)`` returns why a stored result cannot be used (e.g. a missing
+        field), or None.
+    """
     path = case_path(folder, key)
     try:
         record = json.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
         return None
-    except (OSError, ValueError) as exc:
-        log.warning("ignoring unreadable cache file %s (%s)", path, exc)
+    except (OSError, ValueError) as exc:  # UnicodeDecodeError and JSONDecodeError included
+        log.warning("ignoring unreadable cache file %s (%s); solving the case again", path,
+                    exc)
         return None
-    if not (isinstance(record, dict) and _canonical(record.get("config"),
-                                                    record.get("code_version", ""))
-            == _canonical(config, version)):
+    if not isinstance(record, dict) or not isinstance(record.get("result"), dict):
+        log.warning("ignoring cache file %s: not a stored case; solving the case again", path)
+        return None
+    try:
+        same = _canonical(record.get("config"), str(record.get("code_version", ""))) == \
+            _canonical(config, version)
+    except (TypeError, ValueError):  # a config that is not plain JSON data
+        same = False
+    if not same:
         log.warning("ignoring cache file %s: it holds another configuration or code", path)
         return None
-    return record.get("result")
+    reason = check(record["result"]) if check is not None else None
+    if reason:
+        log.warning("ignoring cache file %s: %s; solving the case again", path, reason)
+        return None
+    return record["result"]
 
 
 def store_case(folder: str | Path, key: str, config: dict, version: str,

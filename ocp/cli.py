@@ -1,7 +1,14 @@
 """The command-line driver behind ``python run_ocp.py``: parses, then calls a subcommand.
 
 Bad input surfaces as :class:`models.checks.InputError` and becomes one line on stderr and
-exit status 2, never a traceback. A solve that fails is a result, reported with exit 1.
+exit status 2, never a traceback; so does a result folder another run is using. A solve
+that fails is a result, reported with exit 1; so is a result that could not be written
+(:class:`ocp.folders.OutputError`, e.g. a full disk), which leaves the folder as it was.
+Ctrl-C exits with 130 and SIGTERM with 143, both after the run has cleaned up (its
+staging folder removed, its lock released, its pool workers stopped).
+
+Log lines go through tqdm (``logging_redirect_tqdm``), so they never run into a progress
+bar.
 """
 
 from __future__ import annotations
@@ -9,17 +16,41 @@ from __future__ import annotations
 import argparse
 import importlib
 import logging
+import signal
 import sys
+import threading
 import warnings
+from contextlib import contextmanager
+
+from tqdm.contrib.logging import logging_redirect_tqdm
 
 from models.checks import InputError
 from ocp.commands import SUBCOMMANDS
-from ocp.result import SolveWarning
+from ocp.folders import OutputError
 
-__all__ = ["main", "build_parser"]
+__all__ = ["main", "build_parser", "Terminated"]
+
+log = logging.getLogger(__name__)
+
+
+class Terminated(KeyboardInterrupt):
+    """Raised in the main thread on SIGTERM, so that a run cleans up as on Ctrl-C."""
+
+
+class _DefaultsFormatter(argparse.ArgumentDefaultsHelpFormatter):
+    """Every option's default in ``--help``, except where there is none to show."""
+
+    def _get_help_string(self, action):
+        if action.default in (None, False, [], argparse.SUPPRESS) or action.help is None:
+            return action.help
+        return super()._get_help_string(action)
 
 
 class _Parser(argparse.ArgumentParser):
+    def __init__(self, *args, **kwargs):
+        kwargs.setdefault("formatter_class", _DefaultsFormatter)
+        super().__init__(*args, **kwargs)
+
     def error(self, message: str):  # one clean line, exit 2 (argparse's convention)
         self.exit(2, f"error: {message}\n")
 
@@ -29,10 +60,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog="run_ocp.py",
         description="poe-ocp: optimal radial forcing of a lengthening pendulum. "
-        "With no subcommand, runs the whole study into results/.",
-    )
+        "With no subcommand, runs the whole study into results/.")
     parser.add_argument("--quiet", action="store_true", help="no progress bars")
-    sub = parser.add_subparsers(dest="command", parser_class=_Parser, metavar="COMMAND")
+    sub = parser.add_subparsers(dest="command", parser_class=_Parser, metavar="COMMAND",
+                                help=", ".join(SUBCOMMANDS) + " (see COMMAND --help)")
     for name in SUBCOMMANDS:
         try:
             module = importlib.import_module(f"ocp.commands.{name}")
@@ -51,11 +82,46 @@ _TOP_LEVEL_FLAGS = ("--quiet",)
 
 
 def _with_default_command(argv: list[str]) -> list[str]:
-    """No subcommand named (``run_ocp.py``, ``run_ocp.py --out DIR``): the whole study."""
+    """No subcommand named (``run_ocp.py``, ``run_ocp.py --out DIR``): the whole study.
+
+    A first word that is not an option is taken as the subcommand, so that a misspelt one
+    is refused with the list of choices rather than passed to ``all``."""
     rest = [word for word in argv if word not in _TOP_LEVEL_FLAGS]
-    if argv[:1] in (["-h"], ["--help"]) or (rest and rest[0] in SUBCOMMANDS):
+    if argv[:1] in (["-h"], ["--help"]) or (rest and not rest[0].startswith("-")):
         return argv
     return ["all", *argv]
+
+
+def _announce_compile(modules: tuple[str, ...]) -> None:
+    """Say so before numba compiles the simulators of ``modules`` (a first run, or after
+    their source changed): it takes a while and is silent."""
+    from models.fastsim import uncached_kernels
+
+    missing = uncached_kernels(modules)
+    if missing:
+        log.info("compiling the simulation kernels (first run only, cached afterwards; "
+                 "about a minute): %d to compile", len(missing))
+
+
+def _raise_terminated(number, frame):
+    raise Terminated()
+
+
+@contextmanager
+def _sigterm_as_exception():
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGTERM, _raise_terminated)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _fail(message: str, code: int) -> int:
+    print(message, file=sys.stderr)
+    return code
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -68,13 +134,24 @@ def main(argv: list[str] | None = None) -> int:
         return int(exc.code or 0)
     logging.basicConfig(level=logging.WARNING if getattr(args, "quiet", False) else logging.INFO,
                         format="%(message)s")
-    # the commands report a failed solve themselves (summary.json, exit 1)
+    from ocp.result import SolveWarning
+
+    # the commands report a failed solve themselves (summary.failed.json, exit 1)
     warnings.simplefilter("ignore", SolveWarning)
     try:
-        return int(args.run(args) or 0)
+        with _sigterm_as_exception(), logging_redirect_tqdm():
+            if getattr(args, "uses_kernels", ()):
+                _announce_compile(args.uses_kernels)
+            return int(args.run(args) or 0)
     except InputError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+        return _fail(f"error: {exc}", 2)
+    except OutputError as exc:
+        return _fail(f"error: {exc}", 1)
+    except Terminated:
+        return _fail("terminated", 143)
     except KeyboardInterrupt:
-        print("interrupted", file=sys.stderr)
-        return 130
+        return _fail("interrupted", 130)
+    except MemoryError:
+        return _fail("error: out of memory (the run was larger than this machine can hold)", 1)
+    except OSError as exc:  # the system refused something the checks could not foresee
+        return _fail(f"error: {exc}", 1)

@@ -15,6 +15,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 import pandas as pd
 
+from models.checks import InputError
 from models.heuristic import simulate_heuristic
 from models.reference import Trajectory, simulate_reference
 from ocp.problem import Collocation, Problem
@@ -22,10 +23,14 @@ from ocp.result import OCPResult
 from ocp.solve import solve
 from ocp.verify import energy_gain, forcing_statistics, largest_amplitude, verify_control
 
-__all__ = ["Comparison", "compare_forcings", "grid_average", "HEURISTIC_PHASES"]
+__all__ = ["Comparison", "compare_forcings", "comparison_obstacle", "comparison_terms",
+           "grid_average", "HEURISTIC_PHASES", "HEURISTIC_DT"]
 
 HEURISTIC_PHASES = (0.05, 0.95)
 """(p_pull, p_let) of the paper's best impulse timing."""
+
+HEURISTIC_DT = 1e-3
+"""RK4 step of the heuristic's run, s (the paper's)."""
 
 COLUMNS = ["forcing", "label", "gain", "descent_m", "stroke_m", "pull_phase", "let_phase",
            "modulation_ratio", "max_amplitude", "success", "status", "verified"]
@@ -82,6 +87,43 @@ def _row(forcing, label, traj: Trajectory, gain, stroke, g: float,
             "verified": True if ocp is None else ocp.verified}
 
 
+def comparison_obstacle(problem: Problem) -> str | None:
+    """Why the comparison cannot run for ``problem`` (a valid problem), or None.
+
+    The heuristic needs both cable speeds and a horizon of whole RK4 steps, and the problems
+    on its terms must themselves be feasible; this runs the heuristic (milliseconds), no NLP.
+    """
+    lim, T = problem.limits, problem.horizon.duration
+    for key, speed in (("limits.pull_speed", lim.pull_speed), ("limits.let_speed",
+                                                                lim.let_speed)):
+        if not speed > 0:
+            return f"the impulse heuristic needs {key} > 0, got {speed!r}"
+    steps = round(T / HEURISTIC_DT)
+    if abs(steps * HEURISTIC_DT - T) > 1e-6 * HEURISTIC_DT:
+        return (f"the impulse heuristic steps by {HEURISTIC_DT * 1e3:g} ms, and horizon.duration "
+                f"= {T!r} s is not a whole number of steps")
+    try:
+        comparison_terms(problem)
+    except InputError as exc:
+        return f"the problem on the heuristic's terms is not valid: {exc}"
+    return None
+
+
+def comparison_terms(problem: Problem) -> tuple[Trajectory, Problem, Problem]:
+    """The heuristic's run, and the budgeted and free problems on its terms (its net descent
+    imposed, and its cable travel as the budgeted one's stroke)."""
+    pend, lim, T = problem.pendulum, problem.limits, problem.horizon.duration
+    heur = simulate_heuristic(pend.initial_state, T, *HEURISTIC_PHASES, g=pend.g,
+                              pull_speed=lim.pull_speed, let_speed=lim.let_speed,
+                              dt=HEURISTIC_DT)
+    descent = float(heur.r[-1] - heur.r[0])
+    stroke = float(np.sum(np.abs(heur.u[:-1]) * np.diff(heur.t)))
+    terms = replace(lim, min_descent_rate=descent / T, max_descent_rate=descent / T)
+    budgeted = replace(problem, limits=replace(terms, stroke=stroke))
+    free = replace(problem, limits=replace(terms, stroke=float("inf")))
+    return heur, budgeted, free
+
+
 def compare_forcings(problem: Problem, method: Collocation | None = None, *,
                      ipopt_options: dict | None = None, progress: bool = False) -> Comparison:
     """Uniform lengthening, the heuristic (raw and grid-feasible) and two optima.
@@ -98,14 +140,10 @@ def compare_forcings(problem: Problem, method: Collocation | None = None, *,
         Progress bars for the OCP solves.
     """
     method = method or Collocation()
-    pend, lim, T = problem.pendulum, problem.limits, problem.horizon.duration
-    heur = simulate_heuristic(pend.initial_state, T, *HEURISTIC_PHASES, g=pend.g,
-                              pull_speed=lim.pull_speed, let_speed=lim.let_speed)
+    pend, T = problem.pendulum, problem.horizon.duration
+    heur, budgeted_problem, free_problem = comparison_terms(problem)
     descent = float(heur.r[-1] - heur.r[0])
-    stroke = float(np.sum(np.abs(heur.u[:-1]) * np.diff(heur.t)))
-    terms = replace(lim, min_descent_rate=descent / T, max_descent_rate=descent / T)
-    budgeted_problem = replace(problem, limits=replace(terms, stroke=stroke))
-    free_problem = replace(problem, limits=replace(terms, stroke=float("inf")))
+    stroke = budgeted_problem.limits.stroke
     mesh = np.linspace(0.0, T, method.intervals + 1)
     u_grid = grid_average(heur.t, heur.u, mesh)
     on_grid = verify_control(budgeted_problem, mesh, u_grid)

@@ -1,6 +1,13 @@
 """Atomic writes: every output goes to a temporary file in the target folder, then is
-renamed over the target, so a crash or Ctrl-C never leaves a half-written file and a
-failed run never clobbers a good result."""
+renamed over the target, so a crash or Ctrl-C never leaves a half-written file.
+
+A file is only ever *replaced* (a new inode renamed over the old name), never rewritten in
+place, so a file hard-linked into another folder keeps its content there
+(:mod:`ocp.folders` relies on this to carry a result's files forward without copying).
+
+Whole result folders, written as one run and swapped in at the end, are in
+:mod:`ocp.folders`.
+"""
 
 from __future__ import annotations
 
@@ -8,6 +15,7 @@ import json
 import math
 import os
 import tempfile
+import time
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -21,7 +29,22 @@ __all__ = [
     "save_figure",
     "prepare_out_dir",
     "to_jsonable",
+    "split_timings",
+    "merge_timings",
+    "TIMING_KEYS",
+    "WRITE_DELAY_ENV",
 ]
+
+WRITE_DELAY_ENV = "POE_OCP_TEST_WRITE_DELAY"
+"""Test-only: seconds to wait before each file is renamed into place, so that a test can
+interrupt a run while it writes (the interrupt tests of tests/test_faults.py). Unset in
+normal use."""
+
+
+def _test_write_delay() -> None:
+    delay = os.environ.get(WRITE_DELAY_ENV)
+    if delay:
+        time.sleep(float(delay))
 
 
 @contextmanager
@@ -35,6 +58,7 @@ def atomic_path(target: str | Path) -> Iterator[Path]:
     try:
         yield tmp_path
         os.chmod(tmp_path, 0o644)  # mkstemp makes 0600; results are meant to be read
+        _test_write_delay()
         os.replace(tmp_path, target)
     finally:
         if tmp_path.exists():
@@ -78,18 +102,76 @@ def save_figure(target: str | Path, figure, dpi: int = 120) -> Path:
     """Save a matplotlib figure as PNG atomically and close it."""
     import matplotlib.pyplot as plt
 
-    with atomic_path(target) as tmp:
-        figure.savefig(tmp, dpi=dpi, format="png", metadata={"Software": None})
-    plt.close(figure)
+    try:
+        with atomic_path(target) as tmp:
+            figure.savefig(tmp, dpi=dpi, format="png", metadata={"Software": None})
+    finally:
+        plt.close(figure)
     return Path(target)
 
 
 def prepare_out_dir(out: str | Path) -> Path:
-    """Return ``out`` as a Path, creating it; refuse a path that exists and is not a folder."""
+    """Return ``out`` as a Path, creating it; refuse a path that exists and is not a folder
+    (for folders written file by file, such as the study's top folder; a command's result
+    folder is a :class:`ocp.folders.ResultFolder`)."""
     from models.checks import InputError
 
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise InputError(f"--out must be a folder, but {str(out)!r} is a file")
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError(f"--out {str(out)!r}: cannot create the folder ({exc.strerror})") from None
     return out
+
+
+TIMING_KEYS = ("wall_s", "timings_s", "chart_seconds")
+"""Keys of wall times in the commands' summaries (with every key ending in ``time_s``):
+they change from run to run, so they go to an untracked ``*_timing.json`` beside the
+summary (:func:`split_timings`), which stays byte-stable."""
+
+
+def _is_timing(key: str) -> bool:
+    return key in TIMING_KEYS or key.endswith("time_s")
+
+
+def split_timings(data: dict) -> tuple[dict, dict]:
+    """``(data without its wall times, the wall times)``, both nested like ``data``.
+
+    Timings are found by key (:data:`TIMING_KEYS`, ``*time_s``) in ``data``, its nested
+    dicts and lists of dicts (a list's timings are a list of the same length);
+    :func:`merge_timings` puts them back.
+    """
+    kept, timings = {}, {}
+    for key, value in data.items():
+        if _is_timing(key):
+            timings[key] = value
+        elif isinstance(value, dict):
+            kept[key], inner = split_timings(value)
+            if inner:
+                timings[key] = inner
+        elif isinstance(value, list) and value and all(isinstance(v, dict) for v in value):
+            pairs = [split_timings(item) for item in value]
+            kept[key] = [item for item, _ in pairs]
+            if any(inner for _, inner in pairs):
+                timings[key] = [inner for _, inner in pairs]
+        else:
+            kept[key] = value
+    return kept, timings
+
+
+def merge_timings(data: dict, timings: dict) -> dict:
+    """The inverse of :func:`split_timings`."""
+    merged = dict(data)
+    for key, value in timings.items():
+        here = merged.get(key)
+        if _is_timing(key):
+            merged[key] = value
+        elif isinstance(value, dict) and isinstance(here, dict):
+            merged[key] = merge_timings(here, value)
+        elif isinstance(value, list) and isinstance(here, list) and len(value) == len(here):
+            merged[key] = [merge_timings(a, b) for a, b in zip(here, value, strict=True)]
+        else:
+            merged[key] = value
+    return merged

@@ -32,6 +32,7 @@ from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 import pandas as pd
+from tqdm.auto import tqdm
 
 from models.poe import FORCINGS, PoeRun, PoeScenario, simulate_poe
 from models.slowflow import (
@@ -208,7 +209,7 @@ def run_poe(scenario: PoeScenario, *, amplitudes=TABLE_AMPLITUDES, n_descents: i
     method : Collocation
         Transcription of the periodic OCP.
     progress : bool
-        Progress bar over the periodic-OCP cells.
+        Progress bars over the periodic-OCP cells and over the direct simulation.
 
     Returns
     -------
@@ -226,7 +227,13 @@ def run_poe(scenario: PoeScenario, *, amplitudes=TABLE_AMPLITUDES, n_descents: i
     timings["heuristic_table_s"] = time.perf_counter() - started
     arcs = periodic.arc_table()
     timings["kernel_warmup_s"] = _warm_up(scenario, arcs)
-    runs, timings["direct_s"] = simulate_poe(scenario, FORCINGS, arcs)
+    with tqdm(total=1.0, desc="poe descent", disable=not progress, leave=False,
+              bar_format="{l_bar}{bar}| {elapsed}<{remaining}") as bar:
+        def report(fraction: float) -> None:
+            bar.update(fraction - bar.n)
+
+        runs, timings["direct_s"] = simulate_poe(scenario, FORCINGS, arcs,
+                                                 progress=report if progress else None)
     started = time.perf_counter()
     kappas = {"uniform": uniform_exponent, "heuristic": heuristic.interpolant(),
               "optimal": periodic.gain_table().interpolant()}

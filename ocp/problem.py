@@ -41,13 +41,69 @@ __all__ = [
     "config_from_dict",
     "config_to_dict",
     "with_override",
+    "check_resolution",
+    "check_initial_swing",
     "EXAMPLE_CONFIG",
+    "MIN_INTERVALS",
+    "MAX_NLP_VARIABLES",
+    "MIN_INTERVALS_PER_SWING",
 ]
 
 EXAMPLE_CONFIG = Path(__file__).parent / "examples" / "default.toml"
 """The example problem shipped with the package (the defaults, spelled out)."""
 
 SCHEMES = ("radau", "legendre")
+
+MAX_CONFIG_BYTES = 1 << 20
+"""Largest TOML file read (a configuration is a few hundred bytes)."""
+
+MIN_INTERVALS = 8
+"""Fewest mesh intervals: the re-simulated r(t) at 4 samples per interval must give the
+spectrum of the modulation (:mod:`models.spectrum`) its 8 samples."""
+
+MAX_NLP_VARIABLES = 250_000
+"""Largest NLP accepted (about 17 800 intervals at degree 3): beyond it IPOPT needs
+gigabytes of memory and hours. The largest benchmarked mesh, 1600 intervals, has 22 400."""
+
+MIN_INTERVALS_PER_SWING = 2
+"""A mesh needs at least this many intervals per small-angle swing period 2 pi sqrt(r(0)/g)
+of the horizon; a coarser one cannot hold a pull-in and a let-out in each swing (and the
+re-simulation of a horizon of very many swings would take hours)."""
+
+
+PENDULUM_KEYS = {"theta": "pendulum.theta", "omega": "pendulum.omega",
+                 "length": "pendulum.length", "g": "pendulum.g"}
+
+
+def check_initial_swing(theta: float, omega: float, length: float, g: float,
+                        names: dict[str, str] | None = None) -> float:
+    """The initial angular energy E(0), J/kg, checked physically: finite (no overflow of
+    r^2 omega^2 or g r) and positive (a swing whose gain E(T)/E(0) is defined).
+
+    Parameters
+    ----------
+    theta, omega, length, g : float
+        rad, rad/s, m, m/s^2 (each already checked on its own).
+    names : dict, optional
+        How the message names each value (default: the TOML keys, ``pendulum.theta``...).
+    """
+    names = names or PENDULUM_KEYS
+    values = (f"{names['theta']} = {theta!r} rad, {names['omega']} = {omega!r} rad/s, "
+              f"{names['length']} = {length!r} m, {names['g']} = {g!r} m/s^2")
+    try:
+        energy, scale = float(angular_energy(theta, omega, length, g)), 2.0 * g * length
+    except OverflowError:
+        energy = scale = math.inf
+    if not (math.isfinite(energy) and math.isfinite(scale)):
+        raise InputError(f"{values}: the initial angular energy E(0) = r^2 omega^2/2 + g r "
+                         f"(1 - cos theta) overflows; give physical magnitudes")
+    if theta == 0 and omega == 0:
+        raise InputError(f"{names['theta']} and {names['omega']} are both 0: the initial swing "
+                         f"has no angular energy, so the gain E(T)/E(0) is undefined")
+    if not energy > 0:
+        raise InputError(f"{values}: the initial angular energy E(0) is 0 to double precision, "
+                         f"too small for the gain E(T)/E(0) to be defined")
+    return energy
 
 
 @dataclass(frozen=True)
@@ -76,9 +132,7 @@ class Pendulum:
         check_positive("pendulum.length", self.length)
         check_angle("pendulum.theta", self.theta)
         check_finite("pendulum.omega", self.omega)
-        if not self.initial_energy > 0:
-            raise InputError("pendulum.theta and pendulum.omega are both 0: the initial swing has "
-                             "no angular energy, so the gain E(T)/E(0) is undefined")
+        check_initial_swing(self.theta, self.omega, self.length, self.g)
 
     @property
     def initial_state(self) -> tuple[float, float, float]:
@@ -235,7 +289,24 @@ class Collocation:
     def __post_init__(self) -> None:
         check_choice("method.scheme", self.scheme, SCHEMES)
         check_int_range("method.degree", self.degree, 1, 9)
-        check_int_range("method.intervals", self.intervals, 2)
+        check_int_range("method.intervals", self.intervals, MIN_INTERVALS)
+        if self.nlp_variables > MAX_NLP_VARIABLES:
+            raise InputError(f"method.intervals = {self.intervals} at method.degree = "
+                             f"{self.degree} makes an NLP of up to {self.nlp_variables:,} "
+                             f"variables, more than the {MAX_NLP_VARIABLES:,} this tool solves "
+                             f"(at most {MAX_NLP_VARIABLES // self.variables_per_interval:,} "
+                             f"intervals at this degree)")
+
+    @property
+    def variables_per_interval(self) -> int:
+        """Most NLP variables per interval: 3 states at each of ``degree`` collocation points
+        and at the interval's end, and two cable speeds (u+ and u-, with a stroke budget)."""
+        return 3 * self.degree + 3 + 2
+
+    @property
+    def nlp_variables(self) -> int:
+        """Upper bound on the NLP's number of variables (the initial state included)."""
+        return 3 + self.intervals * self.variables_per_interval
 
     def refined(self) -> Collocation:
         """The same method on twice as many intervals."""
@@ -284,17 +355,41 @@ def config_from_dict(config: dict) -> tuple[Problem, Collocation]:
     reject_unknown("the configuration", config, _SECTIONS)
     parts = {name: _section(name, config.get(name, {})) for name in _SECTIONS}
     problem = Problem(parts["pendulum"], parts["limits"], parts["horizon"])
+    check_resolution(problem, parts["method"])
     return problem, parts["method"]
+
+
+def check_resolution(problem: Problem, method: Collocation) -> None:
+    """Refuse a mesh too coarse for the horizon (:data:`MIN_INTERVALS_PER_SWING`)."""
+    p, T = problem.pendulum, problem.horizon.duration
+    swings = T / (2 * math.pi * math.sqrt(p.length / p.g))
+    least = math.ceil(MIN_INTERVALS_PER_SWING * swings)
+    if method.intervals < least:
+        raise InputError(f"method.intervals = {method.intervals} is too coarse for horizon."
+                         f"duration = {T!r} s: the horizon holds {swings:.4g} small-angle swing "
+                         f"periods at pendulum.length = {p.length!r} m, and the mesh needs at "
+                         f"least {MIN_INTERVALS_PER_SWING} intervals per period "
+                         f"(method.intervals >= {least:,})")
 
 
 def load_config(path: str | Path) -> tuple[Problem, Collocation]:
     """Read a TOML configuration (see ``ocp/examples/default.toml``)."""
     path = Path(path)
+    if path.is_dir():
+        raise InputError(f"--config: {str(path)!r} is a folder, not a TOML file")
     if not path.is_file():
         raise InputError(f"--config: no such file {str(path)!r}")
+    if path.stat().st_size > MAX_CONFIG_BYTES:
+        raise InputError(f"--config {str(path)!r}: {path.stat().st_size:,} bytes, more than a "
+                         f"configuration can be ({MAX_CONFIG_BYTES:,})")
     try:
-        with path.open("rb") as handle:
-            raw = tomllib.load(handle)
+        text = path.read_bytes().decode("utf-8")
+        raw = tomllib.loads(text)
+    except OSError as exc:
+        raise InputError(f"--config: cannot read {str(path)!r} ({exc.strerror})") from None
+    except UnicodeDecodeError as exc:
+        raise InputError(f"{path}: not UTF-8 text (byte 0x{exc.object[exc.start]:02x} at "
+                         f"offset {exc.start}); TOML files are UTF-8") from None
     except tomllib.TOMLDecodeError as exc:
         raise InputError(f"{path}: not valid TOML ({exc})") from None
     return config_from_dict(raw)

@@ -12,11 +12,20 @@ from pathlib import Path
 
 import pandas as pd
 
+from ocp.io import merge_timings
+
 __all__ = ["build_report"]
 
 
-def _load_json(path: Path) -> dict | None:
-    return json.loads(path.read_text()) if path.is_file() else None
+def _load_json(path: Path, timing: str | None = None) -> dict | None:
+    """A summary, with the wall times of its untracked ``*_timing.json`` merged back."""
+    if not path.is_file():
+        return None
+    data = json.loads(path.read_text())
+    timing_path = path.parent / timing if timing else None
+    if timing_path is not None and timing_path.is_file():
+        data = merge_timings(data, json.loads(timing_path.read_text()))
+    return data
 
 
 def _figures(folder: Path, root: Path) -> list[str]:
@@ -40,7 +49,7 @@ def _cell(value, floatfmt: str) -> str:
 
 def _paper_section(root: Path) -> list[str]:
     folder = root / "paper"
-    config = _load_json(folder / "paper_config.json")
+    config = _load_json(folder / "paper_config.json", "paper_timing.json")
     if config is None:
         return ["## 1. The paper's scenarios", "", "Not run.", ""]
     setup = config["setup"]
@@ -68,10 +77,17 @@ def _paper_section(root: Path) -> list[str]:
 
 def _solve_section(root: Path) -> list[str]:
     folder = root / "solve"
-    summary = _load_json(folder / "summary.json")
-    if summary is None:
+    summary = _load_json(folder / "summary.json", "solve_timing.json")
+    failed = _load_json(folder / "summary.failed.json")
+    if summary is None and failed is None:
         return ["## 2. Optimal forcing", "", "Not run.", ""]
     lines = ["## 2. Optimal forcing (direct collocation, CasADi + IPOPT)", ""]
+    if failed is not None:
+        lines += [f"**The last solve failed** (`summary.failed.json`): status "
+                  f"`{failed['status']}`: {failed['message']}"
+                  + (" The result below is the previous one." if summary else ""), ""]
+    if summary is None:
+        return lines
     if not summary["success"]:
         return lines + [f"**The solve failed**: status `{summary['status']}`: "
                         f"{summary['message']}", ""]
@@ -98,7 +114,10 @@ def _solve_section(root: Path) -> list[str]:
                      f"{refinement['resimulated_gain']:.6g} ({refinement['relative_change']:+.2%}"
                      f", {refinement['solve_time_s']:.2f} s, status {refinement['status']}).")
     comparison = folder / "comparison.csv"
-    if comparison.is_file():
+    if summary.get("comparison_skipped"):
+        lines += ["", f"The comparison with the heuristic was skipped: "
+                  f"{summary['comparison_skipped']}."]
+    elif comparison.is_file():
         table = pd.read_csv(comparison)
         columns = ["label", "gain", "descent_m", "stroke_m", "pull_phase", "let_phase",
                    "modulation_ratio", "verified"]
@@ -149,7 +168,7 @@ def _sweep_section(root: Path) -> list[str]:
 
 def _poe_section(root: Path) -> list[str]:
     folder = root / "poe"
-    summary = _load_json(folder / "poe_summary.json")
+    summary = _load_json(folder / "poe_summary.json", "poe_timing.json")
     if summary is None:
         return ["## 5. Poe's scythe at full scale", "", "Not run.", ""]
     scenario = summary["scenario"]

@@ -31,12 +31,16 @@ time, whether the row came from the cache).
 
 from __future__ import annotations
 
+import ctypes
 import functools
 import itertools
 import logging
 import math
 import multiprocessing
 import os
+import signal
+import sys
+import threading
 import time
 import warnings
 from collections.abc import Callable, Iterable, Iterator, Sequence
@@ -68,7 +72,9 @@ __all__ = [
     "check_worker_code",
     "checked_call",
     "case_row",
+    "summary_problem",
     "sweep_tables",
+    "write_tables",
     "run_sweep",
     "default_workers",
     "make_backend",
@@ -78,6 +84,10 @@ __all__ = [
     "CSV_INTERVAL_S",
     "REWRITE_GAP",
     "MAX_CASES",
+    "PARENT_CHECK_S",
+    "WORKERS_PER_CORE",
+    "start_worker",
+    "probe_scheduler",
 ]
 
 log = logging.getLogger(__name__)
@@ -98,6 +108,12 @@ rewriting costs the driver at most about a tenth of its time on a big sweep."""
 
 MAX_CASES = 100_000
 """Most cases one sweep may have (the product is refused at the door beyond this)."""
+
+PARENT_CHECK_S = 1.0
+"""How often a pool worker checks that the driver is still alive, s."""
+
+WORKERS_PER_CORE = 4
+"""Most local workers per core (``--workers``): each holds a few hundred MB."""
 
 
 @dataclass(frozen=True)
@@ -270,6 +286,34 @@ def solve_case(config: dict) -> dict:
         return _error_summary(type(exc).__name__, str(exc).replace("\n", " "))
 
 
+def _die_with(parent: int) -> None:
+    """End this worker process as soon as ``parent`` (the sweep's driver) is gone, even if
+    the driver was killed by SIGKILL and could not stop its pool: on Linux the kernel sends
+    SIGKILL (``PR_SET_PDEATHSIG``); everywhere, a thread checks the parent once a second."""
+    if sys.platform.startswith("linux"):
+        try:
+            ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+        except (AttributeError, OSError):
+            pass
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(PARENT_CHECK_S)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="parent-watch", daemon=True).start()
+    if os.getppid() != parent:  # the parent died before the checks were in place
+        os._exit(1)
+
+
+def start_worker(version: str, parent: int) -> None:
+    """Pool initializer: die with the driver (:func:`_die_with`), leave Ctrl-C to the
+    driver (which stops the pool), then check the code."""
+    _die_with(parent)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    check_worker_code(version)
+
+
 def check_worker_code(version: str) -> None:
     """Raise unless the source on this worker's disk is at ``version`` (pool initializer:
     a new worker has just imported that source, and runs it for the rest of its life)."""
@@ -359,21 +403,58 @@ class PoolBackend:
     name = "process pool"
 
     def imap_unordered(self, func, items):
-        """See :class:`Backend`."""
+        """See :class:`Backend`. If the driver is interrupted (Ctrl-C, SIGTERM) the
+        workers are killed at once rather than left to finish their cases."""
         context = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(min(self.workers, len(items)), mp_context=context,
-                                 initializer=check_worker_code,
-                                 initargs=(self.version,)) as pool:
-            futures = {pool.submit(func, item): index for index, item in enumerate(items)}
-            try:
-                for future in as_completed(futures):
-                    yield futures[future], _outcome(future)
-            finally:
-                for future in futures:
-                    future.cancel()
+        pool = ProcessPoolExecutor(min(self.workers, len(items)), mp_context=context,
+                                   initializer=start_worker,
+                                   initargs=(self.version, os.getpid()))
+        futures = {pool.submit(func, item): index for index, item in enumerate(items)}
+        try:
+            for future in as_completed(futures):
+                yield futures[future], _outcome(future)
+        except BaseException:  # an interrupt, or the consumer gave up: no orphans
+            _kill_workers(pool)
+            raise
+        finally:
+            pool.shutdown(wait=True, cancel_futures=True)
 
     def close(self) -> None:
         """Nothing to release: the pool lives only inside :meth:`imap_unordered`."""
+
+
+def _kill_workers(pool: ProcessPoolExecutor) -> None:
+    # the executor has no public way to stop running tasks; its processes are in _processes
+    for process in list(getattr(pool, "_processes", {}).values()):
+        process.kill()
+
+
+async def _handshake(address: str, timeout_s: float) -> None:
+    """Connect to a Dask scheduler and get an answer to one request."""
+    from distributed.comm import connect
+
+    comm = await connect(address, timeout=timeout_s)
+    try:
+        await comm.write({"op": "identity", "reply": True})
+        await comm.read()
+    finally:
+        await comm.close()
+
+
+def probe_scheduler(address: str, timeout_s: float) -> None:
+    """Raise :class:`~models.checks.InputError` unless a Dask scheduler at ``address``
+    answers within ``timeout_s`` seconds in all (connection and handshake): a server that
+    accepts and never answers, or that speaks another protocol, is refused in time."""
+    import asyncio
+
+    try:
+        asyncio.run(asyncio.wait_for(_handshake(address, timeout_s), timeout_s))
+    except (asyncio.TimeoutError, TimeoutError):
+        raise InputError(f"--scheduler {address!r}: no Dask scheduler answered within "
+                         f"{timeout_s:g} s") from None
+    except Exception as exc:  # refused, unreachable, or not speaking Dask's protocol
+        raise InputError(f"--scheduler {address!r}: not a Dask scheduler "
+                         f"({type(exc).__name__}: {exc})") from None
 
 
 class DaskBackend:
@@ -394,6 +475,7 @@ class DaskBackend:
         except ImportError:
             raise InputError("--scheduler needs dask.distributed, which is not installed "
                              "(pip install 'poe-ocp[dask]')") from None
+        probe_scheduler(address, timeout_s)
         try:
             self.client = Client(address, timeout=f"{timeout_s}s")
         except (OSError, TimeoutError, ValueError) as exc:
@@ -449,14 +531,20 @@ def sweep_tables(cases: Sequence[Case], summaries: dict[int, dict],
     return results, timing
 
 
+def write_tables(out: Path, results: pd.DataFrame, timing: pd.DataFrame) -> None:
+    """sweep.csv and sweep_timing.csv into ``out``, each atomically."""
+    write_csv(out / "sweep.csv", results)
+    write_csv(out / "sweep_timing.csv", timing)
+
+
 @dataclass
 class _Tables:
-    """Rewrites the two tables atomically: when forced (at the start and the end), else
-    on a case's completion if the last such rewrite is old enough: ``interval_s``, or
-    ``REWRITE_GAP`` times as long as that rewrite took (big sweeps). The first finished
-    case therefore always shows at once."""
+    """Rewrites the two tables (``publish(results, timing)``): when forced (at the start
+    and the end), else on a case's completion if the last such rewrite is old enough:
+    ``interval_s``, or ``REWRITE_GAP`` times as long as that rewrite took (big sweeps). The
+    first finished case therefore always shows at once."""
 
-    out: Path
+    publish: Callable[[pd.DataFrame, pd.DataFrame], None]
     cases: Sequence[Case]
     interval_s: float
     last: float = -math.inf
@@ -466,22 +554,46 @@ class _Tables:
         started = time.monotonic()
         if not force and started - self.last < max(self.interval_s, REWRITE_GAP * self.cost):
             return
-        results, timing = sweep_tables(self.cases, summaries, cached)
-        write_csv(self.out / "sweep.csv", results)
-        write_csv(self.out / "sweep_timing.csv", timing)
+        self.publish(*sweep_tables(self.cases, summaries, cached))
         if not force:
             self.last, self.cost = time.monotonic(), time.monotonic() - started
 
 
+_SUMMARY_TYPES = {"success": bool, "status": str, "message": str, "verified": bool}
+_SUMMARY_NUMBERS = ("gain", "resimulated_gain", "pull_phase", "let_phase", "max_amplitude",
+                    "solve_time_s")
+
+
+def summary_problem(summary: dict) -> str | None:
+    """Why a stored case summary cannot make a sweep.csv row (a field missing or of the
+    wrong type), or None."""
+    for name, kind in _SUMMARY_TYPES.items():
+        if not isinstance(summary.get(name), kind):
+            return f"its {name!r} is {summary.get(name)!r}, not a {kind.__name__}"
+    if not isinstance(summary.get("over_the_top", False), bool):
+        return f"its 'over_the_top' is {summary['over_the_top']!r}, not a bool"
+    for name in _SUMMARY_NUMBERS:
+        value = summary.get(name)
+        try:
+            _number(value)
+        except (TypeError, ValueError):
+            return f"its {name!r} is {value!r}, not a number"
+        if isinstance(value, bool):
+            return f"its {name!r} is {value!r}, not a number"
+    return None
+
+
 def _cached(cases: Sequence[Case], folder: Path, version: str) -> dict[int, dict]:
-    found = ((i, load_case(folder, case.case_id, case.config, version))
+    found = ((i, load_case(folder, case.case_id, case.config, version, summary_problem))
              for i, case in enumerate(cases))
     return {i: summary for i, summary in found if summary is not None}
 
 
 def run_sweep(cases: Sequence[Case], out: str | Path, backend: Backend, version: str, *,
               force: bool = False, progress: bool = False,
-              interval_s: float = CSV_INTERVAL_S) -> tuple[pd.DataFrame, pd.DataFrame]:
+              interval_s: float = CSV_INTERVAL_S,
+              publish: Callable[[pd.DataFrame, pd.DataFrame], None] | None = None,
+              ) -> tuple[pd.DataFrame, pd.DataFrame]:
     """Solve every case not already in ``out/cases``; write the tables as cases finish.
 
     Parameters
@@ -500,6 +612,10 @@ def run_sweep(cases: Sequence[Case], out: str | Path, backend: Backend, version:
         A progress bar over the cases.
     interval_s : float
         Least time between two rewrites of the tables while the sweep runs, s.
+    publish : callable, optional
+        ``publish(results, timing)`` writes the tables (the command line publishes them as
+        a new whole result folder, :meth:`ocp.folders.ResultFolder.publish`); default:
+        :func:`write_tables` into ``out``.
 
     Returns
     -------
@@ -512,7 +628,8 @@ def run_sweep(cases: Sequence[Case], out: str | Path, backend: Backend, version:
     pending = [i for i in range(len(cases)) if i not in summaries]
     log.info("%d cases: %d cached, %d to solve (%s)", len(cases), len(summaries),
              len(pending), backend.name)
-    tables = _Tables(Path(out), cases, interval_s)
+    publish = publish or functools.partial(write_tables, Path(out))
+    tables = _Tables(publish, cases, interval_s)
     tables.write(summaries, cached, force=True)
     with tqdm(total=len(cases), initial=len(summaries), desc="sweep",
               disable=not progress) as bar:
@@ -563,7 +680,7 @@ def make_backend(scheduler: str | None, workers: int | None, cases: int,
                              "cluster's workers run the cases")
         return DaskBackend(scheduler, version)
     workers = default_workers(cases) if workers is None else workers
-    check_int_range("--workers", workers, 1)
+    check_int_range("--workers", workers, 1, WORKERS_PER_CORE * (os.cpu_count() or 1))
     return SerialBackend() if workers == 1 else PoolBackend(workers, version)
 
 

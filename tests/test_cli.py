@@ -22,6 +22,7 @@ def results(tmp_path):
     folder = tmp_path / "results"
     (folder / "solve").mkdir(parents=True)
     (folder / "solve" / "solution.csv").write_text("t,theta\n0,0.2\n")
+    (folder / "solve" / "summary.json").write_text('{"success": true}\n')
     (folder / "REPORT.md").write_text("# an earlier report\n")
     return folder
 
@@ -88,17 +89,18 @@ def test_out_that_is_a_file_is_refused(tmp_path, capsys):
     assert target.read_text() == "not a folder"
 
 
-def test_failed_solve_exits_one_and_keeps_other_files(tmp_path, results):
+def test_failed_solve_exits_one_and_keeps_the_previous_result(tmp_path, results, capsys):
     config = write_toml(tmp_path, "[horizon]\nduration = 10.0\n[method]\nintervals = 40\n")
     before = snapshot(results)
     code = main(["solve", "--config", str(config), "--out", str(results / "solve"),
                  "--ipopt", "max_iter=2", "--quiet"])
     after = snapshot(results)
     assert code == 1
-    summary = (results / "solve" / "summary.json").read_text()
-    assert '"success": false' in summary and "Maximum_Iterations_Exceeded" in summary
-    del after["solve/summary.json"]
-    assert after == before
+    assert "solve failed: Maximum_Iterations_Exceeded" in capsys.readouterr().err
+    failed = (results / "solve" / "summary.failed.json").read_text()
+    assert '"success": false' in failed and "Maximum_Iterations_Exceeded" in failed
+    del after["solve/summary.failed.json"], after["solve/.poe-ocp-result"]
+    assert after == before  # the previous result, byte for byte, and nothing else
 
 
 def test_every_figure_the_committed_report_links_exists():

@@ -123,8 +123,10 @@ def test_quick_command_writes_the_files(tmp_path):
     assert set(summary["answers"]) == set(FORCINGS)
     assert all(cell["status"] == "Solve_Succeeded" for cell in summary["periodic_ocp"])
     assert summary["rates"]["mean_lengthening_m_per_s"] == pytest.approx(0.2 / 1728.0)
-    assert {"direct_s", "slowflow_s", "periodic_table_s", "total_s"} <= set(
-        summary["timings_s"])
+    assert "timings_s" not in summary  # wall times go to the untracked poe_timing.json
+    timing = json.loads((out / "poe_timing.json").read_text())
+    assert {"direct_s", "slowflow_s", "periodic_table_s", "total_s"} <= set(timing["timings_s"])
+    assert all("solve_time_s" in cell for cell in timing["periodic_ocp"])
     for name in ("poe_descent", "poe_periodic"):
         assert (out / f"{name}.png").stat().st_size > 10_000
 

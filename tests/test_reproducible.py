@@ -1,8 +1,9 @@
 """Same configuration, same numbers: two runs of ``run_ocp.py solve`` on one tiny problem
-(separate processes, separate output folders) write byte-identical tables.
+(separate processes, separate output folders) write byte-identical files.
 
-Wall times are the only thing allowed to differ, and they live in summary.json only
-(``solve_time_s``, ``comparison_solve_time_s``), never in a CSV.
+Wall times are the only thing allowed to differ, and they live in solve_timing.json only
+(``solve_time_s``, ``comparison_solve_time_s``), which git does not track: rerunning the
+study on unchanged code leaves the tracked files as they were.
 """
 
 import json
@@ -14,7 +15,8 @@ import pytest
 
 REPO = Path(__file__).resolve().parents[1]
 TINY_TOML = "[horizon]\nduration = 8.0\n\n[method]\nintervals = 40\n"
-TABLES = ("solution.csv", "comparison.csv", "comparison_trajectories.csv")
+TABLES = ("solution.csv", "comparison.csv", "comparison_trajectories.csv", "summary.json",
+          "config.toml", "solution.png", "comparison.png")
 WALL_TIMES = ("solve_time_s", "comparison_solve_time_s")
 
 
@@ -35,14 +37,25 @@ def two_runs(tmp_path_factory) -> tuple[Path, Path]:
 @pytest.mark.parametrize("name", TABLES)
 def test_two_solve_runs_write_identical_tables(two_runs, name):
     first, second = ((out / name).read_bytes() for out in two_runs)
-    assert first.count(b"\n") > 1  # a header and data
+    assert len(first) > 100
     assert first == second
 
 
 def test_two_solve_runs_differ_in_wall_time_only(two_runs):
-    first, second = (json.loads((out / "summary.json").read_text()) for out in two_runs)
-    assert all(key in first for key in WALL_TIMES)
-    for summary in (first, second):
-        for key in WALL_TIMES:
-            summary.pop(key)
-    assert first == second
+    first, second = (json.loads((out / "solve_timing.json").read_text()) for out in two_runs)
+    assert set(first) == set(WALL_TIMES) and first["solve_time_s"] > 0
+    names = [{p.name for p in out.iterdir()} for out in two_runs]
+    assert names[0] == names[1] == {*TABLES, "solve_timing.json", ".poe-ocp-result"}
+
+
+@pytest.mark.parametrize("path", ["results/solve/solve_timing.json",
+                                  "results/poe/poe_timing.json",
+                                  "results/sweep/sweep_timing.csv",
+                                  "results/sweep/cases/0123456789abcdef.json",
+                                  "results/.solve.lock", "results/.solve.staging-1-x/a.csv"])
+def test_timings_the_sweep_cache_and_run_leftovers_are_not_tracked(path):
+    ignored = subprocess.run(["git", "check-ignore", "-q", "--no-index", path], cwd=REPO,
+                             check=False)
+    if ignored.returncode == 128:
+        pytest.skip("not a git checkout")
+    assert ignored.returncode == 0, f"{path} is not in .gitignore"

@@ -167,7 +167,7 @@ BAD_INPUT = [
     (["--vary", "limits.stroke"], "--vary 'limits.stroke': expected KEY=V1,V2,..."),
     (["--vary", "limits.stroke=1", "--vary", "limits.stroke=2"],
      "--vary limits.stroke: the key is given more than once"),
-    (["--vary", "limits.stroke=1", "--workers", "0"], "--workers must be an integer >= 1, got 0"),
+    (["--vary", "limits.stroke=1", "--workers", "0"], "--workers must be an integer in [1, "),
     (["--vary", "limits.stroke=1", "--workers", "2", "--scheduler", "tcp://127.0.0.1:9"],
      "--workers applies to the local pool"),
     (["--vary", "limits.stroke=1", "--config", "no/such.toml"], "no such file 'no/such.toml'"),

@@ -2,8 +2,12 @@
 
 The paper's scenarios, the default OCP with its comparison and mesh refinement, the
 stability charts with every studied forcing placed on them, a trade-off sweep over stroke
-budget and descent rate, Poe's full-scale descent, and results/REPORT.md. Every input is
-checked before the first part starts.
+budget and descent rate, Poe's full-scale descent, and results/REPORT.md.
+
+Every part's checks (:func:`check` of each command: its options, its configuration, its
+output folder) run before the first part starts, so that bad input is refused before any
+work. The study folder is locked for the whole run; each part writes its own folder whole
+(:mod:`ocp.folders`).
 """
 
 from __future__ import annotations
@@ -11,18 +15,18 @@ from __future__ import annotations
 import argparse
 import importlib
 import logging
-import shutil
+import tempfile
 import time
 from pathlib import Path
 
 import pandas as pd
 
 from models.checks import InputError, check_int_range
+from ocp.folders import FolderBusy, FolderLock, lock_holder
 from ocp.io import prepare_out_dir, write_csv, write_text
 from ocp.problem import EXAMPLE_CONFIG
-from ocp.report import build_report
 
-__all__ = ["add_parser", "run", "PARTS"]
+__all__ = ["add_parser", "check", "run", "PARTS"]
 
 log = logging.getLogger(__name__)
 
@@ -38,11 +42,14 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     parser = subparsers.add_parser(
         "all", help="the whole study into results/ (the default)",
         description="Run every part of the study and write results/REPORT.md.")
-    parser.add_argument("--out", default="results", help="output folder (default %(default)s)")
+    parser.add_argument("--out", default="results", help="output folder")
     parser.add_argument("--grid", type=int, default=21, help="energy-map phases per axis")
     parser.add_argument("--resolution", type=int, default=200, help="chart points per axis")
     parser.add_argument("--skip", action="append", default=[], choices=PARTS,
                         help="leave a part out (repeatable)")
+    parser.add_argument("--force", action="store_true",
+                        help="solve everything again, the sweep's cached cases included")
+    parser.set_defaults(uses_kernels=("models.fastsim", "models.poe"))
     return parser
 
 
@@ -70,7 +77,8 @@ def _forcings(out: Path) -> pd.DataFrame:
     return pd.DataFrame(rows, columns=["label", "omega_ratio", "epsilon"])
 
 
-def _part_argv(part: str, args: argparse.Namespace, out: Path) -> list[str]:
+def _part_argv(part: str, args: argparse.Namespace, out: Path,
+               forcings: Path | None = None) -> list[str]:
     quiet = ["--quiet"] if args.quiet else []
     if part == "paper":
         return ["paper", "--out", str(out / "paper"), "--grid", str(args.grid), *quiet]
@@ -79,13 +87,35 @@ def _part_argv(part: str, args: argparse.Namespace, out: Path) -> list[str]:
                 "--refine", *quiet]
     if part == "mathieu":
         argv = ["mathieu", "--out", str(out / "mathieu"), "--resolution", str(args.resolution)]
-        return argv + (["--forcings", str(out / "mathieu" / "forcings.csv")]
-                       if (out / "mathieu" / "forcings.csv").is_file() else []) + quiet
+        return argv + (["--forcings", str(forcings)] if forcings else []) + quiet
     if part == "sweep":
         varied = [arg for key, values in DEFAULT_SWEEP for arg in ("--vary", f"{key}={values}")]
+        force = ["--force"] if args.force else []
         return ["sweep", "--config", str(EXAMPLE_CONFIG), *varied, "--out", str(out / "sweep"),
-                *quiet]
+                *force, *quiet]
     return ["poe", "--out", str(out / "poe"), *quiet]
+
+
+def check(args: argparse.Namespace) -> list[str]:
+    """Every part's checks, before any part runs; returns the parts to run."""
+    from ocp.cli import build_parser
+
+    check_int_range("--grid", args.grid, 2)
+    check_int_range("--resolution", args.resolution, 2)
+    if Path(args.out).exists() and not Path(args.out).is_dir():
+        raise InputError(f"--out must be a folder, but {args.out!r} is a file")
+    holder = lock_holder(args.out)
+    if holder is not None:
+        raise FolderBusy.held_by(args.out, holder)
+    parts = [p for p in PARTS if p not in args.skip]
+    missing = [p for p in parts if importlib.util.find_spec(f"ocp.commands.{p}") is None]
+    if missing:
+        raise InputError(f"part(s) not available in this version: {', '.join(missing)}")
+    parser = build_parser()
+    for part in parts:
+        part_args = parser.parse_args(_part_argv(part, args, Path(args.out)))
+        importlib.import_module(f"ocp.commands.{part}").check(part_args)
+    return parts
 
 
 def run(args: argparse.Namespace) -> int:
@@ -93,31 +123,26 @@ def run(args: argparse.Namespace) -> int:
 
     Returns 0, or the worst status of a part (the study goes on past a failed part)."""
     from ocp.cli import build_parser
+    from ocp.report import build_report
 
-    check_int_range("--grid", args.grid, 2)
-    check_int_range("--resolution", args.resolution, 2)
+    parts = check(args)
     out = prepare_out_dir(args.out)
     parser = build_parser()
-    parts = [p for p in PARTS if p not in args.skip]
-    missing = [p for p in parts if importlib.util.find_spec(f"ocp.commands.{p}") is None]
-    if missing:
-        raise InputError(f"part(s) not available in this version: {', '.join(missing)}")
     started, status = time.perf_counter(), 0
-    for part in parts:
-        log.info("== %s ==", part)
-        if part == "mathieu":
-            forcings = _forcings(out)
-            if len(forcings):
-                write_csv(out / "mathieu" / "forcings.csv", forcings)
-        if part == "solve":
-            (out / "solve").mkdir(parents=True, exist_ok=True)
-            shutil.copyfile(EXAMPLE_CONFIG, out / "solve" / "config.toml")
-        part_args = parser.parse_args(_part_argv(part, args, out))
-        code = int(part_args.run(part_args) or 0)
-        if code:
-            log.error("part %s exited with status %d; the study goes on", part, code)
-            status = max(status, code)
-    wall = time.perf_counter() - started
-    write_text(out / "REPORT.md", build_report(out, wall))
+    with FolderLock(out), tempfile.TemporaryDirectory(prefix="poe-ocp-study-") as scratch:
+        for part in parts:
+            log.info("== %s ==", part)
+            forcings = None
+            if part == "mathieu":
+                table = _forcings(out)
+                if len(table):
+                    forcings = write_csv(Path(scratch) / "forcings.csv", table)
+            part_args = parser.parse_args(_part_argv(part, args, out, forcings))
+            code = int(part_args.run(part_args) or 0)
+            if code:
+                log.error("part %s exited with status %d; the study goes on", part, code)
+                status = max(status, code)
+        wall = time.perf_counter() - started
+        write_text(out / "REPORT.md", build_report(out, wall))
     log.info("wrote %s in %.0f s", out / "REPORT.md", wall)
     return status

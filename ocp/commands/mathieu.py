@@ -1,4 +1,4 @@
-"""``run_ocp.py mathieu``: the small-angle stability charts of SPEC §4.
+"""``run_ocp.py mathieu``: the small-angle Mathieu and Hill stability charts.
 
 Writes into ``--out``:
 
@@ -10,8 +10,14 @@ Writes into ``--out``:
   ``a, q`` and the exact Hill ``trace, stable, growth_per_period`` at their point;
 - ``hill_zoom_chart.csv`` (with ``--forcings``): the Hill chart on a finer grid around
   the forcings (same columns as ``hill_chart.csv``);
+- ``forcings.csv`` (with ``--forcings``): the forcings as read, so that the folder holds
+  its own input;
 - ``mathieu_chart.png``, ``hill_chart.png``, ``hill_chart_forcings.png`` (with
-  ``--forcings``), and ``mathieu_config.json`` (ranges, resolution, g, L, omega0, checks).
+  ``--forcings``), ``mathieu_config.json`` (ranges, resolution, g, L, omega0, checks) and
+  ``mathieu_timing.json`` (the chart's wall time).
+
+Every option is checked, and the forcings read, before any work (:func:`check`); the folder
+is written whole and swapped in (:mod:`ocp.folders`).
 """
 
 from __future__ import annotations
@@ -28,6 +34,7 @@ from models.checks import (
     InputError,
     check_finite,
     check_int_range,
+    check_memory,
     check_nonnegative,
     check_positive,
 )
@@ -41,9 +48,16 @@ from models.hill import (
 )
 from models.linear import constant_length_model, natural_frequency
 from models.mathieu import characteristic_value, monodromy_trace
-from ocp.io import prepare_out_dir, save_figure, write_csv, write_json
+from ocp.folders import ResultFolder, check_out_dir
+from ocp.io import save_figure, split_timings, write_csv, write_json
 
-__all__ = ["add_parser", "run", "read_forcings", "chart_frames", "zoom_frame", "boundary_frame"]
+__all__ = ["add_parser", "check", "run", "read_forcings", "chart_frames", "zoom_frame",
+           "boundary_frame"]
+
+SIGNATURE = ("mathieu_config.json",)
+BYTES_PER_POINT = 400
+"""Memory per point of a resolution^2 chart, bytes: 121 measured (tracemalloc, peak of
+chart_frames at resolution 200, both charts), with room for the zoom and the tables."""
 
 _LOG = logging.getLogger(__name__)
 BOUNDARY_COLUMNS = ("chart", "source", "tongue", "side", "q", "a", "omega_ratio", "epsilon")
@@ -53,11 +67,12 @@ MAX_BOUNDARY_ERROR = 1e-5  # verification threshold vs scipy, in a
 def add_parser(subparsers) -> argparse.ArgumentParser:
     """Register ``mathieu`` and its options."""
     p = subparsers.add_parser(
-        "mathieu", help="Mathieu/Hill small-angle stability charts (SPEC §4)",
+        "mathieu", help="Mathieu/Hill small-angle stability charts",
         description="Floquet stability charts of the canonical Mathieu equation and of the "
         "pendulum with r = L(1 + eps cos Omega t), tongue boundaries, studied forcings.")
     p.add_argument("--out", default="results/mathieu", help="output folder")
-    p.add_argument("--resolution", type=int, default=200, help="grid points per axis (>= 2)")
+    p.add_argument("--resolution", type=int, default=200,
+                   help="grid points per axis (2 to 4000)")
     p.add_argument("--forcings", default=None, help="CSV with label, omega_ratio, epsilon")
     p.add_argument("--q-max", type=float, default=10.0, help="Mathieu chart: q in [0, q_max]")
     p.add_argument("--a-range", type=float, nargs=2, default=(-15.0, 30.0),
@@ -93,7 +108,10 @@ def _settings(args) -> dict:
 def read_forcings(path: str) -> pd.DataFrame:
     """Read and check a forcings CSV (``label, omega_ratio, epsilon``)."""
     try:
-        table = pd.read_csv(path)
+        table = pd.read_csv(path, encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        raise InputError(f"--forcings {path!r}: not UTF-8 text (byte 0x{exc.object[exc.start]:02x}"
+                         f" at offset {exc.start})") from None
     except (OSError, pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
         raise InputError(f"--forcings: cannot read {path!r}: {exc}") from None
     missing = {"label", "omega_ratio", "epsilon"} - set(table.columns)
@@ -212,38 +230,55 @@ def _place(forcings: pd.DataFrame) -> pd.DataFrame:
                            growth_per_period=growth)
 
 
-def run(args) -> int:
-    """Compute, write and check the charts; 0 if the boundaries match scipy to 1e-5."""
-    from ocp.figures.charts import hill_chart_figure, hill_forcings_figure, mathieu_chart_figure
+def check(args) -> tuple[dict, pd.DataFrame | None]:
+    """Every check before any work: the options, the forcings, memory, the output folder.
 
+    Returns the chart settings (widened to hold the forcings) and the forcings (or None)."""
     settings = _settings(args)
     forcings = read_forcings(args.forcings) if args.forcings else None
     if forcings is not None:
         _include_forcings(settings, forcings)
-    out = prepare_out_dir(args.out)
-    omega0, _ = natural_frequency(constant_length_model(settings["length_m"],
-                                                        g=settings["g_m_s2"]))
-    start = time.perf_counter()
-    mathieu, hill = chart_frames(settings)
-    chart_s = time.perf_counter() - start
-    boundaries = boundary_frame(settings)
-    error = _boundary_error(boundaries)
-    write_csv(out / "mathieu_chart.csv", mathieu)
-    write_csv(out / "hill_chart.csv", hill)
-    write_csv(out / "tongue_boundaries.csv", boundaries)
-    save_figure(out / "mathieu_chart.png", mathieu_chart_figure(mathieu, boundaries))
-    save_figure(out / "hill_chart.png", hill_chart_figure(hill, boundaries, omega0))
-    if forcings is not None:
-        zoom = zoom_frame(settings, forcings)
-        write_csv(out / "forcings_placed.csv", _place(forcings))
-        write_csv(out / "hill_zoom_chart.csv", zoom)
-        save_figure(out / "hill_chart_forcings.png",
-                    hill_forcings_figure(hill, boundaries, forcings, omega0, zoom))
-    ok = error <= MAX_BOUNDARY_ERROR
-    write_json(out / "mathieu_config.json", {
-        **settings, "omega0_rad_s": omega0, "omega0_source": "control.damp of the "
-        "constant-length model (models.linear)", "forcings": args.forcings,
-        "chart_seconds": chart_s, "max_boundary_error_vs_scipy": error,
-        "boundary_check_passed": ok})
-    _LOG.info("mathieu: charts %.2f s, boundary error vs scipy %.2e -> %s", chart_s, error, out)
+    res = settings["resolution"]
+    check_memory("--resolution", res, BYTES_PER_POINT * float(res) ** 2, "the charts")
+    check_out_dir(args.out, "mathieu", signature=SIGNATURE)
+    return settings, forcings
+
+
+def run(args) -> int:
+    """Compute, write and check the charts; 0 if the boundaries match scipy to 1e-5."""
+    from ocp.figures.charts import hill_chart_figure, hill_forcings_figure, mathieu_chart_figure
+
+    settings, forcings = check(args)
+    with ResultFolder(args.out, "mathieu", signature=SIGNATURE) as folder:
+        out = folder.path
+        omega0, _ = natural_frequency(constant_length_model(settings["length_m"],
+                                                            g=settings["g_m_s2"]))
+        start = time.perf_counter()
+        mathieu, hill = chart_frames(settings)
+        chart_s = time.perf_counter() - start
+        boundaries = boundary_frame(settings)
+        error = _boundary_error(boundaries)
+        write_csv(out / "mathieu_chart.csv", mathieu)
+        write_csv(out / "hill_chart.csv", hill)
+        write_csv(out / "tongue_boundaries.csv", boundaries)
+        save_figure(out / "mathieu_chart.png", mathieu_chart_figure(mathieu, boundaries))
+        save_figure(out / "hill_chart.png", hill_chart_figure(hill, boundaries, omega0))
+        if forcings is not None:
+            zoom = zoom_frame(settings, forcings)
+            write_csv(out / "forcings.csv", forcings)
+            write_csv(out / "forcings_placed.csv", _place(forcings))
+            write_csv(out / "hill_zoom_chart.csv", zoom)
+            save_figure(out / "hill_chart_forcings.png",
+                        hill_forcings_figure(hill, boundaries, forcings, omega0, zoom))
+        ok = error <= MAX_BOUNDARY_ERROR
+        config, timing = split_timings({
+            **settings, "omega0_rad_s": omega0, "omega0_source": "control.damp of the "
+            "constant-length model (models.linear)",
+            "forcings": "forcings.csv" if forcings is not None else None,
+            "chart_seconds": chart_s, "max_boundary_error_vs_scipy": error,
+            "boundary_check_passed": ok})
+        write_json(out / "mathieu_config.json", config)
+        write_json(out / "mathieu_timing.json", timing)
+    _LOG.info("mathieu: charts %.2f s, boundary error vs scipy %.2e -> %s", chart_s, error,
+              args.out)
     return 0 if ok else 1

@@ -1,8 +1,10 @@
 """``python run_ocp.py paper``: reproduce the paper's scenarios (figs. 2-8) into a folder.
 
-Writes the data (CSV), one PNG per figure and ``paper_config.json`` (initial state, step,
-horizons, grid, recording strides, status of every run). Bad input is refused before any
-work starts (:class:`models.checks.InputError`, exit 2); a failed simulation gives exit 1.
+Writes the data (CSV), one PNG per figure, ``paper_config.json`` (initial state, step,
+horizons, grid, recording strides, status of every run) and ``paper_timing.json`` (wall
+times). Bad input is refused before any work starts (:func:`check`: the options, the
+initial swing, the energy map's memory, the output folder; exit 2); a failed simulation
+gives exit 1. The folder is written whole and swapped in (:mod:`ocp.folders`).
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ from dataclasses import asdict
 
 from tqdm import tqdm
 
+from models.checks import check_angle, check_int_range, check_memory, check_positive
 from models.paper import (
     FIG7_PAIRS,
     PaperSetup,
@@ -24,11 +27,19 @@ from models.paper import (
     uniform_lengthening,
 )
 from ocp.figures import paper as figures
-from ocp.io import prepare_out_dir, save_figure, write_csv, write_json
+from ocp.folders import ResultFolder, check_out_dir
+from ocp.io import save_figure, split_timings, write_csv, write_json
+from ocp.problem import check_initial_swing
 
-__all__ = ["add_parser", "run"]
+__all__ = ["add_parser", "check", "run", "MAP_BYTES_PER_CELL"]
 
 log = logging.getLogger(__name__)
+
+SIGNATURE = ("paper_config.json",)
+
+MAP_BYTES_PER_CELL = 400
+"""Memory of the energy map per cell, bytes: 264 measured (tracemalloc, peak of
+models.heuristic.energy_map at 300 x 300 and 600 x 600), plus the table written."""
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -40,10 +51,25 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     )
     parser.add_argument("--out", default="results/paper", help="output folder")
     parser.add_argument("--grid", type=int, default=21,
-                        help="phases per axis of the energy map (>= 2; default 21)")
+                        help="phases per axis of the energy map (>= 2)")
     parser.add_argument("--theta0", type=float, default=1.0, help="initial angle, rad")
     parser.add_argument("--r0", type=float, default=10.0, help="initial cable length, m")
+    parser.set_defaults(uses_kernels=("models.fastsim",))
     return parser
+
+
+def check(args) -> PaperSetup:
+    """Every check before any work: the options, the swing, memory, the output folder."""
+    theta0 = check_angle("--theta0", args.theta0)
+    r0 = check_positive("--r0", args.r0)
+    grid = check_int_range("--grid", args.grid, 2)
+    setup = PaperSetup(theta0=theta0, r0=r0, grid=grid)
+    check_initial_swing(theta0, setup.omega0, r0, setup.g, {
+        "theta": "--theta0", "omega": "omega(0)", "length": "--r0", "g": "g"})
+    check_memory("--grid", grid, MAP_BYTES_PER_CELL * float(grid) ** 2,
+                 f"the {grid} x {grid} energy map")
+    check_out_dir(args.out, "paper", signature=SIGNATURE)
+    return setup
 
 
 def _uniform_outputs(setup: PaperSetup, out) -> list[dict]:
@@ -96,25 +122,29 @@ def _status(name: str, frame) -> dict:
 
 def run(args) -> int:
     """Run every scenario, write data, figures and configuration; 0 if all succeeded."""
-    setup = PaperSetup(theta0=args.theta0, r0=args.r0, grid=args.grid)  # checks at the door
-    out = prepare_out_dir(args.out)
+    setup = check(args)
     stages = (("uniform lengthening", _uniform_outputs), ("impulse runs", _impulse_outputs),
               (f"energy map {setup.grid}x{setup.grid}", _energy_map_outputs))
+    steps = round(setup.map_horizon / setup.dt)
+    log.info("paper: the energy map is %d trajectories of %d RK4 steps", setup.grid ** 2, steps)
     status, timings = [], {}
-    for name, stage in tqdm(stages, desc="paper", disable=args.quiet):
-        start = time.perf_counter()
-        status += stage(setup, out)
-        timings[name] = round(time.perf_counter() - start, 3)
-        log.info("paper: %s done in %.1f s", name, timings[name])
-    config = {"setup": asdict(setup), "fig7_pairs": FIG7_PAIRS, "integrator":
-              "fixed-step RK4 (models.fastsim), events on cubic Hermite interpolants",
-              "recording": {"uniform.csv": setup.uniform_every * setup.dt,
-                            "extended_period.csv": setup.extended_every * setup.dt,
-                            "impulses.csv": setup.impulse_every * setup.dt,
-                            "impulse_uniform.csv": setup.impulse_every * setup.dt,
-                            "impulse_period.csv": setup.dt},
-              "runs": status, "wall_s": timings}
-    write_json(out / "paper_config.json", config)
+    with ResultFolder(args.out, "paper", signature=SIGNATURE) as folder:
+        for name, stage in tqdm(stages, desc="paper", disable=args.quiet):
+            start = time.perf_counter()
+            status += stage(setup, folder.path)
+            timings[name] = round(time.perf_counter() - start, 3)
+            log.info("paper: %s done in %.1f s", name, timings[name])
+        config = {"setup": asdict(setup), "fig7_pairs": FIG7_PAIRS, "integrator":
+                  "fixed-step RK4 (models.fastsim), events on cubic Hermite interpolants",
+                  "recording": {"uniform.csv": setup.uniform_every * setup.dt,
+                                "extended_period.csv": setup.extended_every * setup.dt,
+                                "impulses.csv": setup.impulse_every * setup.dt,
+                                "impulse_uniform.csv": setup.impulse_every * setup.dt,
+                                "impulse_period.csv": setup.dt},
+                  "runs": status, "wall_s": timings}
+        stable, wall = split_timings(config)
+        write_json(folder.path / "paper_config.json", stable)
+        write_json(folder.path / "paper_timing.json", wall)
     failed = [s["run"] for s in status if not s["success"]]
     if failed:
         log.warning("paper: failed runs: %s", ", ".join(failed))

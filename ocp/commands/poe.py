@@ -10,11 +10,14 @@ Writes into ``--out`` (default ``results/poe``):
   direct and predicted, and their largest relative difference;
 - ``poe_tables.csv``: the per-swing gain and exponent tables (heuristic, optimum);
 - ``poe_descent.png``, ``poe_periodic.png``;
-- ``poe_summary.json``: initial state, rates, answers, timings, the heuristic's scaling, the
-  over-the-top rule, and every periodic-OCP cell's solver status.
+- ``poe_summary.json``: initial state, rates, answers, the heuristic's scaling, the
+  over-the-top rule, and every periodic-OCP cell's solver status;
+- ``poe_timing.json``: the wall times (of the study's stages and of each periodic-OCP cell).
 
 Exit 0, or 1 if a periodic-OCP cell, a direct run or a slow flow failed (all files are
-written all the same, the statuses in the summary). Bad input: exit 2 before any work.
+written all the same, the statuses in the summary). Bad input: exit 2 before any work
+(:func:`check`: the options, the swing, the simulation's size and memory, the folder). The
+folder is written whole and swapped in (:mod:`ocp.folders`).
 """
 
 from __future__ import annotations
@@ -26,17 +29,25 @@ import time
 
 import pandas as pd
 
-from models.checks import InputError, check_angle, check_int_range, check_positive
+from models.checks import InputError, check_angle, check_int_range, check_memory, check_positive
 from models.poe import PoeScenario, free_period
-from ocp.figures.poe import descent_figure, periodic_figure
-from ocp.io import prepare_out_dir, save_figure, write_csv, write_json
-from ocp.poe import run_poe, study_summary
+from ocp.folders import ResultFolder, check_out_dir
+from ocp.io import save_figure, split_timings, write_csv, write_json
+from ocp.problem import check_initial_swing
 
-__all__ = ["add_parser", "run", "scenario_from_args"]
+__all__ = ["add_parser", "check", "run", "scenario_from_args", "MAX_RK4_STEPS"]
 
 log = logging.getLogger(__name__)
 
+SIGNATURE = ("poe_summary.json",)
+
 _MIN_STEPS_PER_PERIOD = 200  # RK4 at fixed step: keep it well resolved
+
+MAX_RK4_STEPS = 10**10
+"""Most RK4 steps per forcing of the direct simulation (about 20 minutes on one core; the
+default descent is 2.2e8 steps)."""
+
+_BYTES_PER_TURN = 3 * 3 * 8 * 2  # t, r, amplitude for three forcings, and the tables made
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -57,7 +68,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     parser.add_argument("--rows", type=int, default=2000,
                         help="at most this many rows per forcing in poe_direct.csv")
     parser.add_argument("--descents", type=int, default=5,
-                        help="descents per swing in the gain tables (>= 2)")
+                        help="descents per swing in the gain tables (2 to 20)")
+    parser.set_defaults(uses_kernels=("models.fastsim", "models.poe"))
     return parser
 
 
@@ -78,7 +90,23 @@ def scenario_from_args(args: argparse.Namespace) -> PoeScenario:
                          f"period ({period / _MIN_STEPS_PER_PERIOD:.3g} s), got {dt!r}")
     check_int_range("--rows", args.rows, 2)
     check_int_range("--descents", args.descents, 2, 20)
-    return PoeScenario(start_length=start, end_length=end, days=days, theta0=theta, dt=dt)
+    scenario = PoeScenario(start_length=start, end_length=end, days=days, theta0=theta, dt=dt)
+    check_initial_swing(theta, 0.0, start, scenario.g, {
+        "theta": "--theta", "omega": "omega(0)", "length": "--start-length", "g": "g"})
+    if scenario.n_steps > MAX_RK4_STEPS:
+        raise InputError(f"--days {days!r} at --dt {dt!r} s is {scenario.n_steps:.3g} RK4 steps "
+                         f"per forcing, more than the {MAX_RK4_STEPS:.0e} this tool runs "
+                         f"(hours); shorten the descent or lengthen the step")
+    turns = 2.0 * scenario.duration / (2.0 * math.pi * math.sqrt(start / scenario.g))
+    check_memory("--days", days, _BYTES_PER_TURN * turns, "the turning points of the descent")
+    return scenario
+
+
+def check(args: argparse.Namespace) -> PoeScenario:
+    """Every check before any work: the options and the output folder."""
+    scenario = scenario_from_args(args)
+    check_out_dir(args.out, "poe", signature=SIGNATURE)
+    return scenario
 
 
 def _answers_frame(answers: dict) -> pd.DataFrame:
@@ -91,28 +119,34 @@ def _answers_frame(answers: dict) -> pd.DataFrame:
 
 def run(args: argparse.Namespace) -> int:
     """Run the study, write data, figures and summary; 0 if everything succeeded."""
+    from ocp.figures.poe import descent_figure, periodic_figure
+    from ocp.poe import run_poe, study_summary
+
     started = time.perf_counter()
-    scenario = scenario_from_args(args)
-    out = prepare_out_dir(args.out)
-    log.info("poe: %g -> %g m over %g d (%.3g m/s), theta(0) = %g rad, %d RK4 steps per "
-             "forcing", scenario.start_length, scenario.end_length, scenario.days,
-             scenario.rate, scenario.theta0, scenario.n_steps)
-    study = run_poe(scenario, n_descents=args.descents, progress=not args.quiet)
-    summary = study_summary(study)
-    answers = summary["answers"]
-    write_csv(out / "poe_direct.csv", study.direct_frame(args.rows))
-    slowflow = study.slowflow_frame()
-    write_csv(out / "poe_slowflow.csv", slowflow)
-    write_csv(out / "poe_answers.csv", _answers_frame(answers))
-    write_csv(out / "poe_tables.csv", study.exponent_frame())
-    caption = scenario.caption()
-    save_figure(out / "poe_descent.png", descent_figure(
-        study.direct_frame(args.rows), slowflow, study.agreement_frame(args.rows), answers,
-        caption))
-    save_figure(out / "poe_periodic.png", periodic_figure(study.exponent_frame(),
-                                                          study.swing_frame(), caption))
-    summary["timings_s"]["total_s"] = time.perf_counter() - started
-    write_json(out / "poe_summary.json", summary)
+    scenario = check(args)
+    with ResultFolder(args.out, "poe", signature=SIGNATURE) as folder:
+        out = folder.path
+        log.info("poe: %g -> %g m over %g d (%.3g m/s), theta(0) = %g rad, %d RK4 steps per "
+                 "forcing", scenario.start_length, scenario.end_length, scenario.days,
+                 scenario.rate, scenario.theta0, scenario.n_steps)
+        study = run_poe(scenario, n_descents=args.descents, progress=not args.quiet)
+        summary = study_summary(study)
+        answers = summary["answers"]
+        write_csv(out / "poe_direct.csv", study.direct_frame(args.rows))
+        slowflow = study.slowflow_frame()
+        write_csv(out / "poe_slowflow.csv", slowflow)
+        write_csv(out / "poe_answers.csv", _answers_frame(answers))
+        write_csv(out / "poe_tables.csv", study.exponent_frame())
+        caption = scenario.caption()
+        save_figure(out / "poe_descent.png", descent_figure(
+            study.direct_frame(args.rows), slowflow, study.agreement_frame(args.rows), answers,
+            caption))
+        save_figure(out / "poe_periodic.png", periodic_figure(study.exponent_frame(),
+                                                              study.swing_frame(), caption))
+        summary["timings_s"]["total_s"] = time.perf_counter() - started
+        stable, timing = split_timings(summary)
+        write_json(out / "poe_summary.json", stable)
+        write_json(out / "poe_timing.json", timing)
     for name, answer in answers.items():
         log.info("poe: %-9s %s", name, answer["direct_message"])
     if not study.success:

@@ -1,20 +1,39 @@
-"""``run_ocp.py solve``: one optimal-forcing problem from a TOML file, verified and compared."""
+"""``run_ocp.py solve``: one optimal-forcing problem from a TOML file, verified and compared.
+
+Everything the configuration determines is checked before any NLP is built (:func:`check`):
+the configuration, ``--refine``'s finer mesh, every ``--ipopt`` option against IPOPT's own
+list, the output folder, and whether the comparison with the heuristic can run (if it
+cannot for a valid problem, e.g. without a let-out speed, it is skipped and the summary
+says why). The result folder is written whole and swapped in (:mod:`ocp.folders`).
+
+A failed solve (exit 1) leaves the folder's previous result as it was and adds the failed
+run's summary beside it as ``summary.failed.json``.
+"""
 
 from __future__ import annotations
 
 import argparse
 import logging
+from dataclasses import dataclass
+from pathlib import Path
 
 from models.checks import InputError
-from ocp.compare import compare_forcings
-from ocp.figures.ocp import comparison_figure, solution_figure
-from ocp.io import prepare_out_dir, save_figure, write_csv, write_json
-from ocp.problem import EXAMPLE_CONFIG, load_config
-from ocp.solve import refine, solve
+from ocp.folders import ResultFolder, check_out_dir
+from ocp.io import save_figure, split_timings, write_csv, write_json, write_text
+from ocp.problem import EXAMPLE_CONFIG, Collocation, Problem, load_config
 
-__all__ = ["add_parser", "run", "refinement_summary"]
+__all__ = ["add_parser", "check", "run", "refinement_summary", "parse_ipopt_options",
+           "SolvePlan", "SIGNATURE", "FAILED_SUMMARY", "TIMING_FILE"]
 
 log = logging.getLogger(__name__)
+
+SIGNATURE = ("summary.json",)
+"""The file that marks a folder as a solve result."""
+FAILED_SUMMARY = "summary.failed.json"
+"""Where a failed solve's summary goes, beside the previous result."""
+TIMING_FILE = "solve_timing.json"
+"""Wall times of the solve, its refinement and the comparison (untracked: they change from
+run to run, so summary.json stays byte-stable)."""
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -25,24 +44,30 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         "the optimum with an independent integrator, and compare it with the impulse "
         "heuristic and uniform lengthening on identical terms.")
     parser.add_argument("--config", default=str(EXAMPLE_CONFIG),
-                        help="problem TOML (default: the shipped example, %(default)s)")
+                        help="problem TOML (every key is listed, with its default, in the "
+                        "shipped example)")
     parser.add_argument("--out", default="results/solve", help="output folder")
     parser.add_argument("--refine", action="store_true",
                         help="solve again on 2N intervals and report the objective's change")
     parser.add_argument("--ipopt", action="append", default=[], metavar="OPTION=VALUE",
-                        help="an extra IPOPT option, e.g. max_iter=200 (repeatable)")
+                        help="an extra IPOPT option, e.g. max_iter=200 (repeatable; checked "
+                        "against IPOPT's own option list)")
+    parser.set_defaults(uses_kernels=("models.fastsim",))  # the heuristic
     return parser
 
 
 def parse_ipopt_options(items: list[str]) -> dict:
-    """``["max_iter=200", "linear_solver=mumps"]`` -> ``{"max_iter": 200, ...}``."""
+    """``["max_iter=200", "linear_solver=mumps"]`` -> ``{"max_iter": 200, ...}``, each
+    checked against IPOPT's option list (:func:`ocp.ipopt_options.check_ipopt_options`)."""
+    from ocp.ipopt_options import check_ipopt_options
+
     options = {}
     for item in items:
         name, sep, text = item.partition("=")
         if not sep or not name.strip():
             raise InputError(f"--ipopt expects OPTION=VALUE, got {item!r}")
         options[name.strip()] = _number_or_text(text.strip())
-    return options
+    return check_ipopt_options(options) if options else {}
 
 
 def _number_or_text(text: str):
@@ -52,6 +77,35 @@ def _number_or_text(text: str):
         except ValueError:
             pass
     return text
+
+
+@dataclass(frozen=True)
+class SolvePlan:
+    """What :func:`check` found: the problem, the options, and what will be written."""
+
+    problem: Problem
+    method: Collocation
+    ipopt_options: dict
+    config_text: str
+    comparison_skipped: str | None
+    """Why the comparison cannot run for this problem, or None."""
+
+
+def check(args: argparse.Namespace) -> SolvePlan:
+    """Every check the configuration allows, before any NLP is built or file written."""
+    from ocp.compare import comparison_obstacle
+
+    problem, method = load_config(args.config)
+    if args.refine:
+        try:
+            method.refined()
+        except InputError as exc:
+            raise InputError(f"--refine solves on 2 x method.intervals = "
+                             f"{2 * method.intervals}: {exc}") from None
+    options = parse_ipopt_options(args.ipopt)
+    check_out_dir(args.out, "solve", signature=SIGNATURE)
+    config_text = Path(args.config).read_text(encoding="utf-8")
+    return SolvePlan(problem, method, options, config_text, comparison_obstacle(problem))
 
 
 def refinement_summary(coarse, fine) -> dict:
@@ -66,32 +120,55 @@ def refinement_summary(coarse, fine) -> dict:
 def run(args: argparse.Namespace) -> int:
     """Solve, verify, refine if asked, compare, and write the outputs.
 
-    Returns 0, or 1 if the solve failed (then only summary.json is written)."""
-    problem, method = load_config(args.config)
-    ipopt_options = parse_ipopt_options(args.ipopt)
-    out = prepare_out_dir(args.out)
-    log.info("solving %s on %d intervals (%s, degree %d)", args.config, method.intervals,
-             method.scheme, method.degree)
-    result = solve(problem, method, ipopt_options=ipopt_options, progress=not args.quiet)
-    summary = result.summary()
-    if args.refine and result.success:
-        summary["refinement"] = refinement_summary(result, refine(result, ipopt_options))
-    if not result.success:
-        # only the summary is written: the other files in --out stay as they were
-        write_json(out / "summary.json", summary)
-        log.error("solve failed: %s: %s", result.status, result.message)
-        return 1
-    log.info("gain %.6g (re-simulated %.6g) in %.2f s; comparing with the heuristic",
-             result.gain, result.resimulated_gain, result.solve_time_s)
-    comparison = compare_forcings(problem, method, ipopt_options=ipopt_options,
-                                  progress=not args.quiet)
+    Returns 0, or 1 if the solve failed (the folder then keeps its previous result, with
+    the failed run's summary beside it in ``summary.failed.json``)."""
+    from ocp.solve import refine, solve
+
+    plan = check(args)
+    progress = not args.quiet
+    if plan.comparison_skipped:
+        log.warning("solve: the comparison is skipped: %s", plan.comparison_skipped)
+    with ResultFolder(args.out, "solve", signature=SIGNATURE) as folder:
+        log.info("solving %s on %d intervals (%s, degree %d)", args.config,
+                 plan.method.intervals, plan.method.scheme, plan.method.degree)
+        result = solve(plan.problem, plan.method, ipopt_options=plan.ipopt_options,
+                       progress=progress)
+        summary = result.summary()
+        if args.refine and result.success:
+            summary["refinement"] = refinement_summary(result, refine(result,
+                                                                      plan.ipopt_options))
+        if not result.success:
+            folder.keep_previous()
+            write_json(folder.path / FAILED_SUMMARY, summary)
+            log.error("solve failed: %s: %s (%s keeps its previous result; this run's "
+                      "summary is %s)", result.status, result.message, args.out, FAILED_SUMMARY)
+            return 1
+        log.info("gain %.6g (re-simulated %.6g) in %.2f s", result.gain,
+                 result.resimulated_gain, result.solve_time_s)
+        _write_result(folder.path, plan, result, summary, progress)
+    return 0
+
+
+def _write_result(out: Path, plan: SolvePlan, result, summary: dict, progress: bool) -> None:
+    from ocp.figures.ocp import comparison_figure, solution_figure
+
     solution = result.solution_frame()
     write_csv(out / "solution.csv", solution)
-    write_csv(out / "comparison.csv", comparison.table)
-    write_csv(out / "comparison_trajectories.csv", comparison.trajectories)
     save_figure(out / "solution.png", solution_figure(solution, summary))
-    save_figure(out / "comparison.png",
-                comparison_figure(comparison.trajectories, comparison.table, summary))
-    summary["comparison_solve_time_s"] = comparison.solve_times
-    write_json(out / "summary.json", summary)
-    return 0
+    if plan.comparison_skipped:
+        summary["comparison_skipped"] = plan.comparison_skipped
+    else:
+        from ocp.compare import compare_forcings
+
+        log.info("comparing with the heuristic and uniform lengthening")
+        comparison = compare_forcings(plan.problem, plan.method,
+                                      ipopt_options=plan.ipopt_options, progress=progress)
+        write_csv(out / "comparison.csv", comparison.table)
+        write_csv(out / "comparison_trajectories.csv", comparison.trajectories)
+        save_figure(out / "comparison.png",
+                    comparison_figure(comparison.trajectories, comparison.table, summary))
+        summary["comparison_solve_time_s"] = comparison.solve_times
+    stable, timings = split_timings(summary)
+    write_json(out / "summary.json", stable)
+    write_json(out / TIMING_FILE, timings)
+    write_text(out / "config.toml", plan.config_text)

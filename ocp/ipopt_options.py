@@ -1,0 +1,201 @@
+"""IPOPT's own option list, read from IPOPT, to check ``--ipopt OPTION=VALUE`` at the door.
+
+IPOPT documents every option it knows (name, type, range or allowed values) when asked
+with ``print_options_documentation``. :func:`ipopt_options` asks once per process (a tiny
+NLP built and "solved" with zero iterations in a child process, IPOPT's printed output
+captured) and parses the listing; :func:`check_ipopt_options` then checks each option's
+name, type and value against it, so that a bad option is one line naming it, before any NLP
+of the problem is built, rather than a CasADi error from inside the solve.
+"""
+
+from __future__ import annotations
+
+import difflib
+import functools
+import math
+import re
+import subprocess
+import sys
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+from models.checks import InputError
+
+__all__ = ["IpoptOption", "ipopt_options", "check_ipopt_options", "MAX_PRINT_LEVEL",
+           "CASADI_OPTIONS"]
+
+MAX_PRINT_LEVEL = 5
+"""Highest ``print_level`` accepted: IPOPT's iteration table. Above it IPOPT prints vectors
+and matrices at every iteration, gigabytes for one solve of the default problem."""
+
+CASADI_OPTIONS = {"print_time": bool}
+"""Options of CasADi's nlpsol (not IPOPT's) that ``--ipopt`` passes through."""
+
+
+@dataclass(frozen=True)
+class IpoptOption:
+    """One IPOPT option as IPOPT documents it.
+
+    Attributes
+    ----------
+    name : str
+    kind : str
+        ``"real"``, ``"integer"`` or ``"string"``.
+    lower, upper : float
+        Bounds of a number (-inf, inf when absent).
+    lower_strict, upper_strict : bool
+        Whether the bounds exclude the value itself (``<`` rather than ``<=``).
+    values : tuple of str or None
+        Allowed values of a string option; None when any string is allowed.
+    """
+
+    name: str
+    kind: str
+    lower: float = -math.inf
+    upper: float = math.inf
+    lower_strict: bool = False
+    upper_strict: bool = False
+    values: tuple[str, ...] | None = None
+
+    def check(self, value):
+        """``value`` as IPOPT wants it (int, float or str); raise naming the option."""
+        name = f"--ipopt {self.name}"
+        if self.kind == "string":
+            text = str(value)
+            if self.values is not None and text not in self.values:
+                raise InputError(f"{name}: {text!r} is not one of "
+                                 f"{', '.join(map(repr, self.values))}")
+            return text
+        if self.kind == "integer":
+            if isinstance(value, bool) or not isinstance(value, int):
+                raise InputError(f"{name} must be an integer, got {value!r}")
+            number = value
+        else:
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise InputError(f"{name} must be a number, got {value!r}")
+            number = float(value)
+            if math.isnan(number):
+                raise InputError(f"{name} must be a number, got {value!r}")
+        if not self._in_range(number):
+            raise InputError(f"{name} must satisfy {self._range()}, got {value!r}")
+        return number
+
+    def _in_range(self, number: float) -> bool:
+        above = number > self.lower if self.lower_strict else number >= self.lower
+        below = number < self.upper if self.upper_strict else number <= self.upper
+        return bool(above and below)
+
+    def _range(self) -> str:
+        low_op, high_op = ("<" if strict else "<=" for strict in (self.lower_strict,
+                                                                   self.upper_strict))
+        low = "" if self.lower == -math.inf else f"{self.lower:g} {low_op} "
+        high = "" if self.upper == math.inf else f" {high_op} {self.upper:g}"
+        return f"{low}{self.name}{high}"
+
+
+_DOCUMENTATION_SCRIPT = """
+import casadi as ca
+x = ca.SX.sym("x")
+settings = {"ipopt.print_options_documentation": "yes", "ipopt.print_options_mode": "doxygen",
+            "ipopt.print_advanced_options": "yes", "ipopt.max_iter": 0, "ipopt.sb": "yes",
+            "print_time": False}
+ca.nlpsol("ipopt_options", "ipopt", {"x": x, "f": x**2}, settings)(x0=0.0)
+"""
+
+
+def _documentation() -> list[str]:
+    """IPOPT's option documentation, printed by IPOPT itself in a child process (IPOPT
+    prints from C++, past Python's own streams)."""
+    done = subprocess.run([sys.executable, "-c", _DOCUMENTATION_SCRIPT], capture_output=True,
+                          text=True, errors="replace", timeout=120, check=False)
+    return done.stdout.splitlines()
+
+
+_NUMBER = r"-?(?:\d+(?:\.\d*)?(?:e[-+]?\d+)?|\d*10<sup>[-+]?\d+</sup>|inf)"
+
+
+def _number(text: str) -> float:
+    power = re.fullmatch(r"(-?)(\d*)10<sup>([-+]?\d+)</sup>", text)
+    if power:
+        sign, mantissa, exponent = power.groups()
+        value = float(mantissa or 1) * 10.0 ** int(exponent)
+        return -value if sign else value
+    return float(text)
+
+
+def _parse(lines: list[str]) -> dict[str, IpoptOption]:
+    """The options of IPOPT's doxygen-mode documentation."""
+    options: dict[str, IpoptOption] = {}
+    text = "\n".join(lines)
+    for block in re.split(r"\\anchor OPT_", text)[1:]:
+        head = re.search(r"<strong>([A-Za-z0-9_]+)</strong>", block)
+        kind = re.search(r"this (real|integer|string) option", block)
+        if not head or not kind:
+            continue
+        name, kind = head.group(1), kind.group(1)
+        if kind == "string":
+            values = tuple(re.findall(r"^ - ([^:\s]+):", block, flags=re.M))
+            options[name] = IpoptOption(name, kind, values=None if not values or "*" in values
+                                        else values)
+            continue
+        bounds = re.search(rf"option is (?:({_NUMBER}) (<|&le;) )?{name}(?: (<|&le;) "
+                           rf"({_NUMBER}))?(?: and|\.)", block)
+        lower, low_op, up_op, upper = bounds.groups() if bounds else (None,) * 4
+        options[name] = IpoptOption(
+            name, kind, lower=-math.inf if lower is None else _number(lower),
+            upper=math.inf if upper is None else _number(upper),
+            lower_strict=low_op == "<", upper_strict=up_op == "<")
+    return options
+
+
+@functools.lru_cache(maxsize=1)
+def ipopt_options() -> Mapping[str, IpoptOption]:
+    """Every option the installed IPOPT documents, by name (read once per process)."""
+    options = _parse(_documentation())
+    if "max_iter" not in options or "print_level" not in options:
+        raise RuntimeError("could not read IPOPT's option list from "
+                           "print_options_documentation")
+    return options
+
+
+def _bool(name: str, value) -> bool:
+    text = str(value).strip().lower()
+    if text in ("1", "true", "yes"):
+        return True
+    if text in ("0", "false", "no"):
+        return False
+    raise InputError(f"--ipopt {name} must be true or false, got {value!r}")
+
+
+def check_ipopt_options(options: Mapping[str, object]) -> dict:
+    """Check ``--ipopt`` options against IPOPT's own list; return them as IPOPT wants them.
+
+    Parameters
+    ----------
+    options : mapping
+        Option name (with or without ``ipopt.``) to value (int, float or str as parsed).
+
+    Raises
+    ------
+    InputError
+        An unknown option (with the nearest known names), a value of the wrong type, out of
+        range or not among the allowed values, or ``print_level`` above
+        :data:`MAX_PRINT_LEVEL`.
+    """
+    known = ipopt_options()
+    checked = {}
+    for given, value in options.items():
+        name = given.removeprefix("ipopt.")
+        if name in CASADI_OPTIONS:
+            checked[name] = _bool(name, value)
+            continue
+        if name not in known:
+            near = difflib.get_close_matches(name, [*known, *CASADI_OPTIONS], n=3)
+            hint = f" (did you mean {', '.join(near)}?)" if near else ""
+            raise InputError(f"--ipopt {given}: IPOPT has no such option{hint}")
+        checked[name] = known[name].check(value)
+    level = checked.get("print_level")
+    if level is not None and level > MAX_PRINT_LEVEL:
+        raise InputError(f"--ipopt print_level = {level}: at most {MAX_PRINT_LEVEL} (IPOPT's "
+                         f"iteration table); higher levels print gigabytes per solve")
+    return checked
