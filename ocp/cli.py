@@ -25,7 +25,7 @@ from contextlib import contextmanager
 from tqdm.contrib.logging import logging_redirect_tqdm
 
 from models.checks import InputError
-from ocp.commands import SUBCOMMANDS
+from ocp.commands import HELP, SUBCOMMANDS
 from ocp.folders import OutputError
 
 __all__ = ["main", "build_parser", "Terminated"]
@@ -55,8 +55,15 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"error: {message}\n")
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The full argument parser, one subparser per available subcommand."""
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The argument parser, one subparser per available subcommand.
+
+    Parameters
+    ----------
+    command : str, optional
+        Build only this subcommand's full parser (importing only its module, so that a
+        refusal is quick); the others are listed by name. Default: all of them.
+    """
     parser = _Parser(
         prog="run_ocp.py",
         description="poe-ocp: optimal radial forcing of a lengthening pendulum. "
@@ -65,16 +72,19 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", parser_class=_Parser, metavar="COMMAND",
                                 help=", ".join(SUBCOMMANDS) + " (see COMMAND --help)")
     for name in SUBCOMMANDS:
+        if command is not None and name != command:
+            sub.add_parser(name, help=HELP[name])
+            continue
         try:
             module = importlib.import_module(f"ocp.commands.{name}")
         except ModuleNotFoundError as exc:
             if exc.name != f"ocp.commands.{name}":
                 raise
             continue  # subcommand not built yet
-        command = module.add_parser(sub)
-        command.add_argument("--quiet", action="store_true", default=argparse.SUPPRESS,
-                             help="no progress bars")
-        command.set_defaults(run=module.run)
+        parsed = module.add_parser(sub)
+        parsed.add_argument("--quiet", action="store_true", default=argparse.SUPPRESS,
+                            help="no progress bars")
+        parsed.set_defaults(run=module.run)
     return parser
 
 
@@ -126,8 +136,9 @@ def _fail(message: str, code: int) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     """Run the command line; return the process exit status."""
-    parser = build_parser()
     argv = _with_default_command(sys.argv[1:] if argv is None else list(argv))
+    named = [word for word in argv if word not in _TOP_LEVEL_FLAGS][:1]
+    parser = build_parser(named[0] if named and named[0] in SUBCOMMANDS else "")
     try:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # argparse: --help (0) or a refused argument (2)

@@ -200,6 +200,13 @@ class Limits:
             if low > high:
                 raise InputError(f"infeasible limits: {low_name} = {low!r} exceeds "
                                  f"{high_name} = {high!r}")
+        fixed = [f"limits.pull_speed = limits.let_speed = {self.let_speed!r}"
+                 if self.pull_speed == self.let_speed == 0 else None,
+                 f"limits.min_length = limits.max_length = {self.max_length!r}"
+                 if self.min_length == self.max_length else None]
+        for reason in filter(None, fixed):
+            raise InputError(f"{reason}: the cable cannot move, so E(T)/E(0) = 1 for every "
+                             f"forcing and there is nothing to optimise")
 
     @property
     def has_stroke_budget(self) -> bool:

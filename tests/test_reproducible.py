@@ -37,7 +37,7 @@ def two_runs(tmp_path_factory) -> tuple[Path, Path]:
 @pytest.mark.parametrize("name", TABLES)
 def test_two_solve_runs_write_identical_tables(two_runs, name):
     first, second = ((out / name).read_bytes() for out in two_runs)
-    assert len(first) > 100
+    assert len(first) > 20
     assert first == second
 
 

@@ -22,6 +22,7 @@ from pathlib import Path
 import pandas as pd
 
 from models.checks import InputError, check_int_range
+from ocp.commands import HELP
 from ocp.folders import FolderBusy, FolderLock, lock_holder
 from ocp.io import prepare_out_dir, write_csv, write_text
 from ocp.problem import EXAMPLE_CONFIG
@@ -40,7 +41,7 @@ and minimum descent rates (m/s)."""
 def add_parser(subparsers) -> argparse.ArgumentParser:
     """Register the ``all`` subcommand (the default)."""
     parser = subparsers.add_parser(
-        "all", help="the whole study into results/ (the default)",
+        "all", help=HELP["all"],
         description="Run every part of the study and write results/REPORT.md.")
     parser.add_argument("--out", default="results", help="output folder")
     parser.add_argument("--grid", type=int, default=21, help="energy-map phases per axis")

@@ -48,6 +48,7 @@ from models.hill import (
 )
 from models.linear import constant_length_model, natural_frequency
 from models.mathieu import characteristic_value, monodromy_trace
+from ocp.commands import HELP
 from ocp.folders import ResultFolder, check_out_dir
 from ocp.io import save_figure, split_timings, write_csv, write_json
 
@@ -67,7 +68,7 @@ MAX_BOUNDARY_ERROR = 1e-5  # verification threshold vs scipy, in a
 def add_parser(subparsers) -> argparse.ArgumentParser:
     """Register ``mathieu`` and its options."""
     p = subparsers.add_parser(
-        "mathieu", help="Mathieu/Hill small-angle stability charts",
+        "mathieu", help=HELP["mathieu"],
         description="Floquet stability charts of the canonical Mathieu equation and of the "
         "pendulum with r = L(1 + eps cos Omega t), tongue boundaries, studied forcings.")
     p.add_argument("--out", default="results/mathieu", help="output folder")

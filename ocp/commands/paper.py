@@ -26,6 +26,7 @@ from models.paper import (
     impulse_runs,
     uniform_lengthening,
 )
+from ocp.commands import HELP
 from ocp.figures import paper as figures
 from ocp.folders import ResultFolder, check_out_dir
 from ocp.io import save_figure, split_timings, write_csv, write_json
@@ -45,7 +46,7 @@ models.heuristic.energy_map at 300 x 300 and 600 x 600), plus the table written.
 def add_parser(subparsers) -> argparse.ArgumentParser:
     """Register the ``paper`` subcommand."""
     parser = subparsers.add_parser(
-        "paper", help="reproduce the paper's figures 2-8 (uniform lengthening, impulses)",
+        "paper", help=HELP["paper"],
         description="Uniform lengthening, the extended run, the impulse heuristic (one "
         "period, four runs) and the energy map E(300 s)/E(0), with the fast RK4 simulator.",
     )

@@ -31,6 +31,7 @@ import pandas as pd
 
 from models.checks import InputError, check_angle, check_int_range, check_memory, check_positive
 from models.poe import PoeScenario, free_period
+from ocp.commands import HELP
 from ocp.folders import ResultFolder, check_out_dir
 from ocp.io import save_figure, split_timings, write_csv, write_json
 from ocp.problem import check_initial_swing
@@ -53,7 +54,7 @@ _BYTES_PER_TURN = 3 * 3 * 8 * 2  # t, r, amplitude for three forcings, and the t
 def add_parser(subparsers) -> argparse.ArgumentParser:
     """Register the ``poe`` subcommand."""
     parser = subparsers.add_parser(
-        "poe", help="Poe's scythe at full scale: days-long descent, three forcings",
+        "poe", help=HELP["poe"],
         description="The cable lengthens from --start-length to --end-length over --days "
         "from a swing released at --theta, under uniform lengthening, the paper's impulse "
         "heuristic scaled to the slow descent, and the per-swing optimum of a periodic OCP; "

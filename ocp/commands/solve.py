@@ -18,6 +18,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from models.checks import InputError
+from ocp.commands import HELP
 from ocp.folders import ResultFolder, check_out_dir
 from ocp.io import save_figure, split_timings, write_csv, write_json, write_text
 from ocp.problem import EXAMPLE_CONFIG, Collocation, Problem, load_config
@@ -39,13 +40,12 @@ run to run, so summary.json stays byte-stable)."""
 def add_parser(subparsers) -> argparse.ArgumentParser:
     """Register the ``solve`` subcommand."""
     parser = subparsers.add_parser(
-        "solve", help="solve one optimal-forcing problem, verify it, compare it",
+        "solve", help=HELP["solve"],
         description="Maximise E(T)/E(0) by direct collocation (CasADi + IPOPT), re-simulate "
         "the optimum with an independent integrator, and compare it with the impulse "
         "heuristic and uniform lengthening on identical terms.")
-    parser.add_argument("--config", default=str(EXAMPLE_CONFIG),
-                        help="problem TOML (every key is listed, with its default, in the "
-                        "shipped example)")
+    parser.add_argument("--config", help="problem TOML (default: the shipped example "
+                        "ocp/examples/default.toml, which lists every key with its default)")
     parser.add_argument("--out", default="results/solve", help="output folder")
     parser.add_argument("--refine", action="store_true",
                         help="solve again on 2N intervals and report the objective's change")
@@ -95,7 +95,8 @@ def check(args: argparse.Namespace) -> SolvePlan:
     """Every check the configuration allows, before any NLP is built or file written."""
     from ocp.compare import comparison_obstacle
 
-    problem, method = load_config(args.config)
+    config = args.config or str(EXAMPLE_CONFIG)
+    problem, method = load_config(config)
     if args.refine:
         try:
             method.refined()
@@ -104,7 +105,7 @@ def check(args: argparse.Namespace) -> SolvePlan:
                              f"{2 * method.intervals}: {exc}") from None
     options = parse_ipopt_options(args.ipopt)
     check_out_dir(args.out, "solve", signature=SIGNATURE)
-    config_text = Path(args.config).read_text(encoding="utf-8")
+    config_text = Path(config).read_text(encoding="utf-8")
     return SolvePlan(problem, method, options, config_text, comparison_obstacle(problem))
 
 
@@ -129,7 +130,7 @@ def run(args: argparse.Namespace) -> int:
     if plan.comparison_skipped:
         log.warning("solve: the comparison is skipped: %s", plan.comparison_skipped)
     with ResultFolder(args.out, "solve", signature=SIGNATURE) as folder:
-        log.info("solving %s on %d intervals (%s, degree %d)", args.config,
+        log.info("solving %s on %d intervals (%s, degree %d)", args.config or "the default problem",
                  plan.method.intervals, plan.method.scheme, plan.method.degree)
         result = solve(plan.problem, plan.method, ipopt_options=plan.ipopt_options,
                        progress=progress)

@@ -27,6 +27,7 @@ import logging
 from dataclasses import dataclass
 
 from ocp.cache import code_version
+from ocp.commands import HELP
 from ocp.folders import ResultFolder, check_out_dir
 from ocp.io import save_figure, write_json
 from ocp.problem import EXAMPLE_CONFIG, config_to_dict, load_config
@@ -51,12 +52,12 @@ CACHE = "cases"
 def add_parser(subparsers) -> argparse.ArgumentParser:
     """Register the ``sweep`` subcommand."""
     parser = subparsers.add_parser(
-        "sweep", help="solve the optimal-forcing problem over a product of parameter values",
+        "sweep", help=HELP["sweep"],
         description="Solve the OCP for every combination of the --vary values (in parallel, "
         "cached), and write one row per case to OUT/sweep.csv with trade-off figures. "
         "Exit 0 if every case succeeded, 1 if any failed, 2 on bad input.")
-    parser.add_argument("--config", default=str(EXAMPLE_CONFIG),
-                        help="base problem TOML (default: the shipped example)")
+    parser.add_argument("--config", help="base problem TOML (default: the shipped example "
+                        "ocp/examples/default.toml)")
     parser.add_argument("--vary", action="append", required=True, metavar="KEY=V1,V2,...",
                         help="a configuration key (SECTION.NAME, e.g. limits.stroke) and its "
                         "values; repeat for a product of several keys")
@@ -90,7 +91,7 @@ class SweepPlan:
 def check(args: argparse.Namespace) -> SweepPlan:
     """Every check before anything is solved or written (the Dask scheduler, if any, is
     reached in :func:`run`)."""
-    problem, method = load_config(args.config)
+    problem, method = load_config(args.config or str(EXAMPLE_CONFIG))
     base = config_to_dict(problem, method)
     version = code_version()
     varies = [parse_vary(spec, base) for spec in args.vary]
