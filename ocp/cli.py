@@ -102,17 +102,6 @@ def _with_default_command(argv: list[str]) -> list[str]:
     return ["all", *argv]
 
 
-def _announce_compile(modules: tuple[str, ...]) -> None:
-    """Say so before numba compiles the simulators of ``modules`` (a first run, or after
-    their source changed): it takes a while and is silent."""
-    from models.fastsim import uncached_kernels
-
-    missing = uncached_kernels(modules)
-    if missing:
-        log.info("compiling the simulation kernels (first run only, cached afterwards; "
-                 "about a minute): %d to compile", len(missing))
-
-
 def _raise_terminated(number, frame):
     raise Terminated()
 
@@ -145,14 +134,11 @@ def main(argv: list[str] | None = None) -> int:
         return int(exc.code or 0)
     logging.basicConfig(level=logging.WARNING if getattr(args, "quiet", False) else logging.INFO,
                         format="%(message)s")
-    from ocp.result import SolveWarning
-
-    # the commands report a failed solve themselves (summary.failed.json, exit 1)
-    warnings.simplefilter("ignore", SolveWarning)
+    # the commands report a failed solve themselves (summary.failed.json, exit 1); matched
+    # by message, not by ocp.result.SolveWarning, whose import would slow every refusal
+    warnings.filterwarnings("ignore", message="optimal-forcing solve not successful")
     try:
         with _sigterm_as_exception(), logging_redirect_tqdm():
-            if getattr(args, "uses_kernels", ()):
-                _announce_compile(args.uses_kernels)
             return int(args.run(args) or 0)
     except InputError as exc:
         return _fail(f"error: {exc}", 2)

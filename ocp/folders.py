@@ -393,19 +393,25 @@ class ResultFolder:
         for name in self.carry:
             if (self.target / name).is_dir() and not (staging / name).exists():
                 _link(self.target / name, staging / name)
-        old = None
-        with _signals_deferred():
-            if not self.target.exists():
-                os.rename(staging, self.target)
-            elif _exchange(staging, self.target):
-                old = staging
-            else:
-                old = self.target.parent / f".{self.target.name}.old-{os.getpid()}"
-                os.rename(self.target, old)
-                os.rename(staging, self.target)
-            self.path = None
-        if old is not None:
-            shutil.rmtree(old, ignore_errors=True)
+        old, swapped = None, False
+        try:
+            with _signals_deferred():  # an interrupt held back here is raised on leaving
+                if not self.target.exists():
+                    os.rename(staging, self.target)
+                elif _exchange(staging, self.target):
+                    old = staging
+                else:
+                    old = self.target.parent / f".{self.target.name}.old-{os.getpid()}"
+                    os.rename(self.target, old)
+                    try:
+                        os.rename(staging, self.target)
+                    except OSError:
+                        os.rename(old, self.target)  # put the previous result back
+                        raise
+                swapped, self.path = True, None
+        finally:
+            if swapped and old is not None:
+                shutil.rmtree(old, ignore_errors=True)
 
     # -- leaving
     def __exit__(self, kind, exc, traceback) -> bool:

@@ -21,11 +21,20 @@ def _load_json(path: Path, timing: str | None = None) -> dict | None:
     """A summary, with the wall times of its untracked ``*_timing.json`` merged back."""
     if not path.is_file():
         return None
-    data = json.loads(path.read_text())
+    data = _numbers(json.loads(path.read_text()))
     timing_path = path.parent / timing if timing else None
     if timing_path is not None and timing_path.is_file():
         data = merge_timings(data, json.loads(timing_path.read_text()))
     return data
+
+
+def _numbers(value):
+    """JSON's stand-ins for non-finite floats ("nan", "inf", "-inf") back as floats."""
+    if isinstance(value, dict):
+        return {key: _numbers(item) for key, item in value.items()}
+    if isinstance(value, list):
+        return [_numbers(item) for item in value]
+    return float(value) if value in ("nan", "inf", "-inf") else value
 
 
 def _figures(folder: Path, root: Path) -> list[str]:

@@ -630,7 +630,8 @@ def run_sweep(cases: Sequence[Case], out: str | Path, backend: Backend, version:
              len(pending), backend.name)
     publish = publish or functools.partial(write_tables, Path(out))
     tables = _Tables(publish, cases, interval_s)
-    tables.write(summaries, cached, force=True)
+    if summaries:  # else the previous tables stay until the first case finishes
+        tables.write(summaries, cached, force=True)
     with tqdm(total=len(cases), initial=len(summaries), desc="sweep",
               disable=not progress) as bar:
         if pending:

@@ -14,3 +14,19 @@ HELP = {
 """One line per subcommand, for ``run_ocp.py --help``."""
 
 SUBCOMMANDS = tuple(HELP)
+
+
+def announce_compile(modules: tuple[str, ...]) -> None:
+    """Log, before numba compiles the simulation kernels of ``modules`` (on a first run, or
+    after their source changed), that it is about to: it takes a while and is silent.
+
+    Commands call it after their cheap checks, just before the first simulation."""
+    import logging
+
+    from models.fastsim import uncached_kernels
+
+    missing = uncached_kernels(modules)
+    if missing:
+        logging.getLogger(__name__).info(
+            "compiling kernels (first run only, cached afterwards): %d simulation kernels "
+            "of %s", len(missing), ", ".join(modules))

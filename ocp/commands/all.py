@@ -22,7 +22,7 @@ from pathlib import Path
 import pandas as pd
 
 from models.checks import InputError, check_int_range
-from ocp.commands import HELP
+from ocp.commands import HELP, announce_compile
 from ocp.folders import FolderBusy, FolderLock, lock_holder
 from ocp.io import prepare_out_dir, write_csv, write_text
 from ocp.problem import EXAMPLE_CONFIG
@@ -50,7 +50,6 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                         help="leave a part out (repeatable)")
     parser.add_argument("--force", action="store_true",
                         help="solve everything again, the sweep's cached cases included")
-    parser.set_defaults(uses_kernels=("models.fastsim", "models.poe"))
     return parser
 
 
@@ -127,6 +126,7 @@ def run(args: argparse.Namespace) -> int:
     from ocp.report import build_report
 
     parts = check(args)
+    announce_compile(("models.fastsim", "models.poe"))
     out = prepare_out_dir(args.out)
     parser = build_parser()
     started, status = time.perf_counter(), 0

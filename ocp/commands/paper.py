@@ -26,7 +26,7 @@ from models.paper import (
     impulse_runs,
     uniform_lengthening,
 )
-from ocp.commands import HELP
+from ocp.commands import HELP, announce_compile
 from ocp.figures import paper as figures
 from ocp.folders import ResultFolder, check_out_dir
 from ocp.io import save_figure, split_timings, write_csv, write_json
@@ -55,7 +55,6 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                         help="phases per axis of the energy map (>= 2)")
     parser.add_argument("--theta0", type=float, default=1.0, help="initial angle, rad")
     parser.add_argument("--r0", type=float, default=10.0, help="initial cable length, m")
-    parser.set_defaults(uses_kernels=("models.fastsim",))
     return parser
 
 
@@ -124,6 +123,7 @@ def _status(name: str, frame) -> dict:
 def run(args) -> int:
     """Run every scenario, write data, figures and configuration; 0 if all succeeded."""
     setup = check(args)
+    announce_compile(("models.fastsim",))
     stages = (("uniform lengthening", _uniform_outputs), ("impulse runs", _impulse_outputs),
               (f"energy map {setup.grid}x{setup.grid}", _energy_map_outputs))
     steps = round(setup.map_horizon / setup.dt)

@@ -31,7 +31,7 @@ import pandas as pd
 
 from models.checks import InputError, check_angle, check_int_range, check_memory, check_positive
 from models.poe import PoeScenario, free_period
-from ocp.commands import HELP
+from ocp.commands import HELP, announce_compile
 from ocp.folders import ResultFolder, check_out_dir
 from ocp.io import save_figure, split_timings, write_csv, write_json
 from ocp.problem import check_initial_swing
@@ -70,7 +70,6 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                         help="at most this many rows per forcing in poe_direct.csv")
     parser.add_argument("--descents", type=int, default=5,
                         help="descents per swing in the gain tables (2 to 20)")
-    parser.set_defaults(uses_kernels=("models.fastsim", "models.poe"))
     return parser
 
 
@@ -125,6 +124,7 @@ def run(args: argparse.Namespace) -> int:
 
     started = time.perf_counter()
     scenario = check(args)
+    announce_compile(("models.fastsim", "models.poe"))
     with ResultFolder(args.out, "poe", signature=SIGNATURE) as folder:
         out = folder.path
         log.info("poe: %g -> %g m over %g d (%.3g m/s), theta(0) = %g rad, %d RK4 steps per "

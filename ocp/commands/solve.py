@@ -18,7 +18,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from models.checks import InputError
-from ocp.commands import HELP
+from ocp.commands import HELP, announce_compile
 from ocp.folders import ResultFolder, check_out_dir
 from ocp.io import save_figure, split_timings, write_csv, write_json, write_text
 from ocp.problem import EXAMPLE_CONFIG, Collocation, Problem, load_config
@@ -52,7 +52,6 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     parser.add_argument("--ipopt", action="append", default=[], metavar="OPTION=VALUE",
                         help="an extra IPOPT option, e.g. max_iter=200 (repeatable; checked "
                         "against IPOPT's own option list)")
-    parser.set_defaults(uses_kernels=("models.fastsim",))  # the heuristic
     return parser
 
 
@@ -93,8 +92,6 @@ class SolvePlan:
 
 def check(args: argparse.Namespace) -> SolvePlan:
     """Every check the configuration allows, before any NLP is built or file written."""
-    from ocp.compare import comparison_obstacle
-
     config = args.config or str(EXAMPLE_CONFIG)
     problem, method = load_config(config)
     if args.refine:
@@ -105,6 +102,9 @@ def check(args: argparse.Namespace) -> SolvePlan:
                              f"{2 * method.intervals}: {exc}") from None
     options = parse_ipopt_options(args.ipopt)
     check_out_dir(args.out, "solve", signature=SIGNATURE)
+    announce_compile(("models.fastsim",))  # the heuristic, run just below
+    from ocp.compare import comparison_obstacle
+
     config_text = Path(config).read_text(encoding="utf-8")
     return SolvePlan(problem, method, options, config_text, comparison_obstacle(problem))
 
@@ -123,9 +123,9 @@ def run(args: argparse.Namespace) -> int:
 
     Returns 0, or 1 if the solve failed (the folder then keeps its previous result, with
     the failed run's summary beside it in ``summary.failed.json``)."""
+    plan = check(args)
     from ocp.solve import refine, solve
 
-    plan = check(args)
     progress = not args.quiet
     if plan.comparison_skipped:
         log.warning("solve: the comparison is skipped: %s", plan.comparison_skipped)
@@ -151,11 +151,10 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _write_result(out: Path, plan: SolvePlan, result, summary: dict, progress: bool) -> None:
+    """Compare (unless skipped), then write every file of the result into ``out``."""
     from ocp.figures.ocp import comparison_figure, solution_figure
 
-    solution = result.solution_frame()
-    write_csv(out / "solution.csv", solution)
-    save_figure(out / "solution.png", solution_figure(solution, summary))
+    comparison = None
     if plan.comparison_skipped:
         summary["comparison_skipped"] = plan.comparison_skipped
     else:
@@ -164,11 +163,15 @@ def _write_result(out: Path, plan: SolvePlan, result, summary: dict, progress: b
         log.info("comparing with the heuristic and uniform lengthening")
         comparison = compare_forcings(plan.problem, plan.method,
                                       ipopt_options=plan.ipopt_options, progress=progress)
+        summary["comparison_solve_time_s"] = comparison.solve_times
+    solution = result.solution_frame()
+    write_csv(out / "solution.csv", solution)
+    save_figure(out / "solution.png", solution_figure(solution, summary))
+    if comparison is not None:
         write_csv(out / "comparison.csv", comparison.table)
         write_csv(out / "comparison_trajectories.csv", comparison.trajectories)
         save_figure(out / "comparison.png",
                     comparison_figure(comparison.trajectories, comparison.table, summary))
-        summary["comparison_solve_time_s"] = comparison.solve_times
     stable, timings = split_timings(summary)
     write_json(out / "summary.json", stable)
     write_json(out / TIMING_FILE, timings)
