@@ -21,8 +21,8 @@ from dataclasses import dataclass
 
 from models.checks import InputError
 
-__all__ = ["IpoptOption", "ipopt_options", "check_ipopt_options", "MAX_PRINT_LEVEL",
-           "CASADI_OPTIONS"]
+__all__ = ["IpoptOption", "ipopt_options", "check_ipopt_options", "linear_solver_loads",
+           "MAX_PRINT_LEVEL", "CASADI_OPTIONS"]
 
 MAX_PRINT_LEVEL = 5
 """Highest ``print_level`` accepted: IPOPT's iteration table. Above it IPOPT prints vectors
@@ -158,6 +158,28 @@ def ipopt_options() -> Mapping[str, IpoptOption]:
     return options
 
 
+_PROBE_SCRIPT = """
+import sys
+import casadi as ca
+x = ca.SX.sym("x")
+solver = ca.nlpsol("probe", "ipopt", {"x": x, "f": (x - 1)**2},
+                   {"ipopt.linear_solver": sys.argv[1], "ipopt.print_level": 0,
+                    "ipopt.sb": "yes", "print_time": False})
+solver(x0=0.0)
+print("LOADED" if solver.stats()["success"] else solver.stats()["return_status"], flush=True)
+"""
+
+
+@functools.cache
+def linear_solver_loads(name: str) -> bool:
+    """Whether this IPOPT build can load the linear solver ``name`` (IPOPT lists them all,
+    and refuses one it cannot load only when an NLP is solved). Tried on a one-variable NLP
+    in a child process: some solvers' libraries crash the process that tried them."""
+    done = subprocess.run([sys.executable, "-c", _PROBE_SCRIPT, name], capture_output=True,
+                          text=True, errors="replace", timeout=120, check=False)
+    return "LOADED" in done.stdout.split()
+
+
 def _bool(name: str, value) -> bool:
     text = str(value).strip().lower()
     if text in ("1", "true", "yes"):
@@ -194,6 +216,11 @@ def check_ipopt_options(options: Mapping[str, object]) -> dict:
             hint = f" (did you mean {', '.join(near)}?)" if near else ""
             raise InputError(f"--ipopt {given}: IPOPT has no such option{hint}")
         checked[name] = known[name].check(value)
+    solver = checked.get("linear_solver")
+    if solver is not None and not linear_solver_loads(solver):
+        raise InputError(f"--ipopt linear_solver: {solver!r} is one of IPOPT's linear solvers, "
+                         f"but this IPOPT build cannot load it (leave the option out for IPOPT's "
+                         f"default)")
     level = checked.get("print_level")
     if level is not None and level > MAX_PRINT_LEVEL:
         raise InputError(f"--ipopt print_level = {level}: at most {MAX_PRINT_LEVEL} (IPOPT's "

@@ -175,6 +175,10 @@ REFUSALS = [
     ("ipopt-value", _argv("solve", "--config", "tiny.toml", "--out", "o", "--ipopt",
                           "mu_strategy=fastest"),
      "--ipopt mu_strategy: 'fastest' is not one of 'monotone', 'adaptive'"),
+    ("ipopt-solver-not-loadable", _argv("solve", "--config", "tiny.toml", "--out", "o",
+                                        "--ipopt", "linear_solver=custom"),
+     "--ipopt linear_solver: 'custom' is one of IPOPT's linear solvers, but this IPOPT build "
+     "cannot load it"),
     ("ipopt-print-level", _argv("solve", "--config", "tiny.toml", "--out", "o", "--ipopt",
                                 "print_level=12"), "--ipopt print_level = 12: at most 5"),
     ("out-under-a-file", _file_under, "--out 'afile/solve': "),
