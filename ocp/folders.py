@@ -344,13 +344,14 @@ class ResultFolder:
             self._recover()
             for name in self.carry:
                 (self.target / name).mkdir(parents=True, exist_ok=True)
-            self.path = self._new_staging()
+            with _signals_deferred():  # no staging folder made and then forgotten
+                self.path = self._new_staging()
         except OSError as exc:
-            self._lock.release()
+            self._release()
             raise InputError(f"--out {self.given!r}: cannot write there ({exc.strerror})"
                              + self._free_note(exc)) from None
         except BaseException:
-            self._lock.release()
+            self._release()
             raise
         return self
 
@@ -385,7 +386,8 @@ class ResultFolder:
         """Swap the staging folder in as DIR now and start a new, empty staging folder
         (a sweep publishes its tables as cases finish)."""
         self._commit()
-        self.path = self._new_staging()
+        with _signals_deferred():
+            self.path = self._new_staging()
 
     def _commit(self) -> None:
         staging = self.path
@@ -411,7 +413,8 @@ class ResultFolder:
                 swapped, self.path = True, None
         finally:
             if swapped and old is not None:
-                shutil.rmtree(old, ignore_errors=True)
+                with _signals_deferred():  # an interrupt must not leave half of it behind
+                    shutil.rmtree(old, ignore_errors=True)
 
     # -- leaving
     def __exit__(self, kind, exc, traceback) -> bool:
@@ -422,16 +425,23 @@ class ResultFolder:
         except OSError as commit_error:
             error = commit_error
         finally:
-            if self.path is not None:
-                shutil.rmtree(self.path, ignore_errors=True)
-                self.path = None
-            self._lock.release()
+            self._release()
         if error is not None:
             reason = error.strerror or str(error)
             raise OutputError(f"cannot write the result into {self.given}: {reason}"
                               + self._free_note(error)
                               + f"; {self.given} is left as it was") from error
         return False
+
+    def _release(self) -> None:
+        """Discard the staging folder, if any, and drop the lock (whatever interrupts)."""
+        try:
+            if self.path is not None:
+                with _signals_deferred():
+                    shutil.rmtree(self.path, ignore_errors=True)
+        finally:
+            self.path = None
+            self._lock.release()
 
     def _free_note(self, error: OSError) -> str:
         if error.errno not in _SPACE_ERRORS:
