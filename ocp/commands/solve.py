@@ -139,10 +139,12 @@ def run(args: argparse.Namespace) -> int:
             summary["refinement"] = refinement_summary(result, refine(result,
                                                                       plan.ipopt_options))
         if not result.success:
+            kept = (folder.target / "summary.json").is_file()
             folder.keep_previous()
             write_json(folder.path / FAILED_SUMMARY, summary)
-            log.error("solve failed: %s: %s (%s keeps its previous result; this run's "
-                      "summary is %s)", result.status, result.message, args.out, FAILED_SUMMARY)
+            log.error("solve failed: %s: %s (%s %s; this run's summary is %s)", result.status,
+                      result.message, args.out, "keeps its previous result" if kept else
+                      "holds no result", FAILED_SUMMARY)
             return 1
         log.info("gain %.6g (re-simulated %.6g) in %.2f s", result.gain,
                  result.resimulated_gain, result.solve_time_s)
