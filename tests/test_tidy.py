@@ -24,23 +24,21 @@ REPO = Path(__file__).resolve().parents[1]
 
 
 def _options(command: str) -> list[argparse.Action]:
+    """The options of ``command``'s parser."""
     parser = build_parser(command)
     sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
-    return sub.choices[command], sub.choices[command]._actions
+    return sub.choices[command]._actions
 
 
 @pytest.mark.parametrize("command", SUBCOMMANDS)
 def test_every_help_shows_every_default(command, capsys):
     assert main([command, "--help"]) == 0
     text = " ".join(capsys.readouterr().out.split())  # argparse wraps lines
-    _, actions = _options(command)
-    shown = [a for a in actions if a.default not in (None, False, [], argparse.SUPPRESS)
-             and a.help is not None]
+    shown = [a for a in _options(command)
+             if a.default not in (None, False, [], argparse.SUPPRESS) and a.help is not None]
     assert shown, "no option with a default?"
     for action in shown:
-        default = action.default if not isinstance(action.default, tuple) else \
-            action.default
-        assert f"(default: {default})" in text, (action.dest, text)
+        assert f"(default: {action.default})" in text, (action.dest, text)
     assert "SPEC" not in text and "../" not in text  # help names only files in the repo
 
 
