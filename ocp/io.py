@@ -11,10 +11,13 @@ Whole result folders, written as one run and swapped in at the end, are in
 
 from __future__ import annotations
 
+import gc
 import json
 import math
 import os
+import signal
 import tempfile
+import threading
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -29,6 +32,7 @@ __all__ = [
     "save_figure",
     "prepare_out_dir",
     "to_jsonable",
+    "signals_deferred",
     "split_timings",
     "merge_timings",
     "TIMING_KEYS",
@@ -98,15 +102,50 @@ def write_csv(target: str | Path, frame) -> Path:
     return Path(target)
 
 
+@contextmanager
+def signals_deferred() -> Iterator[None]:
+    """Hold SIGINT and SIGTERM back (main thread only) and deliver them on leaving.
+
+    For steps that must not be cut in two (swapping a result folder in), or that turn an
+    interrupt into a misleading error (matplotlib's renderer reports a Ctrl-C landing in
+    it as ``ValueError: Invalid affine transformation matrix``)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    caught: list[int] = []
+    kinds = (signal.SIGINT, signal.SIGTERM)
+    previous = {kind: signal.signal(kind, lambda number, frame: caught.append(number))
+                for kind in kinds}
+    try:
+        yield
+    finally:
+        for kind, handler in previous.items():
+            signal.signal(kind, handler)
+        if caught:
+            handler = previous[caught[0]]
+            if callable(handler):
+                handler(caught[0], None)
+            elif handler == signal.SIG_DFL:
+                os.kill(os.getpid(), caught[0])
+
+
 def save_figure(target: str | Path, figure, dpi: int = 120) -> Path:
-    """Save a matplotlib figure as PNG atomically and close it."""
+    """Save a matplotlib figure as PNG atomically, close it and free it.
+
+    An interrupt waits for the rendering (which would report it as a ValueError) and for
+    the figure's reference cycles to be collected: collected later, at a random moment,
+    their weakref callbacks would swallow a Ctrl-C landing in them ("Exception ignored")."""
     import matplotlib.pyplot as plt
 
     try:
         with atomic_path(target) as tmp:
-            figure.savefig(tmp, dpi=dpi, format="png", metadata={"Software": None})
+            with signals_deferred():
+                figure.savefig(tmp, dpi=dpi, format="png", metadata={"Software": None})
     finally:
-        plt.close(figure)
+        with signals_deferred():
+            plt.close(figure)
+            figure.clear()
+            gc.collect()
     return Path(target)
 
 

@@ -355,34 +355,42 @@ def test_sigint_at_random_points_while_writing_leaves_the_old_or_the_new_result(
     for name, text in configs.items():
         (tmp_path / f"{name}.toml").write_text(text)
     env = {**os.environ, "PYTHONPATH": str(REPO), "POE_OCP_TEST_WRITE_DELAY": "0.04"}
+    log = (tmp_path.parent / f"{tmp_path.name}.helper.log").open("w")
     child = subprocess.Popen([sys.executable, "-c", HELPER], cwd=tmp_path, env=env,
-                             stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-                             stderr=subprocess.DEVNULL, text=True)
+                             stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=log,
+                             text=True)
     out, rng = tmp_path / "solve", random.Random(13)
 
-    def run(name: str, interrupt_after: float | None = None) -> int:
+    def run(name: str, interrupt_after: float | None = None) -> tuple[int, float]:
+        """Run, SIGINT ``interrupt_after`` s into the writes; the code and the time from
+        the first file written to the end."""
         child.stdin.write(json.dumps(["solve", "--quiet", "--config", f"{name}.toml",
                                       "--out", str(out)]) + "\n")
         child.stdin.flush()
+        deadline = time.monotonic() + 60
+        while not any(p.is_file() for p in tmp_path.glob(".solve.staging-*/*")):
+            assert time.monotonic() < deadline, "the run never started writing"
+            time.sleep(0.005)
+        writing = time.monotonic()
         if interrupt_after is not None:
-            deadline = time.monotonic() + 60
-            while not any(p.is_file() for p in tmp_path.glob(".solve.staging-*/*")):
-                assert time.monotonic() < deadline, "the run never started writing"
-                time.sleep(0.005)
             time.sleep(interrupt_after)
             child.send_signal(signal.SIGINT)
-        return json.loads(child.stdout.readline())
+        answer = child.stdout.readline()
+        assert answer, "the CLI's process died: " + Path(log.name).read_text()[-3000:]
+        return json.loads(answer), time.monotonic() - writing
 
     try:
-        references = {}
+        references, phases = {}, []
         for name in configs:  # each configuration's whole result, uninterrupted
-            assert run(name) == 0
-            references[name] = result(out)
+            code, phase = run(name)
+            assert code == 0
+            references[name], phases = result(out), [*phases, phase]
         assert references["a"] != references["b"]
+        span = 1.25 * max(phases)  # about one in five interrupts after the swap
         current, outcomes = "b", []
         for attempt in range(20):
             new = "a" if current == "b" else "b"
-            code = run(new, interrupt_after=rng.uniform(0.0, 1.6))
+            code, _ = run(new, interrupt_after=rng.uniform(0.0, span))
             assert code in (0, 130)
             folder = result(out)
             assert folder in (references[current], references[new]), \
@@ -401,6 +409,7 @@ def test_sigint_at_random_points_while_writing_leaves_the_old_or_the_new_result(
     finally:
         child.stdin.close()
         child.wait(timeout=60)
+        log.close()
 
 
 # --- concurrent use: refused, naming the pid -------------------------------------------------
