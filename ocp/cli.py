@@ -1,9 +1,15 @@
 """The command-line driver behind ``python run_ocp.py``: parses, then calls a subcommand.
 
 Bad input surfaces as :class:`models.checks.InputError` and becomes one line on stderr and
-exit status 2, never a traceback. A solve that fails is a result, reported with exit 1.
-The command line writes files only, so :func:`main` selects matplotlib's Agg backend; the
-library itself never selects one (a notebook keeps its inline backend).
+exit status 2, never a traceback; so does a result folder another run is using. A solve
+that fails is a result, reported with exit 1; so is a result that could not be written
+(:class:`ocp.folders.OutputError`, e.g. a full disk), which leaves the folder as it was.
+Ctrl-C exits with 130 and SIGTERM with 143, both after the run has cleaned up (its
+staging folder removed, its lock released, its pool workers stopped).
+
+Log lines go through tqdm (``logging_redirect_tqdm``), so they never run into a progress
+bar. The command line writes files only, so :func:`main` selects matplotlib's Agg backend;
+the library itself never selects one (a notebook keeps its inline backend).
 """
 
 from __future__ import annotations
@@ -11,49 +17,85 @@ from __future__ import annotations
 import argparse
 import importlib
 import logging
+import signal
 import sys
+import threading
 import warnings
+from contextlib import contextmanager
+
+from tqdm.contrib.logging import logging_redirect_tqdm
 
 from models.checks import InputError
 from models.version import package_version
-from ocp.commands import SUBCOMMANDS
-from ocp.result import SolveWarning
+from ocp.commands import HELP, SUBCOMMANDS
+from ocp.folders import OutputError
 
-__all__ = ["main", "build_parser", "console"]
+__all__ = ["main", "build_parser", "console", "Terminated"]
 
+log = logging.getLogger(__name__)
 
 _DOCS = ("The model, the problem, the method and the charts are written out in "
          "docs/MODEL.md; every option and output in README.md.")
 
 
+class Terminated(KeyboardInterrupt):
+    """Raised in the main thread on SIGTERM, so that a run cleans up as on Ctrl-C."""
+
+
+class _DefaultsFormatter(argparse.ArgumentDefaultsHelpFormatter):
+    """Every option's default in ``--help``, except where there is none to show."""
+
+    def _get_help_string(self, action):
+        if action.default in (None, False, [], argparse.SUPPRESS) or action.help is None:
+            return action.help
+        return super()._get_help_string(action)
+
+
 class _Parser(argparse.ArgumentParser):
+    def __init__(self, *args, **kwargs):
+        kwargs.setdefault("formatter_class", _DefaultsFormatter)
+        super().__init__(*args, **kwargs)
+
     def error(self, message: str):  # one clean line, exit 2 (argparse's convention)
         self.exit(2, f"error: {message}\n")
 
 
-def build_parser(prog: str = "run_ocp.py") -> argparse.ArgumentParser:
-    """The full argument parser, one subparser per available subcommand."""
+def build_parser(command: str | None = None,
+                 prog: str = "run_ocp.py") -> argparse.ArgumentParser:
+    """The argument parser, one subparser per available subcommand.
+
+    Parameters
+    ----------
+    command : str, optional
+        Build only this subcommand's full parser (importing only its module, so that a
+        refusal is quick); the others are listed by name. Default: all of them.
+    prog : str
+        The program name shown in usage lines and by ``--version``.
+    """
     parser = _Parser(
         prog=prog,
         description="poe-ocp: optimal radial forcing of a lengthening pendulum. "
         "With no subcommand, runs the whole study into results/.",
-        epilog=_DOCS,
-    )
+        epilog=_DOCS)
     parser.add_argument("--quiet", action="store_true", help="no progress bars")
     parser.add_argument("--version", action="version", version=f"%(prog)s {package_version()}")
-    sub = parser.add_subparsers(dest="command", parser_class=_Parser, metavar="COMMAND")
+    sub = parser.add_subparsers(dest="command", parser_class=_Parser, metavar="COMMAND",
+                                help=", ".join(SUBCOMMANDS) + " (see COMMAND --help)")
     for name in SUBCOMMANDS:
+        if command is not None and name != command:
+            sub.add_parser(name, help=HELP[name])
+            continue
         try:
             module = importlib.import_module(f"ocp.commands.{name}")
         except ModuleNotFoundError as exc:
             if exc.name != f"ocp.commands.{name}":
                 raise
             continue  # subcommand not built yet
-        command = module.add_parser(sub)
-        command.epilog = command.epilog or _DOCS
-        command.add_argument("--quiet", action="store_true", default=argparse.SUPPRESS,
-                             help="no progress bars")
-        command.set_defaults(run=module.run)
+        parsed = module.add_parser(sub)
+        parsed.epilog = parsed.epilog or _DOCS
+        parsed.add_argument("--quiet", action="store_true", default=argparse.SUPPRESS,
+                            help="no progress bars")
+        parsed.set_defaults(run=module.run)
     return parser
 
 
@@ -61,11 +103,35 @@ _TOP_LEVEL_FLAGS = ("--quiet",)
 
 
 def _with_default_command(argv: list[str]) -> list[str]:
-    """No subcommand named (``run_ocp.py``, ``run_ocp.py --out DIR``): the whole study."""
+    """No subcommand named (``run_ocp.py``, ``run_ocp.py --out DIR``): the whole study.
+
+    A first word that is not an option is taken as the subcommand, so that a misspelt one
+    is refused with the list of choices rather than passed to ``all``."""
     rest = [word for word in argv if word not in _TOP_LEVEL_FLAGS]
-    if argv[:1] in (["-h"], ["--help"], ["--version"]) or (rest and rest[0] in SUBCOMMANDS):
+    if argv[:1] in (["-h"], ["--help"], ["--version"]) or (rest and not rest[0].startswith("-")):
         return argv
     return ["all", *argv]
+
+
+def _raise_terminated(number, frame):
+    raise Terminated()
+
+
+@contextmanager
+def _sigterm_as_exception():
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGTERM, _raise_terminated)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _fail(message: str, code: int) -> int:
+    print(message, file=sys.stderr)
+    return code
 
 
 def main(argv: list[str] | None = None, prog: str = "run_ocp.py") -> int:
@@ -73,24 +139,33 @@ def main(argv: list[str] | None = None, prog: str = "run_ocp.py") -> int:
     import matplotlib
 
     matplotlib.use("Agg")  # files only; chosen before any figure is made
-    parser = build_parser(prog)
     argv = _with_default_command(sys.argv[1:] if argv is None else list(argv))
+    named = [word for word in argv if word not in _TOP_LEVEL_FLAGS][:1]
+    parser = build_parser(named[0] if named and named[0] in SUBCOMMANDS else "", prog)
     try:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # argparse: --help (0) or a refused argument (2)
         return int(exc.code or 0)
     logging.basicConfig(level=logging.WARNING if getattr(args, "quiet", False) else logging.INFO,
                         format="%(message)s")
-    # the commands report a failed solve themselves (summary.json, exit 1)
-    warnings.simplefilter("ignore", SolveWarning)
+    # the commands report a failed solve themselves (summary.failed.json, exit 1); matched
+    # by message, not by ocp.result.SolveWarning, whose import would slow every refusal
+    warnings.filterwarnings("ignore", message="optimal-forcing solve not successful")
     try:
-        return int(args.run(args) or 0)
+        with _sigterm_as_exception(), logging_redirect_tqdm():
+            return int(args.run(args) or 0)
     except InputError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+        return _fail(f"error: {exc}", 2)
+    except OutputError as exc:
+        return _fail(f"error: {exc}", 1)
+    except Terminated:
+        return _fail("terminated", 143)
     except KeyboardInterrupt:
-        print("interrupted", file=sys.stderr)
-        return 130
+        return _fail("interrupted", 130)
+    except MemoryError:
+        return _fail("error: out of memory (the run was larger than this machine can hold)", 1)
+    except OSError as exc:  # the system refused something the checks could not foresee
+        return _fail(f"error: {exc}", 1)
 
 
 def console() -> int:

@@ -12,11 +12,29 @@ from pathlib import Path
 
 import pandas as pd
 
+from ocp.io import merge_timings
+
 __all__ = ["build_report"]
 
 
-def _load_json(path: Path) -> dict | None:
-    return json.loads(path.read_text()) if path.is_file() else None
+def _load_json(path: Path, timing: str | None = None) -> dict | None:
+    """A summary, with the wall times of its untracked ``*_timing.json`` merged back."""
+    if not path.is_file():
+        return None
+    data = _numbers(json.loads(path.read_text()))
+    timing_path = path.parent / timing if timing else None
+    if timing_path is not None and timing_path.is_file():
+        data = merge_timings(data, json.loads(timing_path.read_text()))
+    return data
+
+
+def _numbers(value):
+    """JSON's stand-ins for non-finite floats ("nan", "inf", "-inf") back as floats."""
+    if isinstance(value, dict):
+        return {key: _numbers(item) for key, item in value.items()}
+    if isinstance(value, list):
+        return [_numbers(item) for item in value]
+    return float(value) if value in ("nan", "inf", "-inf") else value
 
 
 PAPER_FIGURES = {
@@ -66,7 +84,7 @@ def _cell(value, floatfmt: str) -> str:
 
 def _paper_section(root: Path) -> list[str]:
     folder = root / "paper"
-    config = _load_json(folder / "paper_config.json")
+    config = _load_json(folder / "paper_config.json", "paper_timing.json")
     if config is None:
         return ["## 1. The paper's scenarios", "", "Not run.", ""]
     setup = config["setup"]
@@ -110,10 +128,17 @@ def _over_the_top_lines(folder: Path) -> list[str]:
 
 def _solve_section(root: Path) -> list[str]:
     folder = root / "solve"
-    summary = _load_json(folder / "summary.json")
-    if summary is None:
+    summary = _load_json(folder / "summary.json", "solve_timing.json")
+    failed = _load_json(folder / "summary.failed.json")
+    if summary is None and failed is None:
         return ["## 2. Optimal forcing", "", "Not run.", ""]
     lines = ["## 2. Optimal forcing (direct collocation, CasADi + IPOPT)", ""]
+    if failed is not None:
+        lines += [f"**The last solve failed** (`summary.failed.json`): status "
+                  f"`{failed['status']}`: {failed['message']}"
+                  + (" The result below is the previous one." if summary else ""), ""]
+    if summary is None:
+        return lines
     if not summary["success"]:
         return lines + [f"**The solve failed**: status `{summary['status']}`: "
                         f"{summary['message']}", ""]
@@ -140,7 +165,10 @@ def _solve_section(root: Path) -> list[str]:
                      f"{refinement['resimulated_gain']:.6g} ({refinement['relative_change']:+.2%}"
                      f", {refinement['solve_time_s']:.2f} s, status {refinement['status']}).")
     comparison = folder / "comparison.csv"
-    if comparison.is_file():
+    if summary.get("comparison_skipped"):
+        lines += ["", f"The comparison with the heuristic was skipped: "
+                  f"{summary['comparison_skipped']}."]
+    elif comparison.is_file():
         table = pd.read_csv(comparison)
         columns = ["label", "gain", "descent_m", "stroke_m", "pull_phase", "let_phase",
                    "modulation_ratio", "verified"]
@@ -153,7 +181,7 @@ def _solve_section(root: Path) -> list[str]:
     config = (root / "solve" / "config.toml")
     if config.is_file():
         lines += ["", "Configuration:", "", "```toml", config.read_text().strip(), "```"]
-    gif = folder / "swing.gif"
+    gif = root / "animate" / "swing.gif"
     if gif.is_file():
         lines += ["", "The optimum (left) and the paper's heuristic (right) swinging, drawn to "
                   "scale (`run_ocp.py animate`; blue: pulling in, red: letting out):", "",
@@ -164,7 +192,7 @@ def _solve_section(root: Path) -> list[str]:
 
 def _charts_section(root: Path) -> list[str]:
     folder = root / "mathieu"
-    config = _load_json(folder / "mathieu_config.json")
+    config = _load_json(folder / "mathieu_config.json", "mathieu_timing.json")
     if config is None:
         return ["## 4. Stability charts", "", "Not run.", ""]
     lines = ["## 4. Stability charts (Mathieu and Hill, Floquet multipliers; finite amplitude)", "",
@@ -226,7 +254,7 @@ def _sweep_section(root: Path) -> list[str]:
 
 def _poe_section(root: Path) -> list[str]:
     folder = root / "poe"
-    summary = _load_json(folder / "poe_summary.json")
+    summary = _load_json(folder / "poe_summary.json", "poe_timing.json")
     if summary is None:
         return ["## 5. Poe's scythe at full scale", "", "Not run.", ""]
     scenario = summary["scenario"]

@@ -16,9 +16,14 @@ Parses, calls :mod:`models.charts` and writes into ``--out``:
   omega_ratio, epsilon, growth``, the energy gain per modulation period at the best locked
   phase of a swing of that amplitude (NaN: no phase locks), and
   ``finite_amplitude_backbone.csv``, the measured tongue centre against 2 omega(A)/omega0;
+- ``forcings.csv`` (with ``--forcings``): the forcings as read, so that the folder holds
+  its own input;
 - ``mathieu_chart.png``, ``hill_chart.png``, ``hill_chart_forcings.png`` (with
-  ``--forcings``), ``finite_amplitude_chart.png``, and ``mathieu_config.json`` (ranges,
-  resolution, g, L, omega0, timings, checks).
+  ``--forcings``), ``finite_amplitude_chart.png``, ``mathieu_config.json`` (ranges,
+  resolution, g, L, omega0, checks) and ``mathieu_timing.json`` (the wall times).
+
+Every option is checked, and the forcings read, before any work (:func:`check`); the folder
+is written whole and swapped in (:mod:`ocp.folders`).
 """
 
 from __future__ import annotations
@@ -35,14 +40,26 @@ from models.checks import (
     InputError,
     check_finite,
     check_int_range,
+    check_memory,
     check_nonnegative,
     check_positive,
 )
 from models.dynamics import G
 from models.linear import constant_length_model, natural_frequency
-from ocp.io import prepare_out_dir, save_figure, write_csv, write_json
+from ocp.commands import HELP, announce_compile
+from ocp.folders import ResultFolder, check_out_dir
+from ocp.io import save_figure, split_timings, write_csv, write_json
 
-__all__ = ["add_parser", "run", "read_forcings", "DEFAULT_AMPLITUDES"]
+__all__ = ["add_parser", "check", "run", "read_forcings", "DEFAULT_AMPLITUDES"]
+
+SIGNATURE = ("mathieu_config.json",)
+BYTES_PER_POINT = 400
+"""Memory per point of a resolution^2 chart, bytes: 121 measured (tracemalloc, peak of
+the Mathieu and Hill charts at resolution 200), with room for the zoom and the tables."""
+BYTES_PER_AMPLITUDE_POINT = 20_000
+"""Memory per point of the finite-amplitude grid, bytes: 15 000 measured (tracemalloc, peak
+of models.charts.finite_amplitude_chart on 141 x 31 and 200 x 60 grids, two amplitudes;
+the amplitudes are computed one at a time)."""
 
 _LOG = logging.getLogger(__name__)
 DEFAULT_AMPLITUDES = "0.2,0.5,1,1.5"
@@ -53,12 +70,12 @@ _OPTIONAL_FORCING_COLUMNS = ("amplitude", "swing_ratio", "measured_swing_ratio")
 def add_parser(subparsers) -> argparse.ArgumentParser:
     """Register ``mathieu`` and its options."""
     p = subparsers.add_parser(
-        "mathieu", help="Mathieu/Hill stability charts, small-angle and at finite amplitude",
+        "mathieu", help=HELP["mathieu"],
         description="Floquet stability charts of the canonical Mathieu equation and of the "
         "pendulum with r = L(1 + eps cos Omega t), tongue boundaries, studied forcings, and "
         "the tongues of the exact pendulum at finite swing amplitudes.")
     p.add_argument("--out", default="results/mathieu", help="output folder")
-    p.add_argument("--resolution", type=int, default=200, help="grid points per axis (>= 2)")
+    p.add_argument("--resolution", type=int, default=200, help="grid points per axis (2 to 4000)")
     p.add_argument("--forcings", default=None,
                    help="CSV with label, omega_ratio, epsilon [, amplitude, swing_ratio, "
                    "measured_swing_ratio]")
@@ -74,7 +91,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--g", type=float, default=G, help="gravity, m/s^2")
     p.add_argument("--amplitudes", default=DEFAULT_AMPLITUDES,
                    help="finite-amplitude chart: swing amplitudes, rad, comma-separated, in "
-                   "(0, pi); 'none' skips it (default %(default)s)")
+                   "(0, pi); 'none' skips it")
     p.add_argument("--amplitude-grid", type=int, nargs=2, default=(141, 31),
                    metavar=("N_OMEGA", "N_EPS"),
                    help="finite-amplitude chart: grid points along Omega/omega0 and epsilon")
@@ -129,7 +146,10 @@ def read_forcings(path: str) -> pd.DataFrame:
     """Read and check a forcings CSV (``label, omega_ratio, epsilon`` and optional
     ``amplitude, swing_ratio, measured_swing_ratio``)."""
     try:
-        table = pd.read_csv(path)
+        table = pd.read_csv(path, encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        raise InputError(f"--forcings {path!r}: not UTF-8 text (byte 0x{exc.object[exc.start]:02x}"
+                         f" at offset {exc.start})") from None
     except (OSError, pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
         raise InputError(f"--forcings: cannot read {path!r}: {exc}") from None
     missing = {"label", "omega_ratio", "epsilon"} - set(table.columns)
@@ -184,17 +204,31 @@ def _finite_amplitude_outputs(settings, boundaries, out) -> dict:
             "small_amplitude_check_passed": bool(limit_ok)}
 
 
-def run(args) -> int:
-    """Compute, write and check the charts; 0 if every check passed, else 1."""
-    from ocp.figures.charts import hill_chart_figure, mathieu_chart_figure
+def check(args) -> tuple[dict, pd.DataFrame | None]:
+    """Every check before any work: the options, the forcings, memory, the output folder.
 
+    Returns the chart settings (widened to hold the forcings) and the forcings (or None)."""
     settings = _settings(args)
     forcings = read_forcings(args.forcings) if args.forcings else None
     if forcings is not None:
         settings["omega_ratio_range"], settings["epsilon_range"] = charts.covering_ranges(
             settings["omega_ratio_range"], settings["epsilon_range"],
             charts.place_forcings(forcings))
-    out = prepare_out_dir(args.out)
+    res = settings["resolution"]
+    check_memory("--resolution", res, BYTES_PER_POINT * float(res) ** 2, "the charts")
+    if settings["amplitudes_rad"]:
+        n_omega, n_eps = settings["amplitude_grid"]
+        check_memory("--amplitude-grid", settings["amplitude_grid"],
+                     BYTES_PER_AMPLITUDE_POINT * float(n_omega) * n_eps,
+                     "the finite-amplitude chart")
+    check_out_dir(args.out, "mathieu", signature=SIGNATURE)
+    return settings, forcings
+
+
+def _charts(settings: dict, forcings, out) -> tuple[dict, list[bool]]:
+    """Compute and write every chart into ``out``; the config entries and the checks."""
+    from ocp.figures.charts import hill_chart_figure, mathieu_chart_figure
+
     omega0, _ = natural_frequency(constant_length_model(settings["length_m"],
                                                         g=settings["g_m_s2"]))
     start = time.perf_counter()
@@ -212,18 +246,33 @@ def run(args) -> int:
     save_figure(out / "mathieu_chart.png", mathieu_chart_figure(mathieu, boundaries))
     save_figure(out / "hill_chart.png", hill_chart_figure(hill, boundaries, omega0))
     if forcings is not None:
+        write_csv(out / "forcings.csv", forcings)
         _forcing_outputs(settings, forcings, hill, boundaries, omega0, out)
     finite = (_finite_amplitude_outputs(settings, boundaries, out)
               if settings["amplitudes_rad"] else {})
     checks = [error <= charts.MAX_BOUNDARY_ERROR] + [
         finite[k] for k in ("backbone_check_passed", "small_amplitude_check_passed")
         if k in finite]
-    write_json(out / "mathieu_config.json", {
-        **settings, "omega0_rad_s": omega0, "omega0_source": "control.damp of the "
-        "constant-length model (models.linear)", "forcings": args.forcings,
-        "chart_seconds": chart_s, "max_boundary_error_vs_scipy": error,
-        "boundary_check_passed": error <= charts.MAX_BOUNDARY_ERROR, **finite})
-    _LOG.info("mathieu: charts %.2f s, boundary error vs scipy %.2e%s -> %s", chart_s, error,
-              "" if not finite else f", finite amplitude {finite['finite_amplitude_seconds']:.1f}"
-              f" s, backbone error {finite['backbone_max_relative_error']:.1e}", out)
+    return {"omega0_rad_s": omega0, "omega0_source": "control.damp of the constant-length "
+            "model (models.linear)", "chart_seconds": chart_s,
+            "max_boundary_error_vs_scipy": error,
+            "boundary_check_passed": error <= charts.MAX_BOUNDARY_ERROR, **finite}, checks
+
+
+def run(args) -> int:
+    """Compute, write and check the charts; 0 if every check passed, else 1."""
+    settings, forcings = check(args)
+    announce_compile(("models.floquet", "models.finite_amplitude"))
+    with ResultFolder(args.out, "mathieu", signature=SIGNATURE) as folder:
+        found, checks = _charts(settings, forcings, folder.path)
+        config, timing = split_timings({
+            **settings, "forcings": "forcings.csv" if forcings is not None else None,
+            **found})
+        write_json(folder.path / "mathieu_config.json", config)
+        write_json(folder.path / "mathieu_timing.json", timing)
+    finite = "" if "finite_amplitude_seconds" not in found else (
+        f", finite amplitude {found['finite_amplitude_seconds']:.1f} s, backbone error "
+        f"{found['backbone_max_relative_error']:.1e}")
+    _LOG.info("mathieu: charts %.2f s, boundary error vs scipy %.2e%s -> %s",
+              found["chart_seconds"], found["max_boundary_error_vs_scipy"], finite, args.out)
     return 0 if all(checks) else 1
