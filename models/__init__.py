@@ -1,6 +1,8 @@
 """Physics of the radially driven, lengthening pendulum (no optimisation, no plotting).
 
-The names below are the public interface; each lives in the module named beside it.
+The names in ``__all__`` are the public interface; each lives in one of the modules below
+and is imported from it on first use (:mod:`models.exports`), so that importing
+``models`` (or one of its modules) stays cheap.
 
 Modules
 -------
@@ -28,70 +30,40 @@ slowflow   : per-swing gain tables and the slow-flow prediction of a slow descen
 The equations and conventions are written out in docs/MODEL.md.
 """
 
-from models.charts import boundary_frame, hill_chart, hill_tongues, mathieu_chart
-from models.checks import InputError
-from models.dynamics import (
-    G,
-    amplitude_from_energy,
-    angular_energy,
-    cartesian,
-    pendulum_rhs,
-    small_angle_frequency,
-    tension,
-    total_energy,
-)
-from models.exact import bessel_uniform_lengthening
-from models.fastsim import BatchResult, simulate_batch, simulate_constant_speed
-from models.finite_amplitude import finite_amplitude_chart
-from models.floquet import monodromy_ivp, multipliers_from_trace
-from models.heuristic import energy_map, simulate_heuristic, simulate_heuristic_reference
-from models.hill import (
-    first_order_boundary,
-    hill_boundary,
-    hill_is_stable,
-    hill_multipliers,
-    hill_to_mathieu,
-    hill_trace,
-    mathieu_to_hill,
-    place_forcing,
-)
-from models.linear import constant_length_model, natural_frequency
-from models.mathieu import (
-    characteristic_value,
-    floquet_multipliers,
-    is_stable,
-    monodromy_matrix,
-    monodromy_trace,
-)
-from models.phase import arc_phases, quarter_phase
-from models.poe import PoeScenario, simulate_poe
-from models.reference import Trajectory, simulate_piecewise_constant, simulate_reference
-from models.spectrum import dominant_modulation, swing_frequency
-from models.swing import place_forcing_at_swing, swing_frequency_ratio
+from models.exports import lazy_exports
 from models.version import package_version
 
 __version__ = package_version()
 
-__all__ = [
-    "__version__",
-    "InputError",
+_EXPORTS = {
+    "models.checks": ("InputError",),
     # dynamics and energies
-    "G", "pendulum_rhs", "angular_energy", "amplitude_from_energy", "total_energy",
-    "tension", "cartesian", "small_angle_frequency",
+    "models.dynamics": ("G", "pendulum_rhs", "angular_energy", "amplitude_from_energy",
+                        "total_energy", "tension", "cartesian", "small_angle_frequency"),
     # simulators
-    "Trajectory", "simulate_reference", "simulate_piecewise_constant", "BatchResult",
-    "simulate_batch", "simulate_constant_speed", "bessel_uniform_lengthening", "PoeScenario",
-    "simulate_poe",
+    "models.reference": ("Trajectory", "simulate_reference", "simulate_piecewise_constant"),
+    "models.fastsim": ("BatchResult", "simulate_batch", "simulate_constant_speed"),
+    "models.exact": ("bessel_uniform_lengthening",),
+    "models.poe": ("PoeScenario", "simulate_poe"),
     # the paper's impulse heuristic
-    "simulate_heuristic", "simulate_heuristic_reference", "energy_map",
+    "models.heuristic": ("simulate_heuristic", "simulate_heuristic_reference", "energy_map"),
     # phases and spectra
-    "quarter_phase", "arc_phases", "dominant_modulation", "swing_frequency",
+    "models.phase": ("quarter_phase", "arc_phases"),
+    "models.spectrum": ("dominant_modulation", "swing_frequency"),
     # Mathieu, Hill and Floquet
-    "monodromy_trace", "monodromy_matrix", "floquet_multipliers", "is_stable",
-    "characteristic_value", "hill_to_mathieu", "mathieu_to_hill", "hill_trace",
-    "hill_multipliers", "hill_is_stable", "hill_boundary", "first_order_boundary",
-    "hill_chart", "hill_tongues", "mathieu_chart", "boundary_frame", "place_forcing",
-    "monodromy_ivp", "multipliers_from_trace", "constant_length_model", "natural_frequency",
+    "models.mathieu": ("monodromy_trace", "monodromy_matrix", "floquet_multipliers",
+                       "is_stable", "characteristic_value"),
+    "models.hill": ("hill_to_mathieu", "mathieu_to_hill", "hill_trace", "hill_multipliers",
+                    "hill_is_stable", "hill_boundary", "first_order_boundary",
+                    "place_forcing"),
+    "models.charts": ("hill_chart", "hill_tongues", "mathieu_chart", "boundary_frame"),
+    "models.floquet": ("monodromy_ivp", "multipliers_from_trace"),
+    "models.linear": ("constant_length_model", "natural_frequency"),
     # finite amplitude
-    "swing_frequency_ratio", "place_forcing_at_swing", "finite_amplitude_chart",
-]
+    "models.swing": ("swing_frequency_ratio", "place_forcing_at_swing"),
+    "models.finite_amplitude": ("finite_amplitude_chart",),
+}
+
+__all__ = ["__version__", *(name for names in _EXPORTS.values() for name in names)]
+
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

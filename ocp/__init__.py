@@ -10,39 +10,49 @@ Use from Python::
     frame = result.to_frame()        # t, theta, omega, r, u
     figure = result.plot()
 
-The names below are the public interface. Importing ``ocp`` never selects a matplotlib
-backend (the command line alone chooses Agg). The maths is in docs/MODEL.md.
+The names in ``__all__`` are the public interface, each imported from its module on first
+use (:mod:`models.exports`), so that importing ``ocp`` or one of its modules stays cheap (the
+command line refuses bad input before CasADi is loaded). Importing ``ocp`` never selects a
+matplotlib backend (the command line alone chooses Agg). The maths is in docs/MODEL.md.
 
 ``ocp.solve`` is the function; the module that defines it (and the solve strategy's
 constants) is reached with ``from ocp.solve import ...`` or
-``importlib.import_module("ocp.solve")``, since ``import ocp.solve`` binds the package
-attribute, which is the function.
+``importlib.import_module("ocp.solve")``: the package attribute stays the function even
+after the module has been imported (``import ocp.solve`` binds ``ocp``, whose ``solve`` is
+the function).
 """
 
+import sys
+import types
+
+from models.exports import lazy_exports
 from models.version import package_version
-from ocp.charting import chart, place_forcings
-from ocp.compare import Comparison, compare_forcings
-from ocp.problem import (
-    Collocation,
-    Horizon,
-    Limits,
-    Pendulum,
-    Problem,
-    config_from_dict,
-    config_to_dict,
-    load_config,
-)
-from ocp.result import OCPResult, SolveWarning, StartRecord
-from ocp.solve import refine, solve
-from ocp.verify import Verification, verify_control
+
+
+class _Package(types.ModuleType):
+    """The ``ocp`` package, whose attribute ``solve`` is the function, not the submodule
+    that defines it (the import system binds each submodule on its package as it loads)."""
+
+    def __setattr__(self, name, value):
+        if name == "solve" and isinstance(value, types.ModuleType):
+            value = value.solve
+        super().__setattr__(name, value)
+
+
+sys.modules[__name__].__class__ = _Package
 
 __version__ = package_version()
 
-__all__ = [
-    "__version__",
-    "Problem", "Pendulum", "Limits", "Horizon", "Collocation",
-    "load_config", "config_from_dict", "config_to_dict",
-    "solve", "refine", "OCPResult", "StartRecord", "SolveWarning",
-    "verify_control", "Verification", "compare_forcings", "Comparison",
-    "chart", "place_forcings",
-]
+_EXPORTS = {
+    "ocp.problem": ("Problem", "Pendulum", "Limits", "Horizon", "Collocation", "load_config",
+                    "config_from_dict", "config_to_dict"),
+    "ocp.solve": ("solve", "refine"),
+    "ocp.result": ("OCPResult", "StartRecord", "SolveWarning"),
+    "ocp.verify": ("verify_control", "Verification"),
+    "ocp.compare": ("compare_forcings", "Comparison"),
+    "ocp.charting": ("chart", "place_forcings"),
+}
+
+__all__ = ["__version__", *(name for names in _EXPORTS.values() for name in names)]
+
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

@@ -176,3 +176,19 @@ def test_chart_places_a_known_modulation_at_its_frequency_and_depth():
     import matplotlib.pyplot as plt
 
     plt.close("all")
+
+
+def test_importing_the_packages_and_the_cli_loads_no_solver(tmp_path):
+    """The public names are imported on first use: ``import ocp, models, ocp.cli`` (what
+    every command-line refusal pays for) loads neither CasADi nor numba nor python-control,
+    and the first use of a name brings its module in."""
+    script = ("import sys, ocp, models, ocp.cli\n"
+              "heavy = ('casadi', 'numba', 'control', 'ocp.solve', 'models.charts')\n"
+              "print(sorted(m for m in heavy if m in sys.modules))\n"
+              "ocp.Problem, models.hill_chart\n"
+              "print(sorted(m for m in heavy if m in sys.modules))\n")
+    done = _run(["-c", script], tmp_path)
+    assert done.returncode == 0, done.stderr
+    before, after = done.stdout.strip().splitlines()
+    assert before == "[]"
+    assert "models.charts" in after and "numba" in after
