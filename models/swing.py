@@ -2,7 +2,7 @@
 
 A pendulum of length L swinging with amplitude A has the exact period
 ``4 K(k) / omega0``, ``k = sin(A/2)``, ``omega0 = sqrt(g/L)`` (``K`` the complete elliptic
-integral of the first kind): at 1-2 rad its frequency is 7-30 % below omega0, so a forcing
+integral of the first kind): at 1-2 rad its frequency is 6-25 % below omega0, so a forcing
 phase-locked to a large swing sits well below ``Omega/omega0 = 2`` on the small-angle
 chart, and near ``Omega/omega(A) = 2`` on the swing's own axis.
 """
