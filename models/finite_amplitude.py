@@ -42,6 +42,7 @@ from scipy.signal import resample
 
 from models.checks import InputError, check_int_range
 from models.floquet import as_finite_array
+from models.hill import check_hill_point
 from models.rk6 import rk6_pendulum_step
 from models.swing import swing_frequency_ratio
 
@@ -126,13 +127,7 @@ def _check(amplitude, omega_ratio, epsilon, phases, steps):
     a = float(as_finite_array("amplitude", amplitude))
     if not 0 < a < math.pi:
         raise InputError(f"amplitude must lie in (0, pi) rad, got {amplitude!r}")
-    rho = as_finite_array("omega_ratio", omega_ratio)
-    eps = as_finite_array("epsilon", epsilon)
-    if (rho <= 0).any():
-        raise InputError(f"omega_ratio must be positive, got {float(rho[rho <= 0].flat[0])!r}")
-    bad = (eps < 0) | (eps >= 1)
-    if bad.any():
-        raise InputError(f"epsilon must lie in [0, 1), got {float(eps[bad].flat[0])!r}")
+    rho, eps = check_hill_point(omega_ratio, epsilon)
     check_int_range("phases", phases, 4)
     check_int_range("steps", steps, 4)
     return a, *np.broadcast_arrays(rho, eps)

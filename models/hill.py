@@ -45,12 +45,15 @@ __all__ = [
     "hill_boundary",
     "first_order_boundary",
     "place_forcing",
+    "check_hill_point",
 ]
 
 _ALPHA, _BETA = 4.0, 1.0  # Q = (a + 4 eps c) / (1 + eps c) in the form of models.floquet
 
 
-def _check_hill(omega_ratio, epsilon) -> tuple[np.ndarray, np.ndarray]:
+def check_hill_point(omega_ratio, epsilon) -> tuple[np.ndarray, np.ndarray]:
+    """``(rho, epsilon)`` as arrays, checked: ``rho = Omega/omega0 > 0``, ``0 <= epsilon < 1``
+    (r > 0); raise :class:`models.checks.InputError` naming the first bad value."""
     rho = as_finite_array("omega_ratio", omega_ratio)
     eps = as_finite_array("epsilon", epsilon)
     if (rho <= 0).any():
@@ -75,7 +78,7 @@ def hill_to_mathieu(omega_ratio, epsilon) -> tuple[np.ndarray, np.ndarray]:
     ``a - 2 q cos 2tau`` (docs/MODEL.md §4; cf. McLachlan (1947), §1.3 for the pendulum with a
     moving support). Principal resonance ``rho = 2``: ``a = 1``, ``q = -1.5 epsilon``.
     """
-    rho, eps = _check_hill(omega_ratio, epsilon)
+    rho, eps = check_hill_point(omega_ratio, epsilon)
     return 4.0 / rho**2, -2.0 * eps * (rho**2 - 1.0) / rho**2
 
 
@@ -127,7 +130,7 @@ def hill_trace(omega_ratio, epsilon, *, zeta=0.0, steps: int = CHART_STEPS) -> n
     M_z`` and ``tr M_z = 2 (z1 z2' + z1' z2)(pi/2)`` (Magnus & Winkler, *Hill's Equation*
     (1966), §§1.1, 1.2); ``det M_x = exp(-2 mu pi)``.
     """
-    rho, eps = _check_hill(omega_ratio, epsilon)
+    rho, eps = check_hill_point(omega_ratio, epsilon)
     half, decay = _damped_half(rho, eps, zeta, steps)
     return decay * trace_from_half(half)
 
@@ -144,7 +147,7 @@ def hill_multipliers(omega_ratio, epsilon, *, zeta=0.0, steps: int = CHART_STEPS
     Roots of ``lambda^2 - tr M lambda + det M = 0`` (Floquet; Magnus & Winkler (1966),
     §1.2), with ``tr M`` from :func:`hill_trace`.
     """
-    rho, eps = _check_hill(omega_ratio, epsilon)
+    rho, eps = check_hill_point(omega_ratio, epsilon)
     half, decay = _damped_half(rho, eps, zeta, steps)
     return multipliers_from_trace(decay * trace_from_half(half), decay**2)
 
@@ -158,7 +161,7 @@ def hill_is_stable(omega_ratio, epsilon, *, zeta=0.0, steps: int = CHART_STEPS) 
     circle iff ``|tr M| < 1 + det M`` (Jury's criterion for ``lambda^2 - T lambda + D``;
     Magnus & Winkler (1966), §1.2 for ``D = 1``). Damped: asymptotic stability.
     """
-    rho, eps = _check_hill(omega_ratio, epsilon)
+    rho, eps = check_hill_point(omega_ratio, epsilon)
     half, decay = _damped_half(rho, eps, zeta, steps)
     return np.abs(decay * trace_from_half(half)) < 1.0 + decay**2
 
@@ -189,7 +192,7 @@ def hill_boundary(n: int, side: str, epsilon, *, steps: int = PRECISE_STEPS) -> 
     Sturm-Liouville eigenvalues (:func:`models.floquet.nth_boundary`; McLachlan (1947),
     §4.7); the coefficient increases with ``a`` at fixed epsilon, so the ordering holds.
     """
-    _, eps = _check_hill(1.0, epsilon)
+    _, eps = check_hill_point(1.0, epsilon)
     roots = np.array([nth_boundary(int(n), side, float(e), _ALPHA, _BETA, steps)
                       for e in eps.ravel()]).reshape(eps.shape)
     with np.errstate(invalid="ignore", divide="ignore"):
