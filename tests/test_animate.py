@@ -119,3 +119,29 @@ def test_an_interrupt_while_drawing_leaves_the_previous_animation(solve_folder, 
     assert len(frames) == len(drawn) == 2  # the frame finished, the next never started
     assert {p.name: p.read_bytes() for p in out.iterdir()} == before
     assert sorted(p.name for p in tmp_path.iterdir()) == ["animate"]
+
+
+def test_the_study_checks_animate_before_the_solve_it_reads_exists(tmp_path):
+    """``all`` checks every part first: animate's options and folder, but not yet the solve
+    folder its solve part is about to write; without the solve part it is required."""
+    from models.checks import InputError
+    from ocp.cli import build_parser
+    from ocp.commands.all import check
+
+    parser = build_parser("all")
+    study = parser.parse_args(["all", "--out", str(tmp_path / "study")])
+    assert check(study)[:3] == ["paper", "solve", "animate"]
+    alone = parser.parse_args(["all", "--skip", "solve", "--out", str(tmp_path / "study")])
+    with pytest.raises(InputError, match="no solution.csv"):
+        check(alone)
+    assert not list(tmp_path.iterdir())
+
+
+def test_the_study_leaves_animate_out_when_its_solve_failed(tmp_path, monkeypatch, caplog):
+    import ocp.commands.solve
+
+    monkeypatch.setattr(ocp.commands.solve, "run", lambda args: 1)
+    skip = [arg for part in ("paper", "mathieu", "sweep", "poe") for arg in ("--skip", part)]
+    assert main(["all", *skip, "--out", str(tmp_path / "study")]) == 1
+    assert sorted(p.name for p in (tmp_path / "study").iterdir()) == ["REPORT.md"]
+    assert "animate == skipped: the solve part failed" in caplog.text

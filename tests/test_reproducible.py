@@ -50,6 +50,8 @@ def test_two_solve_runs_differ_in_wall_time_only(two_runs):
 
 @pytest.mark.parametrize("path", ["results/solve/solve_timing.json",
                                   "results/poe/poe_timing.json",
+                                  "results/animate/animate_timing.json",
+                                  "results/mathieu/mathieu_timing.json",
                                   "results/sweep/sweep_timing.csv",
                                   "results/sweep/cases/0123456789abcdef.json",
                                   "results/.solve.lock", "results/.solve.staging-1-x/a.csv"])
