@@ -2,8 +2,9 @@
 placed on them, and the finite-amplitude tongues with their checks (docs/MODEL.md §4).
 
 Everything ``run_ocp.py mathieu`` writes is computed here; the command parses, calls and
-writes. Every function returns pandas DataFrames (or plain numbers) in the columns of the
-written files.
+writes. The one-call chart of the Python API (:func:`ocp.chart`) computes with the same
+functions. Every function returns pandas DataFrames (or plain numbers) in the columns of
+the written files.
 """
 
 from __future__ import annotations
