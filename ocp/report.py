@@ -12,16 +12,60 @@ from pathlib import Path
 
 import pandas as pd
 
+from ocp.io import merge_timings
+
 __all__ = ["build_report"]
 
 
-def _load_json(path: Path) -> dict | None:
-    return json.loads(path.read_text()) if path.is_file() else None
+def _load_json(path: Path, timing: str | None = None) -> dict | None:
+    """A summary, with the wall times of its untracked ``*_timing.json`` merged back."""
+    if not path.is_file():
+        return None
+    data = _numbers(json.loads(path.read_text()))
+    timing_path = path.parent / timing if timing else None
+    if timing_path is not None and timing_path.is_file():
+        data = merge_timings(data, json.loads(timing_path.read_text()))
+    return data
 
 
-def _figures(folder: Path, root: Path) -> list[str]:
-    return [f"![{png.stem.replace('_', ' ')}]({png.relative_to(root).as_posix()})"
-            for png in sorted(folder.glob("*.png"))]
+def _numbers(value):
+    """JSON's stand-ins for non-finite floats ("nan", "inf", "-inf") back as floats."""
+    if isinstance(value, dict):
+        return {key: _numbers(item) for key, item in value.items()}
+    if isinstance(value, list):
+        return [_numbers(item) for item in value]
+    return float(value) if value in ("nan", "inf", "-inf") else value
+
+
+PAPER_FIGURES = {
+    "uniform_lengthening": "Figs. 2-4: uniform lengthening, θ(t) and r(t)",
+    "uniform_horizontal": "Figs. 2-4: uniform lengthening, the horizontal motion",
+    "extended_period": "Figs. 2-4: uniform lengthening over an extended period",
+    "extended_path": "Fig. 4 for the extended period: the path of the mass",
+    "impulse_period": "Fig. 6: one period of the impulse heuristic",
+    "impulse_runs": "Fig. 7: four impulse timings against uniform lengthening",
+    "energy_map": "Fig. 8: the energy gain over the impulse phases",
+    "over_the_top": "Over the top: the heuristic with longer impulses or faster speeds",
+}
+"""The paper's figures in the paper's order (figure stem -> caption)."""
+
+SOLVE_FIGURES = {"solution": "The optimum", "comparison": "Forcings on identical terms"}
+CHART_FIGURES = {"mathieu_chart": "The canonical Mathieu chart (q, a)",
+                 "hill_chart": "The pendulum's chart (Ω/ω0, ε): exact and first order",
+                 "hill_chart_forcings": "The studied forcings on the pendulum's chart",
+                 "finite_amplitude_chart": "The exact pendulum's tongues at finite amplitude"}
+POE_FIGURES = {"poe_descent": "The descent: amplitude and reach",
+               "poe_periodic": "The per-swing optimum"}
+
+
+def _figures(folder: Path, root: Path, order: dict[str, str] | None = None) -> list[str]:
+    """The folder's PNGs: those named in ``order`` first, in that order and with those
+    captions, then any others alphabetically."""
+    order = order or {}
+    found = {png.stem: png for png in folder.glob("*.png")}
+    stems = [s for s in order if s in found] + sorted(s for s in found if s not in order)
+    return [f"![{order.get(stem, stem.replace('_', ' '))}]"
+            f"({found[stem].relative_to(root).as_posix()})" for stem in stems]
 
 
 def _table(frame: pd.DataFrame, floatfmt: str = ".4g") -> str:
@@ -40,7 +84,7 @@ def _cell(value, floatfmt: str) -> str:
 
 def _paper_section(root: Path) -> list[str]:
     folder = root / "paper"
-    config = _load_json(folder / "paper_config.json")
+    config = _load_json(folder / "paper_config.json", "paper_timing.json")
     if config is None:
         return ["## 1. The paper's scenarios", "", "Not run.", ""]
     setup = config["setup"]
@@ -49,7 +93,9 @@ def _paper_section(root: Path) -> list[str]:
              f"ω(0) = {setup['omega0']:g} rad/s, r(0) = {setup['r0']:g} m. Uniform lengthening "
              f"r = r(0) + {setup['uniform_speed']:g} t m over {setup['uniform_duration']:g} s; "
              f"energy map E({setup['map_horizon']:g} s)/E(0) on a {setup['grid']} × "
-             f"{setup['grid']} grid of (p_pull, p_let).", ""]
+             f"{setup['grid']} grid of (p_pull, p_let)"
+             + (f" ({config['energy_map_integrator']})" if "energy_map_integrator" in config
+                else "") + ".", ""]
     energy = folder / "energy_map.csv"
     if energy.is_file():
         grid = pd.read_csv(energy)
@@ -63,15 +109,36 @@ def _paper_section(root: Path) -> list[str]:
                          f"{pick[(0.05, 0.95)] / pick[(0.95, 0.05)]:.3g}.")
     lines += ["- Wall time of the parts, s: " + ", ".join(
         f"{name} {_cell(value, '.3g')}" for name, value in config.get("wall_s", {}).items()), ""]
-    return lines + _figures(folder, root) + [""]
+    return lines + _over_the_top_lines(folder) + _figures(folder, root, PAPER_FIGURES) + [""]
+
+
+def _over_the_top_lines(folder: Path) -> list[str]:
+    table = folder / "over_the_top_summary.csv"
+    if not table.is_file():
+        return []
+    frame = pd.read_csv(table)
+    columns = ["run", "pull_speed", "let_speed", "impulse_duration", "crossed", "t_cross",
+               "r_cross", "t_first_turn"]
+    return ["The paper's claim that a longer impulse or a faster lengthening rate takes the "
+            "mass all the way round: the run (0.05, 0.95) over the same horizon with 0.2-s "
+            "impulses, and with both cable speeds doubled. t_cross and r_cross (s, m): where "
+            "E/(2 g r) first exceeds 1; t_first_turn: the first |θ| > π.", "",
+            _table(frame[columns]), ""]
 
 
 def _solve_section(root: Path) -> list[str]:
     folder = root / "solve"
-    summary = _load_json(folder / "summary.json")
-    if summary is None:
+    summary = _load_json(folder / "summary.json", "solve_timing.json")
+    failed = _load_json(folder / "summary.failed.json")
+    if summary is None and failed is None:
         return ["## 2. Optimal forcing", "", "Not run.", ""]
     lines = ["## 2. Optimal forcing (direct collocation, CasADi + IPOPT)", ""]
+    if failed is not None:
+        lines += [f"**The last solve failed** (`summary.failed.json`): status "
+                  f"`{failed['status']}`: {failed['message']}"
+                  + (" The result below is the previous one." if summary else ""), ""]
+    if summary is None:
+        return lines
     if not summary["success"]:
         return lines + [f"**The solve failed**: status `{summary['status']}`: "
                         f"{summary['message']}", ""]
@@ -98,7 +165,10 @@ def _solve_section(root: Path) -> list[str]:
                      f"{refinement['resimulated_gain']:.6g} ({refinement['relative_change']:+.2%}"
                      f", {refinement['solve_time_s']:.2f} s, status {refinement['status']}).")
     comparison = folder / "comparison.csv"
-    if comparison.is_file():
+    if summary.get("comparison_skipped"):
+        lines += ["", f"The comparison with the heuristic was skipped: "
+                  f"{summary['comparison_skipped']}."]
+    elif comparison.is_file():
         table = pd.read_csv(comparison)
         columns = ["label", "gain", "descent_m", "stroke_m", "pull_phase", "let_phase",
                    "modulation_ratio", "verified"]
@@ -111,45 +181,80 @@ def _solve_section(root: Path) -> list[str]:
     config = (root / "solve" / "config.toml")
     if config.is_file():
         lines += ["", "Configuration:", "", "```toml", config.read_text().strip(), "```"]
-    return lines + [""] + _figures(folder, root) + [""]
+    gif = root / "animate" / "swing.gif"
+    if gif.is_file():
+        lines += ["", "The optimum (left) and the paper's heuristic (right) swinging, drawn to "
+                  "scale (`run_ocp.py animate`; blue: pulling in, red: letting out):", "",
+                  f"![the optimum and the heuristic swinging]"
+                  f"({gif.relative_to(root).as_posix()})"]
+    return lines + [""] + _figures(folder, root, SOLVE_FIGURES) + [""]
 
 
 def _charts_section(root: Path) -> list[str]:
     folder = root / "mathieu"
-    config = _load_json(folder / "mathieu_config.json")
+    config = _load_json(folder / "mathieu_config.json", "mathieu_timing.json")
     if config is None:
-        return ["## 3. Stability charts", "", "Not run.", ""]
-    lines = ["## 3. Small-angle stability charts (Mathieu and Hill, Floquet multipliers)", "",
+        return ["## 4. Stability charts", "", "Not run.", ""]
+    lines = ["## 4. Stability charts (Mathieu and Hill, Floquet multipliers; finite amplitude)", "",
              f"Resolution {config.get('resolution')} per axis; largest tongue-boundary error "
              f"against scipy's characteristic values: "
              f"{config.get('max_boundary_error_vs_scipy', 'n/a')}.", ""]
     placed = folder / "forcings_placed.csv"
     if placed.is_file():
+        frame = pd.read_csv(placed)
+        columns = [c for c in ("label", "omega_ratio", "epsilon", "stable",
+                               "growth_per_period", "amplitude", "swing_ratio",
+                               "omega_ratio_swing", "stable_swing", "growth_per_period_swing")
+                   if c in frame.columns]
         lines += ["Forcings placed at their dominant modulation (spectrum of the detrended "
                   "r(t)); ω0 = √(g/L) at each run's mean length. The chart is small-angle: a "
                   "large swing is slower than ω0, so pumping locked to it sits below "
-                  "Ω/ω0 = 2 (the paper's run starts at θ = 1 rad).", "",
-                  _table(pd.read_csv(placed)), ""]
-    return lines + _figures(folder, root) + [""]
+                  "Ω/ω0 = 2. `amplitude` is the mean amplitude of the run's half swings (rad), "
+                  "`swing_ratio` = ω(A)/ω0 its mean frequency from the exact period "
+                  "4K(sin(A/2))/ω0 of each half swing, and `omega_ratio_swing` = Ω/ω(A) places "
+                  "the forcing against the swing's own frequency (the arrows on the chart), "
+                  "with the Hill chart's verdict there.", "", _table(frame[columns]), ""]
+    return (lines + _finite_amplitude_lines(folder, config)
+            + _figures(folder, root, CHART_FIGURES) + [""])
+
+
+def _finite_amplitude_lines(folder: Path, config: dict) -> list[str]:
+    table = folder / "finite_amplitude_backbone.csv"
+    if not table.is_file():
+        return []
+    frame = pd.read_csv(table)
+    return ["Finite amplitude (exact nonlinear pendulum, r = L(1 + ε cos Ωt)): a swing of "
+            "amplitude A is started at a turning point at every relative phase; a phase is "
+            "locked when the swing is at a turning point again after one modulation period, "
+            "and the tongue at amplitude A is where a locked phase gains energy. Grid "
+            f"{config.get('amplitude_grid')}, "
+            f"{_cell(config.get('finite_amplitude_seconds', float('nan')), '.3g')} s. "
+            f"Smallest amplitude {config.get('small_amplitude')} rad against the Floquet "
+            f"chart: tongue edges within {config.get('small_amplitude_edge_offset_cells')} "
+            "grid cell(s). The tongue's centre at ε = "
+            f"{_cell(float(frame.epsilon.iloc[0]), 'g')} against the backbone "
+            "2ω(A)/ω0 = π/K(sin²(A/2)):", "",
+            _table(frame[["amplitude", "swing_ratio", "backbone", "left", "right",
+                          "measured", "relative_error"]]), ""]
 
 
 def _sweep_section(root: Path) -> list[str]:
     folder = root / "sweep"
     table = folder / "sweep.csv"
     if not table.is_file():
-        return ["## 4. Trade-offs", "", "Not run.", ""]
+        return ["## 3. Trade-offs", "", "Not run.", ""]
     frame = pd.read_csv(table)
     varied = [c for c in frame.columns if "." in c]
     columns = [*varied, "success", "resimulated_gain", "verified", "pull_phase", "let_phase",
                "max_amplitude"]
-    return ["## 4. Trade-offs: stroke budget and descent rate (`sweep`)", "",
+    return ["## 3. Trade-offs: stroke budget and descent rate (`sweep`)", "",
             "The default problem solved for every combination; E(T)/E(0) re-simulated.", "",
             _table(frame[columns]), ""] + _figures(folder, root) + [""]
 
 
 def _poe_section(root: Path) -> list[str]:
     folder = root / "poe"
-    summary = _load_json(folder / "poe_summary.json")
+    summary = _load_json(folder / "poe_summary.json", "poe_timing.json")
     if summary is None:
         return ["## 5. Poe's scythe at full scale", "", "Not run.", ""]
     scenario = summary["scenario"]
@@ -166,7 +271,7 @@ def _poe_section(root: Path) -> list[str]:
         if key in summary:
             lines.append(f"- {key.replace('_', ' ')}: " + ", ".join(
                 f"{name} {_cell(value, '.4g')}" for name, value in summary[key].items()))
-    return lines + [""] + _figures(folder, root) + [""]
+    return lines + [""] + _figures(folder, root, POE_FIGURES) + [""]
 
 
 def build_report(root: str | Path, wall_s: float | None = None) -> str:
@@ -184,6 +289,7 @@ def build_report(root: str | Path, wall_s: float | None = None) -> str:
     footer = ["## 6. Benchmarks", "",
               "See [bench/BENCH.md](bench/BENCH.md) (`python benchmarks/run.py`)."
               if bench.is_file() else "Not run (`python benchmarks/run.py`).", ""]
-    parts = [header, _paper_section(root), _solve_section(root), _charts_section(root),
-             _sweep_section(root), _poe_section(root), footer]
+    # the paper's figures 2-8 first, then the optimal control, the charts and Poe
+    parts = [header, _paper_section(root), _solve_section(root), _sweep_section(root),
+             _charts_section(root), _poe_section(root), footer]
     return "\n".join(line for part in parts for line in part)
