@@ -155,7 +155,7 @@ def independent_search(problem: Problem, method: Collocation, count: int = 24, s
     for run in ranked[:polish_best]:
         values = tr.unpack(run.w)
         check = verify_control(problem, values["t"], values["u"])
-        sol = solve_switching_times(dec, values["t"], values["u"], values["x"][2],
+        sol = solve_switching_times(dec, values["t"], values["u"], values["x"],
                                     check.trajectory.t_turn)
         candidates = [(check.gain, check.max_violation)]
         if sol.run.success:

@@ -63,6 +63,13 @@ def swing_amplitude(theta, omega, r, g):
 
 
 @njit(cache=True)
+def _longest_quarter(r, g):
+    """Ten small-angle quarters at the starting length: a swing whose quarter takes longer
+    is at the separatrix (or going round), where a turning point may never come."""
+    return 5.0 * math.pi * math.sqrt(r / g)
+
+
+@njit(cache=True)
 def _phase(theta, omega, r, g):
     amplitude = swing_amplitude(theta, omega, r, g)
     if amplitude <= 0.0:
@@ -121,9 +128,11 @@ def quarter_swing(theta, omega, r, downswing, pull_window, let_window, pull_spee
     Returns
     -------
     theta, omega, r, duration, stroke : float
-        End state, time taken (s) and cable travel (m).
+        End state, time taken (s) and cable travel (m). A quarter that goes over the top
+        (``|theta| >= pi``) or lasts ten small-angle quarters ends there, unfinished.
     """
     t, stroke, window = 0.0, 0.0, 0
+    time_left = min(time_left, _longest_quarter(r, g))
     for _ in range(_MAX_STEPS):
         window = _next_window(window, downswing, _phase(theta, omega, r, g), pull_window,
                               let_window)
@@ -131,7 +140,7 @@ def quarter_swing(theta, omega, r, downswing, pull_window, let_window, pull_spee
         if (r <= min_length and u < 0.0) or (r >= max_length and u > 0.0):
             u = 0.0
         step = min(dt, time_left - t)
-        if step <= 0.0:
+        if step <= 0.0 or abs(theta) >= math.pi:  # out of time, or over the top
             break
         th1, om1, r1 = _rk4(theta, omega, r, u, step, g)
         before, after = (theta, th1) if downswing else (omega, om1)

@@ -176,63 +176,68 @@ class SwitchingTimes:
     times as many sub-intervals for the same accuracy, and IPOPT twice as many iterations.
     """
 
-    scheme: str = "radau"
+    scheme: str | None = None
     degree: int = 5
     intervals_per_swing: float = 10.0
     min_intervals: int = 2
 
-    @classmethod
-    def for_mesh(cls, method: Collocation) -> SwitchingTimes:
-        """The default sub-meshes with the mesh stage's collocation scheme."""
-        return cls(scheme=method.scheme)
+    def for_mesh(self, method: Collocation) -> SwitchingTimes:
+        """These sub-meshes, in the mesh stage's collocation scheme unless one is set."""
+        return self if self.scheme is not None else replace(self, scheme=method.scheme)
 
     def refined(self) -> SwitchingTimes:
         """Every sub-mesh twice as fine."""
         return replace(self, intervals_per_swing=2 * self.intervals_per_swing,
                        min_intervals=2 * self.min_intervals)
 
-    def intervals(self, duration: float, shortest_length: float, g: float) -> int:
-        """Sub-intervals of an arc of ``duration`` whose cable is at least
-        ``shortest_length`` long."""
-        period = 2 * math.pi * math.sqrt(shortest_length / g)
+    def intervals(self, duration: float, period: float) -> int:
+        """Sub-intervals of an arc of ``duration`` on which the motion's shortest time scale
+        is ``period`` (s; see :func:`switching_grid`)."""
         return max(self.min_intervals, math.ceil(duration * self.intervals_per_swing / period))
 
-    def longest_interval(self, shortest_length: float, g: float) -> float:
+    def longest_interval(self, period: float) -> float:
         """The longest a sub-interval may grow while its arc's duration is solved for: 1.5
         times the target (measured: without a bound, a coasting arc of a budgeted problem
         stretched from 0.2 s to several seconds on its two sub-intervals, and the NLP's gain
         ran 3.4 % above its re-simulation)."""
-        return 1.5 * 2 * math.pi * math.sqrt(shortest_length / g) / self.intervals_per_swing
+        return 1.5 * period / self.intervals_per_swing
 
     @property
     def collocation(self) -> Collocation:
-        """Scheme and degree as a :class:`Collocation` (its interval count is unused)."""
-        return Collocation(self.scheme, self.degree, 2)
+        """Scheme (Radau if unset) and degree as a :class:`Collocation` (its interval count
+        is unused: the grid is the arcs'; 8 is the least a method may have)."""
+        return Collocation(self.scheme or "radau", self.degree, 8)
 
 
-def switching_grid(arcs: list[Arc], turning_times, method: SwitchingTimes, lengths,
+def switching_grid(arcs: list[Arc], turning_times, method: SwitchingTimes, motion,
                    g: float) -> Grid:
     """The grid of the switching-time NLP: one free-duration segment per arc, each arc cut
     at the given turning times (``omega = 0`` imposed at the cut).
 
-    ``lengths`` is ``(t, r)``, the cable length along the starting solution (s, m), which
-    sets each arc's sub-mesh (:meth:`SwitchingTimes.intervals`).
+    ``motion`` is ``(t, r, omega)`` along the starting solution (s, m, rad/s). On each arc
+    the motion's time scale is the small-angle period at its shortest cable,
+    ``2 pi sqrt(r/g)``, or ``2 pi / |omega|`` where the mass whirls faster (a rod going
+    round); it sets the arc's sub-mesh (:meth:`SwitchingTimes.intervals`).
     """
-    t_r, r = (np.asarray(a, float) for a in lengths)
+    t_r, r, omega = (np.asarray(a, float) for a in motion)
     intervals, durations, speeds, turning, longest = [], [], [], [], []
     turning_times = np.sort(np.asarray(turning_times, float))
     for arc in arcs:
         inside = turning_times[(turning_times > arc.start) & (turning_times < arc.end)]
         cuts = np.concatenate([[arc.start], inside, [arc.end]])
         on_arc = (t_r >= arc.start) & (t_r <= arc.end)
-        shortest = np.min(np.concatenate([r[on_arc], np.interp([arc.start, arc.end], t_r, r)]))
+        ends = [arc.start, arc.end]
+        shortest = np.min(np.concatenate([r[on_arc], np.interp(ends, t_r, r)]))
+        fastest = np.max(np.abs(np.concatenate([omega[on_arc], np.interp(ends, t_r, omega)])))
+        period = min(2 * math.pi * math.sqrt(shortest / g),
+                     2 * math.pi / max(fastest, 1e-12))
         for k, (a, b) in enumerate(zip(cuts[:-1], cuts[1:], strict=True)):
             if k > 0:
                 turning.append(int(sum(intervals)))
-            intervals.append(method.intervals(b - a, shortest, g))
+            intervals.append(method.intervals(b - a, period))
             durations.append(b - a)
             speeds.append(arc.u)
-            longest.append(method.longest_interval(shortest, g))
+            longest.append(method.longest_interval(period))
     return Grid(tuple(intervals), tuple(durations), tuple(speeds), free_durations=True,
                 turning_nodes=tuple(turning), longest_intervals=tuple(longest))
 
@@ -282,7 +287,7 @@ class SwitchingSolution:
 
 
 def solve_switching_times(declaration: Declaration, t: np.ndarray, u: np.ndarray,
-                          r: np.ndarray, turning_times=(), method: SwitchingTimes | None = None,
+                          x: np.ndarray, turning_times=(), method: SwitchingTimes | None = None,
                           ipopt_options: dict | None = None,
                           label: str = "switching times") -> SwitchingSolution:
     """Solve for the exact switching times of the structure of ``u``.
@@ -294,8 +299,8 @@ def solve_switching_times(declaration: Declaration, t: np.ndarray, u: np.ndarray
         Nodes of the control to start from (a mesh solution), s.
     u : ndarray, shape (M,)
         Its cable speed per interval, m/s.
-    r : ndarray, shape (M + 1,)
-        Its cable length at the nodes, m (sets the sub-meshes).
+    x : ndarray, shape (3, M + 1)
+        Its states at the nodes, ``theta, omega, r`` (set the sub-meshes).
     turning_times : array_like
         Times (s) at which to cut an arc and impose omega = 0 (see the module docstring).
     method : SwitchingTimes, optional
@@ -308,7 +313,7 @@ def solve_switching_times(declaration: Declaration, t: np.ndarray, u: np.ndarray
     method = method or SwitchingTimes()
     coast = declaration.has_stroke_budget
     arcs = arcs_from_control(t, u, declaration.speed_bounds, coast)
-    grid = switching_grid(arcs, turning_times, method, (t, r), declaration.g)
+    grid = switching_grid(arcs, turning_times, method, (t, x[2], x[1]), declaration.g)
     tr = Transcription(declaration, method.collocation, grid,
                        {**SWITCHING_IPOPT, **(ipopt_options or {})}, store_end_states=True)
     nodes = grid.nodes()

@@ -126,7 +126,7 @@ def certify_control(declaration: Declaration, t: np.ndarray, u: np.ndarray,
     on its active bounds (the final length, above all), so compare it with a problem whose
     final length is free.
     """
-    method = method or Collocation("radau", 5, 2)
+    method = method or Collocation("radau", 5, 8)  # the intervals are the control's
     lengths = np.diff(np.asarray(t, float))
     grid = Grid((1,) * lengths.size, tuple(lengths), tuple(np.asarray(u, float)))
     tr = Transcription(declaration, method, grid, store_end_states=True)

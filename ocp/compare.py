@@ -18,6 +18,7 @@ import pandas as pd
 from models.checks import InputError
 from models.heuristic import simulate_heuristic
 from models.reference import Trajectory, simulate_reference
+from ocp.guess import grid_average
 from ocp.problem import Collocation, Problem
 from ocp.result import OCPResult
 from ocp.solve import solve
@@ -63,16 +64,6 @@ class Comparison:
         """Wall time of each OCP solve of the comparison, s."""
         return {"ocp_stroke_budget": self.budgeted.solve_time_s,
                 "ocp_free": self.free.solve_time_s}
-
-
-def grid_average(t: np.ndarray, u: np.ndarray, mesh: np.ndarray) -> np.ndarray:
-    """Mean of a step function over each mesh interval.
-
-    ``u[k]`` holds on ``[t[k], t[k+1])``; the integral of a step function is piecewise
-    linear, so interpolating it at the mesh points is exact.
-    """
-    travel = np.concatenate([[0.0], np.cumsum(u[:-1] * np.diff(t))])
-    return np.diff(np.interp(mesh, t, travel)) / np.diff(mesh)
 
 
 def _row(forcing, label, traj: Trajectory, gain, stroke, g: float,

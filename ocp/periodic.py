@@ -227,7 +227,7 @@ class PeriodicResult:
         Arcs: half-width at the speed bound and centre relative to the bottom (pull) or the
         extreme (let), fractions of the quarter T/4 (averaged over the swing's two arcs).
     pull_phase, let_phase : float
-        |u|-weighted mean quarter phase (SPEC §3) on the re-simulated trajectory.
+        |u|-weighted mean quarter phase (docs/MODEL.md §3) on the re-simulated trajectory.
     iterations : int
     solve_time_s : float
     """

@@ -41,19 +41,25 @@ from ocp.arcs import SwitchingSolution, SwitchingTimes, solve_switching_times
 from ocp.certificate import certify
 from ocp.collocation import Transcription
 from ocp.declaration import declare
-from ocp.global_search import plan_forcing
+from ocp.global_search import QuarterSwingProgramme, plan_forcing
 from ocp.guess import default_guesses, grid_average, prolong, restrict, simulated_guess
 from ocp.problem import Collocation, Problem
 from ocp.result import LandscapeRow, OCPResult, Run
 from ocp.verify import CONSTRAINT_TOLERANCE, GAIN_TOLERANCE, verify_control
 
 __all__ = ["solve", "refine", "mesh_levels", "MIN_COARSE_INTERVALS",
-           "COARSE_INTERVALS_PER_SWING", "PLAN_LABEL"]
+           "COARSE_INTERVALS_PER_SWING", "PLAN_LABEL", "PROGRAMME", "SWITCHING"]
 
 log = logging.getLogger(__name__)
 
 PLAN_LABEL = "dynamic programme"
 """Label of the global stage's start."""
+
+PROGRAMME = QuarterSwingProgramme()
+"""The global stage's default grids."""
+
+SWITCHING = SwitchingTimes()
+"""The switching-time stage's default sub-meshes (in the mesh stage's scheme)."""
 
 MIN_COARSE_INTERVALS = 100
 """The coarse multi-start runs on the coarsest halving of the mesh with at least this many
@@ -148,15 +154,18 @@ def _ranked(runs: list[Run]) -> list[Run]:
     return sorted((r for r in runs if r.success), key=lambda r: (not r.swings, -r.gain))
 
 
-def _starts(problem: Problem, method: Collocation, guesses, progress: bool):
-    """The global stage's plan and the structured starts, as cable speeds on the final
-    mesh (label -> u, m/s)."""
+def _starts(problem: Problem, method: Collocation, guesses, programme):
+    """The global stage's plan (unless ``programme`` is None) and the structured starts, as
+    cable speeds on the final mesh (label -> u, m/s)."""
     started = time.perf_counter()
-    plan = plan_forcing(problem, label=PLAN_LABEL)
-    mesh = np.linspace(0.0, problem.horizon.duration, method.intervals + 1)
-    starts = {PLAN_LABEL: grid_average(plan.t, plan.u, mesh),
-              **default_guesses(problem, method.intervals), **(guesses or {})}
-    log.debug("global stage: plan predicts %.4g in %.2f s", plan.predicted_gain, plan.wall_s)
+    starts = {}
+    if programme is not None:
+        plan = plan_forcing(problem, programme, label=PLAN_LABEL)
+        mesh = np.linspace(0.0, problem.horizon.duration, method.intervals + 1)
+        starts[PLAN_LABEL] = grid_average(plan.t, plan.u, mesh)
+        log.debug("global stage: plan predicts %.4g in %.2f s", plan.predicted_gain,
+                  plan.wall_s)
+    starts.update({**default_guesses(problem, method.intervals), **(guesses or {})})
     return starts, time.perf_counter() - started
 
 
@@ -174,12 +183,13 @@ def _mesh_stage(problem: Problem, method: Collocation, starts: dict, ipopt_optio
             coarse, restrict(u, levels[0].intervals)), label, final=False)
     final = search.transcription(method)
     finals = []
-    if len(levels) > 1:  # the plan, directly where it is resolved best
+    planned = PLAN_LABEL in starts
+    if len(levels) > 1 and planned:  # the plan, directly where it is resolved best
         finals.append(search.run(method, simulated_guess(final, starts[PLAN_LABEL]),
                                  PLAN_LABEL))
     chains = _ranked(list(first.values()))
-    if len(levels) > 1:  # a structured start is carried only if it beat the plan on the
-        # coarse mesh (or the plan did not converge or keep swinging there)
+    if len(levels) > 1 and planned:  # a structured start is carried only if it beat the
+        # plan on the coarse mesh (or the plan did not converge or keep swinging there)
         plan = first[PLAN_LABEL]
         plan_coarse = plan.gain if plan.success and plan.swings else -math.inf
         chains = [r for r in chains if r.label != PLAN_LABEL and r.gain > plan_coarse]
@@ -190,10 +200,13 @@ def _mesh_stage(problem: Problem, method: Collocation, starts: dict, ipopt_optio
             finals.append(search.run(method, run.w, run.label))
         if finals[-1].success and finals[-1].swings:
             break
+    if not finals:  # nothing converged anywhere: report the last run made
+        finals = [search.runs[-1]]
     ranked = [r for r in _ranked(finals) if r.intervals == method.intervals]
     best = ranked[0] if ranked else finals[-1]
     strategy = (f"best of {len(starts)} starts on {levels[0].intervals} intervals"
-                + (f" and the programme's plan on {method.intervals}" if len(levels) > 1 else "")
+                + (f" and the programme's plan on {method.intervals}"
+                   if len(levels) > 1 and planned else "")
                 + f" ({best.label}"
                 + (", continued on " + ", ".join(str(lv.intervals) for lv in levels[1:])
                    if best.label != PLAN_LABEL and len(levels) > 1 else "") + ")")
@@ -236,21 +249,21 @@ def _switching_stage(problem: Problem, method: Collocation, mesh_run: Run,
     sub-intervals, solve again from there with the arcs' new lengths (at most
     ``RESTRUCTURES`` times)."""
     values = transcription.unpack(mesh_run.w)
-    polish = polish or SwitchingTimes.for_mesh(method)
+    polish = polish or SwitchingTimes().for_mesh(method)
     dec = declare(problem)
-    t, u, r = values["t"], values["u"], values["x"][2]
+    t, u, x = values["t"], values["u"], values["x"]
     cuts = _turning_times(problem, check.trajectory)
-    solution = solve_switching_times(dec, t, u, r, cuts, polish, ipopt_options)
+    solution = solve_switching_times(dec, t, u, x, cuts, polish, ipopt_options)
     if not solution.run.success:
         log.info("switching times did not converge (%s); retrying without turning cuts",
                  solution.run.status)
-        solution = solve_switching_times(dec, t, u, r, (), polish, ipopt_options)
+        solution = solve_switching_times(dec, t, u, x, (), polish, ipopt_options)
     for _ in range(RESTRUCTURES):
         if not (solution.run.success and solution.stretched):
             break
         x = solution.transcription.unpack(solution.run.w)["x"]
         moved = verify_control(problem, solution.t, solution.u)
-        again = solve_switching_times(dec, solution.t, solution.u, x[2],
+        again = solve_switching_times(dec, solution.t, solution.u, x,
                                       _turning_times(problem, moved.trajectory), polish,
                                       ipopt_options)
         if not again.run.success:
@@ -261,7 +274,8 @@ def _switching_stage(problem: Problem, method: Collocation, mesh_run: Run,
 
 def solve(problem: Problem, method: Collocation | None = None, *,
           guesses: Mapping[str, np.ndarray] | None = None, ipopt_options: dict | None = None,
-          progress: bool = False, switching: SwitchingTimes | None = None) -> OCPResult:
+          progress: bool = False, programme: QuarterSwingProgramme | None = PROGRAMME,
+          switching: SwitchingTimes | None = SWITCHING) -> OCPResult:
     """Find the best optimal forcing this pipeline reaches, make its switches exact, and
     verify and certify it.
 
@@ -277,8 +291,12 @@ def solve(problem: Problem, method: Collocation | None = None, *,
         Extra IPOPT options for every NLP.
     progress : bool
         Show a progress bar over the starts.
-    switching : SwitchingTimes, optional
-        The switching-time stage's sub-meshes (default: :meth:`SwitchingTimes.for_mesh`).
+    programme : QuarterSwingProgramme or None
+        The global stage's grids; None leaves the global stage out (the structured starts
+        alone, as the first two sessions' strategy searched).
+    switching : SwitchingTimes or None
+        The switching-time stage's sub-meshes (its scheme None: the mesh stage's); None
+        leaves the stage out and reports the mesh solution.
 
     Returns
     -------
@@ -290,7 +308,7 @@ def solve(problem: Problem, method: Collocation | None = None, *,
     method = method or Collocation()
     ipopt_options = dict(ipopt_options or {})
     started = time.perf_counter()
-    starts, global_s = _starts(problem, method, guesses, progress)
+    starts, global_s = _starts(problem, method, guesses, programme)
     mesh_started = time.perf_counter()
     best, search, strategy = _mesh_stage(problem, method, starts, ipopt_options, progress)
     transcription = search.transcription(method) if best.intervals == method.intervals \
@@ -299,18 +317,18 @@ def solve(problem: Problem, method: Collocation | None = None, *,
     mesh_check = verify_control(problem, mesh_values["t"], mesh_values["u"])
     switching_started = time.perf_counter()
     solution = None
-    if best.success and best.intervals == method.intervals:
+    if switching is not None and best.success and best.intervals == method.intervals:
         solution = _switching_stage(problem, method, best, transcription, mesh_check,
-                                    ipopt_options, switching)
+                                    ipopt_options, switching.for_mesh(method))
     finished = time.perf_counter()
     stage_times = {"global": global_s, "mesh": switching_started - mesh_started,
                    "switching": finished - switching_started}
     return _result(problem, method, best, transcription, mesh_check, solution, search,
-                   strategy, started, stage_times)
+                   strategy, started, stage_times, switching is not None)
 
 
 def _result(problem, method, best, transcription, mesh_check, solution, search, strategy,
-            started, stage_times) -> OCPResult:
+            started, stage_times, switching_asked) -> OCPResult:
     verify_started = time.perf_counter()
     runs = list(search.runs)
     if solution is not None:
@@ -324,7 +342,7 @@ def _result(problem, method, best, transcription, mesh_check, solution, search, 
         values = transcription.unpack(best.w)
         t, u, x, reported, arcs = values["t"], values["u"], values["x"], best, ()
         check, certificate = mesh_check, None
-        if best.success:
+        if best.success and switching_asked:
             strategy += "; switching times did not converge: the mesh solution is reported"
     gain_error = abs(reported.gain - check.gain) / abs(check.gain)
     verified = gain_error <= GAIN_TOLERANCE and check.max_violation <= CONSTRAINT_TOLERANCE
@@ -377,9 +395,10 @@ def refine(result: OCPResult, ipopt_options: dict | None = None) -> OCPResult:
         fine = replace(result.method, intervals=2 * result.method.intervals)
         return solve(problem, fine, ipopt_options=ipopt_options)
     dec = declare(problem)
-    polish = SwitchingTimes.for_mesh(result.method).refined()
+    polish = SWITCHING.for_mesh(result.method).refined()
     cuts = _turning_times(problem, result.verification.trajectory)
-    solution = solve_switching_times(dec, result.t, result.u, result.r, cuts, polish,
+    x = np.vstack([result.theta, result.omega, result.r])
+    solution = solve_switching_times(dec, result.t, result.u, x, cuts, polish,
                                      ipopt_options, label="refined switching times")
     check = verify_control(problem, solution.t, solution.u)
     x = solution.transcription.unpack(solution.run.w)["x"]

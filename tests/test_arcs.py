@@ -55,7 +55,8 @@ def test_long_interior_runs_stay_free_and_coasting_is_an_arc_under_a_budget():
 def test_arcs_are_cut_at_turning_points_with_a_sub_mesh_per_swing():
     arcs = [Arc(0.0, 2.0, -0.4), Arc(2.0, 3.0, 0.8)]
     method = SwitchingTimes(intervals_per_swing=10)
-    grid = switching_grid(arcs, [1.0, 3.5], method, ([0.0, 5.0], [9.81, 9.81]), 9.81)
+    grid = switching_grid(arcs, [1.0, 3.5], method, ([0.0, 5.0], [9.81, 9.81], [0.1, 0.1]),
+                          9.81)
     # period 2 pi at r = g: 10 per 2 pi seconds, so 1 s -> 2 intervals, 1.5 s -> 3
     assert grid.intervals == (2, 2, 3, 3) and grid.speeds == (-0.4, -0.4, 0.8, 0.8)
     assert grid.turning_nodes == (2, 7) and grid.free_durations
@@ -63,7 +64,7 @@ def test_arcs_are_cut_at_turning_points_with_a_sub_mesh_per_swing():
 
 def test_switching_times_beat_the_mesh_and_resimulate_to_1e_7(mesh_solution):
     dec, values, run = mesh_solution
-    sol = solve_switching_times(dec, values["t"], values["u"], values["x"][2])
+    sol = solve_switching_times(dec, values["t"], values["u"], values["x"])
     assert sol.run.success, sol.run.status
     assert sol.run.gain >= run.gain * (1 - 1e-6)
     resimulated, _ = _resimulated_gain(SHORT, sol.t, sol.u)
@@ -75,7 +76,7 @@ def test_switching_times_beat_the_mesh_and_resimulate_to_1e_7(mesh_solution):
 
 def test_the_answer_does_not_depend_on_the_sub_meshes_or_the_scheme(mesh_solution):
     dec, values, _ = mesh_solution
-    start = (dec, values["t"], values["u"], values["x"][2])
+    start = (dec, values["t"], values["u"], values["x"])
     base = solve_switching_times(*start, method=SwitchingTimes())
     finer = solve_switching_times(*start, method=SwitchingTimes().refined())
     legendre = solve_switching_times(*start, method=SwitchingTimes(scheme="legendre"))
@@ -94,7 +95,7 @@ def test_turning_cuts_hold_the_tension_between_collocation_points():
     run = tr.solve(simulated_guess(tr, phase_locked_guess(problem, 120, 0.7)))
     values = tr.unpack(run.w)
     _, mesh_traj = _resimulated_gain(problem, values["t"], values["u"])
-    sol = solve_switching_times(dec, values["t"], values["u"], values["x"][2],
+    sol = solve_switching_times(dec, values["t"], values["u"], values["x"],
                                 mesh_traj.t_turn)
     assert sol.run.success, sol.run.status
     _, traj = _resimulated_gain(problem, sol.t, sol.u)

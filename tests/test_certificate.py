@@ -25,7 +25,7 @@ def _optimum(problem):
     tr = Transcription(dec, Collocation(intervals=100))
     run = tr.solve(simulated_guess(tr, phase_locked_guess(problem, 100, 0.75)))
     values = tr.unpack(run.w)
-    return dec, values, solve_switching_times(dec, values["t"], values["u"], values["x"][2])
+    return dec, values, solve_switching_times(dec, values["t"], values["u"], values["x"])
 
 
 @pytest.fixture(scope="module")
@@ -70,7 +70,7 @@ def test_initial_costate_is_the_sensitivity_of_the_optimum(optimum):
         problem = Problem(Pendulum(length=3.0, theta=0.2, omega=sign * step), SHORT.limits,
                           SHORT.horizon)
         moved = solve_switching_times(declare(problem), values["t"], values["u"],
-                                      values["x"][2])
+                                      values["x"])
         gains.append(moved.run.gain * problem.pendulum.initial_energy
                      / SHORT.pendulum.initial_energy)
     assert (gains[0] - gains[1]) / (2 * step) == pytest.approx(lam0[1], rel=1e-3)

@@ -133,7 +133,7 @@ def test_free_durations_are_solved_and_resimulate():
     problem = Problem(Pendulum(length=3.0), Limits(min_tension=-np.inf, max_angle=np.inf),
                       Horizon(duration=4.0))
     grid = Grid((20, 20), (2.0, 2.0), (-0.4, 0.8), free_durations=True)
-    tr = Transcription(declare(problem), Collocation("radau", 5, 2), grid,
+    tr = Transcription(declare(problem), Collocation("radau", 5, 8), grid,
                        {"mumps_scaling": 0}, store_end_states=True)
     run = tr.solve(simulated_guess(tr, grid.fixed_speeds, durations=np.array(grid.durations)))
     values = tr.unpack(run.w)

@@ -11,10 +11,10 @@ from models.poe import PAPER_IMPULSE_FRACTION
 from models.slowflow import heuristic_swing_control, swing_gain
 from ocp.periodic import (
     PeriodicProblem,
-    swing_transcription,
     heuristic_control,
     periodic_table,
     solve_periodic,
+    swing_transcription,
 )
 from ocp.problem import Collocation
 

@@ -2,7 +2,7 @@
 (separate processes, separate output folders) write byte-identical files.
 
 Wall times are the only thing allowed to differ, and they live in solve_timing.json only
-(``solve_time_s``, ``comparison_solve_time_s``), which git does not track: rerunning the
+(the solve's and each stage's, and the comparison's), which git does not track: rerunning the
 study on unchanged code leaves the tracked files as they were.
 """
 
@@ -15,9 +15,11 @@ import pytest
 
 REPO = Path(__file__).resolve().parents[1]
 TINY_TOML = "[horizon]\nduration = 8.0\n\n[method]\nintervals = 40\n"
-TABLES = ("solution.csv", "comparison.csv", "comparison_trajectories.csv", "summary.json",
-          "config.toml", "solution.png", "comparison.png")
-WALL_TIMES = ("solve_time_s", "comparison_solve_time_s")
+TABLES = ("solution.csv", "solution_arcs.csv", "landscape.csv", "certificate.csv",
+          "comparison.csv", "comparison_trajectories.csv", "summary.json", "config.toml",
+          "solution.png", "landscape.png", "certificate.png", "comparison.png")
+WALL_TIMES = ("solve_time_s", "global_time_s", "mesh_time_s", "switching_time_s",
+              "verify_time_s", "comparison_solve_time_s")
 
 
 @pytest.fixture(scope="module")

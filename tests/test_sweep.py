@@ -369,10 +369,12 @@ def test_serial_and_pool_runs_give_identical_files(tiny_toml, tmp_path):
 
 
 def _snapshot_bytes(folder: Path) -> dict:
-    """File name -> content, with each case's wall time taken out."""
+    """File name -> content, with each case's wall times taken out."""
+    from ocp.io import split_timings
+
     stored = {name: json.loads(content) for name, (content, _) in _snapshot(folder).items()}
     for record in stored.values():
-        record["result"].pop("solve_time_s")
+        record["result"] = split_timings(record["result"])[0]
     return stored
 
 

@@ -1,5 +1,9 @@
 """``run_ocp.py solve``: one optimal-forcing problem from a TOML file, verified and compared.
 
+Writes solution.csv (the exact-switch solution at its nodes), solution_arcs.csv (start,
+duration, u of every arc), landscape.csv (every start of the search), certificate.csv (the
+switching function), summary.json, the comparison with the heuristic and their figures.
+
 Everything the configuration determines is checked before any NLP is built (:func:`check`):
 the configuration, ``--refine``'s finer mesh, every ``--ipopt`` option against IPOPT's own
 list, the output folder, and whether the comparison with the heuristic can run (if it
@@ -48,7 +52,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                         "ocp/examples/default.toml, which lists every key with its default)")
     parser.add_argument("--out", default="results/solve", help="output folder")
     parser.add_argument("--refine", action="store_true",
-                        help="solve again on 2N intervals and report the objective's change")
+                        help="solve the switching times again with every arc's sub-mesh "
+                        "twice as fine and report the objective's change")
     parser.add_argument("--ipopt", action="append", default=[], metavar="OPTION=VALUE",
                         help="an extra IPOPT option, e.g. max_iter=200 (repeatable; checked "
                         "against IPOPT's own option list)")
@@ -94,11 +99,11 @@ def check(args: argparse.Namespace) -> SolvePlan:
     """Every check the configuration allows, before any NLP is built or file written."""
     config = args.config or str(EXAMPLE_CONFIG)
     problem, method = load_config(config)
-    if args.refine:
+    if args.refine:  # without arcs (the switching times failed), refine solves on 2N
         try:
             method.refined()
         except InputError as exc:
-            raise InputError(f"--refine solves on 2 x method.intervals = "
+            raise InputError(f"--refine may solve on 2 x method.intervals = "
                              f"{2 * method.intervals}: {exc}") from None
     options = parse_ipopt_options(args.ipopt)
     check_out_dir(args.out, "solve", signature=SIGNATURE)
@@ -110,8 +115,8 @@ def check(args: argparse.Namespace) -> SolvePlan:
 
 
 def refinement_summary(coarse, fine) -> dict:
-    """How the optimum moved from N to 2N intervals."""
-    return {"intervals": fine.method.intervals, "success": fine.success,
+    """How the optimum moved when every arc's sub-mesh was made twice as fine."""
+    return {"sub_intervals": int(fine.u.size), "success": fine.success,
             "status": fine.status, "gain": fine.gain,
             "resimulated_gain": fine.resimulated_gain,
             "relative_change": fine.resimulated_gain / coarse.resimulated_gain - 1,
@@ -154,7 +159,12 @@ def run(args: argparse.Namespace) -> int:
 
 def _write_result(out: Path, plan: SolvePlan, result, summary: dict, progress: bool) -> None:
     """Compare (unless skipped), then write every file of the result into ``out``."""
-    from ocp.figures.ocp import comparison_figure, solution_figure
+    from ocp.figures.ocp import (
+        certificate_figure,
+        comparison_figure,
+        landscape_figure,
+        solution_figure,
+    )
 
     comparison = None
     if plan.comparison_skipped:
@@ -168,7 +178,15 @@ def _write_result(out: Path, plan: SolvePlan, result, summary: dict, progress: b
         summary["comparison_solve_time_s"] = comparison.solve_times
     solution = result.solution_frame()
     write_csv(out / "solution.csv", solution)
+    write_csv(out / "solution_arcs.csv", result.arcs_frame())
+    landscape = result.landscape_frame()
+    write_csv(out / "landscape.csv", landscape)
+    certificate = result.certificate_frame()
+    write_csv(out / "certificate.csv", certificate)
     save_figure(out / "solution.png", solution_figure(solution, summary))
+    save_figure(out / "landscape.png", landscape_figure(landscape, summary))
+    if len(certificate):
+        save_figure(out / "certificate.png", certificate_figure(certificate, summary))
     if comparison is not None:
         write_csv(out / "comparison.csv", comparison.table)
         write_csv(out / "comparison_trajectories.csv", comparison.trajectories)

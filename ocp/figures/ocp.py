@@ -5,7 +5,8 @@ from __future__ import annotations
 import matplotlib.pyplot as plt
 import pandas as pd
 
-__all__ = ["solution_figure", "comparison_figure"]
+__all__ = ["solution_figure", "comparison_figure", "certificate_figure", "landscape_figure",
+           "swing_panel"]
 
 STYLE = {
     "uniform": ("uniform lengthening", "0.5", "-"),
@@ -36,9 +37,11 @@ def solution_figure(solution: pd.DataFrame, summary: dict):
     axes[2].set_ylabel("u = r' (m/s)")
     axes[2].set_xlabel("t (s)")
     status = "verified" if summary["verified"] else "NOT verified"
+    arcs = f", {len(summary['arcs'])} arcs" if summary.get("arcs") else ""
     fig.suptitle(f"Optimal forcing: E(T)/E(0) = {summary['resimulated_gain']:.4g} "
-                 f"(re-simulated, {status}); pull phase {summary['pull_phase']:.2f}, "
-                 f"let phase {summary['let_phase']:.2f}", fontsize=11)
+                 f"(re-simulated, {status}{arcs}); pull phase {summary['pull_phase']:.2f}, "
+                 f"let phase {summary['let_phase']:.2f}; smallest cable tension "
+                 f"{summary['min_tension']:.2g} m/s²", fontsize=10)
     axes[0].set_title(_setup_text(summary), fontsize=8)
     for ax in axes:
         ax.grid(alpha=0.3)
@@ -102,3 +105,64 @@ def swing_panel(ax, solution: pd.DataFrame) -> None:
     ax.set_xlabel("t (s)")
     ax.set_ylabel("θ (rad)")
     ax.legend(fontsize=7, loc="upper left")
+
+
+def certificate_figure(certificate: pd.DataFrame, summary: dict):
+    """The first-order certificate: the switching function sigma(t) with the thresholds
+    +-mu, over the cable speed u(t) (columns t, sigma, u, threshold of certificate.csv).
+
+    Where u is at +let_speed sigma must lie above mu, where it is at -pull_speed below -mu,
+    and where it coasts (under a budget) between them."""
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(10, 6), sharex=True,
+                                      height_ratios=[2, 1])
+    t, sigma = certificate.t, certificate.sigma
+    mu = float(certificate.threshold.iloc[0]) if len(certificate) else 0.0
+    top.plot(t, sigma, color="k", lw=0.9, label="σ = λ_r − 2 ω λ_ω / r")
+    for level, text in ((mu, "+μ"), (-mu, "−μ")):
+        top.axhline(level, color="tab:purple", lw=0.8, ls="--",
+                    label=f"thresholds ±μ (μ = {mu:.3g} per m)" if text == "+μ" else None)
+    u = certificate.u.ffill()
+    top.fill_between(t, 0, 1, where=u > 0, step="post", transform=top.get_xaxis_transform(),
+                     color="tab:red", alpha=0.12, lw=0, label="u = +let_speed")
+    top.fill_between(t, 0, 1, where=u < 0, step="post", transform=top.get_xaxis_transform(),
+                     color="tab:blue", alpha=0.12, lw=0, label="u = −pull_speed")
+    top.set_ylabel("σ (gain per m)")
+    top.legend(fontsize=7, loc="upper left", ncol=2)
+    bottom.step(t, certificate.u, where="post", color="tab:red", lw=0.8)
+    bottom.set_ylabel("u = r' (m/s)")
+    bottom.set_xlabel("t (s)")
+    fig.suptitle(f"First-order certificate: u agrees with the sign of σ on "
+                 f"{100 * summary.get('certificate_agreement', float('nan')):.2f} % of the "
+                 f"checked time ({100 * summary.get('certificate_checked_fraction', 0):.0f} % "
+                 "of the horizon: arcs with no active path constraint)", fontsize=10)
+    for ax in (top, bottom):
+        ax.grid(alpha=0.3)
+    fig.tight_layout()
+    return fig
+
+
+def landscape_figure(landscape: pd.DataFrame, summary: dict):
+    """The local optima the search found (columns of landscape.csv), sorted, the reported
+    one marked: every start's E(T)/E(0) on the coarse mesh and, where it got there, on the
+    final one."""
+    fig, ax = plt.subplots(figsize=(10, 4.5))
+    order = landscape.assign(key=landscape.final_gain.fillna(landscape.coarse_gain)) \
+        .sort_values("key", ascending=False).reset_index(drop=True)
+    x = range(len(order))
+    ax.scatter(x, order.coarse_gain, marker="o", facecolors="none", edgecolors="0.4",
+               label="coarse mesh")
+    ax.scatter(x, order.final_gain, marker="s", color="tab:blue", label="final mesh")
+    reported = order.index[order.reported]
+    ax.scatter(reported, order.final_gain[reported], marker="*", s=250, color="tab:red",
+               zorder=3, label=f"reported (exact switches: {summary['resimulated_gain']:.4g})")
+    failed = order.regime != "swinging"
+    ax.scatter(order.index[failed], order.coarse_gain[failed], marker="x", color="k",
+               label="did not converge / went over the top")
+    ax.set_xticks(list(x), order.label, rotation=30, ha="right", fontsize=7)
+    ax.set_ylabel("E(T)/E(0)")
+    ax.set_yscale("log")
+    ax.set_title("The landscape: the local optimum each start reached", fontsize=10)
+    ax.legend(fontsize=7)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    return fig
