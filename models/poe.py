@@ -217,6 +217,11 @@ class ArcTable:
         extreme, fractions of the quarter.
     pull_offset, let_offset : ndarray, shape (nA, nD)
         Centre of each arc relative to its bottom or extreme, fraction of the quarter.
+    amplitude_limit : float
+        The largest amplitude the forcing may keep (rad; pi/2 for a cable that must stay
+        taut): a swing measured at or above it gets no pull-in arc (letting out alone
+        lowers E/r, so the amplitude), which keeps the played-out arcs, interpolated
+        between the table's amplitudes, from carrying the swing past the limit.
     """
 
     amplitudes: np.ndarray
@@ -225,6 +230,7 @@ class ArcTable:
     let_width: np.ndarray
     pull_offset: np.ndarray
     let_offset: np.ndarray
+    amplitude_limit: float = math.inf
 
     def stacked(self) -> np.ndarray:
         """The four arrays stacked, shape (4, nA, nD), in the kernel's order."""
@@ -352,7 +358,8 @@ def _schedule(law, p, arcs, bottom, t_event, t_step_end, quarter, r, amplitude, 
     """Plan the quarter that starts at ``t_event`` (at a bottom or at an extreme), located
     in the step that ends at ``t_step_end`` (already taken with the old cable speed).
 
-    ``p = [rate, pull_speed, let_speed, fraction, p_pull, p_let, q0, coast]``.
+    ``p = [rate, pull_speed, let_speed, fraction, p_pull, p_let, q0, coast,
+    amplitude_limit]``.
     """
     ok = True
     if law == _HEURISTIC:
@@ -368,6 +375,8 @@ def _schedule(law, p, arcs, bottom, t_event, t_step_end, quarter, r, amplitude, 
         unfinished = _close_heads(arcs, t_step_end)
         descent = p[0] * 4.0 * quarter / r
         w_pull, w_let, c_pull, c_let = _interp_arcs(amps, descents, table, amplitude, descent)
+        if amplitude >= p[8]:  # at the amplitude limit: no pull-in arc this swing
+            w_pull, c_pull = 0.0, 0.0
         # the tail of the arc around this event, then the head of the arc around the next
         # one, timed by the predicted quarter and due to end at the predicted event
         w_tail, c_tail, v_tail = (w_pull, c_pull, -p[1]) if bottom else (w_let, c_let, p[2])
@@ -502,13 +511,15 @@ def _descend_batch(laws, params, x0, n_steps, dt, g, amps, descents, table, turn
 
 
 # ------------------------------------------------------------------------ python side
-def _law_rows(scenario: PoeScenario, forcings: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray]:
+def _law_rows(scenario: PoeScenario, forcings: tuple[str, ...],
+              amplitude_limit: float = math.inf) -> tuple[np.ndarray, np.ndarray]:
     s = scenario
     quarter = float(free_period(s.theta0, s.start_length, s.g)) / 4.0
     ids = {"uniform": _UNIFORM, "heuristic": _HEURISTIC, "optimal": _ARCS}
     laws = np.array([ids[name] for name in forcings], dtype=np.int64)
     params = np.array([[s.rate, s.pull_speed, s.let_speed, s.impulse_fraction, s.p_pull,
-                        s.p_let, quarter, s.rate if name == "uniform" else 0.0]
+                        s.p_let, quarter, s.rate if name == "uniform" else 0.0,
+                        amplitude_limit if name == "optimal" else math.inf]
                        for name in forcings])
     return laws, params
 
@@ -566,7 +577,8 @@ def simulate_poe(scenario: PoeScenario, forcings: tuple[str, ...] = FORCINGS,
     if "optimal" in forcings and arc_table is None:
         raise InputError("the optimal forcing needs an arc_table (from ocp.periodic)")
     amps, descents, table = _table_arrays(arc_table)
-    laws, params = _law_rows(scenario, forcings)
+    laws, params = _law_rows(scenario, forcings, math.inf if arc_table is None
+                             else arc_table.amplitude_limit)
     x0 = np.array([scenario.theta0, 0.0, scenario.start_length])
     turns = np.full((len(forcings), _turn_capacity(scenario), 3), np.nan)
     status = np.zeros((len(forcings), 7))

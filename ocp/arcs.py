@@ -324,5 +324,6 @@ def solve_switching_times(declaration: Declaration, t: np.ndarray, u: np.ndarray
     values = tr.unpack(run.w)
     solved = [Arc(a, h, v) for a, h, v in zip(values["t"][:-1], values["h"], values["u"],
                                               strict=True)]
-    return SwitchingSolution(run, tr, tuple(merge_arcs(solved)), values["t"], values["u"],
+    return SwitchingSolution(run, tr, tuple(merge_arcs(solved, shortest=1e-9)), values["t"],
+                             values["u"],
                              built - started, time.perf_counter() - built)

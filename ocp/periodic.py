@@ -80,6 +80,10 @@ SWING_GAIN_TOLERANCE = 1e-4
 """Largest relative gap between a swing's NLP and re-simulated gain (its gain is
 1 + O(1e-4); the tests hold the increment itself to 1e-4)."""
 
+LIMIT_MARGIN = 5e-3
+"""rad below the taut cable's amplitude limit at which the played-out optimum stops pulling
+in (:meth:`PeriodicTable.arc_table`)."""
+
 SWING_CONSTRAINT_TOLERANCE = 1e-6
 """Largest violation of a declared constraint on the re-simulated swing."""
 PERIODIC_IPOPT = {"tol": 1e-10, "constr_viol_tol": 1e-10, "max_iter": 500}
@@ -427,10 +431,17 @@ class PeriodicTable:
                          "optimal")
 
     def arc_table(self) -> ArcTable:
-        """The optimal arcs as a :class:`models.poe.ArcTable` for the direct simulation."""
+        """The optimal arcs as a :class:`models.poe.ArcTable` for the direct simulation,
+        with the amplitude limit of the cells' taut cable (none for a rigid rod), less
+        ``LIMIT_MARGIN``: the guard acts on the amplitude measured at the last turning
+        point, half a swing late (measured: a swing pumped from 1.3 rad over 30 min passed a
+        1e-3 rad margin by 3e-4 rad; at 5e-3 it stays below)."""
+        limit = min(math.acos(max(-1.0, min(1.0, res.problem.min_tension))) - LIMIT_MARGIN
+                    if math.isfinite(res.problem.min_tension) else math.inf
+                    for res in self.results)
         return ArcTable(self.amplitudes, self.descents, self._grid("pull_width"),
                         self._grid("let_width"), self._grid("pull_offset"),
-                        self._grid("let_offset"))
+                        self._grid("let_offset"), amplitude_limit=limit)
 
     def records(self) -> list[dict]:
         """One dict per cell: the grid point, solver status and what the optimum does."""

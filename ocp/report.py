@@ -10,6 +10,7 @@ import json
 import platform
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
 from ocp.io import merge_timings
@@ -49,7 +50,11 @@ PAPER_FIGURES = {
 }
 """The paper's figures in the paper's order (figure stem -> caption)."""
 
-SOLVE_FIGURES = {"solution": "The optimum", "comparison": "Forcings on identical terms"}
+SOLVE_FIGURES = {"solution": "The optimum (exact switching times)",
+                 "certificate": "The first-order certificate: σ(t) over u(t), thresholds ±μ",
+                 "landscape": "The landscape: every start's local optimum, the reported one "
+                              "marked",
+                 "comparison": "Forcings on identical terms"}
 CHART_FIGURES = {"mathieu_chart": "The canonical Mathieu chart (q, a)",
                  "hill_chart": "The pendulum's chart (Ω/ω0, ε): exact and first order",
                  "hill_chart_forcings": "The studied forcings on the pendulum's chart",
@@ -142,28 +147,52 @@ def _solve_section(root: Path) -> list[str]:
     if not summary["success"]:
         return lines + [f"**The solve failed**: status `{summary['status']}`: "
                         f"{summary['message']}", ""]
+    config = summary["config"]
+    lim = config["limits"]
+    arcs = summary.get("arcs", [])
     lines += [
-        f"Default problem (`ocp/examples/default.toml`), {summary['intervals']} intervals, "
-        f"{summary['scheme']} degree {summary['degree']}:", "",
-        f"- E(T)/E(0) = **{summary['resimulated_gain']:.6g}** re-simulated by DOP853 "
-        f"(NLP: {summary['gain']:.6g}; relative gap {summary['gain_relative_error']:.1e}; "
-        f"largest constraint violation {summary['max_constraint_violation']:.1e}; "
-        f"verified: {summary['verified']}).",
+        f"Default problem (`ocp/examples/default.toml`): maximise E(T)/E(0) over "
+        f"T = {config['horizon']['duration']:g} s from θ(0) = {config['pendulum']['theta']:g} "
+        f"rad, r(0) = {config['pendulum']['length']:g} m, with {-lim['pull_speed']:g} ≤ u ≤ "
+        f"{lim['let_speed']:g} m/s, {lim['min_length']:g} ≤ r ≤ {lim['max_length']:g} m, "
+        f"r(T) ≥ r(0) + {lim['min_descent_rate']:g} T, **a taut cable** "
+        f"(g cos θ + r ω² ≥ {lim['min_tension']:g} m/s²) and **no full turn** "
+        f"(|θ| ≤ {lim['max_angle']:.4g} rad). Mesh stage on {summary['intervals']} "
+        f"intervals ({summary['scheme']} degree {summary['degree']}), then exact switching "
+        "times (docs/MODEL.md §3):", "",
+        f"- E(T)/E(0) = **{summary['resimulated_gain']:.6g}** re-simulated by DOP853 at the "
+        f"exact switches (NLP: {summary['gain']:.8g}; relative gap "
+        f"{summary['gain_relative_error']:.1e}; verified: {summary['verified']}); the mesh "
+        f"stage alone: {summary['gain_mesh']:.6g} "
+        f"({summary['resimulated_gain'] / summary['gain_mesh'] - 1:+.2%} from the exact "
+        "switches).",
+        f"- {len(arcs)} arcs (`solve/solution_arcs.csv`): "
+        + _arc_summary(arcs, lim) + ".",
+        f"- Constraint margins on the dense re-simulation (turning points included): "
+        f"smallest cable tension {summary['min_tension']:.2g} m/s² (bound "
+        f"{lim['min_tension']:g}), largest |θ| {summary['max_abs_theta']:.4f} rad (bound "
+        f"{lim['max_angle']:.4g}), largest violation of any constraint "
+        f"{summary['max_constraint_violation']:.1e}; over the top: {summary['over_the_top']}.",
+        f"- First-order certificate: u agrees with the sign rule of the switching function on "
+        f"{100 * summary.get('certificate_agreement', float('nan')):.2f} % of the checked time "
+        f"({100 * summary.get('certificate_checked_fraction', float('nan')):.0f} % of the "
+        f"horizon: arcs with no active path constraint), largest mismatch "
+        f"{summary.get('certificate_max_mismatch', float('nan')):.2g} of max |σ|.",
         f"- Optimum phase: pull-in {summary['pull_phase']:.3f}, let-out "
         f"{summary['let_phase']:.3f} (0 = bottom, 1 = extreme); r(t) modulated at "
         f"{summary['modulation_ratio']:.3f} × the swing frequency.",
-        f"- Swing: largest amplitude {summary['max_amplitude']:.3f} rad, over the top: "
-        f"{summary['over_the_top']}, smallest cable tension {summary['min_tension']:.3g} "
-        "m/s² per unit mass (between the switches of u; negative: a cable would go slack, "
-        "which the problem as specified does not forbid).",
         f"- Found by: {summary['strategy']}; {summary['iterations']} IPOPT iterations, "
-        f"{summary['solve_time_s']:.2f} s (building the NLPs and every start included).",
+        f"{summary['solve_time_s']:.2f} s in all ("
+        + ", ".join(f"{stage} {summary[f'{stage}_time_s']:.2f} s"
+                    for stage in ("global", "mesh", "switching", "verify")
+                    if f"{stage}_time_s" in summary) + ").",
     ]
     refinement = summary.get("refinement")
     if refinement:
-        lines.append(f"- Mesh refinement to {refinement['intervals']} intervals: E(T)/E(0) = "
-                     f"{refinement['resimulated_gain']:.6g} ({refinement['relative_change']:+.2%}"
-                     f", {refinement['solve_time_s']:.2f} s, status {refinement['status']}).")
+        lines.append(f"- Every arc's sub-mesh twice as fine ({refinement['sub_intervals']} "
+                     f"sub-intervals): E(T)/E(0) = {refinement['resimulated_gain']:.8g} "
+                     f"({refinement['relative_change']:+.1e}, status {refinement['status']}).")
+    lines += _landscape_lines(folder)
     comparison = folder / "comparison.csv"
     if summary.get("comparison_skipped"):
         lines += ["", f"The comparison with the heuristic was skipped: "
@@ -236,6 +265,40 @@ def _finite_amplitude_lines(folder: Path, config: dict) -> list[str]:
             "2ω(A)/ω0 = π/K(sin²(A/2)):", "",
             _table(frame[["amplitude", "swing_ratio", "backbone", "left", "right",
                           "measured", "relative_error"]]), ""]
+
+
+def _arc_summary(arcs: list[dict], limits: dict) -> str:
+    """Where the arcs pull in, let out and coast, in words."""
+    if not arcs:
+        return "none (the switching-time stage did not run or failed)"
+    kinds = {"pull-in": -limits["pull_speed"], "let-out": limits["let_speed"], "coasting": 0.0}
+    parts = []
+    for name, speed in kinds.items():
+        chosen = [a for a in arcs if a["u"] == speed and a["duration"] > 0]
+        if chosen:
+            parts.append(f"{len(chosen)} {name} ({sum(a['duration'] for a in chosen):.1f} s)")
+    free = [a for a in arcs if a["u"] not in kinds.values()]
+    if free:
+        parts.append(f"{len(free)} at interior speeds")
+    first = next((a for a in arcs if a["duration"] > 0), arcs[0])
+    return (", ".join(parts) + f"; the first arc runs {first['duration']:.2f} s at "
+            f"u = {first['u']:g} m/s")
+
+
+def _landscape_lines(folder: Path) -> list[str]:
+    path = folder / "landscape.csv"
+    if not path.is_file():
+        return []
+    frame = pd.read_csv(path)
+    best = frame.final_gain.max()
+    distinct = np.unique(np.round(frame.coarse_gain.dropna(), 3)).size
+    reported = frame[frame.reported]
+    return ["", f"The landscape (`solve/landscape.csv`): {len(frame)} starts reached "
+            f"{distinct} distinct local optima on the coarse mesh, from "
+            f"{frame.coarse_gain.min():.4g} to {frame.coarse_gain.max():.4g}; the reported "
+            f"one ({reported.label.iloc[0] if len(reported) else '?'}) is "
+            f"{best:.6g} on the final mesh:", "",
+            _table(frame.sort_values("coarse_gain", ascending=False))]
 
 
 def _sweep_section(root: Path) -> list[str]:

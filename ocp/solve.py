@@ -74,6 +74,14 @@ FALLBACKS = 2
 """Besides the programme's plan, the best coarse optimum is carried to the final mesh; if
 it fails to converge or goes over the top there, the next ones are, up to this many."""
 
+CARRY_FRACTION = 0.85
+"""...but only if its coarse gain is at least this fraction of the plan's on the final
+mesh (a coarse mesh resolves the swing less well: the default problem's plan reaches 70.0
+on 100 intervals and 78.2 on 400). Measured on budgeted problems, structured starts within
+this margin went on to beat the plan (e.g. 3.049 against the plan's 3.000); on the default
+problem the best structured start (34.2 coarse, 47.9 final) is no longer carried, which
+saves a second."""
+
 RESTRUCTURES = 3
 """Switching-time solves started again from the last one, at most, when an arc stretched
 to the bound of its sub-intervals (each start gives every arc sub-intervals for its new
@@ -175,24 +183,22 @@ def _mesh_stage(problem: Problem, method: Collocation, starts: dict, ipopt_optio
     the best final-mesh run (or the last one tried), the search record and the strategy."""
     levels = mesh_levels(method, problem)
     search = _Search(problem, levels, ipopt_options, [], {})
+    planned = PLAN_LABEL in starts
+    direct = planned and len(levels) > 1  # the plan, directly where it is resolved best
     coarse = search.transcription(levels[0], final=False)
     first = {}
     for label, u in tqdm(starts.items(), desc="multi-start", disable=not progress,
                          leave=False):
-        first[label] = search.run(levels[0], simulated_guess(
-            coarse, restrict(u, levels[0].intervals)), label, final=False)
-    final = search.transcription(method)
-    finals = []
-    planned = PLAN_LABEL in starts
-    if len(levels) > 1 and planned:  # the plan, directly where it is resolved best
-        finals.append(search.run(method, simulated_guess(final, starts[PLAN_LABEL]),
-                                 PLAN_LABEL))
-    chains = _ranked(list(first.values()))
-    if len(levels) > 1 and planned:  # a structured start is carried only if it beat the
-        # plan on the coarse mesh (or the plan did not converge or keep swinging there)
-        plan = first[PLAN_LABEL]
-        plan_coarse = plan.gain if plan.success and plan.swings else -math.inf
-        chains = [r for r in chains if r.label != PLAN_LABEL and r.gain > plan_coarse]
+        if not (direct and label == PLAN_LABEL):
+            first[label] = search.run(levels[0], simulated_guess(
+                coarse, restrict(u, levels[0].intervals)), label, final=False)
+    finals, chains = [], _ranked(list(first.values()))
+    if direct:
+        final = search.transcription(method)
+        plan = search.run(method, simulated_guess(final, starts[PLAN_LABEL]), PLAN_LABEL)
+        finals.append(plan)
+        if plan.success and plan.swings:  # carry a structured start only if it may beat it
+            chains = [r for r in chains if r.gain >= CARRY_FRACTION * plan.gain]
     for number, run in enumerate(chains[: 1 + FALLBACKS]):
         if len(levels) > 1:
             finals.append(search.carry(run, run.label, number == FALLBACKS))

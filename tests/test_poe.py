@@ -146,3 +146,16 @@ def test_critical_release_angle_separates_direct_outcomes():
         scenario = replace(SHORT, theta0=factor * critical)
         run = simulate_poe(scenario, ("heuristic",))[0]["heuristic"]
         assert (run.status == "over_the_top") is goes_over
+
+
+def test_the_optimum_holds_a_taut_cable_at_ninety_degrees():
+    """Released at 1.3 rad, the optimum pumps to the 90 degrees a taut cable allows and
+    stays there: its per-swing OCP cells keep the cable taut (verified swings) and the
+    played-out arcs never carry the swing past pi/2; the paper's heuristic is not bound."""
+    scenario = PoeScenario(start_length=1.0, end_length=1.2, days=0.5 / 24.0, theta0=1.3)
+    study = run_poe(scenario, amplitudes=(1.0, 1.5, 2.0), n_descents=2)
+    assert study.periodic.amplitudes[-1] == pytest.approx(math.pi / 2)
+    assert study.periodic.success  # every cell, at pi/2 too, verified with its constraints
+    optimal = study.runs["optimal"]
+    assert optimal.amplitude.max() <= math.pi / 2
+    assert optimal.amplitude.max() > 1.55  # it reached the limit: the test is not vacuous
