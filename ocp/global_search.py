@@ -62,9 +62,11 @@ class QuarterSwingProgramme:
     Attributes
     ----------
     amplitudes, lengths : int
-        Grid points in ln A and in ln r.
+        Grid points in ln A and (at most) in ln r: a short horizon, whose lengths span
+        less, gets one point per ``length_spacing`` of ln r (at least 8).
     time_steps : int
-        Grid steps over the horizon.
+        Grid steps over the horizon, at most: one per half of the small-angle quarter at
+        the shortest reachable length (at least 20).
     switch_phases : int
         Actions without a stroke budget: switch phases ``linspace(0, 1, switch_phases)``.
     windows : tuple of float
@@ -85,6 +87,7 @@ class QuarterSwingProgramme:
     rk4_step: float = 0.01
     penalty: float = 20.0
     price_steps: int = 6
+    length_spacing: float = 0.1
 
 
 @dataclass(frozen=True)
@@ -250,8 +253,12 @@ def _grids(problem: Problem, programme: QuarterSwingProgramme, largest: float):
     shortest = max(lim.min_length, pend.length - lim.pull_speed * T)
     longest = min(lim.max_length, pend.length + lim.let_speed * T)
     longest = max(longest, shortest * (1 + 1e-6))
-    log_r = np.linspace(math.log(shortest), math.log(longest), programme.lengths)
-    t_grid = np.linspace(0.0, T, programme.time_steps + 1)
+    n_r = int(np.clip(math.ceil(math.log(longest / shortest) / programme.length_spacing), 8,
+                      programme.lengths))
+    log_r = np.linspace(math.log(shortest), math.log(longest), n_r)
+    quarter = 0.5 * math.pi * math.sqrt(shortest / pend.g)
+    n_t = int(np.clip(math.ceil(T / (0.5 * quarter)), 20, programme.time_steps))
+    t_grid = np.linspace(0.0, T, n_t + 1)
     return t_grid, log_a, log_r
 
 

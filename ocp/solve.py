@@ -184,7 +184,11 @@ def _mesh_stage(problem: Problem, method: Collocation, starts: dict, ipopt_optio
     levels = mesh_levels(method, problem)
     search = _Search(problem, levels, ipopt_options, [], {})
     planned = PLAN_LABEL in starts
-    direct = planned and len(levels) > 1  # the plan, directly where it is resolved best
+    # the plan, directly where it is resolved best -- but under a stroke budget, carried up
+    # from the coarse mesh like the other starts (measured on the default problem with
+    # budgets 2, 8 and 16 m: the same optima, 7.6-9.8 s instead of 8.8-15.6 s; from the
+    # budgeted plan IPOPT takes up to 410 iterations on 400 intervals directly)
+    direct = planned and len(levels) > 1 and not problem.limits.has_stroke_budget
     coarse = search.transcription(levels[0], final=False)
     first = {}
     for label, u in tqdm(starts.items(), desc="multi-start", disable=not progress,

@@ -103,8 +103,9 @@ def check(args: argparse.Namespace) -> SolvePlan:
         try:
             method.refined()
         except InputError as exc:
-            raise InputError(f"--refine may solve on 2 x method.intervals = "
-                             f"{2 * method.intervals}: {exc}") from None
+            raise InputError(f"--refine solves on 2 x method.intervals = "
+                             f"{2 * method.intervals} when the switching times fail: "
+                             f"{exc}") from None
     options = parse_ipopt_options(args.ipopt)
     check_out_dir(args.out, "solve", signature=SIGNATURE)
     announce_compile(("models.fastsim",))  # the heuristic, run just below
