@@ -36,9 +36,10 @@ QUARTER_FIELDS = ("amplitude", "length", "duration", "stroke")
 
 _MAX_STEPS = 10_000_000
 
-STEPS_PER_QUARTER = 64
+STEPS_PER_QUARTER = 32
 """RK4 steps per small-angle quarter period in the table (the phase, read from acos and
-asin every step, costs more than the step itself): the end state to about 1e-8."""
+asin every step, costs more than the step itself): the end state to about 1e-5, enough to
+rank the actions."""
 
 
 @njit(cache=True)

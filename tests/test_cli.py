@@ -70,6 +70,14 @@ def test_whole_study_refuses_bad_input(results, capsys, argv, match):
     ("[limits]\nmin_descent_rate = 0.05\nstroke = 1.0\n", r"limits.stroke = 1.0 m is less"),
     ("[horizon]\nduration = -5.0\n", r"horizon.duration must be positive, got -5.0"),
     ("[method]\nscheme = 'euler'\n", r"method.scheme must be one of"),
+    ("[limits]\nmax_angle = -1.0\n", r"limits.max_angle must be positive, got -1.0"),
+    ("[limits]\nmax_angle = nan\n", r"limits.max_angle must be a number, got nan"),
+    ("[limits]\nmin_tension = nan\n", r"limits.min_tension must be a number, got nan"),
+    ("[pendulum]\ntheta = 1.0\n[limits]\nmax_angle = 0.5\n",
+     r"\|pendulum.theta\| = 1.0 rad, beyond limits.max_angle = 0.5"),
+    ("[pendulum]\ntheta = 2.0\n", r"tension .* = -4.08.* is below limits.min_tension = 0.0"),
+    ("[pendulum]\ntheta = 0.0\nomega = 0.5\n[limits]\nmin_tension = 12.5\n",
+     r"tension .* = 12.31 m/s\^2 is below limits.min_tension = 12.5"),
 ])
 def test_solve_refuses_bad_config(tmp_path, results, capsys, toml, match):
     before = snapshot(results)
