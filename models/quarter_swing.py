@@ -105,6 +105,18 @@ def _next_window(window, downswing, phase, pull_window, let_window):
 
 
 @njit(cache=True)
+def _law(theta, omega, r, window, downswing, pull_window, let_window, pull_speed, let_speed,
+         coast, g, min_length, max_length):
+    """The window the swing is in now, and its cable speed (0 at a length bound)."""
+    window = _next_window(window, downswing, _phase(theta, omega, r, g), pull_window,
+                          let_window)
+    u = _speed(window, downswing, pull_speed, let_speed, coast)
+    if (r <= min_length and u < 0.0) or (r >= max_length and u > 0.0):
+        u = 0.0
+    return window, u
+
+
+@njit(cache=True)
 def quarter_swing(theta, omega, r, downswing, pull_window, let_window, pull_speed, let_speed,
                   coast, g, dt, min_length, max_length, time_left):
     """Advance one quarter swing (or until ``time_left`` runs out).
@@ -135,11 +147,8 @@ def quarter_swing(theta, omega, r, downswing, pull_window, let_window, pull_spee
     t, stroke, window = 0.0, 0.0, 0
     time_left = min(time_left, _longest_quarter(r, g))
     for _ in range(_MAX_STEPS):
-        window = _next_window(window, downswing, _phase(theta, omega, r, g), pull_window,
-                              let_window)
-        u = _speed(window, downswing, pull_speed, let_speed, coast)
-        if (r <= min_length and u < 0.0) or (r >= max_length and u > 0.0):
-            u = 0.0
+        window, u = _law(theta, omega, r, window, downswing, pull_window, let_window,
+                         pull_speed, let_speed, coast, g, min_length, max_length)
         step = min(dt, time_left - t)
         if step <= 0.0 or abs(theta) >= math.pi:  # out of time, or over the top
             break
@@ -163,11 +172,8 @@ def windowed_speeds(theta, omega, r, downswing, pull_window, let_window, pull_sp
     number of steps written."""
     t, n, window = 0.0, 0, 0
     for _ in range(_MAX_STEPS):
-        window = _next_window(window, downswing, _phase(theta, omega, r, g), pull_window,
-                              let_window)
-        u = _speed(window, downswing, pull_speed, let_speed, coast)
-        if (r <= min_length and u < 0.0) or (r >= max_length and u > 0.0):
-            u = 0.0
+        window, u = _law(theta, omega, r, window, downswing, pull_window, let_window,
+                         pull_speed, let_speed, coast, g, min_length, max_length)
         step = min(dt, time_left - t)
         if step <= 1e-12 or n >= speeds.size:
             break
