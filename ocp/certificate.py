@@ -21,7 +21,7 @@ collocation adjoint equations with the control held fixed (:func:`adjoint_costat
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
@@ -68,6 +68,10 @@ class Certificate:
         Fraction of the horizon checked: every interval except those of interior arcs
         (u inside its bounds), those touching an active path constraint, and the ones
         right after (where the costates jump).
+    wanted : ndarray, shape (M,)
+        The cable speed the rule asks for on each interval, m/s.
+    checked : ndarray of bool, shape (M,)
+        The intervals checked.
     """
 
     t: np.ndarray
@@ -77,13 +81,32 @@ class Certificate:
     agreement: float
     max_mismatch: float
     checked_fraction: float
+    wanted: np.ndarray = field(default=None, repr=False)
+    checked: np.ndarray = field(default=None, repr=False)
 
-    def summary(self) -> dict:
-        """The scalars, as written to summary.json."""
-        return {"certificate_agreement": self.agreement,
-                "certificate_max_mismatch": self.max_mismatch,
-                "certificate_checked_fraction": self.checked_fraction,
-                "stroke_multiplier": self.threshold}
+    def needle(self, u: np.ndarray, width: float = 0.02) -> tuple[np.ndarray, np.ndarray]:
+        """A needle variation where the rule is broken worst: at the node of a checked,
+        disagreeing interval where sigma lies farthest on the wrong side, a short piece
+        (``width`` s, at most half the interval) at the speed the rule asks for. Returns
+        the new nodes and speeds (the piece's duration is then free in the switching-time
+        NLP, which grows it if the rule was right).
+        """
+        h = np.diff(self.t)
+        bad = self.checked & (np.abs(u - self.wanted) > 0) & (h > 0)
+        start, end = (_wrong_side(u, self.sigma[:-1], self.threshold),
+                      _wrong_side(u, self.sigma[1:], self.threshold))
+        k = int(np.argmax(np.where(bad, np.maximum(start, end), -np.inf)))
+        half = 0.5 * min(width, 0.5 * h[k])
+        at = self.t[k + 1] - half if end[k] >= start[k] else self.t[k] + half
+        t = np.insert(self.t, k + 1, [at - half, at + half])
+        return t, np.insert(u, k + 1, [self.wanted[k], u[k]])
+
+
+
+def _wrong_side(u: np.ndarray, sigma: np.ndarray, mu: float) -> np.ndarray:
+    """How far sigma lies on the wrong side of the threshold that u needs (> 0: u breaks
+    the rule there)."""
+    return np.where(u > 0, mu - sigma, np.where(u < 0, sigma + mu, np.abs(sigma) - mu))
 
 
 def switching_function(costates: np.ndarray, omega: np.ndarray, r: np.ndarray) -> np.ndarray:
@@ -169,10 +192,9 @@ def certify(transcription: Transcription, run: Run, costates: np.ndarray | None 
     wanted = np.where(mean > mu, high, np.where(mean < -mu, low, 0.0))
     checked = _checked_intervals(tr, values) & (h > 0)
     agree = np.abs(u - wanted) <= SPEED_TOLERANCE * scale
-    # how far the mean sigma is from the side of the threshold that u needs
-    need = np.where(np.isclose(u, high, atol=SPEED_TOLERANCE * scale), mu - mean,
-                    np.where(np.isclose(u, low, atol=SPEED_TOLERANCE * scale), mean + mu,
-                             np.abs(mean) - mu))
+    near = np.where(np.abs(u - high) <= SPEED_TOLERANCE * scale, high,
+                    np.where(np.abs(u - low) <= SPEED_TOLERANCE * scale, low, 0.0))
+    need = _wrong_side(near, mean, mu)
     norm = max(float(np.max(np.abs(sigma))), np.finfo(float).tiny)
     time_checked = float(np.sum(h[checked]))
     return Certificate(
@@ -180,7 +202,7 @@ def certify(transcription: Transcription, run: Run, costates: np.ndarray | None 
         agreement=float(np.sum(h[checked & agree]) / time_checked) if time_checked else
         float("nan"),
         max_mismatch=float(max(0.0, np.max(need[checked], initial=0.0)) / norm),
-        checked_fraction=time_checked / float(np.sum(h)))
+        checked_fraction=time_checked / float(np.sum(h)), wanted=wanted, checked=checked)
 
 
 def _stroke_multiplier(tr: Transcription, run: Run) -> float:

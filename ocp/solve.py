@@ -83,9 +83,15 @@ problem the best structured start (34.2 coarse, 47.9 final) is no longer carried
 saves a second."""
 
 RESTRUCTURES = 3
-"""Switching-time solves started again from the last one, at most, when an arc stretched
+"""Switching-time solves started again from the last one, at most: when an arc stretched
 to the bound of its sub-intervals (each start gives every arc sub-intervals for its new
-duration)."""
+duration), or when the control breaks the sign rule of its certificate somewhere (an arc
+the mesh solution did not have: a short piece at the rule's speed, a needle variation, is
+put where the rule is broken worst, and the times solved again). A restart is kept only if
+it does not lower the gain."""
+
+CERTIFIED = 0.999
+"""Agreement with the sign rule at which the structure is left as it is."""
 
 COARSE_TOLERANCE = 1e-6
 """IPOPT tolerance on the coarser levels, which only rank and prepare the final solve."""
@@ -269,15 +275,22 @@ def _switching_stage(problem: Problem, method: Collocation, mesh_run: Run,
                  solution.run.status)
         solution = solve_switching_times(dec, t, u, x, (), polish, ipopt_options)
     for _ in range(RESTRUCTURES):
-        if not (solution.run.success and solution.stretched):
+        if not solution.run.success:
             break
         x = solution.transcription.unpack(solution.run.w)["x"]
-        moved = verify_control(problem, solution.t, solution.u)
-        again = solve_switching_times(dec, solution.t, solution.u, x,
-                                      _turning_times(problem, moved.trajectory), polish,
-                                      ipopt_options)
-        if not again.run.success:
-            break
+        if solution.stretched:  # the same arcs, each on sub-intervals for its new length
+            t, u = solution.t, solution.u
+        else:  # a needle where the control breaks the certificate's sign rule worst
+            certificate = certify(solution.transcription, solution.run)
+            if certificate.agreement >= CERTIFIED:
+                break
+            t, u = certificate.needle(solution.u)
+            x = np.vstack([np.interp(t, solution.t, row) for row in x])
+        moved = verify_control(problem, t, u)
+        again = solve_switching_times(dec, t, u, x, _turning_times(problem, moved.trajectory),
+                                      polish, ipopt_options)
+        if not (again.run.success and again.run.gain >= solution.run.gain * (1 - 1e-9)):
+            break  # not better: the structure stays
         solution = again
     return solution if solution.run.success else None
 
