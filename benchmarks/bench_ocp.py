@@ -2,43 +2,41 @@
 
 The problem (the same for every tool): T = 60 s, theta(0) = 0.2 rad, omega(0) = 0,
 r(0) = 10 m, -0.4 <= u <= 0.8 m/s, r(T) - r(0) >= 1 m (``min_descent_rate = 1/60``),
-1 <= r <= 100 m, u piecewise constant on N equal intervals, maximise E(T)/E(0).
+1 <= r <= 100 m, the taut cable ``g cos theta + r omega^2 >= 0`` and ``|theta| <= pi`` (the
+project's defaults), u piecewise constant on N equal intervals, maximise E(T)/E(0). How each
+peer states it: :mod:`benchmarks.peer_casadi` (rockit, Opti) and
+:mod:`benchmarks.peer_control` (python-control).
 
-Tools and what each gets:
+Two comparisons:
 
-- ``poe-ocp solve``: :func:`ocp.solve.solve` end to end (its own multi-start and mesh
-  continuation); the time is ``result.solve_time_s`` (every NLP built and every start run).
-- ``poe-ocp one start``: one :meth:`ocp.collocation.Transcription.solve` from the guess
-  below; the time is the IPOPT call alone (the build and the guess are timed and reported
-  beside it, not included).
-- ``rockit DirectCollocation`` (radau, degree 3) and ``rockit MultipleShooting`` (rk, one
-  RK4 step per interval, rockit's default): the rockit declaration, transcription and
-  solve, end to end.
-- ``casadi Opti loop``: the transcription a CasADi user writes in an afternoon: Opti
-  variables, a Python loop over the intervals adding the Radau collocation equations
-  (``casadi.collocation_coeff``), IPOPT. Declaration and solve, end to end.
-- ``python-control``: ``control.optimal.solve_ocp`` on a ``NonlinearIOSystem`` of the
-  pendulum (:mod:`benchmarks.peer_control`: its own trapezoidal collocation and SLSQP; its
-  u is linear between the mesh points, and is re-simulated as such).
+1. **The best optimum** (issue 15: "on the benchmark problem, the project's optimum is at
+   least the best that rockit and plain Opti reach; give those peers each of the project's
+   starts as their initial guess, so that the comparison measures the solver and not the
+   guess"). Every start of the project's search at N = ``PEER_SIZE`` -- the global stage's
+   plan (:func:`ocp.global_search.plan_forcing`, averaged onto the mesh with
+   :func:`ocp.guess.grid_average`) and :func:`ocp.guess.default_guesses` -- is given, with
+   the states it produces, to rockit's direct collocation and multiple shooting and to the
+   Opti loop at N = ``PEER_SIZE``, and to python-control at N = ``CONTROL_SIZE`` (its
+   finite-difference SLSQP is far slower), each peer in one capped subprocess that builds
+   its NLP once. Per peer: the best gain among the re-simulated controls that satisfy
+   every constraint on the dense trajectory (to ``CONSTRAINT_TOLERANCE``), whether IPOPT
+   converged or not. Beside it: the project's :func:`ocp.solve.solve` (mesh gain and
+   exact-switch gain). The check: the project's reported gain is at least the best peer's.
+2. **Speed from one guess**, per N: the project end to end, one project IPOPT run, and
+   every peer from the same guess -- the phase-locked law
+   ``ocp.guess.phase_locked_guess(problem, N, 0.75)`` (one of the project's own starts)
+   with its simulated states. Peers are timed end to end (declaration, transcription,
+   solve); the project's one start is the IPOPT call alone (its build and guess are timed
+   and reported beside it).
 
-The guess, identical for every tool except the end-to-end ``solve`` (which makes its own):
-the phase-locked feedback law ``ocp.guess.phase_locked_guess(problem, N, 0.75)`` (one of
-the project's own starts), simulated into states by the project's RK4
-(``ocp.guess.simulated_guess``, 4 sub-steps per interval) at the mesh and Radau points.
-The project and Opti get that vector directly; rockit gets u as an N-vector and the states
-as a linear interpolant in ``ocp.t`` through exactly those mesh and collocation samples
-(rockit 0.6.7's numeric state guess for DirectCollocation fails: ``kron`` is not imported
-in ``direct_collocation.py``), so its collocation states start at the same values.
 IPOPT options are the project's (``tol = constr_viol_tol = 1e-9``, ``mu_init = 1e-3``,
-``max_iter = 1000``). Path bounds on r: the project and Opti bound every collocation state,
-rockit its control grid (r stays far from both bounds here).
-
-Every gain reported is the re-simulated one: the tool's u through the project's reference
-integrator (:func:`ocp.verify.verify_control`, DOP853 at rtol 1e-11), so a faster tool
-that lands on a worse local optimum, or whose NLP gain is not what its u achieves, shows
-it. External tools run in a subprocess with a wall-clock cap; once a run exceeds the cap,
-or its measured growth projects the next N beyond it, larger N are skipped for that tool
-and the row says so.
+``max_iter = 1000``). Every gain reported is the re-simulated one: the tool's u through the
+project's reference integrator (:func:`ocp.verify.verify_control`, DOP853 at rtol 1e-11;
+python-control's piecewise-linear u through :func:`benchmarks.peer_control.resimulate`),
+so a tool that lands on a worse local optimum, whose NLP gain is not what its u achieves, or
+whose control breaks a constraint between its points, shows it. External tools run in
+subprocesses with a wall-clock cap; in the speed comparison, once a run exceeds the cap or
+its measured growth projects the next N beyond it, larger N are skipped for that tool.
 
 Usage: ``python -m benchmarks.bench_ocp [--quick] [--cap SECONDS]``.
 """
@@ -50,30 +48,38 @@ import json
 import logging
 import math
 import os
+import selectors
 import subprocess
 import sys
+import tempfile
 import time
 import warnings
 
-import casadi as ca
 import numpy as np
 
 from benchmarks import peer_control
-from models.dynamics import angular_energy
-from ocp.collocation import IPOPT_DEFAULTS, Transcription
-from ocp.guess import phase_locked_guess, simulated_guess
+from benchmarks.peer_casadi import DEGREE, OptiPeer, RockitPeer, guess_from_control
+from ocp.collocation import Transcription
+from ocp.declaration import declare
+from ocp.global_search import plan_forcing
+from ocp.guess import default_guesses, grid_average, phase_locked_guess, simulated_guess
 from ocp.problem import Collocation, Horizon, Limits, Pendulum, Problem
-from ocp.solve import solve
-from ocp.verify import CONSTRAINT_TOLERANCE, GAIN_TOLERANCE, Verification, verify_control
+from ocp.solve import PLAN_LABEL, PROGRAMME, solve
+from ocp.verify import CONSTRAINT_TOLERANCE, GAIN_TOLERANCE, verify_control
 
-__all__ = ["run", "benchmark_problem", "shared_guess", "solve_external", "EXTERNAL_TOOLS",
-           "PROJECT_TOOL", "ONE_START_TOOL", "CASE"]
+__all__ = ["run", "benchmark_problem", "shared_guess", "project_starts", "solve_external",
+           "solve_from_starts", "EXTERNAL_TOOLS", "PROJECT_TOOL", "ONE_START_TOOL", "CASE",
+           "PEERS_CASE", "BEST_CASE", "CHECKS", "PEER_SIZE", "CONTROL_SIZE"]
 
 log = logging.getLogger(__name__)
 
 CASE = "ocp_T60"
+PEERS_CASE = "ocp_peer_starts"
+BEST_CASE = "ocp_peer_best"
+CHECKS = "ocp_checks"
 PROJECT_TOOL = "poe-ocp solve (end to end)"
 ONE_START_TOOL = "poe-ocp one start (IPOPT call alone)"
+PROJECT_BEST_TOOL = "project solve (mesh stage, then exact switches)"
 EXTERNAL_TOOLS = {
     "rockit_dc": "rockit DirectCollocation radau 3",
     "rockit_ms": "rockit MultipleShooting rk",
@@ -81,12 +87,21 @@ EXTERNAL_TOOLS = {
     "python_control": peer_control.TOOL,
 }
 SWITCH_PHASE = 0.75
-"""Switch phase of the phase-locked guess that every tool starts from."""
+"""Switch phase of the phase-locked guess of the speed comparison."""
 
-IPOPT_OPTIONS = IPOPT_DEFAULTS
-"""The options of :class:`ocp.collocation.Transcription`, given to every other tool too."""
+PEER_SIZE = 400
+"""N of the best-optimum comparison (the project's and the CasADi peers')."""
+CONTROL_SIZE = 200
+"""N of python-control in the best-optimum comparison."""
+QUICK_STARTS = 3
+"""Starts per peer with ``--quick`` (the plan and the first structured starts)."""
+START_ALLOWANCE = 60.0
+"""Seconds a peer's subprocess gets for its build and the starts' guesses, on top of the
+cap of its first solve."""
+GAIN_RTOL = 1e-6
+"""The project's gain counts as at least a peer's when within this relative gap below it
+(the verification tolerance: two tools at the same optimum re-simulate to about 1e-9)."""
 
-DEGREE = 3
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
@@ -99,202 +114,169 @@ def benchmark_problem() -> Problem:
 
 
 def shared_guess(problem: Problem, intervals: int) -> dict[str, np.ndarray]:
-    """The guess every tool gets: u (N,), x (3, N+1), xc (3, d, N), w0 (project layout),
-    mesh (N+1,) and collocation times (d, N)."""
-    transcription = Transcription(problem, Collocation(degree=DEGREE, intervals=intervals))
-    u = phase_locked_guess(problem, intervals, SWITCH_PHASE)
-    w0 = simulated_guess(transcription, u)
-    values = transcription.layout.unpack(w0)
-    return {"u": values["u"], "x": values["x"], "xc": values["xc"], "w0": w0,
-            "mesh": transcription.mesh, "times": transcription.collocation_times}
+    """The speed comparison's guess: the phase-locked law at ``SWITCH_PHASE``, with its
+    states (:func:`benchmarks.peer_casadi.guess_from_control`)."""
+    return guess_from_control(problem, phase_locked_guess(problem, intervals, SWITCH_PHASE))
 
 
-def _gain_expression(problem: Problem, x_final) -> ca.MX:
-    pend = problem.pendulum
-    return angular_energy(x_final[0], x_final[1], x_final[2], pend.g) / pend.initial_energy
+def project_starts(problem: Problem, intervals: int) -> dict[str, np.ndarray]:
+    """Every start of the project's search as u on the mesh of ``intervals`` (label -> m/s):
+    the global stage's plan averaged onto the mesh, then the structured starts."""
+    plan = plan_forcing(problem, PROGRAMME, label=PLAN_LABEL)
+    mesh = np.linspace(0.0, problem.horizon.duration, intervals + 1)
+    return {PLAN_LABEL: grid_average(plan.t, plan.u, mesh),
+            **default_guesses(problem, intervals)}
 
 
-def _rhs(problem: Problem, x, u):
-    g = problem.pendulum.g
-    return ca.vertcat(x[1], (-2 * u * x[1] - g * ca.sin(x[0])) / x[2], u)
-
-
-def _state_interpolant(guess: dict, ocp_t) -> ca.MX:
-    """The guess's states as a linear interpolant in time, exact at its samples."""
-    x, xc = guess["x"], guess["xc"]
-    times = np.concatenate([guess["mesh"][:-1, None], guess["times"].T], axis=1).ravel()
-    data = np.concatenate([x[:, :-1, None], xc.transpose(0, 2, 1)], axis=2).reshape(3, -1)
-    times, data = np.append(times, guess["mesh"][-1]), np.hstack([data, x[:, -1:]])
-    order = np.argsort(times, kind="stable")
-    times, data = times[order], data[:, order]
-    keep = np.concatenate([[True], np.diff(times) > 1e-9])  # Radau's last point = next mesh
-    return ca.vertcat(*[ca.interpolant(f"guess_{i}", "linear", [times[keep]], data[i, keep])(
-        ocp_t) for i in range(3)])
-
-
-def _solve_rockit(problem: Problem, guess: dict, scheme: str) -> dict:
-    import rockit
-
-    n = guess["u"].size
-    lim, pend = problem.limits, problem.pendulum
-    start = time.perf_counter()
-    ocp = rockit.Ocp(T=problem.horizon.duration)
-    x, u = ocp.state(3), ocp.control()
-    ocp.set_der(x, _rhs(problem, x, u))
-    ocp.subject_to(ocp.at_t0(x) == ca.DM(pend.initial_state))
-    ocp.subject_to((-lim.pull_speed <= u) <= lim.let_speed)
-    ocp.subject_to((lim.min_length <= x[2]) <= lim.max_length)
-    low, high = problem.final_length_bounds
-    ocp.subject_to((low <= ocp.at_tf(x[2])) <= high)
-    ocp.add_objective(-_gain_expression(problem, ocp.at_tf(x)))
-    ocp.solver("ipopt", dict(IPOPT_OPTIONS))
-    ocp.method(rockit.DirectCollocation(N=n, degree=DEGREE, scheme="radau") if scheme == "dc"
-               else rockit.MultipleShooting(N=n, intg="rk"))
-    ocp.set_initial(u, guess["u"])
-    ocp.set_initial(x, _state_interpolant(guess, ocp.t))
-    declared = time.perf_counter()
-    ocp._transcribed  # noqa: B018  (rockit transcribes lazily; force it to time it apart)
-    transcribed = time.perf_counter()
-    try:
-        sol = ocp.solve()
-    except RuntimeError:  # rockit raises when IPOPT fails; keep the last iterate
-        sol = ocp.non_converged_solution
-    done = time.perf_counter()
-    stats = sol.stats
-    _, u_sampled = sol.sample(u, grid="control")
-    return {"wall_s": done - start, "split": {"declare": declared - start,
-                                              "transcribe": transcribed - declared,
-                                              "solve": done - transcribed},
-            "iterations": int(stats["iter_count"]), "status": str(stats["return_status"]),
-            "success": bool(stats["success"]), "nlp_gain": -float(sol.value(ocp.objective)),
-            "u": np.asarray(u_sampled, dtype=float).ravel()[:n].tolist()}
-
-
-def _opti_intervals(problem: Problem, opti: ca.Opti, X, U, guess: dict, h: float) -> None:
-    """One Python loop over the intervals: collocation equations, continuity, bounds."""
-    tau = ca.collocation_points(DEGREE, "radau")
-    C, D, _ = ca.collocation_coeff(tau)
-    lim = problem.limits
-    for k in range(U.numel()):
-        Xc = opti.variable(3, DEGREE)
-        Z = ca.horzcat(X[:, k], Xc)
-        slopes = Z @ C
-        for j in range(DEGREE):
-            opti.subject_to(slopes[:, j] == h * _rhs(problem, Xc[:, j], U[k]))
-        opti.subject_to(Z @ D == X[:, k + 1])
-        opti.subject_to(opti.bounded(lim.min_length, Xc[2, :], lim.max_length))
-        opti.set_initial(Xc, guess["xc"][:, :, k])
-
-
-def _solve_opti(problem: Problem, guess: dict) -> dict:
-    n = guess["u"].size
-    lim, pend = problem.limits, problem.pendulum
-    start = time.perf_counter()
-    opti = ca.Opti()
-    X, U = opti.variable(3, n + 1), opti.variable(n)
-    _opti_intervals(problem, opti, X, U, guess, problem.horizon.duration / n)
-    opti.subject_to(X[:, 0] == ca.DM(pend.initial_state))
-    opti.subject_to(opti.bounded(-lim.pull_speed, U, lim.let_speed))
-    opti.subject_to(opti.bounded(lim.min_length, X[2, :], lim.max_length))
-    low, high = problem.final_length_bounds
-    opti.subject_to(opti.bounded(low, X[2, -1], high))
-    gain = _gain_expression(problem, X[:, -1])
-    opti.minimize(-gain)
-    opti.set_initial(X, guess["x"])
-    opti.set_initial(U, guess["u"])
-    opti.solver("ipopt", dict(IPOPT_OPTIONS))
-    declared = time.perf_counter()
-    try:
-        sol = opti.solve()
-    except RuntimeError:  # Opti raises when IPOPT fails; keep the last iterate
-        sol = opti.debug
-    done = time.perf_counter()
-    stats = sol.stats()
-    return {"wall_s": done - start, "split": {"declare": declared - start,
-                                              "solve": done - declared},
-            "iterations": int(stats["iter_count"]), "status": str(stats["return_status"]),
-            "success": bool(stats["success"]), "nlp_gain": float(sol.value(gain)),
-            "u": np.asarray(sol.value(U), dtype=float).ravel().tolist()}
-
-
-def solve_external(tool: str, intervals: int) -> dict:
-    """Solve the benchmark problem with one external tool (a key of ``EXTERNAL_TOOLS``).
-
-    Returns wall_s (s), split (s per phase), iterations, status, success, nlp_gain and u
-    (N values, m/s). The guess is made before the clock starts.
-    """
-    problem = benchmark_problem()
-    guess = shared_guess(problem, intervals)
-    if tool == "opti":
-        return _solve_opti(problem, guess)
+def _peer(tool: str, problem: Problem, intervals: int, first_guess: dict):
+    """The peer's solver, built once: an object whose ``solve(guess)`` returns wall_s,
+    iterations, status, success, nlp_gain and u, and whose ``split`` holds build times."""
     if tool in ("rockit_dc", "rockit_ms"):
-        return _solve_rockit(problem, guess, tool.removeprefix("rockit_"))
+        return RockitPeer(problem, intervals, tool.removeprefix("rockit_"), first_guess)
+    if tool == "opti":
+        return OptiPeer(problem, intervals)
     if tool == "python_control":
-        return peer_control.solve_control(problem, guess)
+        return _ControlPeer(problem)
     raise ValueError(f"tool must be one of {sorted(EXTERNAL_TOOLS)}, got {tool!r}")
 
 
-def _check(problem: Problem, mesh: np.ndarray, u: np.ndarray, nlp_gain: float,
-           status: str, check: Verification | None = None) -> tuple[str, str]:
-    """``(result, result_check)`` of a control: its re-simulated gain against the NLP's
-    (``check``: a re-simulation already made of the same control)."""
-    check = check or verify_control(problem, mesh, np.asarray(u, dtype=float))
+class _ControlPeer:
+    """python-control declares and solves in one call: nothing to build apart."""
+
+    def __init__(self, problem: Problem) -> None:
+        self.problem, self.split = problem, {}
+
+    def solve(self, guess: dict) -> dict:
+        return peer_control.solve_control(self.problem, guess)
+
+
+def solve_external(tool: str, intervals: int) -> dict:
+    """Solve the benchmark problem with one external tool (a key of ``EXTERNAL_TOOLS``) from
+    the shared guess, end to end.
+
+    Returns wall_s (build and solve, s), split (s per phase), iterations, status, success,
+    nlp_gain and u (N values, m/s; N + 1 for python-control). The guess is made before the
+    clock starts.
+    """
+    problem = benchmark_problem()
+    guess = shared_guess(problem, intervals)
+    started = time.perf_counter()
+    peer = _peer(tool, problem, intervals, guess)
+    built = time.perf_counter()
+    out = peer.solve(guess)
+    split = {**peer.split, "solve": out["wall_s"]} if peer.split else out.get("split", {})
+    return {**out, "wall_s": built - started + out["wall_s"], "split": split}
+
+
+def solve_from_starts(tool: str, intervals: int, count: int | None = None):
+    """Build the peer once, then solve from each of the project's starts; yields one dict
+    per start (label, build_s, and :func:`solve_external`'s keys without split)."""
+    problem = benchmark_problem()
+    starts = list(project_starts(problem, intervals).items())[:count]
+    guesses = [(label, guess_from_control(problem, u)) for label, u in starts]
+    started = time.perf_counter()
+    peer = _peer(tool, problem, intervals, guesses[0][1])
+    build = time.perf_counter() - started
+    for label, guess in guesses:
+        out = peer.solve(guess)
+        out.pop("split", None)
+        yield {"label": label, "build_s": build, **out}
+
+
+def _check(problem: Problem, mesh: np.ndarray, u, nlp_gain: float, status: str,
+           resimulated=None) -> tuple[str, str, float, float]:
+    """``(result, result_check, gain, violation)`` of a control: its re-simulated gain
+    against the NLP's (``resimulated``: a re-simulation already made of the same control,
+    with ``gain`` and ``max_violation``)."""
+    check = resimulated or verify_control(problem, mesh, np.asarray(u, dtype=float))
     gap = abs(nlp_gain - check.gain) / abs(check.gain)
     result = f"gain={check.gain:.6g} nlp={nlp_gain:.6g} status={status}"
     ok = gap <= GAIN_TOLERANCE and check.max_violation <= CONSTRAINT_TOLERANCE
     verdict = "verified" if ok else "NOT verified"
-    return result, f"{verdict}: gap {gap:.1e}, violation {check.max_violation:.1e}"
+    return (result, f"{verdict}: gap {gap:.1e}, violation {check.max_violation:.1e}",
+            check.gain, check.max_violation)
 
 
-def _row(tool: str, n: int, wall: float, iterations: float, result: str, check: str) -> dict:
-    return {"case": CASE, "tool": tool, "size": n, "wall_s": wall, "iterations": iterations,
+def _resimulated(tool: str, problem: Problem, mesh: np.ndarray, u):
+    """python-control's u is linear between its mesh values; the others' piecewise
+    constant (None: :func:`_check` re-simulates it)."""
+    return peer_control.resimulate(problem, mesh, u) if tool == "python_control" else None
+
+
+def _row(tool: str, n: int, wall: float, iterations: float, result: str, check: str,
+         case: str = CASE) -> dict:
+    return {"case": case, "tool": tool, "size": n, "wall_s": wall, "iterations": iterations,
             "result": result, "result_check": check}
 
 
-def _project_rows(problem: Problem, n: int) -> list[dict]:
+def _project_rows(problem: Problem, n: int) -> tuple[list[dict], object]:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)  # a failed solve is still a row
         full = solve(problem, Collocation(degree=DEGREE, intervals=n))
-    result, check = _check(problem, full.t, full.u, full.gain, full.status,
-                           full.verification)
+    result, check, _, _ = _check(problem, full.t, full.u, full.gain, full.status,
+                                 full.verification)
     rows = [_row(PROJECT_TOOL, n, full.solve_time_s, full.iterations,
-                 f"{result} starts={len(full.starts)}", check)]
+                 f"{result} mesh={full.gain_mesh:.6g} runs={len(full.starts)}", check)]
     start = time.perf_counter()
-    transcription = Transcription(problem, Collocation(degree=DEGREE, intervals=n))
+    transcription = Transcription(declare(problem), Collocation(degree=DEGREE, intervals=n))
     built = time.perf_counter()
     w0 = simulated_guess(transcription, phase_locked_guess(problem, n, SWITCH_PHASE))
     guessed = time.perf_counter()
-    one = transcription.solve(w0)
+    one = transcription.solve(w0, label="phase-locked 0.75")
     solved = time.perf_counter()
-    u = transcription.layout.unpack(one["w"])["u"]
-    result, check = _check(problem, transcription.mesh, u, one["gain"], one["status"])
-    rows.append(_row(ONE_START_TOOL, n, solved - guessed, one["iterations"],
+    values = transcription.unpack(one.w)
+    result, check, _, _ = _check(problem, values["t"], values["u"], one.gain, one.status)
+    rows.append(_row(ONE_START_TOOL, n, solved - guessed, one.iterations,
                      f"{result} build_s={built - start:.3g} guess_s={guessed - built:.3g}",
                      check))
-    return rows
+    return rows, full
+
+
+def _child(arguments: list[str], cap: float,
+           first_allowance: float = 0.0) -> tuple[list[dict], str]:
+    """Run this module as a child, which prints one JSON line per solve; the lines it gave
+    and, if it did not finish, why. The child is killed once ``cap`` seconds pass without a
+    new line (``cap + first_allowance`` for the first)."""
+    command = [sys.executable, "-m", "benchmarks.bench_ocp", *arguments]
+    lines: list[dict] = []
+    pending = b""
+    with tempfile.TemporaryFile("w+") as errors, \
+            subprocess.Popen(command, cwd=ROOT, stdout=subprocess.PIPE,
+                             stderr=errors) as child, selectors.DefaultSelector() as selector:
+        selector.register(child.stdout, selectors.EVENT_READ)
+        deadline = time.monotonic() + cap + first_allowance
+        while True:
+            if not selector.select(timeout=max(0.0, deadline - time.monotonic())):
+                child.kill()
+                child.wait()
+                return lines, f"TIMEOUT: killed at the {cap:g} s cap after {len(lines)} solves"
+            chunk = os.read(child.stdout.fileno(), 1 << 16)  # unbuffered: select stays exact
+            if not chunk:  # the child closed its output: it has finished
+                break
+            *complete, pending = (pending + chunk).split(b"\n")
+            for line in complete:
+                if line.startswith(b"{"):
+                    lines.append(json.loads(line))
+                    deadline = time.monotonic() + cap
+        if child.wait() != 0:
+            errors.seek(0)
+            tail = (errors.read().strip().splitlines() or ["no output"])[-1]
+            return lines, f"child exited {child.returncode}: {tail[:120]}"
+    return lines, ""
 
 
 def _external_row(problem: Problem, tool: str, n: int, cap: float) -> dict:
-    command = [sys.executable, "-m", "benchmarks.bench_ocp", "--child", tool, str(n)]
     started = time.perf_counter()
-    try:
-        done = subprocess.run(command, cwd=ROOT, capture_output=True, text=True,
-                              timeout=cap, check=False)
-    except subprocess.TimeoutExpired:
-        wall = time.perf_counter() - started
-        return _row(EXTERNAL_TOOLS[tool], n, wall, math.nan, "status=timeout",
-                    f"TIMEOUT: killed at the {cap:g} s cap (wall is a lower bound)")
-    lines = done.stdout.strip().splitlines()
-    if done.returncode != 0 or not lines:
-        tail = (done.stderr.strip().splitlines() or ["no output"])[-1]
-        return _row(EXTERNAL_TOOLS[tool], n, math.nan, math.nan, "status=crashed",
-                    f"child exited {done.returncode}: {tail[:120]}")
-    out = json.loads(lines[-1])
+    lines, failure = _child(["--child", tool, str(n)], cap)
+    if not lines:
+        wall = time.perf_counter() - started if failure.startswith("TIMEOUT") else math.nan
+        return _row(EXTERNAL_TOOLS[tool], n, wall, math.nan,
+                    "status=timeout" if failure.startswith("TIMEOUT") else "status=crashed",
+                    failure + (" (wall is a lower bound)" if math.isfinite(wall) else ""))
+    out = lines[-1]
     mesh = np.linspace(0, problem.horizon.duration, n + 1)
-    resimulated = (peer_control.resimulate(problem, mesh, out["u"])
-                   if tool == "python_control" else None)  # its u: linear, at the mesh points
-    result, check = _check(problem, mesh, out["u"], out["nlp_gain"], out["status"],
-                           resimulated)
+    result, check, _, _ = _check(problem, mesh, out["u"], out["nlp_gain"], out["status"],
+                                 _resimulated(tool, problem, mesh, out["u"]))
     split = " ".join(f"{k}_s={v:.3g}" for k, v in out["split"].items())
     return _row(EXTERNAL_TOOLS[tool], n, out["wall_s"], out["iterations"],
                 f"{result} {split}", check)
@@ -333,39 +315,133 @@ def _external_rows(problem: Problem, tool: str, sizes: list[int], cap: float) ->
     return rows
 
 
+def _peer_rows(problem: Problem, tool: str, n: int, count: int | None,
+               cap: float) -> tuple[list[dict], dict]:
+    """Every start's row for one peer, and its best feasible run (label, gain, ...)."""
+    expected = count or len(project_starts(problem, n))
+    log.info("bench_ocp: %s from %d starts at N = %d", EXTERNAL_TOOLS[tool], expected, n)
+    started = time.perf_counter()
+    arguments = ["--starts", tool, str(n)] + ([str(count)] if count else [])
+    lines, failure = _child(arguments, cap, START_ALLOWANCE)
+    wall = time.perf_counter() - started
+    mesh = np.linspace(0, problem.horizon.duration, n + 1)
+    rows, best = [], {"gain": -math.inf, "label": "", "feasible": 0, "converged": 0,
+                      "solved": len(lines), "expected": expected, "wall_s": wall,
+                      "failure": failure, "build_s": lines[0]["build_s"] if lines else math.nan}
+    for out in lines:
+        result, check, gain, violation = _check(problem, mesh, out["u"], out["nlp_gain"],
+                                                out["status"],
+                                                _resimulated(tool, problem, mesh, out["u"]))
+        feasible = violation <= CONSTRAINT_TOLERANCE
+        best["feasible"] += feasible
+        best["converged"] += bool(out["success"])
+        if feasible and gain > best["gain"]:
+            best.update(gain=gain, label=out["label"])
+        rows.append(_row(f"{EXTERNAL_TOOLS[tool]} from '{out['label']}'", n, out["wall_s"],
+                         out["iterations"], f"{result} feasible={feasible}", check,
+                         PEERS_CASE))
+    return rows, best
+
+
+def _best_rows(problem: Problem, project, bests: dict[str, dict]) -> list[dict]:
+    """One row per peer (its best feasible gain), the project's, and the check."""
+    rows = []
+    for tool, best in bests.items():
+        solved = f"{best['solved']}/{best['expected']}"
+        rows.append(_row(EXTERNAL_TOOLS[tool], best["n"], best["wall_s"], math.nan,
+                         f"gain={best['gain']:.6g} start='{best['label']}' "
+                         f"feasible={best['feasible']}/{best['expected']} "
+                         f"converged={best['converged']}/{best['expected']} solved={solved} "
+                         f"build_s={best['build_s']:.3g}",
+                         best["failure"] or "every start solved", BEST_CASE))
+    n = project.method.intervals
+    rows.append(_row(PROJECT_BEST_TOOL, n, project.solve_time_s, project.iterations,
+                     f"gain={project.resimulated_gain:.6g} mesh={project.gain_mesh:.6g} "
+                     f"nlp_gap={project.gain_error:.1e} "
+                     f"max_violation={project.verification.max_violation:.1e}",
+                     "verified" if project.verified else "NOT verified", BEST_CASE))
+    if not bests:
+        return rows
+    tool = max(bests, key=lambda t: bests[t]["gain"])
+    top = bests[tool]
+    for label, gain in (("reported (exact switches)", project.resimulated_gain),
+                        ("mesh solution (the peers' mesh; not an issue target)",
+                         project.gain_mesh)):
+        ok = gain >= top["gain"] * (1 - GAIN_RTOL) and (project.verified
+                                                        or not label.startswith("reported"))
+        rows.append(_row(f"benchmark problem at N = {n}: project's {label} >= best peer", n,
+                         math.nan, math.nan,
+                         f"project={gain:.8g} best_peer={top['gain']:.8g} "
+                         f"peer='{EXTERNAL_TOOLS[tool]}' start='{top['label']}' "
+                         f"gap={gain / top['gain'] - 1:+.2e}",
+                         f"{'PASS' if ok else 'FAIL'} project >= best peer "
+                         f"(within {GAIN_RTOL:g})", CHECKS))
+    return rows
+
+
 def run(quick: bool = False, cap: float | None = None) -> list[dict]:
-    """Solve the benchmark problem with every tool at every size; rows with keys case, tool,
-    size, wall_s, iterations, result, result_check.
+    """Both comparisons; rows with keys case, tool, size, wall_s, iterations, result,
+    result_check.
 
     Parameters
     ----------
     quick : bool
-        N = 200, 400 for the project and 400 for the external tools (else 200, 400, 800,
-        1600 for all).
+        Speed comparison at N = 200, 400 for the project and 400 for the peers (else 200,
+        400, 800, 1600 for all); best-optimum comparison at N = 200 from the first
+        ``QUICK_STARTS`` starts, without python-control (else every start at ``PEER_SIZE``,
+        python-control at ``CONTROL_SIZE``).
     cap : float, optional
-        Wall-clock cap per external run, s (default 40 quick, 120 full).
+        Wall-clock cap per external run (per start in the best-optimum comparison), s
+        (default 40 quick, 120 full).
     """
     sizes = [200, 400] if quick else [200, 400, 800, 1600]
     external_sizes = [400] if quick else sizes
     cap = cap if cap is not None else (40.0 if quick else 120.0)
+    peer_size, count = (200, QUICK_STARTS) if quick else (PEER_SIZE, None)
     problem = benchmark_problem()
-    rows = []
+    rows, solved = [], {}
     for n in sizes:
         log.info("bench_ocp: poe-ocp, N = %d", n)
-        rows += _project_rows(problem, n)
+        project_rows, solved[n] = _project_rows(problem, n)
+        rows += project_rows
     for tool in EXTERNAL_TOOLS:
         rows += _external_rows(problem, tool, external_sizes, cap)
+    bests = {}
+    for tool in EXTERNAL_TOOLS:
+        n = CONTROL_SIZE if tool == "python_control" else peer_size
+        if tool == "python_control" and quick:
+            continue
+        timed_out = [r for r in rows if r["tool"] == EXTERNAL_TOOLS[tool] and r["size"] == n
+                     and r["result"] == "status=timeout"]
+        if timed_out:  # one start from the shared guess did not fit the cap: nor will others
+            bests[tool] = {"gain": -math.inf, "label": "", "feasible": 0, "converged": 0,
+                           "solved": 0, "expected": count or len(project_starts(problem, n)),
+                           "wall_s": math.nan, "build_s": math.nan, "n": n,
+                           "failure": f"skipped: from the shared guess at N = {n} it "
+                                      f"exceeded the {cap:g} s cap"}
+            continue
+        peer_rows, bests[tool] = _peer_rows(problem, tool, n, count, cap)
+        bests[tool]["n"] = n
+        rows += peer_rows
+    rows += _best_rows(problem, solved[peer_size], bests)
     return rows
 
 
 def _main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="N <= 400")
+    parser.add_argument("--quick", action="store_true", help="N <= 400, three starts")
     parser.add_argument("--cap", type=float, default=None, help="cap per external run, s")
     parser.add_argument("--child", nargs=2, metavar=("TOOL", "N"), help=argparse.SUPPRESS)
+    parser.add_argument("--starts", nargs="+", metavar="TOOL N [COUNT]",
+                        help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.child:
         print(json.dumps(solve_external(args.child[0], int(args.child[1]))))
+        return
+    if args.starts:
+        tool, n, *count = args.starts
+        for out in solve_from_starts(tool, int(n), int(count[0]) if count else None):
+            print(json.dumps(out), flush=True)
         return
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s")
     for row in run(args.quick, args.cap):

@@ -17,8 +17,9 @@ import pandas as pd
 from ocp.io import save_figure
 
 __all__ = ["COLUMNS", "REGRESSION", "OCP_HEADLINE_SIZE", "SPEEDUP_TARGET", "result_value",
-           "ratio_rows", "compare_rows", "markdown_table", "headline_lines", "bench_markdown",
-           "figures"]
+           "result_text", "ratio_rows", "compare_rows", "markdown_table", "headline_lines",
+           "check_lines", "mesh_table", "horizon_table", "global_table", "peer_table",
+           "bench_markdown", "figures"]
 
 COLUMNS = ("case", "tool", "size", "wall_s", "iterations", "result", "result_check")
 REGRESSION = 0.20
@@ -32,15 +33,36 @@ GAIN_RTOL = 1e-4
 OCP_CASE = "ocp_T60"
 PROJECT_SOLVE = "poe-ocp solve (end to end)"
 SPEED_TARGETS_S = {400: 2.0, 800: 5.0}
-"""The issue's wall-time targets for the OCP end to end, by N, s."""
+"""An earlier issue's wall-time targets for the OCP end to end on the benchmark problem, by
+N, s, set before the global and switching-time stages existed (issue 15's target, on the
+default problem, is a check row of bench_mesh)."""
+EARLIER = "earlier target, set before the global and switching-time stages"
 ROCKIT_DC = "rockit DirectCollocation radau 3"
 SLOPE_TOOL = "scaling_mesh_one_start: time_per_iteration vs N"
+CHECK_CASES = ("mesh_checks", "global_checks", "ocp_checks")
+"""Cases whose rows are headline checks (one bullet each, verdict in result_check), in
+the order shown."""
+MESH_CASES = ("mesh_default", "mesh_budgeted", "mesh_rigid_rod")
+MESH_SOLVE = "solve (mesh, then exact switches)"
+MESH_REFINE = "refine (every arc's sub-mesh doubled)"
+HORIZON_NEW, HORIZON_OLD = "scaling_horizon_solve", "scaling_horizon_old_strategy"
+GLOBAL_PREFIX = "global_"
+GLOBAL_SOLVE = "solve (reported)"
+PEER_BEST = "ocp_peer_best"
 
 
 def result_value(row: dict, key: str) -> float:
     """The number after ``key=`` in a row's ``result`` (NaN if absent)."""
-    found = re.search(rf"(?:^|\s){re.escape(key)}=([-+0-9.eE]+|nan|inf)", str(row["result"]))
+    found = re.search(rf"(?:^|\s){re.escape(key)}=([-+]?(?:nan|inf)|[-+0-9.eE]+)",
+                      str(row["result"]))
     return float(found.group(1)) if found else math.nan
+
+
+def result_text(row: dict, key: str) -> str:
+    """The text after ``key=`` in a row's ``result``: a quoted value without its quotes, else
+    up to the next space ('' if absent)."""
+    found = re.search(rf"(?:^|\s){re.escape(key)}=('[^']*'|\S+)", str(row["result"]))
+    return found.group(1).strip("'") if found else ""
 
 
 def _is_reference(tool: str) -> bool:
@@ -123,7 +145,7 @@ def _ocp_headline(rows: list[dict]) -> list[str]:
             f"rockit collocation {r['other_s']:.3g} s: **{r['ratio']:.1f}x** "
             f"(target >= {SPEEDUP_TARGET:g}x: {'PASS' if fast else 'FAIL'}); re-simulated "
             f"gain poe-ocp {r['project_gain']:.5g} vs rockit {r['other_gain']:.5g} (target: "
-            f"at least as high: {'PASS' if as_good else 'FAIL'})."]
+            f"at least as high: {'PASS' if as_good else 'FAIL'}; {EARLIER})."]
 
 
 def _speed_headline(rows: list[dict]) -> list[str]:
@@ -135,16 +157,17 @@ def _speed_headline(rows: list[dict]) -> list[str]:
                 lines.append(f"- OCP at N = {n}, end to end (best optimum included): "
                              f"{r['wall_s']:.3g} s, re-simulated gain "
                              f"{result_value(r, 'gain'):.5g} (target < {limit:g} s: "
-                             f"{verdict}).")
+                             f"{verdict}; {EARLIER}).")
     return lines
 
 
-def _mesh_headline(rows: list[dict]) -> list[str]:
+def check_lines(rows: list[dict]) -> list[str]:
+    """One bullet per row of the check cases (``CHECK_CASES``), the verdict in bold."""
     lines = []
-    for r in rows:
-        if r["case"].startswith("mesh_") and r["result_check"]:
-            lines.append(f"- {r['case']}, {r['tool']}, N = {r['size']}: {r['result']} "
-                         f"({r['result_check']})")
+    for case in CHECK_CASES:
+        for r in rows:
+            if r["case"] == case:
+                lines.append(f"- {r['tool']}: {r['result']} (**{r['result_check']}**)")
     return lines
 
 
@@ -173,8 +196,8 @@ def _map_headline(rows: list[dict]) -> list[str]:
 
 def headline_lines(rows: list[dict]) -> list[str]:
     """The headline checks, each a markdown bullet computed from ``rows``."""
-    return (_ocp_headline(rows) + _speed_headline(rows) + _slope_headline(rows)
-            + _mesh_headline(rows) + _map_headline(rows))
+    return (check_lines(rows) + _ocp_headline(rows) + _speed_headline(rows)
+            + _slope_headline(rows) + _map_headline(rows))
 
 
 def _ocp_pivot(rows: list[dict]) -> str:
@@ -193,6 +216,110 @@ def _ocp_pivot(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
+def _number(row: dict | None, key: str) -> float:
+    return result_value(row, key) if row is not None else math.nan
+
+
+def mesh_table(rows: list[dict]) -> str:
+    """Issue 11's table: per problem and N, the mesh-only gain beside the polished gain,
+    what refining the sub-meshes changes, the NLP's gap and each stage's time."""
+    solves = [r for r in rows if r["case"] in MESH_CASES and r["tool"] == MESH_SOLVE]
+    if not solves:
+        return ""
+    refined = {(r["case"], r["size"]): r for r in rows if r["tool"] == MESH_REFINE}
+    lines = ["| problem | N | mesh gain | polished gain | polished / mesh - 1 | refined change "
+             "| NLP gap | global s | mesh s | switching s | verify s | end to end s | arcs "
+             "| structure |", "|" + "---|" * 14]
+    for r in solves:
+        fine = refined.get((r["case"], r["size"]))
+        cells = [r["case"].removeprefix("mesh_").replace("_", " "), r["size"],
+                 _number(r, "mesh"), _number(r, "gain"), _number(r, "polish_gain"),
+                 _number(fine, "change"), _number(r, "nlp_gap"),
+                 *[_number(r, f"{stage}_s") for stage in ("global", "mesh", "switching",
+                                                          "verify")],
+                 float(r["wall_s"]), result_text(r, "arcs"), result_text(r, "structure")]
+        lines.append("| " + " | ".join(_cell(c) for c in cells) + " |")
+    return "\n".join(lines)
+
+
+def horizon_table(rows: list[dict]) -> str:
+    """Issue 15's horizon benchmark: the new strategy beside the old, per horizon."""
+    old = {r["size"]: r for r in rows if r["case"] == HORIZON_OLD}
+    pairs = [(r, old[r["size"]]) for r in rows if r["case"] == HORIZON_NEW and r["size"] in old]
+    if not pairs:
+        return ""
+    lines = ["| swings | T, s | N | new gain | new s | old gain | old s | gain new / old "
+             "| time new / old |", "|" + "---|" * 9]
+    for new, was in pairs:
+        cells = [_number(new, "swings"), _number(new, "T"), new["size"], _number(new, "gain"),
+                 float(new["wall_s"]), _number(was, "gain"), float(was["wall_s"]),
+                 _number(new, "gain") / _number(was, "gain"),
+                 float(new["wall_s"]) / float(was["wall_s"])]
+        lines.append("| " + " | ".join(_cell(c) for c in cells) + " |")
+    return "\n".join(lines)
+
+
+def global_table(rows: list[dict]) -> str:
+    """Issue 15's held-out problems: reported against the independent search."""
+    solves = [r for r in rows if r["case"].startswith(GLOBAL_PREFIX)
+              and r["tool"] == GLOBAL_SOLVE]
+    if not solves:
+        return ""
+    others = {r["case"]: r for r in rows if r["case"].startswith(GLOBAL_PREFIX)
+              and r["tool"].startswith("independent search")}
+    keys = ("r0", "theta0", "T", "pull", "let", "descent_rate", "stroke")
+    lines = ["| problem | " + " | ".join(keys) + " | reported | independent | gap | solve s "
+             "| search s | landscape | distinct optima |", "|" + "---|" * (len(keys) + 8)]
+    for r in solves:
+        other = others.get(r["case"])
+        reported, best = _number(r, "gain"), _number(other, "gain")
+        cells = [r["case"].removeprefix(GLOBAL_PREFIX).replace("_", " "),
+                 *[_number(r, k) for k in keys], reported, best,
+                 f"{reported / best - 1:+.2%}" if math.isfinite(best) else "—",
+                 float(r["wall_s"]), float(other["wall_s"]) if other else math.nan,
+                 result_text(r, "landscape"), result_text(r, "distinct")]
+        lines.append("| " + " | ".join(_cell(c) for c in cells) + " |")
+    return "\n".join(lines)
+
+
+def peer_table(rows: list[dict]) -> str:
+    """Issue 15's peers, each from every start of the project: best feasible gain."""
+    picked = [r for r in rows if r["case"] == PEER_BEST]
+    if not picked:
+        return ""
+    lines = ["| tool | N | best feasible gain | from start | mesh gain | feasible | converged "
+             "| wall s | note |", "|" + "---|" * 9]
+    for r in picked:
+        cells = [r["tool"], r["size"], _number(r, "gain"), result_text(r, "start") or "—",
+                 _number(r, "mesh"), result_text(r, "feasible") or "—",
+                 result_text(r, "converged") or "—", float(r["wall_s"]), r["result_check"]]
+        lines.append("| " + " | ".join(_cell(c) for c in cells) + " |")
+    return "\n".join(lines)
+
+
+def _sections(rows: list[dict]) -> list[str]:
+    """The issue tables, each with its heading, where the run has their rows."""
+    parts = []
+    for title, table, note in (
+            ("Mesh independence and stage times (issues 11 and 15)", mesh_table(rows),
+             "Single runs. The speed checks above take the best of 3 repeats of the default "
+             "problem at N = 400, because the machine is shared."),
+            ("Horizon: the new strategy beside the old one (issue 15)", horizon_table(rows),
+             "Old: `solve(problem, method, programme=None, switching=None)` (structured "
+             "starts on a coarse mesh, the best carried to the final mesh, the mesh solution "
+             "reported). Speeds scaled as in the horizon sweep."),
+            ("The reported optimum against an independent search (issue 15)",
+             global_table(rows), "Held-out problems drawn (seeded) from the family in "
+             "`benchmarks/bench_global.py`; gains re-simulated."),
+            ("The project's optimum against its peers, from every start (issue 15)",
+             peer_table(rows), "Each peer from each of the project's starts, with their "
+             "simulated states; best gain among re-simulated controls that satisfy every "
+             "constraint on the dense trajectory.")):
+        if table:
+            parts += [f"## {title}", "", note, "", table, ""]
+    return parts
+
+
 def bench_markdown(results: dict[str, list[dict]], machine: dict[str, str],
                    notes: list[str], images: list[str]) -> str:
     """The text of BENCH.md for one run: ``results`` maps module name to its rows."""
@@ -206,6 +333,7 @@ def bench_markdown(results: dict[str, list[dict]], machine: dict[str, str],
     parts += ["", "## Headline checks", "", *headline_lines(rows), ""]
     if notes:
         parts += ["## Notes", "", *[f"- {note}" for note in notes], ""]
+    parts += _sections(rows)
     pivot = _ocp_pivot(rows)
     if pivot:
         parts += ["## OCP: the same problem, every tool", "", pivot, ""]

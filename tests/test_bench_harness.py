@@ -79,6 +79,64 @@ def test_speed_targets_of_the_issue_pass_and_fail_on_the_wall_time(rows):
                if "best optimum included" in line) == 2
 
 
+def test_result_text_reads_quoted_and_plain_tokens_and_value_reads_minus_inf():
+    row = _row("c", "t", 1, 1.0, result="gain=-inf start='phase-locked switch 0.7' arcs=29")
+    assert report.result_text(row, "start") == "phase-locked switch 0.7"
+    assert report.result_text(row, "arcs") == "29"
+    assert report.result_text(row, "missing") == ""
+    assert report.result_value(row, "gain") == -math.inf
+
+
+def test_check_rows_become_headline_bullets_in_case_order():
+    rows = [_row("ocp_checks", "project >= best peer", 400, math.nan, result="gap=+1%",
+                 check="PASS project >= best peer"),
+            _row("mesh_checks", "end to end", 400, 4.2, result="time=4.2",
+                 check="PASS < 5 s"),
+            _row("mesh_default", "refine", 400, 1.0, check="FAIL |change| < 1e-05")]
+    lines = report.check_lines(rows)
+    assert lines == ["- end to end: time=4.2 (**PASS < 5 s**)",
+                     "- project >= best peer: gap=+1% (**PASS project >= best peer**)"]
+    assert lines[0] in report.headline_lines(rows)  # detail rows are not headline checks
+
+
+def test_mesh_table_puts_the_mesh_gain_beside_the_polished_one_with_the_refinement():
+    rows = [_row("mesh_default", "solve (mesh, then exact switches)", 400, 4.9, 300,
+                 "gain=78.64 mesh=78.2 polish_gain=+5.6e-03 nlp_gap=2.3e-09 global_s=1.1 "
+                 "mesh_s=3 switching_s=0.7 verify_s=0.1 arcs=29 structure=29:2d364ed1"),
+            _row("mesh_default", "refine (every arc's sub-mesh doubled)", 400, 0.8, 20,
+                 "gain=78.64 refined=78.64 change=-1.5e-09")]
+    header, _, line = report.mesh_table(rows).splitlines()
+    assert "mesh gain | polished gain" in header and "refined change" in header
+    assert line.startswith("| default | 400 | 78.2 | 78.64 | 0.0056 | -1.5e-09 | 2.3e-09 |")
+    assert line.endswith("| 4.9 | 29 | 29:2d364ed1 |")
+    assert report.mesh_table(rows[1:]) == ""
+
+
+def test_horizon_table_pairs_the_strategies_on_the_same_mesh():
+    rows = [_row("scaling_horizon_solve", "new", 200, 6.0, 1, "swings=5 T=31.7s gain=3.0"),
+            _row("scaling_horizon_old_strategy", "old", 200, 2.0, 1, "swings=5 T=31.7s gain=2.0"),
+            _row("scaling_horizon_solve", "new", 400, 9.0, 1, "swings=10 T=63.5s gain=9.0")]
+    lines = report.horizon_table(rows).splitlines()
+    assert len(lines) == 3  # the 10-swing row has no old partner
+    assert lines[2] == "| 5 | 31.7 | 200 | 3 | 6 | 2 | 2 | 1.5 | 3 |"
+
+
+def test_global_and_peer_tables_show_the_gap_and_the_best_start():
+    rows = [_row("global_held_out_1", "solve (reported)", 400, 10.0, 1,
+                 "gain=2.02 landscape=12 distinct=7 r0=4.9 theta0=0.25 T=48.6 pull=0.5 "
+                 "let=0.5 descent_rate=0.0137 stroke=7.05"),
+            _row("global_held_out_1", "independent search (24 starts, seed 0)", 400, 40.0,
+                 result="gain=2.0"),
+            _row("ocp_peer_best", "rockit DirectCollocation radau 3", 400, 99.0,
+                 result="gain=76.1 start='dynamic programme' feasible=7/8 converged=8/8",
+                 check="every start solved")]
+    line = report.global_table(rows).splitlines()[2]
+    assert "| held out 1 | 4.9 | 0.25 |" in line and "| 2.02 | 2 | +1.00% | 10 | 40 | 12 | 7 |" \
+        in line
+    peer = report.peer_table(rows).splitlines()[2]
+    assert "| 76.1 | dynamic programme |" in peer and "| 7/8 | 8/8 |" in peer
+
+
 def test_markdown_table_has_every_column_and_escapes_pipes(rows):
     table = report.markdown_table([dict(rows[0], result="a|b")])
     header, rule, line = table.splitlines()
