@@ -187,10 +187,13 @@ def _check(problem: Problem, mesh: np.ndarray, u, nlp_gain: float, status: str,
            resimulated=None) -> tuple[str, str, float, float]:
     """``(result, result_check, gain, violation)`` of a control: its re-simulated gain
     against the NLP's (``resimulated``: a re-simulation already made of the same control,
-    with ``gain`` and ``max_violation``)."""
+    with ``gain`` and ``max_violation``), and the constraint it breaks most, if any."""
     check = resimulated or verify_control(problem, mesh, np.asarray(u, dtype=float))
     gap = abs(nlp_gain - check.gain) / abs(check.gain)
     result = f"gain={check.gain:.6g} nlp={nlp_gain:.6g} status={status}"
+    violations = getattr(check, "violations", None)
+    if violations and check.max_violation > CONSTRAINT_TOLERANCE:
+        result += f" worst='{max(violations, key=violations.get)}'"
     ok = gap <= GAIN_TOLERANCE and check.max_violation <= CONSTRAINT_TOLERANCE
     verdict = "verified" if ok else "NOT verified"
     return (result, f"{verdict}: gap {gap:.1e}, violation {check.max_violation:.1e}",
@@ -315,19 +318,28 @@ def _external_rows(problem: Problem, tool: str, sizes: list[int], cap: float) ->
     return rows
 
 
+def _no_runs(expected: int, failure: str, wall: float = math.nan,
+             build: float = math.nan) -> dict:
+    """A peer's record before any of its starts is counted."""
+    return {"gain": -math.inf, "label": "", "any_gain": -math.inf, "any_label": "",
+            "any_violation": math.nan, "feasible": 0, "converged": 0, "solved": 0,
+            "expected": expected, "wall_s": wall, "build_s": build, "failure": failure}
+
+
 def _peer_rows(problem: Problem, tool: str, n: int, count: int | None,
                cap: float) -> tuple[list[dict], dict]:
-    """Every start's row for one peer, and its best feasible run (label, gain, ...)."""
+    """Every start's row for one peer, and its record: the best feasible run (gain, label),
+    the best at any violation (any_gain, any_label, any_violation), counts."""
     expected = count or len(project_starts(problem, n))
     log.info("bench_ocp: %s from %d starts at N = %d", EXTERNAL_TOOLS[tool], expected, n)
     started = time.perf_counter()
     arguments = ["--starts", tool, str(n)] + ([str(count)] if count else [])
     lines, failure = _child(arguments, cap, START_ALLOWANCE)
-    wall = time.perf_counter() - started
     mesh = np.linspace(0, problem.horizon.duration, n + 1)
-    rows, best = [], {"gain": -math.inf, "label": "", "feasible": 0, "converged": 0,
-                      "solved": len(lines), "expected": expected, "wall_s": wall,
-                      "failure": failure, "build_s": lines[0]["build_s"] if lines else math.nan}
+    best = _no_runs(expected, failure, time.perf_counter() - started,
+                    lines[0]["build_s"] if lines else math.nan)
+    best["solved"] = len(lines)
+    rows = []
     for out in lines:
         result, check, gain, violation = _check(problem, mesh, out["u"], out["nlp_gain"],
                                                 out["status"],
@@ -337,45 +349,72 @@ def _peer_rows(problem: Problem, tool: str, n: int, count: int | None,
         best["converged"] += bool(out["success"])
         if feasible and gain > best["gain"]:
             best.update(gain=gain, label=out["label"])
+        if gain > best["any_gain"]:
+            best.update(any_gain=gain, any_label=out["label"], any_violation=violation)
         rows.append(_row(f"{EXTERNAL_TOOLS[tool]} from '{out['label']}'", n, out["wall_s"],
                          out["iterations"], f"{result} feasible={feasible}", check,
                          PEERS_CASE))
     return rows, best
 
 
+def _mesh_violation(problem: Problem, project) -> float:
+    """The largest constraint violation of the project's mesh-stage solution, re-simulated
+    (``OCPResult.decision`` on the uniform mesh)."""
+    transcription = Transcription(declare(problem), project.method)
+    values = transcription.unpack(project.decision)
+    return verify_control(problem, values["t"], values["u"]).max_violation
+
+
 def _best_rows(problem: Problem, project, bests: dict[str, dict]) -> list[dict]:
-    """One row per peer (its best feasible gain), the project's, and the check."""
+    """One row per peer (its best feasible gain, and its best at any violation), the
+    project's, and the checks."""
     rows = []
     for tool, best in bests.items():
-        solved = f"{best['solved']}/{best['expected']}"
+        expected = best["expected"]
         rows.append(_row(EXTERNAL_TOOLS[tool], best["n"], best["wall_s"], math.nan,
                          f"gain={best['gain']:.6g} start='{best['label']}' "
-                         f"feasible={best['feasible']}/{best['expected']} "
-                         f"converged={best['converged']}/{best['expected']} solved={solved} "
-                         f"build_s={best['build_s']:.3g}",
+                         f"any_gain={best['any_gain']:.6g} any_start='{best['any_label']}' "
+                         f"any_violation={best['any_violation']:.2g} "
+                         f"feasible={best['feasible']}/{expected} "
+                         f"converged={best['converged']}/{expected} "
+                         f"solved={best['solved']}/{expected} build_s={best['build_s']:.3g}",
                          best["failure"] or "every start solved", BEST_CASE))
     n = project.method.intervals
+    mesh_violation = _mesh_violation(problem, project)
     rows.append(_row(PROJECT_BEST_TOOL, n, project.solve_time_s, project.iterations,
                      f"gain={project.resimulated_gain:.6g} mesh={project.gain_mesh:.6g} "
                      f"nlp_gap={project.gain_error:.1e} "
-                     f"max_violation={project.verification.max_violation:.1e}",
+                     f"max_violation={project.verification.max_violation:.1e} "
+                     f"mesh_violation={mesh_violation:.2g}",
                      "verified" if project.verified else "NOT verified", BEST_CASE))
-    if not bests:
-        return rows
-    tool = max(bests, key=lambda t: bests[t]["gain"])
-    top = bests[tool]
-    for label, gain in (("reported (exact switches)", project.resimulated_gain),
-                        ("mesh solution (the peers' mesh; not an issue target)",
-                         project.gain_mesh)):
-        ok = gain >= top["gain"] * (1 - GAIN_RTOL) and (project.verified
-                                                        or not label.startswith("reported"))
-        rows.append(_row(f"benchmark problem at N = {n}: project's {label} >= best peer", n,
-                         math.nan, math.nan,
-                         f"project={gain:.8g} best_peer={top['gain']:.8g} "
-                         f"peer='{EXTERNAL_TOOLS[tool]}' start='{top['label']}' "
-                         f"gap={gain / top['gain'] - 1:+.2e}",
-                         f"{'PASS' if ok else 'FAIL'} project >= best peer "
-                         f"(within {GAIN_RTOL:g})", CHECKS))
+    if bests:
+        rows += _peer_checks(project, bests)
+    return rows
+
+
+def _peer_checks(project, bests: dict[str, dict]) -> list[dict]:
+    """The project against the best peer: its reported gain against the best feasible one
+    (the issue's check) and against the best at any violation; its mesh solution against
+    the latter (same mesh, for information)."""
+    n = project.method.intervals
+    rows = []
+    for label, gain, key in (
+            ("reported (exact switches) >= best feasible peer", project.resimulated_gain, ""),
+            ("reported (exact switches) >= best peer, constraints ignored",
+             project.resimulated_gain, "any_"),
+            ("mesh solution >= best peer, constraints ignored (the peers' mesh; "
+             "not an issue target)", project.gain_mesh, "any_")):
+        tool = max(bests, key=lambda t, key=key: bests[t][f"{key}gain"])
+        top = bests[tool]
+        peer_gain = top[f"{key}gain"]
+        needs_verified = label.startswith("reported")
+        ok = gain >= peer_gain * (1 - GAIN_RTOL) and (project.verified or not needs_verified)
+        rows.append(_row(f"benchmark problem at N = {n}: project's {label}", n, math.nan,
+                         math.nan,
+                         f"project={gain:.8g} best_peer={peer_gain:.8g} "
+                         f"peer='{EXTERNAL_TOOLS[tool]}' start='{top[key + 'label']}' "
+                         f"gap={gain / peer_gain - 1:+.2e}",
+                         f"{'PASS' if ok else 'FAIL'} (within {GAIN_RTOL:g})", CHECKS))
     return rows
 
 
@@ -414,11 +453,10 @@ def run(quick: bool = False, cap: float | None = None) -> list[dict]:
         timed_out = [r for r in rows if r["tool"] == EXTERNAL_TOOLS[tool] and r["size"] == n
                      and r["result"] == "status=timeout"]
         if timed_out:  # one start from the shared guess did not fit the cap: nor will others
-            bests[tool] = {"gain": -math.inf, "label": "", "feasible": 0, "converged": 0,
-                           "solved": 0, "expected": count or len(project_starts(problem, n)),
-                           "wall_s": math.nan, "build_s": math.nan, "n": n,
-                           "failure": f"skipped: from the shared guess at N = {n} it "
-                                      f"exceeded the {cap:g} s cap"}
+            bests[tool] = _no_runs(count or len(project_starts(problem, n)),
+                                   f"skipped: from the shared guess at N = {n} it exceeded "
+                                   f"the {cap:g} s cap")
+            bests[tool]["n"] = n
             continue
         peer_rows, bests[tool] = _peer_rows(problem, tool, n, count, cap)
         bests[tool]["n"] = n

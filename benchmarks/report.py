@@ -283,16 +283,25 @@ def global_table(rows: list[dict]) -> str:
 
 
 def peer_table(rows: list[dict]) -> str:
-    """Issue 15's peers, each from every start of the project: best feasible gain."""
+    """Issue 15's peers, each from every start of the project: the best gain among the
+    controls that satisfy every constraint when re-simulated, and the best at any violation.
+    The project's row: its reported gain, and its mesh stage's solution in the second pair
+    of columns."""
     picked = [r for r in rows if r["case"] == PEER_BEST]
     if not picked:
         return ""
-    lines = ["| tool | N | best feasible gain | from start | mesh gain | feasible | converged "
-             "| wall s | note |", "|" + "---|" * 9]
+    lines = ["| tool | N | best feasible gain | from | best gain, constraints ignored "
+             "| its violation | from | feasible | converged | wall s | note |",
+             "|" + "---|" * 11]
     for r in picked:
-        cells = [r["tool"], r["size"], _number(r, "gain"), result_text(r, "start") or "—",
-                 _number(r, "mesh"), result_text(r, "feasible") or "—",
-                 result_text(r, "converged") or "—", float(r["wall_s"]), r["result_check"]]
+        project = "any_gain=" not in str(r["result"])
+        cells = [r["tool"], r["size"], _number(r, "gain"),
+                 "exact switches" if project else result_text(r, "start") or "—",
+                 _number(r, "mesh" if project else "any_gain"),
+                 _number(r, "mesh_violation" if project else "any_violation"),
+                 "mesh stage" if project else result_text(r, "any_start") or "—",
+                 result_text(r, "feasible") or "—", result_text(r, "converged") or "—",
+                 float(r["wall_s"]), r["result_check"]]
         lines.append("| " + " | ".join(_cell(c) for c in cells) + " |")
     return "\n".join(lines)
 
@@ -313,8 +322,9 @@ def _sections(rows: list[dict]) -> list[str]:
              "`benchmarks/bench_global.py`; gains re-simulated."),
             ("The project's optimum against its peers, from every start (issue 15)",
              peer_table(rows), "Each peer from each of the project's starts, with their "
-             "simulated states; best gain among re-simulated controls that satisfy every "
-             "constraint on the dense trajectory.")):
+             "simulated states. Feasible: the re-simulated control satisfies every "
+             "constraint on the dense trajectory to 1e-6 (a mesh solution holds the taut "
+             "cable at its collocation points only, and may break it between them).")):
         if table:
             parts += [f"## {title}", "", note, "", table, ""]
     return parts

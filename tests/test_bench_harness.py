@@ -128,13 +128,17 @@ def test_global_and_peer_tables_show_the_gap_and_the_best_start():
             _row("global_held_out_1", "independent search (24 starts, seed 0)", 400, 40.0,
                  result="gain=2.0"),
             _row("ocp_peer_best", "rockit DirectCollocation radau 3", 400, 99.0,
-                 result="gain=76.1 start='dynamic programme' feasible=7/8 converged=8/8",
-                 check="every start solved")]
+                 result="gain=17.6 start='steady descent' any_gain=76.1 "
+                        "any_start='dynamic programme' any_violation=0.38 feasible=7/8 "
+                        "converged=8/8", check="every start solved"),
+            _row("ocp_peer_best", "project solve", 400, 5.0,
+                 result="gain=78.6 mesh=77.6 mesh_violation=0.02")]
     line = report.global_table(rows).splitlines()[2]
     assert "| held out 1 | 4.9 | 0.25 |" in line and "| 2.02 | 2 | +1.00% | 10 | 40 | 12 | 7 |" \
         in line
-    peer = report.peer_table(rows).splitlines()[2]
-    assert "| 76.1 | dynamic programme |" in peer and "| 7/8 | 8/8 |" in peer
+    peer, project = report.peer_table(rows).splitlines()[2:]
+    assert "| 17.6 | steady descent | 76.1 | 0.38 | dynamic programme | 7/8 | 8/8 |" in peer
+    assert "| 78.6 | exact switches | 77.6 | 0.02 | mesh stage | — | — | 5 |" in project
 
 
 def test_markdown_table_has_every_column_and_escapes_pipes(rows):
