@@ -20,8 +20,10 @@ Two comparisons:
    finite-difference SLSQP is far slower), each peer in one capped subprocess that builds
    its NLP once. Per peer: the best gain among the re-simulated controls that satisfy
    every constraint on the dense trajectory (to ``CONSTRAINT_TOLERANCE``), whether IPOPT
-   converged or not. Beside it: the project's :func:`ocp.solve.solve` (mesh gain and
-   exact-switch gain). The check: the project's reported gain is at least the best peer's.
+   converged or not, and the best at any violation (with the constraint it breaks most).
+   Beside it: the project's :func:`ocp.solve.solve` (mesh gain and exact-switch gain, and
+   the violation of its mesh solution). The checks: the project's reported gain is at least
+   the best feasible peer's and, a stronger claim, the best peer's at any violation.
 2. **Speed from one guess**, per N: the project end to end, one project IPOPT run, and
    every peer from the same guess -- the phase-locked law
    ``ocp.guess.phase_locked_guess(problem, N, 0.75)`` (one of the project's own starts)
@@ -393,22 +395,17 @@ def _best_rows(problem: Problem, project, bests: dict[str, dict]) -> list[dict]:
 
 
 def _peer_checks(project, bests: dict[str, dict]) -> list[dict]:
-    """The project against the best peer: its reported gain against the best feasible one
-    (the issue's check) and against the best at any violation; its mesh solution against
-    the latter (same mesh, for information)."""
+    """The project's reported gain against the best feasible peer (the issue's check) and,
+    a stronger claim, against the best peer at any constraint violation."""
     n = project.method.intervals
     rows = []
-    for label, gain, key in (
-            ("reported (exact switches) >= best feasible peer", project.resimulated_gain, ""),
-            ("reported (exact switches) >= best peer, constraints ignored",
-             project.resimulated_gain, "any_"),
-            ("mesh solution >= best peer, constraints ignored (the peers' mesh; "
-             "not an issue target)", project.gain_mesh, "any_")):
+    for label, key in (("reported (exact switches) >= best feasible peer", ""),
+                       ("reported (exact switches) >= best peer, constraints ignored",
+                        "any_")):
         tool = max(bests, key=lambda t, key=key: bests[t][f"{key}gain"])
         top = bests[tool]
-        peer_gain = top[f"{key}gain"]
-        needs_verified = label.startswith("reported")
-        ok = gain >= peer_gain * (1 - GAIN_RTOL) and (project.verified or not needs_verified)
+        gain, peer_gain = project.resimulated_gain, top[f"{key}gain"]
+        ok = project.verified and gain >= peer_gain * (1 - GAIN_RTOL)
         rows.append(_row(f"benchmark problem at N = {n}: project's {label}", n, math.nan,
                          math.nan,
                          f"project={gain:.8g} best_peer={peer_gain:.8g} "

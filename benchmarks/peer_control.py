@@ -18,9 +18,9 @@ re-simulation integrates exactly that piecewise-linear u with the project's refe
 integrator (:func:`models.reference.simulate_reference`, DOP853 at rtol 1e-11, restarted
 at every time point where u has a kink) and checks every constraint on the dense result.
 
-The guess is the benchmark's shared one (:func:`benchmarks.bench_ocp.shared_guess`): its
-states at the mesh points, and its u at the start of each interval (the last point repeats
-the last interval's value).
+The guess is one of the benchmark's (:func:`benchmarks.peer_casadi.guess_from_control`: the
+shared one, or one of the project's starts): its states at the mesh points, and its u at the
+start of each interval (the last point repeats the last interval's value).
 """
 
 from __future__ import annotations
@@ -77,13 +77,13 @@ def _constraints(problem: Problem, system) -> tuple[list, list]:
 
 
 def solve_control(problem: Problem, guess: dict) -> dict:
-    """Solve ``problem`` with ``control.optimal.solve_ocp`` from the shared guess.
+    """Solve ``problem`` with ``control.optimal.solve_ocp`` from a guess.
 
     Parameters
     ----------
     problem : Problem
     guess : dict
-        :func:`benchmarks.bench_ocp.shared_guess`: ``u`` (N,), m/s; ``x`` (3, N + 1) at the
+        :func:`benchmarks.peer_casadi.guess_from_control`: ``u`` (N,), m/s; ``x`` (3, N + 1) at the
         mesh points ``mesh`` (N + 1,), s.
 
     Returns
