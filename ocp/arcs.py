@@ -103,14 +103,17 @@ def _speed_classes(u: np.ndarray, low: float, high: float, coast: bool,
     return out
 
 
-def merge_arcs(arcs: list[Arc], shortest: float = 0.0) -> list[Arc]:
-    """Merge neighbours with the same speed (free arcs merge too); drop arcs shorter than
+def merge_arcs(arcs: list[Arc], shortest: float = 0.0, tolerance: float = 0.0) -> list[Arc]:
+    """Merge neighbours with the same speed (free arcs merge too; speeds within
+    ``tolerance`` m/s count as the same, the longer arc's kept); drop arcs shorter than
     ``shortest`` s, giving their time to the previous arc."""
     merged: list[Arc] = []
     for arc in arcs:
-        if merged and (arc.duration <= shortest or _same_speed(merged[-1].u, arc.u)):
+        if merged and (arc.duration <= shortest or _same_speed(merged[-1].u, arc.u, tolerance)):
             last = merged[-1]
-            merged[-1] = Arc(last.start, arc.end - last.start, last.u)
+            speed = last.u if last.duration >= arc.duration or arc.duration <= shortest \
+                else arc.u
+            merged[-1] = Arc(last.start, arc.end - last.start, speed)
         else:
             merged.append(arc)
     if len(merged) > 1 and merged[0].duration <= shortest:
@@ -119,8 +122,8 @@ def merge_arcs(arcs: list[Arc], shortest: float = 0.0) -> list[Arc]:
     return merged
 
 
-def _same_speed(a: float, b: float) -> bool:
-    return (math.isnan(a) and math.isnan(b)) or a == b
+def _same_speed(a: float, b: float, tolerance: float = 0.0) -> bool:
+    return (math.isnan(a) and math.isnan(b)) or abs(a - b) <= tolerance
 
 
 def arcs_from_control(t: np.ndarray, u: np.ndarray, speed_bounds: tuple[float, float],
@@ -324,6 +327,8 @@ def solve_switching_times(declaration: Declaration, t: np.ndarray, u: np.ndarray
     values = tr.unpack(run.w)
     solved = [Arc(a, h, v) for a, h, v in zip(values["t"][:-1], values["h"], values["u"],
                                               strict=True)]
-    return SwitchingSolution(run, tr, tuple(merge_arcs(solved, shortest=1e-9)), values["t"],
-                             values["u"],
+    low, high = declaration.speed_bounds
+    arcs = merge_arcs(solved, shortest=1e-9,
+                      tolerance=BANG_TOLERANCE * max(abs(low), abs(high)))
+    return SwitchingSolution(run, tr, tuple(arcs), values["t"], values["u"],
                              built - started, time.perf_counter() - built)

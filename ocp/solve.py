@@ -55,6 +55,11 @@ log = logging.getLogger(__name__)
 PLAN_LABEL = "dynamic programme"
 """Label of the global stage's start."""
 
+UNPRICED_LABEL = "dynamic programme, no budget"
+"""Label of the global stage's second start under a stroke budget: the plan without it.
+Measured on a held-out problem (r0 9.3 m, theta0 0.301 rad, T 35.5 s, stroke 18 m): the
+priced plan led to 4.633, an independent 24-start search to 4.937, this start to 5.040."""
+
 PROGRAMME = QuarterSwingProgramme()
 """The global stage's default grids."""
 
@@ -170,15 +175,22 @@ def _ranked(runs: list[Run]) -> list[Run]:
 
 def _starts(problem: Problem, method: Collocation, guesses, programme):
     """The global stage's plan (unless ``programme`` is None) and the structured starts, as
-    cable speeds on the final mesh (label -> u, m/s)."""
+    cable speeds on the final mesh (label -> u, m/s). Under a stroke budget the plan is made
+    twice: with the stroke priced into the budget, and as if there were none (its strokes
+    then cut down to the budget by the NLP)."""
     started = time.perf_counter()
     starts = {}
     if programme is not None:
-        plan = plan_forcing(problem, programme, label=PLAN_LABEL)
         mesh = np.linspace(0.0, problem.horizon.duration, method.intervals + 1)
-        starts[PLAN_LABEL] = grid_average(plan.t, plan.u, mesh)
-        log.debug("global stage: plan predicts %.4g in %.2f s", plan.predicted_gain,
-                  plan.wall_s)
+        plans = {PLAN_LABEL: problem}
+        if problem.limits.has_stroke_budget:
+            plans[UNPRICED_LABEL] = replace(problem, limits=replace(problem.limits,
+                                                                    stroke=math.inf))
+        for label, planned in plans.items():
+            plan = plan_forcing(planned, programme, label=label)
+            starts[label] = grid_average(plan.t, plan.u, mesh)
+            log.debug("global stage: %s predicts %.4g in %.2f s", label, plan.predicted_gain,
+                      plan.wall_s)
     starts.update({**default_guesses(problem, method.intervals), **(guesses or {})})
     return starts, time.perf_counter() - started
 
