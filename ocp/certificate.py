@@ -101,6 +101,12 @@ class Certificate:
         t = np.insert(self.t, k + 1, [at - half, at + half])
         return t, np.insert(u, k + 1, [self.wanted[k], u[k]])
 
+    def summary(self) -> dict:
+        """The scalars, as written to summary.json."""
+        return {"certificate_agreement": self.agreement,
+                "certificate_max_mismatch": self.max_mismatch,
+                "certificate_checked_fraction": self.checked_fraction,
+                "stroke_multiplier": self.threshold}
 
 
 def _wrong_side(u: np.ndarray, sigma: np.ndarray, mu: float) -> np.ndarray:
