@@ -220,8 +220,10 @@ class ArcTable:
     amplitude_limit : float
         The largest amplitude the forcing may keep (rad; pi/2 for a cable that must stay
         taut): a swing measured at or above it gets no pull-in arc (letting out alone
-        lowers E/r, so the amplitude), which keeps the played-out arcs, interpolated
-        between the table's amplitudes, from carrying the swing past the limit.
+        lowers E/r, so the amplitude), and its let-out arc is shortened by the pull-in's
+        travel so that the mean descent rate holds; this keeps the played-out arcs,
+        interpolated between the table's amplitudes, from carrying the swing past the
+        limit.
     """
 
     amplitudes: np.ndarray
@@ -375,16 +377,22 @@ def _schedule(law, p, arcs, bottom, t_event, t_step_end, quarter, r, amplitude, 
         unfinished = _close_heads(arcs, t_step_end)
         descent = p[0] * 4.0 * quarter / r
         w_pull, w_let, c_pull, c_let = _interp_arcs(amps, descents, table, amplitude, descent)
-        if amplitude >= p[8]:  # at the amplitude limit: no pull-in arc this swing
+        if amplitude >= p[8]:  # at the amplitude limit: no pull-in arc this swing, and
+            # the let-out arc shortened by the travel it no longer returns, so that the
+            # cable still descends at the mean rate (not faster)
+            w_let = max(w_let - w_pull * p[1] / p[2], 0.0)
             w_pull, c_pull = 0.0, 0.0
         # the tail of the arc around this event, then the head of the arc around the next
-        # one, timed by the predicted quarter and due to end at the predicted event
+        # one, timed by the predicted quarter and due to end at the predicted event; an arc
+        # centred farther from its event than its half-width lies wholly on one side of it
+        # (at the taut cable's limit, pi/2) and keeps its travel, 2 w quarters at the bound
         w_tail, c_tail, v_tail = (w_pull, c_pull, -p[1]) if bottom else (w_let, c_let, p[2])
         w_head, c_head, v_head = (w_let, c_let, p[2]) if bottom else (w_pull, c_pull, -p[1])
-        ok &= _arc_add(arcs, t_step_end, t_step_end + (w_tail + c_tail) * quarter + unfinished,
-                       v_tail, 0.0)
-        ok &= _arc_add(arcs, t_event + (1.0 - w_head + c_head) * quarter, t_event + quarter,
-                       v_head, 1.0)
+        tail = max(t_step_end, t_event + (c_tail - w_tail) * quarter)
+        ok &= _arc_add(arcs, tail, tail + max(min(w_tail + c_tail, 2.0 * w_tail), 0.0) * quarter
+                       + unfinished, v_tail, 0.0)
+        ok &= _arc_add(arcs, t_event + (1.0 - w_head + c_head) * quarter,
+                       t_event + (1.0 + min(w_head + c_head, 0.0)) * quarter, v_head, 1.0)
     return ok
 
 

@@ -151,7 +151,8 @@ def test_critical_release_angle_separates_direct_outcomes():
 def test_the_optimum_holds_a_taut_cable_at_ninety_degrees():
     """Released at 1.3 rad, the optimum pumps to the 90 degrees a taut cable allows and
     stays there: its per-swing OCP cells keep the cable taut (verified swings) and the
-    played-out arcs never carry the swing past pi/2; the paper's heuristic is not bound."""
+    played-out arcs never carry the swing past pi/2, nor the cable down faster than the
+    mean rate; the paper's heuristic is not bound."""
     scenario = PoeScenario(start_length=1.0, end_length=1.2, days=0.5 / 24.0, theta0=1.3)
     study = run_poe(scenario, amplitudes=(1.0, 1.5, 2.0), n_descents=2)
     assert study.periodic.amplitudes[-1] == pytest.approx(math.pi / 2)
@@ -159,3 +160,5 @@ def test_the_optimum_holds_a_taut_cable_at_ninety_degrees():
     optimal = study.runs["optimal"]
     assert optimal.amplitude.max() <= math.pi / 2
     assert optimal.amplitude.max() > 1.55  # it reached the limit: the test is not vacuous
+    # held at the limit, it still descends at the mean rate: no faster than the others
+    assert optimal.r[-1] == pytest.approx(scenario.end_length, rel=2e-3)
