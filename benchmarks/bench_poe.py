@@ -5,7 +5,8 @@ Rows:
 - ``jit_compile``: the poe kernel compiled from a fresh numba cache (subprocess, imports
   included); ``jit_warmup``: its first call in this process (cache load); both excluded
   from the timed runs;
-- ``periodic_table``: the periodic OCP over the default 6 x 5 grid (IPOPT, re-simulated);
+- ``periodic_table``: the periodic OCP over the poe command's grid, its amplitudes capped
+  at pi/2 by the taut cable (5 x 5; IPOPT, re-simulated);
 - ``direct``: the whole descent (1 m -> 10 m in 2.5 d, 2.16e8 RK4 steps at 1 ms per
   forcing) for the three forcings in one parallel kernel call (target < 60 s on the
   shared 2-core machine); ``--quick``: the first 0.25 d at the same rate;
@@ -31,7 +32,7 @@ from models.poe import FORCINGS, PoeScenario, simulate_poe
 from models.reference import simulate_reference
 from models.slowflow import heuristic_gain_table, slow_flow, uniform_exponent
 from ocp.periodic import periodic_table
-from ocp.poe import agreement, table_grid
+from ocp.poe import agreement, table_grid, taut_amplitudes
 
 __all__ = ["run"]
 
@@ -68,6 +69,7 @@ def _compile_rows(scenario: PoeScenario, arcs) -> list[dict]:
 
 def _table_row(scenario: PoeScenario):
     amps, descents = table_grid(scenario)
+    amps = taut_amplitudes(amps)  # as the poe command: a taut cable caps the table at pi/2
     start = time.perf_counter()
     table = periodic_table(amps, descents, scenario.impulse_fraction)
     wall = time.perf_counter() - start
