@@ -25,26 +25,18 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from models.dynamics import amplitude_from_energy, angular_energy, rhs_scalar
+from models.dynamics import amplitude_from_energy, angular_energy
 from ocp.arcs import solve_switching_times
 from ocp.collocation import Transcription
 from ocp.declaration import declare
-from ocp.guess import simulated_guess, steady_speed
+from ocp.guess import rk4_hold, simulated_guess, steady_speed
 from ocp.problem import Collocation, Problem
 from ocp.verify import verify_control
 
 __all__ = ["SearchResult", "independent_search", "random_starts"]
 
-
-def _rk4(x, u, h, g, substeps=4):
-    dt = h / substeps
-    for _ in range(substeps):
-        k1 = np.array(rhs_scalar(x, u, g))
-        k2 = np.array(rhs_scalar(x + 0.5 * dt * k1, u, g))
-        k3 = np.array(rhs_scalar(x + 0.5 * dt * k2, u, g))
-        k4 = np.array(rhs_scalar(x + dt * k3, u, g))
-        x = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-    return x
+ROLL_OUT_SUBSTEPS = 4
+"""RK4 steps per interval when a closed-loop law is rolled out on the mesh."""
 
 
 def _phase(x, g):
@@ -68,7 +60,7 @@ def _scheduled_law(problem: Problem, n: int, windows) -> np.ndarray:
                 lim.let_speed if phase > let_above else coast)
         if (x[2] <= lim.min_length and u[k] < 0) or (x[2] >= lim.max_length and u[k] > 0):
             u[k] = 0.0
-        x = _rk4(x, u[k], h, g)
+        x = rk4_hold(x, u[k], h, g, ROLL_OUT_SUBSTEPS)
     return u
 
 

@@ -15,12 +15,15 @@ from models.dynamics import amplitude_from_energy, angular_energy, rhs_scalar
 from ocp.collocation import Transcription
 from ocp.problem import Problem
 
-__all__ = ["simulated_guess", "prolong", "restrict", "grid_average", "pumping_guess",
-           "phase_locked_guess", "steady_speed", "default_guesses", "SWITCH_PHASES",
-           "RETURN_SWITCH_PHASES"]
+__all__ = ["rk4_hold", "simulated_guess", "prolong", "restrict", "grid_average",
+           "pumping_guess", "phase_locked_guess", "steady_speed", "default_guesses",
+           "SWITCH_PHASES", "RETURN_SWITCH_PHASES"]
 
 
-def _rk4(x: np.ndarray, u: float, span: float, g: float, substeps: int) -> np.ndarray:
+def rk4_hold(x: np.ndarray, u: float, span: float, g: float, substeps: int) -> np.ndarray:
+    """The state (theta rad, omega rad/s, r m) after ``span`` s at constant cable speed
+    ``u`` (m/s): ``substeps`` classical RK4 steps of the model's right-hand side (a guess's
+    roll-out, not a verification)."""
     dt = span / substeps
     for _ in range(substeps):
         k1 = np.array(rhs_scalar(x, u, g))
@@ -58,8 +61,9 @@ def simulated_guess(transcription: Transcription, u: np.ndarray, substeps: int =
     x[:, 0] = dec.initial_state
     for k, (speed, h) in enumerate(zip(u, lengths, strict=True)):
         for j, point in enumerate(fractions):
-            xc[:, j, k] = _rk4(x[:, k], speed, point * h, dec.g, max(1, round(point * substeps)))
-        x[:, k + 1] = _rk4(x[:, k], speed, h, dec.g, substeps)
+            xc[:, j, k] = rk4_hold(x[:, k], speed, point * h, dec.g,
+                                   max(1, round(point * substeps)))
+        x[:, k + 1] = rk4_hold(x[:, k], speed, h, dec.g, substeps)
     return transcription.pack(x, xc, u, durations if grid.free_durations else None)
 
 
@@ -243,7 +247,7 @@ def phase_locked_guess(problem: Problem, intervals: int, pull_below: float,
         if (x[2] + h * u[k] < lim.min_length and u[k] < 0) or \
                 (x[2] + h * u[k] > lim.max_length and u[k] > 0):
             u[k] = 0.0
-        x = _rk4(x, u[k], h, g, substeps)
+        x = rk4_hold(x, u[k], h, g, substeps)
     return u
 
 
