@@ -129,6 +129,35 @@ def _sigterm_as_exception():
         signal.signal(signal.SIGTERM, previous)
 
 
+_PROJECT_LOGGERS = ("models", "ocp", "study")
+"""The loggers whose lines the command line shows: the project's own packages."""
+
+
+@contextmanager
+def _stderr_logging(quiet: bool):
+    """The project's log lines on stderr for one run, whoever configured logging first.
+
+    ``logging.basicConfig`` does nothing when the root logger already has a handler (pytest,
+    a notebook, an embedding program), so the command line attaches its own handler to the
+    project's loggers, and stops them propagating while it runs so that a line is not also
+    shown by the root's handlers; both are undone afterwards."""
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setFormatter(logging.Formatter("%(message)s"))
+    loggers = [logging.getLogger(name) for name in _PROJECT_LOGGERS]
+    saved = [(logger.level, logger.propagate) for logger in loggers]
+    for logger in loggers:
+        logger.addHandler(handler)
+        logger.setLevel(logging.WARNING if quiet else logging.INFO)
+        logger.propagate = False
+    try:
+        yield loggers
+    finally:
+        for logger, (level, propagate) in zip(loggers, saved):
+            logger.removeHandler(handler)
+            logger.setLevel(level)
+            logger.propagate = propagate
+
+
 def _fail(message: str, code: int) -> int:
     print(message, file=sys.stderr)
     return code
@@ -146,13 +175,12 @@ def main(argv: list[str] | None = None, prog: str = "run_ocp.py") -> int:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # argparse: --help (0) or a refused argument (2)
         return int(exc.code or 0)
-    logging.basicConfig(level=logging.WARNING if getattr(args, "quiet", False) else logging.INFO,
-                        format="%(message)s")
     # the commands report a failed solve themselves (summary.failed.json, exit 1); matched
     # by message, not by ocp.result.SolveWarning, whose import would slow every refusal
     warnings.filterwarnings("ignore", message="optimal-forcing solve not successful")
     try:
-        with _sigterm_as_exception(), logging_redirect_tqdm():
+        with (_sigterm_as_exception(), _stderr_logging(getattr(args, "quiet", False)) as loggers,
+              logging_redirect_tqdm(loggers=loggers)):
             return int(args.run(args) or 0)
     except InputError as exc:
         return _fail(f"error: {exc}", 2)
