@@ -137,11 +137,11 @@ def test_the_study_checks_animate_before_the_solve_it_reads_exists(tmp_path):
     assert not list(tmp_path.iterdir())
 
 
-def test_the_study_leaves_animate_out_when_its_solve_failed(tmp_path, monkeypatch, caplog):
+def test_the_study_leaves_animate_out_when_its_solve_failed(tmp_path, monkeypatch, capsys):
     import ocp.commands.solve
 
     monkeypatch.setattr(ocp.commands.solve, "run", lambda args: 1)
     skip = [arg for part in ("paper", "mathieu", "sweep", "poe") for arg in ("--skip", part)]
     assert main(["all", *skip, "--out", str(tmp_path / "study")]) == 1
     assert sorted(p.name for p in (tmp_path / "study").iterdir()) == ["REPORT.md"]
-    assert "animate == skipped: the solve part failed" in caplog.text
+    assert "animate == skipped: the solve part failed" in capsys.readouterr().err
