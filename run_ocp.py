@@ -2,7 +2,7 @@
 
 import sys
 
-from ocp.cli import main
+from study.cli import main
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -1,6 +1,6 @@
 """Benchmark (not a test): is the reported optimum the best one? (issue 15)
 
-On the default problem (``ocp/examples/default.toml``) and on problems held out from the
+On the default problem (``study/examples/default.toml``) and on problems held out from the
 project's tuning, drawn (seeded, :func:`held_out_problems`) from the family
 
 - length r(0) 3-12 m, theta(0) 0.05-0.4 rad (released at rest), horizon 20-120 s,
@@ -22,7 +22,7 @@ is drawn again. The draws are made before any solve, so the problems depend on t
 alone, never on the code under test.
 
 Reproducibility: the default problem's ``solution.csv`` (:meth:`ocp.result.OCPResult.
-solution_frame` written by :func:`ocp.io.write_csv`, as the solve command writes it), from
+solution_frame` written by :func:`study.io.write_csv`, as the solve command writes it), from
 this process and from a fresh one, compared byte for byte. (One worker against two, on a
 sweep: ``tests/test_sweep.py::test_serial_and_pool_runs_give_identical_files``.)
 
@@ -44,9 +44,7 @@ from pathlib import Path
 import numpy as np
 
 from benchmarks.independent_search import independent_search
-from ocp.io import write_csv
 from ocp.problem import (
-    EXAMPLE_CONFIG,
     Collocation,
     Horizon,
     InputError,
@@ -54,10 +52,11 @@ from ocp.problem import (
     Pendulum,
     Problem,
     check_resolution,
-    load_config,
 )
 from ocp.result import OCPResult, SolveWarning
 from ocp.solve import solve
+from study.config import EXAMPLE_CONFIG, load_config
+from study.io import write_csv
 
 __all__ = ["run", "held_out_problems", "describe", "distinct_optima", "HELD_OUT_SEED",
            "SEARCH_SEED", "PROBLEMS", "QUICK_PROBLEMS", "STARTS", "QUICK_STARTS", "TOLERANCE",

@@ -1,7 +1,7 @@
 """Benchmark (not a test): what the mesh costs, what the exact switches give back, and how
 fast the pipeline is (issues 11 and 15).
 
-For the default problem (``ocp/examples/default.toml``) at N = 200, 400, 800, 1600, and for
+For the default problem (``study/examples/default.toml``) at N = 200, 400, 800, 1600, and for
 the budgeted comparison problem (:func:`budgeted_problem`) at N = 200, 400, 800, each
 :func:`ocp.solve.solve` row gives:
 
@@ -44,10 +44,11 @@ from dataclasses import replace
 import numpy as np
 
 from models.heuristic import simulate_heuristic
-from ocp.compare import HEURISTIC_PHASES
-from ocp.problem import EXAMPLE_CONFIG, Collocation, Problem, load_config
+from ocp.problem import Collocation, Problem
 from ocp.result import OCPResult, SolveWarning
 from ocp.solve import refine, solve
+from study.compare import HEURISTIC_PHASES
+from study.config import EXAMPLE_CONFIG, load_config
 
 __all__ = ["run", "budgeted_problem", "arc_structure", "SIZES", "QUICK_SIZES", "CHECKS",
            "REFINE_TARGET", "PAIR_TARGET", "SCHEME_TARGET", "GAP_TARGET", "TENSION_FLOOR",
@@ -103,7 +104,7 @@ RIGID_ROD_SIZE = 400
 
 def budgeted_problem(problem: Problem) -> Problem:
     """``problem`` with the impulse heuristic's own descent (both bounds) and cable travel
-    (stroke budget) as limits, as in :func:`ocp.compare.compare_forcings`."""
+    (stroke budget) as limits, as in :func:`study.compare.compare_forcings`."""
     pend, lim, T = problem.pendulum, problem.limits, problem.horizon.duration
     heur = simulate_heuristic(pend.initial_state, T, *HEURISTIC_PHASES, g=pend.g,
                               pull_speed=lim.pull_speed, let_speed=lim.let_speed)

@@ -32,7 +32,7 @@ from models.poe import FORCINGS, PoeScenario, simulate_poe
 from models.reference import simulate_reference
 from models.slowflow import heuristic_gain_table, slow_flow, uniform_exponent
 from ocp.periodic import periodic_table
-from ocp.poe import agreement, table_grid, taut_amplitudes
+from study.poe import agreement, table_grid, taut_amplitudes
 
 __all__ = ["run"]
 

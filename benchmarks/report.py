@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ocp.io import save_figure
+from study.io import save_figure
 
 __all__ = ["COLUMNS", "REGRESSION", "OCP_HEADLINE_SIZE", "SPEEDUP_TARGET", "result_value",
            "result_text", "ratio_rows", "compare_rows", "markdown_table", "headline_lines",

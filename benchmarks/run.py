@@ -45,7 +45,7 @@ from benchmarks.report import (  # noqa: E402
     compare_rows,
     figures,
 )
-from ocp.io import write_csv, write_text  # noqa: E402
+from study.io import write_csv, write_text  # noqa: E402
 
 __all__ = ["MODULES", "collect", "machine_info", "main"]
 

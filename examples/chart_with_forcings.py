@@ -1,7 +1,7 @@
 """Place your own forcings on the pendulum's small-angle stability chart, in one call.
 
 Each forcing is a length history r(t): an OCP optimum, a run of the paper's heuristic, or
-any array you have. ``ocp.chart`` finds each one's dominant modulation (Ω/ω0, ε) and draws
+any array you have. ``study.chart`` finds each one's dominant modulation (Ω/ω0, ε) and draws
 it on the exact Hill chart (docs/MODEL.md, §4).
 
     python examples/chart_with_forcings.py    # writes chart.png in the current folder
@@ -10,6 +10,7 @@ it on the exact Hill chart (docs/MODEL.md, §4).
 import numpy as np
 
 import ocp
+import study
 from models import simulate_heuristic
 
 problem = ocp.Problem(ocp.Pendulum(length=10.0, theta=0.2), ocp.Limits(stroke=4.0),
@@ -19,8 +20,8 @@ heuristic = simulate_heuristic([0.2, 0.0, 10.0], 20.0, p_pull=0.05, p_let=0.95)
 t = np.linspace(0.0, 20.0, 2001)
 pumping = 10.0 * (1.0 + 0.05 * np.cos(2.0 * np.sqrt(9.81 / 10.0) * t))  # Ω = 2 ω0, ε = 0.05
 
-figure = ocp.chart({"OCP optimum, 4 m budget": optimum,
+figure = study.chart({"OCP optimum, 4 m budget": optimum,
                     "heuristic (0.05, 0.95)": heuristic,
                     "r = L(1 + 0.05 cos 2ω0 t)": (t, pumping)}, length=10.0)
 figure.savefig("chart.png")
-print(ocp.place_forcings({"OCP optimum": optimum, "heuristic": heuristic}))
+print(study.place_forcings({"OCP optimum": optimum, "heuristic": heuristic}))

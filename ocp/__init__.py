@@ -1,5 +1,8 @@
-"""The study layer: the optimal-control problem, its transcription, solving, verification,
-comparisons, and the figures and command-line subcommands built on top of models/.
+"""The optimal-control engine: the problem, its declaration, the transcription, the solve
+stages, the verification, the certificate and the result as data, built on models/.
+
+The application around it (the command line, figures, report, sweeps, comparisons, Poe's
+study, configuration files) is the ``study`` package; this package imports nothing from it.
 
 Use from Python::
 
@@ -44,13 +47,11 @@ sys.modules[__name__].__class__ = _Package
 __version__ = package_version()
 
 _EXPORTS = {
-    "ocp.problem": ("Problem", "Pendulum", "Limits", "Horizon", "Collocation", "load_config",
+    "ocp.problem": ("Problem", "Pendulum", "Limits", "Horizon", "Collocation",
                     "config_from_dict", "config_to_dict"),
     "ocp.solve": ("solve", "refine"),
     "ocp.result": ("OCPResult", "Run", "LandscapeRow", "SolveWarning"),
     "ocp.verify": ("verify_control", "Verification"),
-    "ocp.compare": ("compare_forcings", "Comparison"),
-    "ocp.charting": ("chart", "place_forcings"),
 }
 
 __all__ = ["__version__", *(name for names in _EXPORTS.values() for name in names)]

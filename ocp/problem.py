@@ -1,4 +1,4 @@
-"""The optimal-forcing problem (docs/MODEL.md §3), its transcription settings, and their TOML form.
+"""The optimal-forcing problem (docs/MODEL.md §3), its transcription settings, and their dict form.
 
 Three frozen dataclasses describe the *problem* (:class:`Pendulum`, :class:`Limits`,
 :class:`Horizon`, gathered in :class:`Problem`); :class:`Collocation` is the *method*.
@@ -9,9 +9,7 @@ message naming the key and the value before any NLP is built.
 from __future__ import annotations
 
 import math
-import sys
 from dataclasses import asdict, dataclass, field, fields, replace
-from pathlib import Path
 from typing import Any
 
 from models.checks import (
@@ -26,36 +24,23 @@ from models.checks import (
 )
 from models.dynamics import G, angular_energy, tension
 
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
-
 __all__ = [
     "Pendulum",
     "Limits",
     "Horizon",
     "Problem",
     "Collocation",
-    "load_config",
     "config_from_dict",
     "config_to_dict",
-    "with_override",
     "check_resolution",
     "check_initial_swing",
-    "EXAMPLE_CONFIG",
     "MIN_INTERVALS",
     "MAX_NLP_VARIABLES",
     "MIN_INTERVALS_PER_SWING",
+    "SECTIONS",
 ]
 
-EXAMPLE_CONFIG = Path(__file__).parent / "examples" / "default.toml"
-"""The example problem shipped with the package (the defaults, spelled out)."""
-
 SCHEMES = ("radau", "legendre")
-
-MAX_CONFIG_BYTES = 1 << 20
-"""Largest TOML file read (a configuration is a few hundred bytes)."""
 
 MIN_INTERVALS = 8
 """Fewest mesh intervals: the re-simulated r(t) at 4 samples per interval must give the
@@ -320,7 +305,7 @@ class Collocation:
         return replace(self, intervals=2 * self.intervals)
 
 
-_SECTIONS = {"pendulum": Pendulum, "limits": Limits, "horizon": Horizon, "method": Collocation}
+SECTIONS = {"pendulum": Pendulum, "limits": Limits, "horizon": Horizon, "method": Collocation}
 
 
 def _check_real_or_inf(name: str, value: Any) -> None:
@@ -338,7 +323,7 @@ def _check_real_or_minus_inf(name: str, value: Any) -> None:
 
 
 def _section(name: str, values: Any):
-    cls = _SECTIONS[name]
+    cls = SECTIONS[name]
     if not isinstance(values, dict):
         raise InputError(f"[{name}] must be a table of keys, got {values!r}")
     reject_unknown(f"[{name}]", values, [f.name for f in fields(cls)])
@@ -359,8 +344,8 @@ def config_from_dict(config: dict) -> tuple[Problem, Collocation]:
     """
     if not isinstance(config, dict):
         raise InputError(f"configuration must be a table, got {config!r}")
-    reject_unknown("the configuration", config, _SECTIONS)
-    parts = {name: _section(name, config.get(name, {})) for name in _SECTIONS}
+    reject_unknown("the configuration", config, SECTIONS)
+    parts = {name: _section(name, config.get(name, {})) for name in SECTIONS}
     problem = Problem(parts["pendulum"], parts["limits"], parts["horizon"])
     check_resolution(problem, parts["method"])
     return problem, parts["method"]
@@ -379,29 +364,6 @@ def check_resolution(problem: Problem, method: Collocation) -> None:
                          f"(method.intervals >= {least:,})")
 
 
-def load_config(path: str | Path) -> tuple[Problem, Collocation]:
-    """Read a TOML configuration (see ``ocp/examples/default.toml``)."""
-    path = Path(path)
-    if path.is_dir():
-        raise InputError(f"--config: {str(path)!r} is a folder, not a TOML file")
-    if not path.is_file():
-        raise InputError(f"--config: no such file {str(path)!r}")
-    if path.stat().st_size > MAX_CONFIG_BYTES:
-        raise InputError(f"--config {str(path)!r}: {path.stat().st_size:,} bytes, more than a "
-                         f"configuration can be ({MAX_CONFIG_BYTES:,})")
-    try:
-        text = path.read_bytes().decode("utf-8")
-        raw = tomllib.loads(text)
-    except OSError as exc:
-        raise InputError(f"--config: cannot read {str(path)!r} ({exc.strerror})") from None
-    except UnicodeDecodeError as exc:
-        raise InputError(f"{path}: not UTF-8 text (byte 0x{exc.object[exc.start]:02x} at "
-                         f"offset {exc.start}); TOML files are UTF-8") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(f"{path}: not valid TOML ({exc})") from None
-    return config_from_dict(raw)
-
-
 def config_to_dict(problem: Problem, method: Collocation) -> dict:
     """The nested-dict form of a configuration (inverse of :func:`config_from_dict`)."""
     return {
@@ -410,15 +372,3 @@ def config_to_dict(problem: Problem, method: Collocation) -> dict:
         "horizon": asdict(problem.horizon),
         "method": asdict(method),
     }
-
-
-def with_override(config: dict, key: str, value: Any) -> dict:
-    """A copy of a nested config dict with ``section.name = value`` set (e.g. for sweeps)."""
-    section, _, name = key.partition(".")
-    if section not in _SECTIONS or not name:
-        raise InputError(f"unknown key {key!r}: expected SECTION.NAME with SECTION one of "
-                         f"{', '.join(_SECTIONS)}")
-    reject_unknown(f"[{section}]", [name], [f.name for f in fields(_SECTIONS[section])])
-    updated = {s: dict(v) for s, v in config.items()}
-    updated.setdefault(section, {})[name] = value
-    return updated

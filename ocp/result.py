@@ -237,7 +237,7 @@ class OCPResult:
         return pd.DataFrame({"t": c.t, "sigma": c.sigma, "u": np.append(self.u, np.nan),
                              "threshold": c.threshold})
 
-    # -- convenience for interactive use (thin: the figures live in ocp.figures) --
+    # -- convenience for interactive use (thin: the figure lives in ocp.plot) --
 
     def to_frame(self) -> pd.DataFrame:
         """The solution as a DataFrame: t (s), theta (rad), omega (rad/s), r (m), u (m/s) at
@@ -254,7 +254,7 @@ class OCPResult:
             Without it: a new figure of θ, r and u against t (the solve command's
             solution.png). With it: θ(t) in ``ax``, pull-in arcs shaded blue, let-out red.
         """
-        from ocp.figures.ocp import solution_figure, swing_panel
+        from ocp.plot import solution_figure, swing_panel
 
         if ax is None:
             return solution_figure(self.to_frame(), self.summary())

@@ -12,8 +12,8 @@ import pytest
 from matplotlib.animation import PillowWriter
 from PIL import Image
 
-from ocp.cli import console, main
-from ocp.folders import MARKER
+from study.cli import console, main
+from study.folders import MARKER
 
 TINY_TOML = "[horizon]\nduration = 8.0\n\n[method]\nintervals = 40\n"
 
@@ -125,8 +125,8 @@ def test_the_study_checks_animate_before_the_solve_it_reads_exists(tmp_path):
     """``all`` checks every part first: animate's options and folder, but not yet the solve
     folder its solve part is about to write; without the solve part it is required."""
     from models.checks import InputError
-    from ocp.cli import build_parser
-    from ocp.commands.all import check
+    from study.cli import build_parser
+    from study.commands.all import check
 
     parser = build_parser("all")
     study = parser.parse_args(["all", "--out", str(tmp_path / "study")])
@@ -138,9 +138,9 @@ def test_the_study_checks_animate_before_the_solve_it_reads_exists(tmp_path):
 
 
 def test_the_study_leaves_animate_out_when_its_solve_failed(tmp_path, monkeypatch, capsys):
-    import ocp.commands.solve
+    import study.commands.solve
 
-    monkeypatch.setattr(ocp.commands.solve, "run", lambda args: 1)
+    monkeypatch.setattr(study.commands.solve, "run", lambda args: 1)
     skip = [arg for part in ("paper", "mathieu", "sweep", "poe") for arg in ("--skip", part)]
     assert main(["all", *skip, "--out", str(tmp_path / "study")]) == 1
     assert sorted(p.name for p in (tmp_path / "study").iterdir()) == ["REPORT.md"]

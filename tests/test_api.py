@@ -14,8 +14,9 @@ from PIL import Image
 
 import models
 import ocp
+import study
 from models.reference import simulate_piecewise_constant
-from ocp.cli import console, main
+from study.cli import console, main
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -46,7 +47,6 @@ def test_the_issue_names_import_from_ocp():
         OCPResult,
         Pendulum,
         Problem,
-        load_config,
         refine,
         solve,
     )
@@ -61,14 +61,14 @@ def test_solve_is_the_function_and_its_module_stays_reachable():
     assert inspect.ismodule(module) and module.solve is ocp.solve
 
 
-@pytest.mark.parametrize("package", [ocp, models])
+@pytest.mark.parametrize("package", [ocp, models, study])
 def test_every_public_name_resolves(package):
     assert package.__all__ and len(set(package.__all__)) == len(package.__all__)
     missing = [name for name in package.__all__ if not hasattr(package, name)]
     assert not missing
 
 
-@pytest.mark.parametrize("package", [ocp, models])
+@pytest.mark.parametrize("package", [ocp, models, study])
 def test_version_is_the_one_in_pyproject(package):
     assert package.__version__ == PYPROJECT["project"]["version"]
 
@@ -80,7 +80,7 @@ def test_version_on_the_command_line(capsys):
 
 def test_console_command_is_declared_and_prints_the_version(monkeypatch, capsys):
     module, _, name = PYPROJECT["project"]["scripts"]["poe-ocp"].partition(":")
-    assert (module, name) == ("ocp.cli", "console")
+    assert (module, name) == ("study.cli", "console")
     monkeypatch.setattr(sys, "argv", ["poe-ocp", "--version"])
     assert console() == 0
     assert capsys.readouterr().out.split() == ["poe-ocp", PYPROJECT["project"]["version"]]
@@ -89,17 +89,16 @@ def test_console_command_is_declared_and_prints_the_version(monkeypatch, capsys)
 def test_importing_every_module_leaves_the_backend_alone(tmp_path):
     """With a non-Agg backend chosen by the user (svg here), importing every module of both
     packages, building the parser and making a figure must leave it as it was."""
-    names = sorted(f"{p.parent.name}.{p.stem}" if p.parent.name in ("models", "ocp") else
-                   f"ocp.{p.parent.name}.{p.stem}"
-                   for p in [*ROOT.glob("models/*.py"), *ROOT.glob("ocp/*.py"),
-                             *ROOT.glob("ocp/figures/*.py"), *ROOT.glob("ocp/commands/*.py")]
-                   if p.stem != "__init__")
-    assert "ocp.figures.charts" in names and "ocp.commands.animate" in names
+    names = sorted(".".join(p.relative_to(ROOT).with_suffix("").parts)
+                   for package in ("models", "ocp", "study")
+                   for p in ROOT.glob(f"{package}/**/*.py") if p.stem != "__init__")
+    assert "study.figures.charts" in names and "study.commands.animate" in names
+    packages = ["ocp", "models", "study", "study.figures", "study.commands"]
     script = ("import importlib, matplotlib\n"
-              f"for name in {names!r} + ['ocp', 'models', 'ocp.figures', 'ocp.commands']:\n"
+              f"for name in {names!r} + {packages!r}:\n"
               "    importlib.import_module(name)\n"
-              "import ocp.cli\nocp.cli.build_parser()\n"
-              "from ocp.figures.sweep import tradeoff_figure\n"
+              "import study.cli\nstudy.cli.build_parser()\n"
+              "from study.figures.sweep import tradeoff_figure\n"
               "print(matplotlib.get_backend())\n")
     done = _run(["-c", script], tmp_path, backend="svg")
     assert done.returncode == 0, done.stderr
@@ -168,10 +167,10 @@ def test_chart_places_a_known_modulation_at_its_frequency_and_depth():
     omega0 = np.sqrt(9.81 / 10.0)
     t = np.linspace(0.0, 60.0, 6001)
     r = 10.0 * (1.0 + 0.05 * np.cos(2.0 * omega0 * t))
-    placed = ocp.place_forcings({"pumping": (t, r)})
+    placed = study.place_forcings({"pumping": (t, r)})
     assert placed.omega_ratio.iloc[0] == pytest.approx(2.0, rel=0.01)
     assert placed.epsilon.iloc[0] == pytest.approx(0.05, rel=0.02)
-    figure = ocp.chart({"pumping": (t, r)}, length=10.0, resolution=30, tongues=1)
+    figure = study.chart({"pumping": (t, r)}, length=10.0, resolution=30, tongues=1)
     assert len(figure.axes) >= 2  # the chart and the zoom around the forcing
     import matplotlib.pyplot as plt
 
@@ -179,10 +178,10 @@ def test_chart_places_a_known_modulation_at_its_frequency_and_depth():
 
 
 def test_importing_the_packages_and_the_cli_loads_no_solver(tmp_path):
-    """The public names are imported on first use: ``import ocp, models, ocp.cli`` (what
+    """The public names are imported on first use: ``import ocp, models, study.cli`` (what
     every command-line refusal pays for) loads neither CasADi nor numba nor python-control,
     and the first use of a name brings its module in."""
-    script = ("import sys, ocp, models, ocp.cli\n"
+    script = ("import sys, ocp, models, study.cli\n"
               "heavy = ('casadi', 'numba', 'control', 'ocp.solve', 'models.charts')\n"
               "print(sorted(m for m in heavy if m in sys.modules))\n"
               "ocp.Problem, models.hill_chart\n"

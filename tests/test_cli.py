@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from ocp.cli import _with_default_command, main
+from study.cli import _with_default_command, main
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from ocp.cli import build_parser
+from study.cli import build_parser
 
 ROOT = Path(__file__).resolve().parents[1]
 TOP_DIRS = ("docs", "ocp", "models", "examples", "benchmarks", "tests")

@@ -29,7 +29,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from ocp.folders import MARKER
+from study.folders import MARKER
 
 REPO = Path(__file__).resolve().parents[1]
 CLI = str(REPO / "run_ocp.py")
@@ -43,7 +43,7 @@ def _no_nlp(*args, **kwargs):
     raise SystemExit("TRIPWIRE: an NLP was built before the input was refused")
 
 casadi.nlpsol = _no_nlp
-from ocp.cli import main
+from study.cli import main
 sys.exit(main(sys.argv[1:]))
 """
 
@@ -259,7 +259,7 @@ def _in_mount_namespace(script: str, cwd: Path) -> subprocess.CompletedProcess:
      "horizon.duration = 8.0005 s is not a whole number of steps"),
 ], ids=["no-let-out-speed", "horizon-not-whole-steps"])
 def test_a_comparison_that_cannot_run_is_skipped_with_a_note(workdir, config, note):
-    from ocp.report import build_report
+    from study.report import build_report
 
     (workdir / "case.toml").write_text(config)
     done = run_cli("solve", "--config", "case.toml", "--out", "solve", "--quiet", cwd=workdir)
@@ -337,7 +337,7 @@ def test_a_full_disk_is_one_line_naming_the_folder_and_the_free_space(workdir, g
 
 HELPER = """
 import json, signal, sys
-from ocp.cli import main
+from study.cli import main
 
 for line in sys.stdin:
     try:

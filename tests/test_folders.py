@@ -1,4 +1,4 @@
-"""Result folders (ocp.folders): written whole, swapped in, locked; and the timing split."""
+"""Result folders (study.folders): written whole, swapped in, locked; and the timing split."""
 
 from __future__ import annotations
 
@@ -8,10 +8,10 @@ import signal
 
 import pytest
 
-import ocp.folders as folders
+import study.folders as folders
 from models.checks import InputError
-from ocp.folders import MARKER, FolderBusy, FolderLock, OutputError, ResultFolder
-from ocp.io import merge_timings, split_timings, write_text
+from study.folders import MARKER, FolderBusy, FolderLock, OutputError, ResultFolder
+from study.io import merge_timings, split_timings, write_text
 
 
 def _write(folder: ResultFolder, **files: str) -> None:

@@ -8,7 +8,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from ocp.cli import main
+from study.cli import main
 
 RESOLUTION = 9
 AMPLITUDE_GRID = (15, 5)

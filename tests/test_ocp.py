@@ -9,11 +9,12 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from ocp.compare import compare_forcings
-from ocp.io import write_csv
-from ocp.problem import EXAMPLE_CONFIG, Collocation, Horizon, Limits, Pendulum, Problem, load_config
+from ocp.problem import Collocation, Horizon, Limits, Pendulum, Problem
 from ocp.solve import PLAN_LABEL, mesh_levels, refine, solve
 from ocp.verify import CONSTRAINT_TOLERANCE
+from study.compare import compare_forcings
+from study.config import EXAMPLE_CONFIG, load_config
+from study.io import write_csv
 
 SHORT = Problem(Pendulum(length=3.0, theta=0.3), horizon=Horizon(duration=12.0))
 """Twelve seconds of a 3-m pendulum: the pipeline in a few seconds."""

@@ -9,7 +9,7 @@ import pytest
 
 from models.checks import InputError
 from models.paper import PaperSetup
-from ocp.cli import main
+from study.cli import main
 
 
 @pytest.mark.parametrize("argv, named", [

@@ -20,8 +20,8 @@ from models.slowflow import (
     slow_flow,
     uniform_exponent,
 )
-from ocp.cli import main
-from ocp.poe import agreement, run_poe, table_grid
+from study.cli import main
+from study.poe import agreement, run_poe, table_grid
 
 SHORT = PoeScenario(start_length=1.0, end_length=2.0, days=3.0 / 24.0, theta0=0.05)
 SMALL_TABLE = {"amplitudes": (0.02, 0.15, 0.3), "n_descents": 2}

@@ -5,15 +5,8 @@ import math
 import pytest
 
 from models.checks import InputError
-from ocp.problem import (
-    EXAMPLE_CONFIG,
-    Collocation,
-    Problem,
-    config_from_dict,
-    config_to_dict,
-    load_config,
-    with_override,
-)
+from ocp.problem import Collocation, Problem, config_from_dict, config_to_dict
+from study.config import EXAMPLE_CONFIG, load_config, with_override
 
 
 def test_example_config_is_the_defaults():

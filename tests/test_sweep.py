@@ -1,4 +1,4 @@
-"""The ``sweep`` subcommand and its engine (ocp.sweep, ocp.cache, ocp.figures.sweep).
+"""The ``sweep`` subcommand and its engine (study.sweep, study.cache, study.figures.sweep).
 
 Every problem here is tiny (T = 8 s, 40 intervals: a fraction of a second per solve).
 The code version is fixed per test session (see ``version``): other work in the same
@@ -17,13 +17,13 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-import ocp.commands.sweep as sweep_command
-import ocp.sweep as sweep
+import study.commands.sweep as sweep_command
+import study.sweep as sweep
 from models.checks import InputError
-from ocp.cache import case_key, code_version, load_case, store_case
-from ocp.cli import main
-from ocp.figures.sweep import tradeoff_figure
 from ocp.problem import config_from_dict, config_to_dict
+from study.cache import case_key, code_version, load_case, store_case
+from study.cli import main
+from study.figures.sweep import tradeoff_figure
 
 REPO = Path(__file__).resolve().parents[1]
 TINY = {"horizon": {"duration": 8.0}, "method": {"intervals": 40}}
@@ -370,7 +370,7 @@ def test_serial_and_pool_runs_give_identical_files(tiny_toml, tmp_path):
 
 def _snapshot_bytes(folder: Path) -> dict:
     """File name -> content, with each case's wall times taken out."""
-    from ocp.io import split_timings
+    from study.io import split_timings
 
     stored = {name: json.loads(content) for name, (content, _) in _snapshot(folder).items()}
     for record in stored.values():

@@ -17,8 +17,8 @@ import numpy as np
 import pytest
 
 from models.poe import FORCINGS, PoeScenario, simulate_poe
-from ocp.cli import build_parser, main
-from ocp.commands import SUBCOMMANDS
+from study.cli import build_parser, main
+from study.commands import SUBCOMMANDS
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -58,7 +58,7 @@ def test_an_unknown_command_lists_the_choices(argv, capsys):
 
 
 def test_the_study_with_force_solves_the_sweep_again():
-    from ocp.commands.all import _part_argv
+    from study.commands.all import _part_argv
 
     parser = build_parser("all")
     forced = parser.parse_args(["all", "--force"])

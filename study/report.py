@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ocp.io import merge_timings
+from study.io import merge_timings
 
 __all__ = ["build_report"]
 
@@ -151,7 +151,7 @@ def _solve_section(root: Path) -> list[str]:
     lim = config["limits"]
     arcs = summary.get("arcs", [])
     lines += [
-        f"Default problem (`ocp/examples/default.toml`): maximise E(T)/E(0) over "
+        f"Default problem (`study/examples/default.toml`): maximise E(T)/E(0) over "
         f"T = {config['horizon']['duration']:g} s from θ(0) = {config['pendulum']['theta']:g} "
         f"rad, r(0) = {config['pendulum']['length']:g} m, with {-lim['pull_speed']:g} ≤ u ≤ "
         f"{lim['let_speed']:g} m/s, {lim['min_length']:g} ≤ r ≤ {lim['max_length']:g} m, "

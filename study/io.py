@@ -3,10 +3,10 @@ renamed over the target, so a crash or Ctrl-C never leaves a half-written file.
 
 A file is only ever *replaced* (a new inode renamed over the old name), never rewritten in
 place, so a file hard-linked into another folder keeps its content there
-(:mod:`ocp.folders` relies on this to carry a result's files forward without copying).
+(:mod:`study.folders` relies on this to carry a result's files forward without copying).
 
 Whole result folders, written as one run and swapped in at the end, are in
-:mod:`ocp.folders`.
+:mod:`study.folders`.
 """
 
 from __future__ import annotations
@@ -154,7 +154,7 @@ def save_figure(target: str | Path, figure, dpi: int = 120) -> Path:
 def prepare_out_dir(out: str | Path) -> Path:
     """Return ``out`` as a Path, creating it; refuse a path that exists and is not a folder
     (for folders written file by file, such as the study's top folder; a command's result
-    folder is a :class:`ocp.folders.ResultFolder`)."""
+    folder is a :class:`study.folders.ResultFolder`)."""
     from models.checks import InputError
 
     out = Path(out)

@@ -23,7 +23,7 @@ Parses, calls :mod:`models.charts` and writes into ``--out``:
   resolution, g, L, omega0, checks) and ``mathieu_timing.json`` (the wall times).
 
 Every option is checked, and the forcings read, before any work (:func:`check`); the folder
-is written whole and swapped in (:mod:`ocp.folders`).
+is written whole and swapped in (:mod:`study.folders`).
 """
 
 from __future__ import annotations
@@ -46,9 +46,9 @@ from models.checks import (
 )
 from models.dynamics import G
 from models.linear import constant_length_model, natural_frequency
-from ocp.commands import HELP, announce_compile
-from ocp.folders import ResultFolder, check_out_dir
-from ocp.io import save_figure, split_timings, write_csv, write_json
+from study.commands import HELP, announce_compile
+from study.folders import ResultFolder, check_out_dir
+from study.io import save_figure, split_timings, write_csv, write_json
 
 __all__ = ["add_parser", "check", "run", "read_forcings", "DEFAULT_AMPLITUDES"]
 
@@ -169,7 +169,7 @@ def read_forcings(path: str) -> pd.DataFrame:
 
 
 def _forcing_outputs(settings, forcings, hill, boundaries, omega0, out) -> None:
-    from ocp.figures.charts import hill_forcings_figure
+    from study.figures.charts import hill_forcings_figure
 
     placed = charts.place_forcings(forcings)
     zoom = charts.zoom_chart(placed, settings["epsilon_range"][1], settings["resolution"])
@@ -180,7 +180,7 @@ def _forcing_outputs(settings, forcings, hill, boundaries, omega0, out) -> None:
 
 
 def _finite_amplitude_outputs(settings, boundaries, out) -> dict:
-    from ocp.figures.charts import finite_amplitude_figure
+    from study.figures.charts import finite_amplitude_figure
 
     amplitudes = settings["amplitudes_rad"]
     start = time.perf_counter()
@@ -227,7 +227,7 @@ def check(args) -> tuple[dict, pd.DataFrame | None]:
 
 def _charts(settings: dict, forcings, out) -> tuple[dict, list[bool]]:
     """Compute and write every chart into ``out``; the config entries and the checks."""
-    from ocp.figures.charts import hill_chart_figure, mathieu_chart_figure
+    from study.figures.charts import hill_chart_figure, mathieu_chart_figure
 
     omega0, _ = natural_frequency(constant_length_model(settings["length_m"],
                                                         g=settings["g_m_s2"]))

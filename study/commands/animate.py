@@ -12,7 +12,7 @@ optimum) with its re-simulated gain from ``summary.json``, and, if present, the
 
 Only the tables are read; positions between their rows are interpolated. Every option and
 the solve folder's tables are checked before any frame is drawn (:func:`check`); the folder
-is written whole and swapped in (:mod:`ocp.folders`). An interrupt waits for the frame
+is written whole and swapped in (:mod:`study.folders`). An interrupt waits for the frame
 being drawn (matplotlib's renderer would report it as an error).
 """
 
@@ -28,9 +28,9 @@ from pathlib import Path
 import pandas as pd
 
 from models.checks import InputError, check_int_range, check_positive
-from ocp.commands import HELP
-from ocp.folders import ResultFolder, check_out_dir
-from ocp.io import atomic_path, signals_deferred, split_timings, write_json
+from study.commands import HELP
+from study.folders import ResultFolder, check_out_dir
+from study.io import atomic_path, signals_deferred, split_timings, write_json
 
 __all__ = ["add_parser", "check", "run", "read_panels", "AnimationPlan", "GIF"]
 
@@ -94,7 +94,7 @@ def _title(name: str, gain) -> str:
 def read_panels(folder: str | Path) -> list:
     """The panels to animate from a solve folder: the optimum, then the heuristic if its
     trajectory is in comparison_trajectories.csv."""
-    from ocp.figures.animation import SwingPanel
+    from study.figures.animation import SwingPanel
 
     folder = Path(folder)
     solution = folder / "solution.csv"
@@ -163,7 +163,7 @@ def _save(animation, path: Path, plan: AnimationPlan) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Read the tables, animate, and write the result folder whole; 0 on success."""
-    from ocp.figures.animation import swing_animation
+    from study.figures.animation import swing_animation
 
     plan = check(args)
     started = time.perf_counter()

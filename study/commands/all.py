@@ -9,7 +9,7 @@ descent rate, Poe's full-scale descent, and results/REPORT.md.
 Every part's checks (:func:`check` of each command: its options, its configuration, its
 output folder) run before the first part starts, so that bad input is refused before any
 work. The study folder is locked for the whole run; each part writes its own folder whole
-(:mod:`ocp.folders`).
+(:mod:`study.folders`).
 """
 
 from __future__ import annotations
@@ -24,10 +24,10 @@ from pathlib import Path
 import pandas as pd
 
 from models.checks import InputError, check_int_range
-from ocp.commands import HELP, announce_compile
-from ocp.folders import FolderBusy, FolderLock, lock_holder
-from ocp.io import prepare_out_dir, write_csv, write_text
-from ocp.problem import EXAMPLE_CONFIG
+from study.commands import HELP, announce_compile
+from study.config import EXAMPLE_CONFIG
+from study.folders import FolderBusy, FolderLock, lock_holder
+from study.io import prepare_out_dir, write_csv, write_text
 
 __all__ = ["add_parser", "check", "run", "PARTS"]
 
@@ -114,7 +114,7 @@ def _part_argv(part: str, args: argparse.Namespace, out: Path,
 
 def check(args: argparse.Namespace) -> list[str]:
     """Every part's checks, before any part runs; returns the parts to run."""
-    from ocp.cli import build_parser
+    from study.cli import build_parser
 
     check_int_range("--grid", args.grid, 2)
     check_int_range("--resolution", args.resolution, 2)
@@ -124,13 +124,13 @@ def check(args: argparse.Namespace) -> list[str]:
     if holder is not None:
         raise FolderBusy.held_by(args.out, holder)
     parts = [p for p in PARTS if p not in args.skip]
-    missing = [p for p in parts if importlib.util.find_spec(f"ocp.commands.{p}") is None]
+    missing = [p for p in parts if importlib.util.find_spec(f"study.commands.{p}") is None]
     if missing:
         raise InputError(f"part(s) not available in this version: {', '.join(missing)}")
     parser = build_parser()
     for part in parts:
         part_args = parser.parse_args(_part_argv(part, args, Path(args.out)))
-        module = importlib.import_module(f"ocp.commands.{part}")
+        module = importlib.import_module(f"study.commands.{part}")
         if part == "animate" and "solve" in parts:  # the solve part writes what it reads
             module.check(part_args, solution_pending=True)
         else:
@@ -143,8 +143,8 @@ def run(args: argparse.Namespace) -> int:
 
     Returns 0, or the worst status of a part (the study goes on past a failed part)."""
     from models.fastsim import KERNEL_MODULES
-    from ocp.cli import build_parser
-    from ocp.report import build_report
+    from study.cli import build_parser
+    from study.report import build_report
 
     parts = check(args)
     announce_compile(KERNEL_MODULES)

@@ -36,7 +36,7 @@ from collections.abc import Iterable
 from pathlib import Path
 
 from models.checks import InputError, format_bytes
-from ocp.io import signals_deferred as _signals_deferred
+from study.io import signals_deferred as _signals_deferred
 
 try:
     import fcntl

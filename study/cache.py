@@ -22,7 +22,7 @@ from pathlib import Path
 
 import models
 import ocp
-from ocp.io import to_jsonable, write_json
+from study.io import to_jsonable, write_json
 
 __all__ = ["code_version", "case_key", "case_path", "load_case", "store_case", "KEY_LENGTH"]
 

@@ -18,7 +18,7 @@ Writes into ``--out`` (default ``results/poe``):
 Exit 0, or 1 if a periodic-OCP cell, a direct run or a slow flow failed (all files are
 written all the same, the statuses in the summary). Bad input: exit 2 before any work
 (:func:`check`: the options, the swing, the simulation's size and memory, the folder). The
-folder is written whole and swapped in (:mod:`ocp.folders`).
+folder is written whole and swapped in (:mod:`study.folders`).
 """
 
 from __future__ import annotations
@@ -34,10 +34,10 @@ import pandas as pd
 from models.checks import InputError, check_angle, check_int_range, check_memory, check_positive
 from models.dynamics import cartesian
 from models.poe import PoeScenario, free_period
-from ocp.commands import HELP, announce_compile
-from ocp.folders import ResultFolder, check_out_dir
-from ocp.io import save_figure, split_timings, write_csv, write_json
 from ocp.problem import check_initial_swing
+from study.commands import HELP, announce_compile
+from study.folders import ResultFolder, check_out_dir
+from study.io import save_figure, split_timings, write_csv, write_json
 
 __all__ = ["add_parser", "check", "run", "scenario_from_args", "MAX_RK4_STEPS"]
 
@@ -130,8 +130,8 @@ def _direct_frame(study, rows: int) -> pd.DataFrame:
 
 def run(args: argparse.Namespace) -> int:
     """Run the study, write data, figures and summary; 0 if everything succeeded."""
-    from ocp.figures.poe import descent_figure, periodic_figure
-    from ocp.poe import run_poe, study_summary
+    from study.figures.poe import descent_figure, periodic_figure
+    from study.poe import run_poe, study_summary
 
     started = time.perf_counter()
     scenario = check(args)

@@ -9,11 +9,11 @@ are cached in ``OUT/cases/`` under a hash of their configuration and the code, s
 or an interrupted sweep solves only what is missing (``--force`` solves everything again).
 
 Outputs in ``OUT``: ``sweep.csv`` (one row per case: the varied keys, then
-:data:`ocp.sweep.RESULT_COLUMNS`; the same sweep always gives the same bytes),
+:data:`study.sweep.RESULT_COLUMNS`; the same sweep always gives the same bytes),
 ``sweep_timing.csv`` (case_id, solve_time_s, cached), ``sweep_config.json`` (base
 configuration, varied values, code version), ``cases/<case_id>.json`` (each case's full
 summary) and ``gain_vs_<key>.png`` per varied key. The folder is swapped in whole
-(:mod:`ocp.folders`) each time the tables are rewritten as cases finish: it always holds
+(:mod:`study.folders`) each time the tables are rewritten as cases finish: it always holds
 whole rows of finished cases of one sweep, with ``cases/`` carried from one to the next.
 
 Exit status: 0 when every case succeeded, 1 when any case failed (its row says why), 2 for
@@ -26,12 +26,13 @@ import argparse
 import logging
 from dataclasses import dataclass
 
-from ocp.cache import code_version
-from ocp.commands import HELP
-from ocp.folders import ResultFolder, check_out_dir
-from ocp.io import save_figure, write_json
-from ocp.problem import EXAMPLE_CONFIG, config_to_dict, load_config
-from ocp.sweep import (
+from ocp.problem import config_to_dict
+from study.cache import code_version
+from study.commands import HELP
+from study.config import EXAMPLE_CONFIG, load_config
+from study.folders import ResultFolder, check_out_dir
+from study.io import save_figure, write_json
+from study.sweep import (
     Case,
     expand_cases,
     make_backend,
@@ -57,7 +58,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         "cached), and write one row per case to OUT/sweep.csv with trade-off figures. "
         "Exit 0 if every case succeeded, 1 if any failed, 2 on bad input.")
     parser.add_argument("--config", help="base problem TOML (default: the shipped example "
-                        "ocp/examples/default.toml)")
+                        "study/examples/default.toml)")
     parser.add_argument("--vary", action="append", required=True, metavar="KEY=V1,V2,...",
                         help="a configuration key (SECTION.NAME, e.g. limits.stroke) and its "
                         "values; repeat for a product of several keys")
@@ -107,7 +108,7 @@ def check(args: argparse.Namespace) -> SweepPlan:
 def run(args: argparse.Namespace) -> int:
     """Validate every case, solve what the cache lacks, write the tables; 0, or 1 if a case
     failed."""
-    from ocp.figures.sweep import tradeoff_figures
+    from study.figures.sweep import tradeoff_figures
 
     plan = check(args)
     backend = make_backend(args.scheduler, args.workers, len(plan.cases), plan.version)

@@ -1,6 +1,6 @@
 """Command-line subcommands. Each module exposes ``add_parser(subparsers)``,
 ``check(args)`` (every check that can be made before any work, raising
-:class:`models.checks.InputError`) and ``run(args) -> int``; :mod:`ocp.cli` registers every
+:class:`models.checks.InputError`) and ``run(args) -> int``; :mod:`study.cli` registers every
 name in ``SUBCOMMANDS``, importing only the module of the command being run."""
 
 HELP = {

@@ -5,7 +5,7 @@ Writes the data (CSV), one PNG per figure, ``paper_config.json`` (initial state,
 horizons, grid, recording strides, status of every run) and ``paper_timing.json`` (wall
 times). Bad input is refused before any work starts (:func:`check`: the options, the
 initial swing, the energy map's memory, the output folder; exit 2); a failed simulation
-gives exit 1. The folder is written whole and swapped in (:mod:`ocp.folders`).
+gives exit 1. The folder is written whole and swapped in (:mod:`study.folders`).
 """
 
 from __future__ import annotations
@@ -29,11 +29,11 @@ from models.paper import (
     over_the_top,
     uniform_lengthening,
 )
-from ocp.commands import HELP, announce_compile
-from ocp.figures import paper as figures
-from ocp.folders import ResultFolder, check_out_dir
-from ocp.io import save_figure, split_timings, write_csv, write_json
 from ocp.problem import check_initial_swing
+from study.commands import HELP, announce_compile
+from study.figures import paper as figures
+from study.folders import ResultFolder, check_out_dir
+from study.io import save_figure, split_timings, write_csv, write_json
 
 __all__ = ["add_parser", "check", "run", "MAP_BYTES_PER_CELL"]
 

@@ -3,7 +3,7 @@
 Bad input surfaces as :class:`models.checks.InputError` and becomes one line on stderr and
 exit status 2, never a traceback; so does a result folder another run is using. A solve
 that fails is a result, reported with exit 1; so is a result that could not be written
-(:class:`ocp.folders.OutputError`, e.g. a full disk), which leaves the folder as it was.
+(:class:`study.folders.OutputError`, e.g. a full disk), which leaves the folder as it was.
 Ctrl-C exits with 130 and SIGTERM with 143, both after the run has cleaned up (its
 staging folder removed, its lock released, its pool workers stopped).
 
@@ -27,8 +27,8 @@ from tqdm.contrib.logging import logging_redirect_tqdm
 
 from models.checks import InputError
 from models.version import package_version
-from ocp.commands import HELP, SUBCOMMANDS
-from ocp.folders import OutputError
+from study.commands import HELP, SUBCOMMANDS
+from study.folders import OutputError
 
 __all__ = ["main", "build_parser", "console", "Terminated"]
 
@@ -86,9 +86,9 @@ def build_parser(command: str | None = None,
             sub.add_parser(name, help=HELP[name])
             continue
         try:
-            module = importlib.import_module(f"ocp.commands.{name}")
+            module = importlib.import_module(f"study.commands.{name}")
         except ModuleNotFoundError as exc:
-            if exc.name != f"ocp.commands.{name}":
+            if exc.name != f"study.commands.{name}":
                 raise
             continue  # subcommand not built yet
         parsed = module.add_parser(sub)
@@ -152,7 +152,7 @@ def _stderr_logging(quiet: bool):
     try:
         yield loggers
     finally:
-        for logger, (level, propagate) in zip(loggers, saved):
+        for logger, (level, propagate) in zip(loggers, saved, strict=True):
             logger.removeHandler(handler)
             logger.setLevel(level)
             logger.propagate = propagate

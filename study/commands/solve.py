@@ -8,7 +8,7 @@ Everything the configuration determines is checked before any NLP is built (:fun
 the configuration, ``--refine``'s finer mesh, every ``--ipopt`` option against IPOPT's own
 list, the output folder, and whether the comparison with the heuristic can run (if it
 cannot for a valid problem, e.g. without a let-out speed, it is skipped and the summary
-says why). The result folder is written whole and swapped in (:mod:`ocp.folders`).
+says why). The result folder is written whole and swapped in (:mod:`study.folders`).
 
 A failed solve (exit 1) leaves the folder's previous result as it was and adds the failed
 run's summary beside it as ``summary.failed.json``.
@@ -22,10 +22,11 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from models.checks import InputError
-from ocp.commands import HELP, announce_compile
-from ocp.folders import ResultFolder, check_out_dir
-from ocp.io import save_figure, split_timings, write_csv, write_json, write_text
-from ocp.problem import EXAMPLE_CONFIG, Collocation, Problem, load_config
+from ocp.problem import Collocation, Problem
+from study.commands import HELP, announce_compile
+from study.config import EXAMPLE_CONFIG, load_config
+from study.folders import ResultFolder, check_out_dir
+from study.io import save_figure, split_timings, write_csv, write_json, write_text
 
 __all__ = ["add_parser", "check", "run", "refinement_summary", "parse_ipopt_options",
            "SolvePlan", "SIGNATURE", "FAILED_SUMMARY", "TIMING_FILE"]
@@ -49,7 +50,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         "the optimum with an independent integrator, and compare it with the impulse "
         "heuristic and uniform lengthening on identical terms.")
     parser.add_argument("--config", help="problem TOML (default: the shipped example "
-                        "ocp/examples/default.toml, which lists every key with its default)")
+                        "study/examples/default.toml, which lists every key with its default)")
     parser.add_argument("--out", default="results/solve", help="output folder")
     parser.add_argument("--refine", action="store_true",
                         help="solve the switching times again with every arc's sub-mesh "
@@ -109,7 +110,7 @@ def check(args: argparse.Namespace) -> SolvePlan:
     options = parse_ipopt_options(args.ipopt)
     check_out_dir(args.out, "solve", signature=SIGNATURE)
     announce_compile(("models.fastsim",))  # the heuristic, run just below
-    from ocp.compare import comparison_obstacle
+    from study.compare import comparison_obstacle
 
     config_text = Path(config).read_text(encoding="utf-8")
     return SolvePlan(problem, method, options, config_text, comparison_obstacle(problem))
@@ -160,7 +161,7 @@ def run(args: argparse.Namespace) -> int:
 
 def _write_result(out: Path, plan: SolvePlan, result, summary: dict, progress: bool) -> None:
     """Compare (unless skipped), then write every file of the result into ``out``."""
-    from ocp.figures.ocp import (
+    from study.figures.optimum import (
         certificate_figure,
         comparison_figure,
         landscape_figure,
@@ -171,7 +172,7 @@ def _write_result(out: Path, plan: SolvePlan, result, summary: dict, progress: b
     if plan.comparison_skipped:
         summary["comparison_skipped"] = plan.comparison_skipped
     else:
-        from ocp.compare import compare_forcings
+        from study.compare import compare_forcings
 
         log.info("comparing with the heuristic and uniform lengthening")
         comparison = compare_forcings(plan.problem, plan.method,

@@ -10,7 +10,7 @@ The engine is a fixed sequence of small steps:
    (:func:`expand_cases`) before anything is solved: a case that is not a valid problem
    (an infeasible limit, a negative length) is an :class:`~models.checks.InputError`
    naming the case, never a failed row;
-3. *look up* each case in the cache (:mod:`ocp.cache`), keyed by its full configuration
+3. *look up* each case in the cache (:mod:`study.cache`), keyed by its full configuration
    and the code version;
 4. *run* the rest on a backend (:class:`SerialBackend`, :class:`PoolBackend`,
    :class:`DaskBackend`: one method, ``imap_unordered``), storing each case as it
@@ -54,10 +54,11 @@ import pandas as pd
 from tqdm.auto import tqdm
 
 from models.checks import InputError, check_int_range
-from ocp.cache import case_key, code_version, load_case, store_case
-from ocp.io import write_csv
-from ocp.problem import Collocation, Problem, config_from_dict, config_to_dict, with_override
+from ocp.problem import Collocation, Problem, config_from_dict, config_to_dict
 from ocp.result import SolveWarning
+from study.cache import case_key, code_version, load_case, store_case
+from study.config import with_override
+from study.io import write_csv
 
 __all__ = [
     "Case",
@@ -127,7 +128,7 @@ class Case:
     config : dict
         The full configuration, every key spelled out (:func:`ocp.problem.config_to_dict`).
     case_id : str
-        Cache key: hash of ``config`` and the code version (:func:`ocp.cache.case_key`).
+        Cache key: hash of ``config`` and the code version (:func:`study.cache.case_key`).
     """
 
     values: tuple[tuple[str, Any], ...]
@@ -221,7 +222,7 @@ def expand_cases(base: dict, varies: Sequence[tuple[str, Sequence]],
     varies : sequence of (key, values)
         From :func:`parse_vary`; the first key varies slowest.
     version : str
-        :func:`ocp.cache.code_version`.
+        :func:`study.cache.code_version`.
 
     Raises
     ------
@@ -397,7 +398,7 @@ class PoolBackend:
     workers : int
         Most processes; no more are started than there are cases.
     version : str
-        The sweep's code version (:func:`ocp.cache.code_version`).
+        The sweep's code version (:func:`study.cache.code_version`).
     """
 
     workers: int
@@ -607,7 +608,7 @@ def run_sweep(cases: Sequence[Case], out: str | Path, backend: Backend, version:
         are written there.
     backend : Backend
     version : str
-        :func:`ocp.cache.code_version`.
+        :func:`study.cache.code_version`.
     force : bool
         Recompute cached cases too.
     progress : bool
@@ -616,7 +617,7 @@ def run_sweep(cases: Sequence[Case], out: str | Path, backend: Backend, version:
         Least time between two rewrites of the tables while the sweep runs, s.
     publish : callable, optional
         ``publish(results, timing)`` writes the tables (the command line publishes them as
-        a new whole result folder, :meth:`ocp.folders.ResultFolder.publish`); default:
+        a new whole result folder, :meth:`study.folders.ResultFolder.publish`); default:
         :func:`write_tables` into ``out``.
 
     Returns

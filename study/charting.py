@@ -2,7 +2,7 @@
 
 :func:`chart` computes with :mod:`models.charts` (the exact Hill chart and its tongues,
 the same functions ``run_ocp.py mathieu`` uses) and :func:`models.hill.place_forcing` (the
-dominant modulation of each length history), and draws with :mod:`ocp.figures.charts`,
+dominant modulation of each length history), and draws with :mod:`study.figures.charts`,
 which only reads the tables. To keep the tables, call the models functions directly
 (:func:`models.charts.hill_chart`, :func:`models.charts.hill_tongues`,
 :func:`models.hill.place_forcing`). The maths is in docs/MODEL.md, section 4.
@@ -88,9 +88,9 @@ def chart(forcings=None, *, length: float | None = None, g: float = G,
     >>> import numpy as np, ocp
     >>> t = np.linspace(0.0, 60.0, 6001)
     >>> r = 10.0 * (1 + 0.05 * np.cos(2 * np.sqrt(9.81 / 10.0) * t))
-    >>> figure = ocp.chart({"pumping at 2 ω0": (t, r)}, length=10.0)  # doctest: +SKIP
+    >>> figure = study.chart({"pumping at 2 ω0": (t, r)}, length=10.0)  # doctest: +SKIP
     """
-    from ocp.figures.charts import hill_chart_figure, hill_forcings_figure
+    from study.figures.charts import hill_chart_figure, hill_forcings_figure
 
     check_positive("g", g)
     if not 0 < epsilon_max < 1:

@@ -1,2 +1,0 @@
-"""Figures: each function reads result tables (pandas DataFrames) and returns a matplotlib
-Figure; none recomputes physics. The commands save them with :func:`ocp.io.save_figure`."""

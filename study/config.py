@@ -1,0 +1,65 @@
+"""Configuration files: a TOML file read into ``(Problem, Collocation)``, and the overrides
+a sweep applies to one key.
+
+The dict form, and every check of its keys and values, belong to the engine
+(:func:`ocp.problem.config_from_dict`); this module reads the file, which is where the
+application meets the user's disk.
+"""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import fields
+from pathlib import Path
+from typing import Any
+
+from models.checks import InputError, reject_unknown
+from ocp.problem import SECTIONS, Collocation, Problem, config_from_dict
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+__all__ = ["EXAMPLE_CONFIG", "MAX_CONFIG_BYTES", "load_config", "with_override"]
+
+EXAMPLE_CONFIG = Path(__file__).parent / "examples" / "default.toml"
+"""The example problem shipped with the package (the defaults, spelled out)."""
+
+MAX_CONFIG_BYTES = 1 << 20
+"""Largest TOML file read (a configuration is a few hundred bytes)."""
+
+
+def load_config(path: str | Path) -> tuple[Problem, Collocation]:
+    """Read a TOML configuration (see ``study/examples/default.toml``)."""
+    path = Path(path)
+    if path.is_dir():
+        raise InputError(f"--config: {str(path)!r} is a folder, not a TOML file")
+    if not path.is_file():
+        raise InputError(f"--config: no such file {str(path)!r}")
+    if path.stat().st_size > MAX_CONFIG_BYTES:
+        raise InputError(f"--config {str(path)!r}: {path.stat().st_size:,} bytes, more than a "
+                         f"configuration can be ({MAX_CONFIG_BYTES:,})")
+    try:
+        text = path.read_bytes().decode("utf-8")
+        raw = tomllib.loads(text)
+    except OSError as exc:
+        raise InputError(f"--config: cannot read {str(path)!r} ({exc.strerror})") from None
+    except UnicodeDecodeError as exc:
+        raise InputError(f"{path}: not UTF-8 text (byte 0x{exc.object[exc.start]:02x} at "
+                         f"offset {exc.start}); TOML files are UTF-8") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(f"{path}: not valid TOML ({exc})") from None
+    return config_from_dict(raw)
+
+
+def with_override(config: dict, key: str, value: Any) -> dict:
+    """A copy of a nested config dict with ``section.name = value`` set (e.g. for sweeps)."""
+    section, _, name = key.partition(".")
+    if section not in SECTIONS or not name:
+        raise InputError(f"unknown key {key!r}: expected SECTION.NAME with SECTION one of "
+                         f"{', '.join(SECTIONS)}")
+    reject_unknown(f"[{section}]", [name], [f.name for f in fields(SECTIONS[section])])
+    updated = {s: dict(v) for s, v in config.items()}
+    updated.setdefault(section, {})[name] = value
+    return updated
