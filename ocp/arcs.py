@@ -316,7 +316,8 @@ def solve_switching_times(declaration: Declaration, t: np.ndarray, u: np.ndarray
     method = method or SwitchingTimes()
     coast = declaration.has_stroke_budget
     arcs = arcs_from_control(t, u, declaration.speed_bounds, coast)
-    grid = switching_grid(arcs, turning_times, method, (t, x[2], x[1]), declaration.g)
+    _, omega, r = x
+    grid = switching_grid(arcs, turning_times, method, (t, r, omega), declaration.g)
     tr = Transcription(declaration, method.collocation, grid,
                        {**SWITCHING_IPOPT, **(ipopt_options or {})}, store_end_states=True)
     nodes = grid.nodes()

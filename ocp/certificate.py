@@ -31,6 +31,7 @@ from scipy.sparse.linalg import spsolve
 from ocp.collocation import Grid, Transcription
 from ocp.declaration import PATH, Declaration
 from ocp.guess import simulated_guess
+from ocp.layout import NX
 from ocp.problem import Collocation
 from ocp.result import Run
 
@@ -117,7 +118,8 @@ def _wrong_side(u: np.ndarray, sigma: np.ndarray, mu: float) -> np.ndarray:
 
 def switching_function(costates: np.ndarray, omega: np.ndarray, r: np.ndarray) -> np.ndarray:
     """``sigma = lambda_r - 2 omega lambda_omega / r`` (dH/du of the pendulum)."""
-    return costates[2] - 2.0 * omega * costates[1] / r
+    _, lambda_omega, lambda_r = costates
+    return lambda_r - 2.0 * omega * lambda_omega / r
 
 
 def adjoint_costates(transcription: Transcription, w: np.ndarray) -> np.ndarray:
@@ -140,7 +142,7 @@ def adjoint_costates(transcription: Transcription, w: np.ndarray) -> np.ndarray:
     lam = np.zeros(jac.shape[0])
     lam[equal] = spsolve(J[equal][:, free].T.tocsc(), -grad[free])
     continuity = lam[tr.rows["continuity"]]
-    return continuity.reshape(tr.layout.intervals, 3).T / tr.declaration.objective_scale
+    return continuity.reshape(tr.layout.intervals, NX).T / tr.declaration.objective_scale
 
 
 def certify_control(declaration: Declaration, t: np.ndarray, u: np.ndarray,
@@ -187,10 +189,10 @@ def certify(transcription: Transcription, run: Run, costates: np.ndarray | None 
     if costates is None:
         costates = tr.costates(run)
     if initial_costate is None:
-        initial_costate = run.bound_multipliers[:3] / dec.objective_scale
+        initial_costate = run.bound_multipliers[:NX] / dec.objective_scale
     lam = np.hstack([np.asarray(initial_costate, float)[:, None], costates])
-    x, u, h = values["x"], values["u"], values["h"]
-    sigma = switching_function(lam, x[1], x[2])
+    (_, omega, r), u, h = values["x"], values["u"], values["h"]
+    sigma = switching_function(lam, omega, r)
     mu = _stroke_multiplier(tr, run)
     low, high = dec.speed_bounds
     scale = max(abs(low), abs(high))

@@ -41,14 +41,12 @@ import numpy as np
 
 from models.dynamics import angular_energy, pendulum_rhs
 from ocp.declaration import FINAL, INTEGRAL, PATH, Declaration
+from ocp.layout import NX, STATE_NAMES, Layout
 from ocp.problem import Collocation
 from ocp.result import Run
 
 __all__ = ["collocation_coefficients", "interval_function", "Grid", "Layout",
            "Transcription", "IPOPT_DEFAULTS", "ipopt_options"]
-
-NX = 3
-STATES = ("theta", "omega", "r")
 
 IPOPT_DEFAULTS = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
                   "ipopt.tol": 1e-9, "ipopt.constr_viol_tol": 1e-9, "ipopt.max_iter": 1000,
@@ -174,91 +172,6 @@ class Grid:
         return np.asarray(self.speeds, float)[self.segment_of_interval]
 
 
-@dataclass(frozen=True)
-class Layout:
-    """Where each quantity sits in the decision vector ``w``.
-
-    ``w = [x_0 (3), block_0, ..., block_{M-1}]`` with ``block_k = [x_k,1..d (3d, the
-    collocation states), u_k (1, or u+_k and u-_k with a stroke budget), x_{k+1} (3),
-    h_k, t_{k+1}]``:
-
-    - with ``shared_end`` (Radau points, whose last point is the interval's end) x_{k+1}
-      *is* the last collocation state and is not stored again: 23 % fewer variables and no
-      continuity constraints (but then no continuity multipliers, i.e. no costate
-      estimate);
-    - with ``timed`` (free segment durations) each block also holds its interval's length
-      h_k and the time t_{k+1} of its end node, chained by ``t_{k+1} = t_k + h_k`` and
-      ``h_k = h_{k-1}`` inside a segment. A segment's duration is then a chain of local
-      variables rather than one variable every interval of the segment depends on, so the
-      KKT matrix stays banded (measured with one duration variable per segment, on the
-      default problem's 32 arcs: 36 ms per IPOPT iteration and MUMPS failing to factorise
-      at 800 sub-intervals).
-    """
-
-    intervals: int
-    degree: int
-    controls: int  # 1: u; 2: u+ and u- (stroke budget)
-    shared_end: bool = False
-    timed: bool = False
-
-    @property
-    def block(self) -> int:
-        """Entries of ``w`` per interval."""
-        return (NX * self.degree + self.controls + (0 if self.shared_end else NX)
-                + (2 if self.timed else 0))
-
-    @property
-    def size(self) -> int:
-        """Length of ``w``."""
-        return NX + self.intervals * self.block
-
-    def state_index(self, name: str) -> np.ndarray:
-        """Indices in ``w`` of every stored value of the state ``name`` (collocation and
-        end states, x_0 excluded)."""
-        values = self.unpack(np.arange(self.size, dtype=float))
-        row = STATES.index(name)
-        stored = [values["xc"][row].ravel()]
-        if not self.shared_end:
-            stored.append(values["x"][row, 1:])
-        return np.sort(np.concatenate(stored)).astype(int)
-
-    def final_index(self, name: str) -> int:
-        """Index in ``w`` of the state ``name`` at t = T."""
-        return int(self.unpack(np.arange(self.size, dtype=float))["x"][STATES.index(name), -1])
-
-    def _blocks(self, w):
-        return w[NX:].reshape(self.intervals, self.block).T
-
-    def unpack(self, w: np.ndarray) -> dict[str, np.ndarray]:
-        """Named arrays from a numeric ``w``, in the NLP's units: x (3, M+1), xc (3, d, M),
-        u_split (c, M), and with ``timed`` h (M,) and t (M + 1,)."""
-        w = np.asarray(w, dtype=float).ravel()
-        n, d, c = self.intervals, self.degree, self.controls
-        blocks = self._blocks(w)
-        xc = blocks[: NX * d].reshape(d, NX, n).transpose(1, 0, 2)
-        states_end = NX * d + c + (0 if self.shared_end else NX)
-        x_next = xc[:, -1, :] if self.shared_end else blocks[NX * d + c: states_end]
-        out = {"x": np.hstack([w[:NX, None], x_next]), "xc": xc,
-               "u_split": blocks[NX * d: NX * d + c]}
-        if self.timed:
-            out["h"] = blocks[states_end]
-            out["t"] = np.concatenate([[0.0], blocks[states_end + 1]])
-        return out
-
-    def pack(self, x: np.ndarray, xc: np.ndarray, u_split: np.ndarray,
-             h: np.ndarray | None = None) -> np.ndarray:
-        """Inverse of :meth:`unpack`: x (3, M+1), xc (3, d, M), u_split (c, M), and with
-        ``timed`` the interval lengths h (M,)."""
-        n, d = self.intervals, self.degree
-        parts = [xc.transpose(1, 0, 2).reshape(NX * d, n), np.reshape(u_split, (self.controls, n))]
-        if not self.shared_end:
-            parts.append(x[:, 1:])
-        if self.timed:
-            h = np.asarray(h, float)
-            parts += [h[None, :], np.cumsum(h)[None, :]]
-        return np.concatenate([x[:, 0], np.vstack(parts).T.ravel()])
-
-
 class _Rows:
     """Constraint rows appended with their bounds, by name."""
 
@@ -311,19 +224,14 @@ class Transcription:
     # ------------------------------------------------------------------ building
     def _build(self, extra_options: dict | None) -> None:
         dec, lay, grid = self.declaration, self.layout, self.grid
-        n, d, c = lay.intervals, lay.degree, lay.controls
+        n, c = lay.intervals, lay.controls
         w = ca.MX.sym("w", lay.size)
-        blocks = ca.reshape(w[NX:], lay.block, n)
-        xc = blocks[: NX * d, :]
-        u_split = blocks[NX * d: NX * d + c, :]
+        parts = lay.split(w)
+        xc, u_split, x_next = parts["xc"], parts["u_split"], parts["x_next"]
         u = dec.speed_scale * (u_split[0, :] - u_split[1, :] if c == 2 else u_split)
-        states_end = NX * d + c + (0 if lay.shared_end else NX)
-        x_next = xc[NX * (d - 1):, :] if lay.shared_end else blocks[NX * d + c: states_end, :]
         x = ca.horzcat(w[:NX], x_next[:, :-1])
-        if lay.timed:
-            h, t_next = blocks[states_end, :], blocks[states_end + 1, :]
-        else:
-            h = ca.DM(grid.interval_lengths()).T
+        h = parts["h"] if lay.timed else ca.DM(grid.interval_lengths()).T
+        t_next = parts.get("t")
         out = interval_function(dec.g, self.method).map(n)(x0=x, xc=xc, u=u, h=h)
         rows = _Rows()
         rows.add("collocation", out["residual"], 0.0, 0.0)
@@ -343,9 +251,9 @@ class Transcription:
             rows.add("equal intervals", h[:, list(inner + 1)] - h[:, list(inner)], 0.0, 0.0)
         if grid.turning_nodes:
             states = ca.horzcat(w[:NX], x_next)
-            rows.add("turning point", states[1, list(grid.turning_nodes)], 0.0, 0.0)
-        gain = angular_energy(x_next[0, -1], x_next[1, -1], x_next[2, -1], dec.g) \
-            / dec.initial_energy
+            omega = STATE_NAMES.index("omega")
+            rows.add("turning point", states[omega, list(grid.turning_nodes)], 0.0, 0.0)
+        gain = angular_energy(*ca.vertsplit(x_next[:, -1]), dec.g) / dec.initial_energy
         objective = -(gain - dec.objective_offset) * dec.objective_scale
         self.solver = ca.nlpsol("pendulum_ocp", "ipopt",
                                 {"x": w, "f": objective, "g": ca.vertcat(*rows.expressions)},
@@ -385,19 +293,19 @@ class Transcription:
         u_low, u_high = np.asarray(dec.speed_bounds) / dec.speed_scale
         fixed = grid.fixed_speeds / dec.speed_scale
         free = np.isnan(fixed)
-        u_rows = np.arange(NX, NX + lay.intervals * lay.block, lay.block) + NX * lay.degree
+        u_rows = lay.field_index("u_split")
         if lay.controls == 1:
-            bounds[u_rows] = np.where(free, (u_low, u_high)[pick], fixed)
+            bounds[u_rows[0]] = np.where(free, (u_low, u_high)[pick], fixed)
         else:
-            bounds[u_rows] = np.where(free, (0.0, u_high)[pick], np.maximum(fixed, 0.0))
-            bounds[u_rows + 1] = np.where(free, (0.0, -u_low)[pick], np.maximum(-fixed, 0.0))
+            bounds[u_rows[0]] = np.where(free, (0.0, u_high)[pick], np.maximum(fixed, 0.0))
+            bounds[u_rows[1]] = np.where(free, (0.0, -u_low)[pick], np.maximum(-fixed, 0.0))
         if lay.timed:
-            h_rows = u_rows - NX * lay.degree + lay.block - 2
+            h_rows, t_rows = lay.field_index("h")[0], lay.field_index("t")[0]
             longest = (np.asarray(grid.longest_intervals, float)[grid.segment_of_interval]
                        if grid.longest_intervals else dec.duration)
             bounds[h_rows] = 0.0 if lower else np.minimum(longest, dec.duration)
-            bounds[h_rows + 1] = 0.0 if lower else dec.duration
-            bounds[h_rows[-1] + 1] = dec.duration  # t_M = T
+            bounds[t_rows] = 0.0 if lower else dec.duration
+            bounds[t_rows[-1]] = dec.duration  # t_M = T
         return bounds
 
     # ------------------------------------------------------------------ solving

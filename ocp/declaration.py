@@ -15,10 +15,12 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
+import numpy as np
+
 from models.dynamics import tension
 from ocp.problem import Problem
 
-__all__ = ["Constraint", "Declaration", "declare", "PATH", "FINAL", "INTEGRAL"]
+__all__ = ["Constraint", "Declaration", "declare", "cable_travel", "PATH", "FINAL", "INTEGRAL"]
 
 PATH, FINAL, INTEGRAL = "path", "final", "integral"
 """Where a constraint applies: at every point, at t = T, or to the integral over [0, T]."""
@@ -123,6 +125,12 @@ class Declaration:
     def has_stroke_budget(self) -> bool:
         """True when an integral of |u| is bounded."""
         return bool(self.of_kind(INTEGRAL))
+
+
+def cable_travel(t_nodes, u) -> float:
+    """Cable travel ``∫|u| dt`` of a piecewise-constant cable speed (``u[k]`` on
+    ``[t_nodes[k], t_nodes[k+1])``), exact; m (or the unit of u times that of t)."""
+    return float(np.sum(np.diff(np.asarray(t_nodes, float)) * np.abs(np.asarray(u, float))))
 
 
 def _speed(theta, omega, r, u):

@@ -13,6 +13,7 @@ import numpy as np
 
 from models.dynamics import amplitude_from_energy, angular_energy, rhs_scalar
 from ocp.collocation import Transcription
+from ocp.declaration import cable_travel
 from ocp.problem import Problem
 
 __all__ = ["rk4_hold", "simulated_guess", "prolong", "restrict", "grid_average",
@@ -144,14 +145,19 @@ RETURN_SWITCH_PHASES = ((0.78, 0.4), (0.78, 0.5))
 then let it back out to the lowest allowed r(T) (:func:`phase_locked_guess`)."""
 
 
+def _travel(u: np.ndarray, h: float) -> float:
+    """Cable travel of ``u`` on a uniform mesh of intervals ``h``, m."""
+    return cable_travel(h * np.arange(np.size(u) + 1), u)
+
+
 def _fit_stroke(u: np.ndarray, steady: float, h: float, stroke: float) -> np.ndarray:
     """Shrink the oscillating part of ``u`` until its cable travel fits the budget."""
-    if h * np.sum(np.abs(u)) <= stroke:
+    if _travel(u, h) <= stroke:
         return u
     low, high = 0.0, 1.0
     for _ in range(40):
         mid = 0.5 * (low + high)
-        fits = h * np.sum(np.abs(steady + mid * (u - steady))) <= stroke
+        fits = _travel(steady + mid * (u - steady), h) <= stroke
         low, high = (mid, high) if fits else (low, mid)
     return steady + low * (u - steady)
 
@@ -191,7 +197,7 @@ def _impulses_in_budget(problem: Problem, intervals: int, steady: float) -> np.n
     for _ in range(12):
         width = 0.5 * (low + high)
         u = phase_locked_guess(problem, intervals, width, 1 - width, coast=steady)
-        if h * np.sum(np.abs(u)) <= problem.limits.stroke:
+        if _travel(u, h) <= problem.limits.stroke:
             low, best = width, u
         else:
             high = width

@@ -57,12 +57,13 @@ from ocp.declaration import (
     FINAL,
     Constraint,
     Declaration,
+    cable_travel,
     path_constraints,
     stroke_constraint,
 )
 from ocp.guess import simulated_guess
 from ocp.problem import Collocation
-from ocp.verify import constraint_violations
+from ocp.verify import constraint_violations, judge
 
 __all__ = [
     "PERIODIC_METHOD",
@@ -367,24 +368,18 @@ def solve_periodic(problem: PeriodicProblem, method: Collocation = PERIODIC_METH
                                        samples_per_interval=4)
     resimulated = float(angular_energy(traj.theta[-1], traj.omega[-1], traj.r[-1], 1.0)
                         / problem.initial_energy)
-    gap = abs(final.gain - resimulated) / abs(resimulated)
-    violation = max(constraint_violations(tr.declaration, traj, mesh, u).values())
+    verdict = judge(final.success and traj.success, final.status, final.gain, resimulated,
+                    constraint_violations(tr.declaration, traj, mesh, u),
+                    SWING_GAIN_TOLERANCE, SWING_CONSTRAINT_TOLERANCE)
     pull_phase, let_phase = arc_phases(quarter_phase(traj.t, traj.theta, traj.t_bottom),
                                        traj.u)
-    verified = gap <= SWING_GAIN_TOLERANCE and violation <= SWING_CONSTRAINT_TOLERANCE
-    success = final.success and traj.success and verified
-    if not final.success:
-        message = f"IPOPT did not converge from any of {len(runs)} starts ({final.status})"
-    elif not verified:
-        message = (f"not verified: re-simulated gain {resimulated:.10g} vs NLP "
-                   f"{final.gain:.10g}, constraint violation {violation:.1e}")
-    else:
-        message = (f"best of {len(runs)} starts; re-simulated gain matches to {gap:.1e} "
-                   f"(increment {final.gain - 1:.4e}), constraint violation {violation:.1e}")
+    theta, omega, r = x
     return PeriodicResult(
-        success=success, status=final.status, message=message, problem=problem,
-        method=method, t=mesh, theta=x[0], omega=x[1], r=x[2], u=u, gain=final.gain,
-        resimulated_gain=resimulated, stroke_used=float(np.sum(np.diff(mesh) * np.abs(u))),
+        success=verdict.success, status=final.status,
+        message=verdict.message(f"best of {len(runs)} starts (increment {final.gain - 1:.4e})"),
+        problem=problem, method=method, t=mesh, theta=theta, omega=omega, r=r, u=u,
+        gain=final.gain,
+        resimulated_gain=resimulated, stroke_used=cable_travel(mesh, u),
         **_arcs(problem, mesh, u), pull_phase=pull_phase, let_phase=let_phase,
         iterations=sum(run.iterations for run in runs),
         solve_time_s=time.perf_counter() - started,

@@ -291,14 +291,18 @@ class Collocation:
 
     @property
     def variables_per_interval(self) -> int:
-        """Most NLP variables per interval: 3 states at each of ``degree`` collocation points
-        and at the interval's end, and two cable speeds (u+ and u-, with a stroke budget)."""
-        return 3 * self.degree + 3 + 2
+        """Most NLP variables per interval (:func:`ocp.layout.largest_layout`: the states
+        at each collocation point and at the interval's end, and a stroke budget's u+, u-)."""
+        from ocp.layout import largest_layout  # ocp.layout reads nothing of this module
+
+        return largest_layout(1, self.degree).block
 
     @property
     def nlp_variables(self) -> int:
         """Upper bound on the NLP's number of variables (the initial state included)."""
-        return 3 + self.intervals * self.variables_per_interval
+        from ocp.layout import largest_layout
+
+        return largest_layout(self.intervals, self.degree).size
 
     def refined(self) -> Collocation:
         """The same method on twice as many intervals."""

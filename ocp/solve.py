@@ -45,7 +45,7 @@ from ocp.global_search import QuarterSwingProgramme, plan_forcing
 from ocp.guess import default_guesses, grid_average, prolong, restrict, simulated_guess
 from ocp.problem import Collocation, Problem
 from ocp.result import LandscapeRow, OCPResult, Run
-from ocp.verify import CONSTRAINT_TOLERANCE, GAIN_TOLERANCE, verify_control
+from ocp.verify import judge, verify_control
 
 __all__ = ["solve", "refine", "mesh_levels", "MIN_COARSE_INTERVALS",
            "COARSE_INTERVALS_PER_SWING", "PLAN_LABEL", "PROGRAMME", "SWITCHING"]
@@ -379,25 +379,15 @@ def _result(problem, method, best, transcription, mesh_check, solution, search, 
         check, certificate = mesh_check, None
         if best.success and switching_asked:
             strategy += "; switching times did not converge: the mesh solution is reported"
-    gain_error = abs(reported.gain - check.gain) / abs(check.gain)
-    verified = gain_error <= GAIN_TOLERANCE and check.max_violation <= CONSTRAINT_TOLERANCE
-    success = reported.success and verified
-    if not reported.success:
-        message = f"IPOPT did not converge ({reported.status}); {strategy}"
-    elif not verified:
-        worst = max(check.violations, key=check.violations.get)
-        message = (f"not verified: re-simulated gain {check.gain:.8g} against NLP "
-                   f"{reported.gain:.8g} (relative gap {gain_error:.2e}); largest constraint "
-                   f"violation {check.max_violation:.2e} ({worst}); {strategy}")
-    else:
-        message = (f"{strategy}; verified by re-simulation (relative gain gap "
-                   f"{gain_error:.1e}, constraint violation {check.max_violation:.1e})")
-    message += _regime_note(check)
+    verdict = judge(reported.success, reported.status, reported.gain, check.gain,
+                    check.violations)
     stage_times = {**stage_times, "verify": time.perf_counter() - verify_started}
+    theta, omega, r = x
     return OCPResult(
-        success=success, status=reported.status, message=message, problem=problem,
-        method=method, t=t, theta=x[0], omega=x[1], r=x[2], u=u, gain=reported.gain,
-        resimulated_gain=check.gain, verified=verified,
+        success=verdict.success, status=reported.status,
+        message=verdict.message(strategy) + _regime_note(check), problem=problem,
+        method=method, t=t, theta=theta, omega=omega, r=r, u=u, gain=reported.gain,
+        resimulated_gain=check.gain, verified=verdict.verified,
         solve_time_s=time.perf_counter() - started,
         iterations=sum(run.iterations for run in runs), strategy=strategy,
         starts=tuple(runs), arcs=tuple(arcs), gain_mesh=mesh_check.gain,
@@ -436,14 +426,15 @@ def refine(result: OCPResult, ipopt_options: dict | None = None) -> OCPResult:
     solution = solve_switching_times(dec, result.t, result.u, x, cuts, polish,
                                      ipopt_options, label="refined switching times")
     check = verify_control(problem, solution.t, solution.u)
-    x = solution.transcription.unpack(solution.run.w)["x"]
-    gain_error = abs(solution.run.gain - check.gain) / abs(check.gain)
-    verified = gain_error <= GAIN_TOLERANCE and check.max_violation <= CONSTRAINT_TOLERANCE
+    theta, omega, r = solution.transcription.unpack(solution.run.w)["x"]
+    verdict = judge(solution.run.success, solution.run.status, solution.run.gain, check.gain,
+                    check.violations)
     strategy = f"{result.strategy}; sub-meshes refined twice"
     return replace(
-        result, success=solution.run.success and verified, status=solution.run.status,
-        message=strategy, t=solution.t, theta=x[0], omega=x[1], r=x[2], u=solution.u,
-        gain=solution.run.gain, resimulated_gain=check.gain, verified=verified,
+        result, success=verdict.success, status=solution.run.status,
+        message=verdict.message(strategy) + _regime_note(check), t=solution.t, theta=theta,
+        omega=omega, r=r, u=solution.u, gain=solution.run.gain,
+        resimulated_gain=check.gain, verified=verdict.verified,
         solve_time_s=result.solve_time_s + time.perf_counter() - started,
         strategy=strategy, starts=(*result.starts, solution.run), arcs=solution.arcs,
         certificate=certify(solution.transcription, solution.run), verification=check)

@@ -11,11 +11,12 @@ from models.dynamics import amplitude_from_energy, angular_energy, tension
 from models.phase import arc_phases, quarter_phase
 from models.reference import Trajectory, simulate_piecewise_constant
 from models.spectrum import dominant_modulation
-from ocp.declaration import FINAL, PATH, Declaration, declare
+from ocp.declaration import FINAL, PATH, Declaration, cable_travel, declare
 from ocp.problem import Problem
 
-__all__ = ["Verification", "verify_control", "constraint_violations", "forcing_statistics",
-           "energy_gain", "largest_amplitude", "GAIN_TOLERANCE", "CONSTRAINT_TOLERANCE"]
+__all__ = ["Verification", "Verdict", "judge", "verify_control", "constraint_violations",
+           "forcing_statistics", "energy_gain", "largest_amplitude", "GAIN_TOLERANCE",
+           "CONSTRAINT_TOLERANCE"]
 
 GAIN_TOLERANCE = 1e-6
 """Largest relative gap between the NLP's and the re-simulated gain of a verified result.
@@ -89,7 +90,6 @@ def constraint_violations(declaration: Declaration, trajectory: Trajectory, t_no
               np.concatenate([traj.omega, traj.x_turn[1]]),
               np.concatenate([traj.r, traj.x_turn[2]]))
     speeds = np.concatenate([traj.u, np.interp(traj.t_turn, traj.t, traj.u)])
-    lengths = np.diff(np.asarray(t_nodes, float))
     out = {}
     for con in declaration.constraints:
         if con.where == PATH:
@@ -97,9 +97,72 @@ def constraint_violations(declaration: Declaration, trajectory: Trajectory, t_no
         elif con.where == FINAL:
             value = con.value(traj.theta[-1], traj.omega[-1], traj.r[-1], traj.u[-1])
         else:  # INTEGRAL of |u|, exact for a piecewise-constant u
-            value = float(np.sum(lengths * np.abs(u)))
+            value = cable_travel(t_nodes, u)
         out[con.name] = con.violation(value)
     return out
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """Whether a solve's word holds up under re-simulation.
+
+    Attributes
+    ----------
+    converged : bool
+        IPOPT's own word (``stats()["success"]``).
+    status : str
+        IPOPT's return status.
+    nlp_gain, resimulated_gain : float
+        E(T)/E(0) as the NLP has it and as the independent re-simulation finds it.
+    gain_error : float
+        Their relative gap.
+    max_violation : float
+        Largest constraint violation on the re-simulation, in the constraint's unit.
+    worst : str
+        The constraint it belongs to.
+    verified : bool
+        Both within their tolerances.
+    """
+
+    converged: bool
+    status: str
+    nlp_gain: float
+    resimulated_gain: float
+    gain_error: float
+    max_violation: float
+    worst: str
+    verified: bool
+
+    @property
+    def success(self) -> bool:
+        """Converged and verified: the only result that counts as an optimum."""
+        return self.converged and self.verified
+
+    def message(self, strategy: str) -> str:
+        """One sentence: what failed, or how closely the re-simulation confirms the NLP."""
+        if not self.converged:
+            return f"IPOPT did not converge ({self.status}); {strategy}"
+        if not self.verified:
+            return (f"not verified: re-simulated gain {self.resimulated_gain:.8g} against NLP "
+                    f"{self.nlp_gain:.8g} (relative gap {self.gain_error:.2e}); largest "
+                    f"constraint violation {self.max_violation:.2e} ({self.worst}); {strategy}")
+        return (f"{strategy}; verified by re-simulation (relative gain gap "
+                f"{self.gain_error:.1e}, constraint violation {self.max_violation:.1e})")
+
+
+def judge(converged: bool, status: str, nlp_gain: float, resimulated_gain: float,
+          violations: dict[str, float], gain_tolerance: float = GAIN_TOLERANCE,
+          constraint_tolerance: float = CONSTRAINT_TOLERANCE) -> Verdict:
+    """The verdict on one solve: the NLP's gain against the re-simulation's, and the
+    re-simulation's constraint violations (:func:`constraint_violations`) against the
+    tolerances. Every solver of the engine (the OCP, its refinement, the periodic swing)
+    reports through it."""
+    gain_error = abs(nlp_gain - resimulated_gain) / abs(resimulated_gain)
+    worst = max(violations, key=violations.get) if violations else ""
+    max_violation = float(violations[worst]) if violations else 0.0
+    verified = bool(gain_error <= gain_tolerance and max_violation <= constraint_tolerance)
+    return Verdict(bool(converged), str(status), float(nlp_gain), float(resimulated_gain),
+                   float(gain_error), max_violation, worst, verified)
 
 
 def verify_control(problem: Problem, t_mesh: np.ndarray, u: np.ndarray,
@@ -129,7 +192,7 @@ def verify_control(problem: Problem, t_mesh: np.ndarray, u: np.ndarray,
     r = np.concatenate([traj.r, traj.x_turn[2]])
     return Verification(
         traj, energy_gain(problem, traj), violations, float(max(violations.values())),
-        float(np.sum(np.diff(t_mesh) * np.abs(u))), pull_phase, let_phase, ratio,
+        cable_travel(t_mesh, u), pull_phase, let_phase, ratio,
         max_amplitude=largest_amplitude(traj, pend.g),
         over_the_top=bool(np.any(energy > 2 * pend.g * traj.r)),
         min_tension=float(np.min(tension(theta, omega, r, g=pend.g))),
