@@ -148,3 +148,28 @@ def check_memory(name: str, value, needed_bytes: float, what: str) -> None:
         raise InputError(f"{name} = {value!r}: {what} would need about "
                          f"{format_bytes(needed_bytes)} of memory, more than "
                          f"{MEMORY_FRACTION:.0%} of the {format_bytes(available)} available")
+
+
+STEP_TOLERANCE = 1e-6
+"""A duration is a whole number of fixed steps when it lies within this fraction of one
+step of a multiple: far above the rounding error of ``duration / dt`` in double precision
+(about 1e-16 relative, times the step count), far below any step a user means."""
+
+
+def whole_steps(name: str, duration: float, dt: float, what: str = "duration") -> int:
+    """The number of fixed steps ``dt`` in ``duration``, refused unless it is a positive
+    whole number (:data:`STEP_TOLERANCE`).
+
+    Parameters
+    ----------
+    name : str
+        How the message names the duration (its argument or key).
+    duration, dt : float
+        s (both positive; ``dt`` already checked).
+    what : str
+        What the duration is, for the message.
+    """
+    steps = round(duration / dt)
+    if steps < 1 or abs(steps * dt - duration) > STEP_TOLERANCE * dt:
+        raise InputError(f"{name} must be a positive multiple of dt={dt!r}, got {duration!r}")
+    return int(steps)

@@ -34,7 +34,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from models.checks import InputError, check_int_range, check_positive
+from models.checks import InputError, check_int_range, check_positive, whole_steps
 from models.dynamics import G
 from models.fastsim import (
     _STATE_SIZE,
@@ -186,9 +186,7 @@ def final_states(x0, duration: float, law: int, law_params, *, g: float = G,
     if law not in (LAW_CONSTANT, LAW_IMPULSE):
         raise InputError(f"law must be LAW_CONSTANT or LAW_IMPULSE, got {law!r}")
     dt = check_positive("dt", dt)
-    n_ticks = int(round(check_positive("duration", duration) / dt))
-    if n_ticks < 1 or abs(n_ticks * dt - duration) > 1e-6 * dt:
-        raise InputError(f"duration must be a positive multiple of dt={dt!r}, got {duration!r}")
+    n_ticks = whole_steps("duration", check_positive("duration", duration), dt)
     max_ticks = check_int_range("max_ticks", max_ticks, 1)
     n = states.shape[0]
     final, failed = np.zeros((n, 3)), np.zeros(n, dtype=np.bool_)

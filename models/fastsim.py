@@ -73,6 +73,7 @@ from models.checks import (
     check_finite,
     check_int_range,
     check_positive,
+    whole_steps,
 )
 from models.dynamics import G
 from models.reference import Trajectory
@@ -493,10 +494,7 @@ def _check_initial_states(x0) -> np.ndarray:
 def _step_count(duration: float, dt: float) -> int:
     duration = check_positive("duration", duration)
     dt = check_positive("dt", dt)
-    n_steps = int(round(duration / dt))
-    if n_steps < 1 or abs(n_steps * dt - duration) > 1e-6 * dt:
-        raise InputError(f"duration must be a positive multiple of dt={dt!r}, got {duration!r}")
-    return n_steps
+    return whole_steps("duration", duration, dt)
 
 
 def _default_capacity(states: np.ndarray, duration: float, g: float) -> int:

@@ -48,7 +48,7 @@ import numpy as np
 import pandas as pd
 from scipy.integrate import solve_ivp
 
-from models.checks import InputError, check_angle, check_finite, check_positive
+from models.checks import InputError, check_angle, check_finite, check_positive, whole_steps
 from models.dynamics import G, angular_energy, rhs_scalar
 from models.fastmap import final_states
 from models.fastsim import LAW_IMPULSE, simulate_batch
@@ -89,10 +89,7 @@ def impulse_law_row(
            check_positive("pull_speed", pull_speed), check_positive("let_speed", let_speed)]
     duration = check_positive("impulse_duration", impulse_duration)
     dt = check_positive("dt", dt)
-    steps = round(duration / dt)
-    if steps < 1 or abs(steps * dt - duration) > 1e-6 * dt:
-        raise InputError(f"impulse_duration must be a positive multiple of dt={dt!r}, "
-                         f"got {impulse_duration!r}")
+    steps = whole_steps("impulse_duration", duration, dt)
     return np.array([*row, float(steps)])
 
 
@@ -220,9 +217,7 @@ def _final_states(states, duration, rows, g, dt, method, max_step):
         return batch.final, batch.law_failed
     if method != "aligned":
         raise InputError(f"method must be 'aligned' or 'rk4', got {method!r}")
-    ticks = round(check_positive("max_step", max_step) / dt)
-    if ticks < 1 or abs(ticks * dt - max_step) > 1e-6 * dt:
-        raise InputError(f"max_step must be a positive multiple of dt={dt!r}, got {max_step!r}")
+    ticks = whole_steps("max_step", check_positive("max_step", max_step), dt)
     return final_states(states, duration, LAW_IMPULSE, rows, g=g, dt=dt, max_ticks=ticks)
 
 

@@ -15,7 +15,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 import pandas as pd
 
-from models.checks import InputError
+from models.checks import InputError, whole_steps
 from models.heuristic import simulate_heuristic
 from models.reference import Trajectory, simulate_reference
 from ocp.guess import grid_average
@@ -89,8 +89,9 @@ def comparison_obstacle(problem: Problem) -> str | None:
                                                                 lim.let_speed)):
         if not speed > 0:
             return f"the impulse heuristic needs {key} > 0, got {speed!r}"
-    steps = round(T / HEURISTIC_DT)
-    if abs(steps * HEURISTIC_DT - T) > 1e-6 * HEURISTIC_DT:
+    try:
+        whole_steps("horizon.duration", T, HEURISTIC_DT)
+    except InputError:
         return (f"the impulse heuristic steps by {HEURISTIC_DT * 1e3:g} ms, and horizon.duration "
                 f"= {T!r} s is not a whole number of steps")
     try:
