@@ -8,6 +8,7 @@ from collections.abc import Iterable
 
 __all__ = [
     "InputError",
+    "SolveWarning",
     "check_finite",
     "check_positive",
     "check_nonnegative",
@@ -28,6 +29,11 @@ at the door (:func:`check_memory`), rather than failing half-way with a MemoryEr
 
 class InputError(ValueError):
     """Bad input, refused before any work starts. The message names the value."""
+
+
+class SolveWarning(RuntimeWarning):
+    """Warned by ``ocp.solve`` and ``ocp.refine`` when the result they return has
+    ``success`` False (it is returned all the same, with its status and message)."""
 
 
 def check_finite(name: str, value: float) -> float:

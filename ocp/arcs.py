@@ -2,7 +2,7 @@
 
 On a uniform mesh u is piecewise constant and every switch of a bang-bang control falls on
 a node, so the optimum moves with the mesh (1.7 % from N = 400 to 800 for one fixed
-optimum, measured in the first session). Once the mesh stage has found the structure, it
+optimum). Once the mesh stage has found the structure, it
 is made exact here:
 
 1. :func:`arcs_from_control` merges the mesh intervals into arcs: runs of u at

@@ -26,9 +26,8 @@ Three configurations of the same builder:
 
 The interval Function is SX; the NLP is an MX graph over its ``map``, so building the NLP
 (derivatives included) costs about the same at any N, while each evaluation runs the
-compiled SX kernel once per interval. Measured at N = 400 on this machine (first session):
-building 0.1 s (MX) against 0.46 s (SX fully expanded), with about the same time per
-IPOPT iteration.
+compiled SX kernel once per interval. Measured at N = 400: building 0.1 s (MX) against
+0.46 s (SX fully expanded), with about the same time per IPOPT iteration.
 """
 
 from __future__ import annotations
@@ -52,8 +51,8 @@ IPOPT_DEFAULTS = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes"
                   "ipopt.tol": 1e-9, "ipopt.constr_viol_tol": 1e-9, "ipopt.max_iter": 1000,
                   "ipopt.mu_init": 1e-3}
 """nlpsol options of every transcription (quiet; tight tolerances so that re-simulation
-can verify; mu_init 1e-3, measured in the first session to find better optima than
-IPOPT's 0.1 from structured guesses). Callers' options are merged over these."""
+can verify; mu_init 1e-3, measured to find better optima than IPOPT's 0.1 from
+structured guesses). Callers' options are merged over these."""
 
 
 def ipopt_options(extra: dict | None = None) -> dict:

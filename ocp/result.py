@@ -8,14 +8,11 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
+from models.checks import SolveWarning
 from ocp.problem import Collocation, Problem, config_to_dict
 from ocp.verify import Verification
 
-__all__ = ["Run", "LandscapeRow", "OCPResult", "SolveWarning"]
-
-
-class SolveWarning(RuntimeWarning):
-    """Warned when an :class:`OCPResult` is made with ``success`` False."""
+__all__ = ["Run", "LandscapeRow", "OCPResult", "SolveWarning", "warn_if_failed"]
 
 
 @dataclass(frozen=True)
@@ -167,11 +164,6 @@ class OCPResult:
     verification: Verification = field(default=None, repr=False)
     decision: np.ndarray = field(default=None, repr=False)
 
-    def __post_init__(self) -> None:
-        if not self.success:
-            warnings.warn(f"optimal-forcing solve not successful: {self.status}: {self.message}",
-                          SolveWarning, stacklevel=3)
-
     @property
     def gain_error(self) -> float:
         """Relative gap between the NLP's and the re-simulated gain."""
@@ -260,3 +252,13 @@ class OCPResult:
             return solution_figure(self.to_frame(), self.summary())
         swing_panel(ax, self.to_frame())
         return ax.figure
+
+
+def warn_if_failed(result: OCPResult) -> OCPResult:
+    """Warn (:class:`SolveWarning`) when ``result.success`` is False, and return it: what
+    the public solvers do before they hand a result back, as python-control's
+    ``OptimalControlResult`` does."""
+    if not result.success:
+        warnings.warn(f"optimal-forcing solve not successful: {result.status}: "
+                      f"{result.message}", SolveWarning, stacklevel=3)
+    return result

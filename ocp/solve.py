@@ -44,7 +44,7 @@ from ocp.declaration import declare
 from ocp.global_search import QuarterSwingProgramme, plan_forcing
 from ocp.guess import default_guesses, grid_average, prolong, restrict, simulated_guess
 from ocp.problem import Collocation, Problem
-from ocp.result import LandscapeRow, OCPResult, Run
+from ocp.result import LandscapeRow, OCPResult, Run, warn_if_failed
 from ocp.verify import judge, verify_control
 
 __all__ = ["solve", "refine", "mesh_levels", "MIN_COARSE_INTERVALS",
@@ -72,8 +72,8 @@ intervals (below it a quarter-swing spans too few intervals to resolve the pumpi
 
 COARSE_INTERVALS_PER_SWING = 10
 """...and at least this many per small-angle period 2 pi sqrt(r(0)/g) of the horizon
-(measured in the first session on 40-swing horizons: 3.49 on 100 intervals against 3.93
-on 400)."""
+(measured on a 40-swing horizon: 3.49 from a 100-interval coarse mesh against 3.93 from
+400)."""
 
 FALLBACKS = 2
 """Besides the programme's plan, the best coarse optimum is carried to the final mesh; if
@@ -328,7 +328,7 @@ def solve(problem: Problem, method: Collocation | None = None, *,
         Show a progress bar over the starts.
     programme : QuarterSwingProgramme or None
         The global stage's grids; None leaves the global stage out (the structured starts
-        alone, as the first two sessions' strategy searched).
+        alone).
     switching : SwitchingTimes or None
         The switching-time stage's sub-meshes (its scheme None: the mesh stage's); None
         leaves the stage out and reports the mesh solution.
@@ -358,8 +358,9 @@ def solve(problem: Problem, method: Collocation | None = None, *,
     finished = time.perf_counter()
     stage_times = {"global": global_s, "mesh": switching_started - mesh_started,
                    "switching": finished - switching_started}
-    return _result(problem, method, best, transcription, mesh_check, solution, search,
-                   strategy, started, stage_times, switching is not None)
+    result = _result(problem, method, best, transcription, mesh_check, solution, search,
+                     strategy, started, stage_times, switching is not None)
+    return warn_if_failed(result)
 
 
 def _result(problem, method, best, transcription, mesh_check, solution, search, strategy,
@@ -430,11 +431,11 @@ def refine(result: OCPResult, ipopt_options: dict | None = None) -> OCPResult:
     verdict = judge(solution.run.success, solution.run.status, solution.run.gain, check.gain,
                     check.violations)
     strategy = f"{result.strategy}; sub-meshes refined twice"
-    return replace(
+    return warn_if_failed(replace(
         result, success=verdict.success, status=solution.run.status,
         message=verdict.message(strategy) + _regime_note(check), t=solution.t, theta=theta,
         omega=omega, r=r, u=solution.u, gain=solution.run.gain,
         resimulated_gain=check.gain, verified=verdict.verified,
         solve_time_s=result.solve_time_s + time.perf_counter() - started,
         strategy=strategy, starts=(*result.starts, solution.run), arcs=solution.arcs,
-        certificate=certify(solution.transcription, solution.run), verification=check)
+        certificate=certify(solution.transcription, solution.run), verification=check))

@@ -25,7 +25,7 @@ from contextlib import contextmanager
 
 from tqdm.contrib.logging import logging_redirect_tqdm
 
-from models.checks import InputError
+from models.checks import InputError, SolveWarning
 from models.version import package_version
 from study.commands import HELP, SUBCOMMANDS
 from study.folders import OutputError
@@ -175,12 +175,12 @@ def main(argv: list[str] | None = None, prog: str = "run_ocp.py") -> int:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # argparse: --help (0) or a refused argument (2)
         return int(exc.code or 0)
-    # the commands report a failed solve themselves (summary.failed.json, exit 1); matched
-    # by message, not by ocp.result.SolveWarning, whose import would slow every refusal
-    warnings.filterwarnings("ignore", message="optimal-forcing solve not successful")
     try:
-        with (_sigterm_as_exception(), _stderr_logging(getattr(args, "quiet", False)) as loggers,
+        with (warnings.catch_warnings(), _sigterm_as_exception(),
+              _stderr_logging(getattr(args, "quiet", False)) as loggers,
               logging_redirect_tqdm(loggers=loggers)):
+            # the commands report a failed solve themselves (summary.failed.json, exit 1)
+            warnings.simplefilter("ignore", SolveWarning)
             return int(args.run(args) or 0)
     except InputError as exc:
         return _fail(f"error: {exc}", 2)

@@ -18,7 +18,6 @@ import os
 import signal
 import tempfile
 import threading
-import time
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -36,20 +35,7 @@ __all__ = [
     "split_timings",
     "merge_timings",
     "TIMING_KEYS",
-    "WRITE_DELAY_ENV",
 ]
-
-WRITE_DELAY_ENV = "POE_OCP_TEST_WRITE_DELAY"
-"""Test-only: seconds to wait before each file is renamed into place, so that a test can
-interrupt a run while it writes (the interrupt tests of tests/test_faults.py). Unset in
-normal use."""
-
-
-def _test_write_delay() -> None:
-    delay = os.environ.get(WRITE_DELAY_ENV)
-    if delay:
-        time.sleep(float(delay))
-
 
 @contextmanager
 def atomic_path(target: str | Path) -> Iterator[Path]:
@@ -62,7 +48,6 @@ def atomic_path(target: str | Path) -> Iterator[Path]:
     try:
         yield tmp_path
         os.chmod(tmp_path, 0o644)  # mkstemp makes 0600; results are meant to be read
-        _test_write_delay()
         os.replace(tmp_path, target)
     finally:
         if tmp_path.exists():

@@ -335,7 +335,28 @@ def test_a_full_disk_is_one_line_naming_the_folder_and_the_free_space(workdir, g
 
 # --- interrupted while writing: 20 times, never a mix --------------------------------------
 
-HELPER = """
+def slow_writes(delay: float) -> str:
+    """Python source that makes every file the CLI writes wait ``delay`` s before its
+    rename into place, so that a test can interrupt or race a run while it writes."""
+    return f"""
+import contextlib, time
+import study.io
+
+unhurried = study.io.atomic_path
+
+
+@contextlib.contextmanager
+def slow_atomic_path(target):
+    with unhurried(target) as tmp:
+        yield tmp
+        time.sleep({delay!r})
+
+
+study.io.atomic_path = slow_atomic_path
+"""
+
+
+HELPER = slow_writes(0.04) + """
 import json, signal, sys
 from study.cli import main
 
@@ -360,7 +381,7 @@ def test_sigint_at_random_points_while_writing_leaves_the_old_or_the_new_result(
     configs = {"a": TINY, "b": TINY.replace("[method]", "[pendulum]\ntheta = 0.25\n\n[method]")}
     for name, text in configs.items():
         (tmp_path / f"{name}.toml").write_text(text)
-    env = {**os.environ, "PYTHONPATH": str(REPO), "POE_OCP_TEST_WRITE_DELAY": "0.04"}
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
     log = (tmp_path.parent / f"{tmp_path.name}.helper.log").open("w")
     child = subprocess.Popen([sys.executable, "-c", HELPER], cwd=tmp_path, env=env,
                              stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=log,
@@ -425,8 +446,10 @@ def test_sigint_at_random_points_while_writing_leaves_the_old_or_the_new_result(
     ["sweep", "--config", "tiny.toml", "--vary", "limits.stroke=1", "--workers", "1"],
 ])
 def test_a_second_run_into_a_busy_folder_is_refused_naming_the_pid(workdir, command):
-    env = {**os.environ, "PYTHONPATH": str(REPO), "POE_OCP_TEST_WRITE_DELAY": "0.5"}
-    first = subprocess.Popen([sys.executable, CLI, *command, "--out", "busy", "--quiet"],
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    slow_cli = slow_writes(0.5) + "import sys\nfrom study.cli import main\nsys.exit(main())\n"
+    first = subprocess.Popen([sys.executable, "-c", slow_cli, *command, "--out", "busy",
+                              "--quiet"],
                              cwd=workdir, env=env, stderr=subprocess.PIPE, text=True)
     try:
         deadline = time.monotonic() + 60
