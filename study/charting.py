@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
+from pathlib import Path
 
 import pandas as pd
 
@@ -19,8 +20,9 @@ from models.charts import covering_ranges, hill_chart, hill_tongues, zoom_chart
 from models.checks import InputError, check_positive
 from models.dynamics import G
 from models.hill import place_forcing
+from study.schema import COMPARISON_TRAJECTORIES, FORCING_LABELS, PAPER_IMPULSES
 
-__all__ = ["chart", "place_forcings"]
+__all__ = ["chart", "place_forcings", "studied_forcings"]
 
 
 def place_forcings(forcings, g: float = G) -> pd.DataFrame:
@@ -106,3 +108,37 @@ def chart(forcings=None, *, length: float | None = None, g: float = G,
         return hill_chart_figure(grid, boundaries, omega0)
     zoom = zoom_chart(placed, epsilon_max, resolution)
     return hill_forcings_figure(grid, boundaries, placed, omega0, zoom)
+
+
+def studied_forcings(out: Path) -> pd.DataFrame:
+    """Each forcing the study wrote under ``out`` (the comparison's heuristic and optima,
+    the paper's pumping run) at its dominant modulation frequency and depth, with its
+    swing's amplitude and own frequency (:func:`models.swing.place_forcing_at_swing`)."""
+    from models.swing import place_forcing_at_swing
+
+    curves = []
+    table = out / "solve" / COMPARISON_TRAJECTORIES
+    if table.is_file():
+        frame = pd.read_csv(table)
+        curves += [(f"{FORCING_LABELS[forcing]}, 60 s" if forcing == "heuristic" else
+                    FORCING_LABELS[forcing], frame[frame.forcing == forcing])
+                   for forcing in ("heuristic", "ocp_stroke_budget", "ocp_free")]
+    runs = out / "paper" / PAPER_IMPULSES
+    if runs.is_file():
+        frame = pd.read_csv(runs)
+        curves.append(("paper heuristic (0.05, 0.95), 300 s",
+                       frame[(frame.p_pull == 0.05) & (frame.p_let == 0.95)]))
+    rows = []
+    for label, curve in curves:
+        if len(curve) <= 8:
+            continue
+        t, theta, r = curve.t.to_numpy(), curve.theta.to_numpy(), curve.r.to_numpy()
+        try:
+            placed = place_forcing_at_swing(t, theta, r)
+        except InputError:  # too few half swings (e.g. over the top): small-angle only
+            rows.append((label, *place_forcing(t, r), *[float("nan")] * 3))
+            continue
+        rows.append((label, placed.omega_ratio, placed.epsilon, placed.amplitude,
+                     placed.swing_ratio, placed.measured_swing_ratio))
+    return pd.DataFrame(rows, columns=["label", "omega_ratio", "epsilon", "amplitude",
+                                       "swing_ratio", "measured_swing_ratio"])

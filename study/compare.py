@@ -23,6 +23,7 @@ from ocp.problem import Collocation, Problem
 from ocp.result import OCPResult
 from ocp.solve import solve
 from ocp.verify import energy_gain, forcing_statistics, largest_amplitude, verify_control
+from study.schema import FORCING_LABELS
 
 __all__ = ["Comparison", "compare_forcings", "comparison_obstacle", "comparison_terms",
            "grid_average", "HEURISTIC_PHASES", "HEURISTIC_DT"]
@@ -148,16 +149,16 @@ def compare_forcings(problem: Problem, method: Collocation | None = None, *,
                  progress=progress)
     g = pend.g
     rows = [
-        _row("uniform", "uniform lengthening", uniform, energy_gain(problem, uniform),
+        _row("uniform", FORCING_LABELS["uniform"], uniform, energy_gain(problem, uniform),
              abs(descent), g),
-        _row("heuristic", f"heuristic {HEURISTIC_PHASES}", heur, energy_gain(problem, heur),
+        _row("heuristic", FORCING_LABELS["heuristic"], heur, energy_gain(problem, heur),
              stroke, g),
-        _row("heuristic_grid", "heuristic averaged on the OCP mesh", on_grid.trajectory,
+        _row("heuristic_grid", FORCING_LABELS["heuristic_grid"], on_grid.trajectory,
              on_grid.gain, on_grid.stroke_used, g),
-        _row("ocp_stroke_budget", "OCP, the heuristic's stroke as budget",
+        _row("ocp_stroke_budget", FORCING_LABELS["ocp_stroke_budget"],
              budgeted.verification.trajectory, budgeted.resimulated_gain,
              budgeted.verification.stroke_used, g, budgeted),
-        _row("ocp_free", "OCP, no stroke budget", free.verification.trajectory,
+        _row("ocp_free", FORCING_LABELS["ocp_free"], free.verification.trajectory,
              free.resimulated_gain, free.verification.stroke_used, g, free),
     ]
     curves = [("uniform", uniform), ("heuristic", _thin(heur, 10)),

@@ -286,8 +286,8 @@ class ResultFolder:
 
     Use as a context manager, after the door (:func:`check_out_dir`) and before any work::
 
-        with ResultFolder(args.out, "solve", signature=("summary.json",)) as folder:
-            write_csv(folder.path / "solution.csv", frame)   # into the staging folder
+        with ResultFolder(args.out, "solve", signature=(SUMMARY,)) as folder:
+            write_csv(folder.path / SOLUTION, frame)   # into the staging folder
 
     On a normal exit the staging folder becomes DIR. On an exception, an interrupt or a
     full disk it is discarded and DIR stays as it was; an ``OSError`` from writing becomes

@@ -14,6 +14,7 @@ import numpy as np
 import pandas as pd
 
 from study.io import merge_timings
+from study.schema import COMPARISON, FAILED_SUMMARY, LANDSCAPE, SOLVE_TIMING, SUMMARY
 
 __all__ = ["build_report"]
 
@@ -133,8 +134,8 @@ def _over_the_top_lines(folder: Path) -> list[str]:
 
 def _solve_section(root: Path) -> list[str]:
     folder = root / "solve"
-    summary = _load_json(folder / "summary.json", "solve_timing.json")
-    failed = _load_json(folder / "summary.failed.json")
+    summary = _load_json(folder / SUMMARY, SOLVE_TIMING)
+    failed = _load_json(folder / FAILED_SUMMARY)
     if summary is None and failed is None:
         return ["## 2. Optimal forcing", "", "Not run.", ""]
     lines = ["## 2. Optimal forcing (direct collocation, CasADi + IPOPT)", ""]
@@ -193,7 +194,7 @@ def _solve_section(root: Path) -> list[str]:
                      f"sub-intervals): E(T)/E(0) = {refinement['resimulated_gain']:.8g} "
                      f"({refinement['relative_change']:+.1e}, status {refinement['status']}).")
     lines += _landscape_lines(folder)
-    comparison = folder / "comparison.csv"
+    comparison = folder / COMPARISON
     if summary.get("comparison_skipped"):
         lines += ["", f"The comparison with the heuristic was skipped: "
                   f"{summary['comparison_skipped']}."]
@@ -286,7 +287,7 @@ def _arc_summary(arcs: list[dict], limits: dict) -> str:
 
 
 def _landscape_lines(folder: Path) -> list[str]:
-    path = folder / "landscape.csv"
+    path = folder / LANDSCAPE
     if not path.is_file():
         return []
     frame = pd.read_csv(path)

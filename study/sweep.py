@@ -59,6 +59,7 @@ from ocp.result import SolveWarning
 from study.cache import case_key, code_version, load_case, store_case
 from study.config import with_override
 from study.io import write_csv
+from study.schema import SWEEP_NUMBERS, SWEEP_SUMMARY_FIELDS
 
 __all__ = [
     "Case",
@@ -93,8 +94,7 @@ __all__ = [
 
 log = logging.getLogger(__name__)
 
-RESULT_COLUMNS = ("success", "status", "message", "gain", "resimulated_gain", "verified",
-                  "pull_phase", "let_phase", "max_amplitude", "over_the_top", "case_id")
+RESULT_COLUMNS = (*SWEEP_SUMMARY_FIELDS, "case_id")
 """Columns of sweep.csv after the varied keys: all fixed by the configuration and code."""
 
 TIMING_COLUMNS = ("case_id", "solve_time_s", "cached")
@@ -256,10 +256,9 @@ def expand_cases(base: dict, varies: Sequence[tuple[str, Sequence]],
 
 
 def _error_summary(status: str, message: str) -> dict:
-    nan = math.nan
-    return {"success": False, "status": status, "message": message, "gain": nan,
-            "resimulated_gain": nan, "verified": False, "pull_phase": nan, "let_phase": nan,
-            "max_amplitude": nan, "over_the_top": False, "solve_time_s": nan,
+    failed = {name: math.nan if kind is float else False
+              for name, kind in SWEEP_SUMMARY_FIELDS.items()}
+    return {**failed, "status": status, "message": message, "solve_time_s": math.nan,
             "exception": f"{status}: {message}"}
 
 
@@ -511,13 +510,11 @@ def _number(value: Any) -> float:
 
 def case_row(case: Case, summary: dict) -> dict:
     """The sweep.csv row of a case: its varied values, then ``RESULT_COLUMNS``."""
-    numbers = ("gain", "resimulated_gain", "pull_phase", "let_phase", "max_amplitude")
     row = dict(case.values)
-    row.update({"success": bool(summary["success"]), "status": summary["status"],
-                "message": summary["message"], "verified": bool(summary["verified"]),
-                "over_the_top": bool(summary.get("over_the_top", False)),
-                "case_id": case.case_id})
-    row.update({name: _number(summary.get(name)) for name in numbers})
+    for name, kind in SWEEP_SUMMARY_FIELDS.items():
+        row[name] = _number(summary.get(name)) if kind is float else \
+            kind(summary.get(name, False) if kind is bool else summary[name])
+    row["case_id"] = case.case_id
     return {name: row[name] for name in [*dict(case.values), *RESULT_COLUMNS]}
 
 
@@ -562,9 +559,9 @@ class _Tables:
             self.last, self.cost = time.monotonic(), time.monotonic() - started
 
 
-_SUMMARY_TYPES = {"success": bool, "status": str, "message": str, "verified": bool}
-_SUMMARY_NUMBERS = ("gain", "resimulated_gain", "pull_phase", "let_phase", "max_amplitude",
-                    "solve_time_s")
+_SUMMARY_TYPES = {name: kind for name, kind in SWEEP_SUMMARY_FIELDS.items()
+                  if kind is not float and name != "over_the_top"}
+_SUMMARY_NUMBERS = (*SWEEP_NUMBERS, "solve_time_s")
 
 
 def summary_problem(summary: dict) -> str | None:

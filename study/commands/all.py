@@ -21,8 +21,6 @@ import tempfile
 import time
 from pathlib import Path
 
-import pandas as pd
-
 from models.checks import InputError, check_int_range
 from study.commands import HELP, announce_compile
 from study.config import EXAMPLE_CONFIG
@@ -55,67 +53,44 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     return parser
 
 
-def _forcings(out: Path) -> pd.DataFrame:
-    """Each studied forcing at its dominant modulation frequency and depth, with its
-    swing's amplitude and own frequency (:func:`models.swing.place_forcing_at_swing`)."""
-    from models.checks import InputError
-    from models.hill import place_forcing
-    from models.swing import place_forcing_at_swing
+def part_arguments(part: str, **values) -> argparse.Namespace:
+    """A part's arguments, as its own parser would give them: the parser's defaults with
+    ``values`` (named by destination: ``out``, ``grid``...) set over them.
 
-    curves = []
-    table = out / "solve" / "comparison_trajectories.csv"
-    if table.is_file():
-        frame = pd.read_csv(table)
-        names = {"heuristic": "heuristic (0.05, 0.95), 60 s", "ocp_stroke_budget":
-                 "OCP, heuristic's stroke budget", "ocp_free": "OCP, no stroke budget"}
-        curves += [(label, frame[frame.forcing == forcing]) for forcing, label in names.items()]
-    runs = out / "paper" / "impulses.csv"
-    if runs.is_file():
-        frame = pd.read_csv(runs)
-        curves.append(("paper heuristic (0.05, 0.95), 300 s",
-                       frame[(frame.p_pull == 0.05) & (frame.p_let == 0.95)]))
-    rows = []
-    for label, curve in curves:
-        if len(curve) <= 8:
-            continue
-        t, theta, r = curve.t.to_numpy(), curve.theta.to_numpy(), curve.r.to_numpy()
-        try:
-            placed = place_forcing_at_swing(t, theta, r)
-        except InputError:  # too few half swings (e.g. over the top): small-angle only
-            rows.append((label, *place_forcing(t, r), *[float("nan")] * 3))
-            continue
-        rows.append((label, placed.omega_ratio, placed.epsilon, placed.amplitude,
-                     placed.swing_ratio, placed.measured_swing_ratio))
-    return pd.DataFrame(rows, columns=["label", "omega_ratio", "epsilon", "amplitude",
-                                       "swing_ratio", "measured_swing_ratio"])
+    The parts are composed by calling them, not by writing and parsing command lines; a
+    value the part's parser does not define is refused here, when ``all`` checks its parts
+    before any work, not half-way through the study."""
+    module = importlib.import_module(f"study.commands.{part}")
+    command = module.add_parser(argparse.ArgumentParser().add_subparsers())
+    defaults = {action.dest: action.default for action in command._actions
+                if action.dest != "help"}
+    unknown = sorted(set(values) - set(defaults))
+    if unknown:
+        raise TypeError(f"the {part} part has no option {', '.join(unknown)}")
+    return argparse.Namespace(**{**defaults, **values, "run": module.run})
 
 
-def _part_argv(part: str, args: argparse.Namespace, out: Path,
-               forcings: Path | None = None) -> list[str]:
-    quiet = ["--quiet"] if args.quiet else []
+def _part_values(part: str, args: argparse.Namespace, out: Path,
+                 forcings: Path | None = None) -> dict:
+    """What the study sets for each part, over the part's own defaults."""
+    common = {"out": str(out / part), "quiet": args.quiet}
     if part == "paper":
-        return ["paper", "--out", str(out / "paper"), "--grid", str(args.grid), *quiet]
+        return {**common, "grid": args.grid}
     if part == "solve":
-        return ["solve", "--config", str(EXAMPLE_CONFIG), "--out", str(out / "solve"),
-                "--refine", *quiet]
+        return {**common, "config": str(EXAMPLE_CONFIG), "refine": True}
     if part == "animate":
-        return ["animate", "--solution", str(out / "solve"), "--out", str(out / "animate"),
-                *quiet]
+        return {**common, "solution": str(out / "solve")}
     if part == "mathieu":
-        argv = ["mathieu", "--out", str(out / "mathieu"), "--resolution", str(args.resolution)]
-        return argv + (["--forcings", str(forcings)] if forcings else []) + quiet
+        return {**common, "resolution": args.resolution,
+                "forcings": str(forcings) if forcings else None}
     if part == "sweep":
-        varied = [arg for key, values in DEFAULT_SWEEP for arg in ("--vary", f"{key}={values}")]
-        force = ["--force"] if args.force else []
-        return ["sweep", "--config", str(EXAMPLE_CONFIG), *varied, "--out", str(out / "sweep"),
-                *force, *quiet]
-    return ["poe", "--out", str(out / "poe"), *quiet]
+        return {**common, "config": str(EXAMPLE_CONFIG), "force": args.force,
+                "vary": [f"{key}={values}" for key, values in DEFAULT_SWEEP]}
+    return common
 
 
 def check(args: argparse.Namespace) -> list[str]:
     """Every part's checks, before any part runs; returns the parts to run."""
-    from study.cli import build_parser
-
     check_int_range("--grid", args.grid, 2)
     check_int_range("--resolution", args.resolution, 2)
     if Path(args.out).exists() and not Path(args.out).is_dir():
@@ -127,9 +102,8 @@ def check(args: argparse.Namespace) -> list[str]:
     missing = [p for p in parts if importlib.util.find_spec(f"study.commands.{p}") is None]
     if missing:
         raise InputError(f"part(s) not available in this version: {', '.join(missing)}")
-    parser = build_parser()
     for part in parts:
-        part_args = parser.parse_args(_part_argv(part, args, Path(args.out)))
+        part_args = part_arguments(part, **_part_values(part, args, Path(args.out)))
         module = importlib.import_module(f"study.commands.{part}")
         if part == "animate" and "solve" in parts:  # the solve part writes what it reads
             module.check(part_args, solution_pending=True)
@@ -143,13 +117,12 @@ def run(args: argparse.Namespace) -> int:
 
     Returns 0, or the worst status of a part (the study goes on past a failed part)."""
     from models.fastsim import KERNEL_MODULES
-    from study.cli import build_parser
+    from study.charting import studied_forcings
     from study.report import build_report
 
     parts = check(args)
     announce_compile(KERNEL_MODULES)
     out = prepare_out_dir(args.out)
-    parser = build_parser()
     started, status, codes = time.perf_counter(), 0, {}
     with FolderLock(out), tempfile.TemporaryDirectory(prefix="poe-ocp-study-") as scratch:
         for part in parts:
@@ -160,10 +133,10 @@ def run(args: argparse.Namespace) -> int:
             log.info("== %s ==", part)
             forcings = None
             if part == "mathieu":
-                table = _forcings(out)
+                table = studied_forcings(out)
                 if len(table):
                     forcings = write_csv(Path(scratch) / "forcings.csv", table)
-            part_args = parser.parse_args(_part_argv(part, args, out, forcings))
+            part_args = part_arguments(part, **_part_values(part, args, out, forcings))
             code = codes[part] = int(part_args.run(part_args) or 0)
             if code:
                 log.error("part %s exited with status %d; the study goes on", part, code)

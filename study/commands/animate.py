@@ -31,6 +31,7 @@ from models.checks import InputError, check_int_range, check_positive
 from study.commands import HELP
 from study.folders import ResultFolder, check_out_dir
 from study.io import atomic_path, signals_deferred, split_timings, write_json
+from study.schema import COMPARISON, COMPARISON_TRAJECTORIES, SOLUTION, SUMMARY
 
 __all__ = ["add_parser", "check", "run", "read_panels", "AnimationPlan", "GIF"]
 
@@ -78,7 +79,7 @@ def _read(path: Path, what: str) -> pd.DataFrame:
 def _gains(folder: Path) -> dict[str, float]:
     """Re-simulated E(T)/E(0): the optimum's (summary.json) and the comparison's forcings."""
     gains = {}
-    comparison, summary = folder / "comparison.csv", folder / "summary.json"
+    comparison, summary = folder / COMPARISON, folder / SUMMARY
     if comparison.is_file():
         table = pd.read_csv(comparison)
         gains.update(zip(table["forcing"], table["gain"], strict=True))
@@ -97,13 +98,13 @@ def read_panels(folder: str | Path) -> list:
     from study.figures.animation import SwingPanel
 
     folder = Path(folder)
-    solution = folder / "solution.csv"
+    solution = folder / SOLUTION
     if not solution.is_file():
         raise InputError(f"--solution: no solution.csv in {str(folder)!r} (run `solve` first)")
     gains = _gains(folder)
     panels = [SwingPanel(_title("OCP optimum", gains.get("optimum")),
                          _read(solution, "the optimum"))]
-    curves = folder / "comparison_trajectories.csv"
+    curves = folder / COMPARISON_TRAJECTORIES
     if curves.is_file():
         table = _read(curves, "the comparison")
         rows = table[table["forcing"] == HEURISTIC].reset_index(drop=True)

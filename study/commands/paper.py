@@ -34,6 +34,7 @@ from study.commands import HELP, announce_compile
 from study.figures import paper as figures
 from study.folders import ResultFolder, check_out_dir
 from study.io import save_figure, split_timings, write_csv, write_json
+from study.schema import PAPER_IMPULSES
 
 __all__ = ["add_parser", "check", "run", "MAP_BYTES_PER_CELL"]
 
@@ -99,7 +100,7 @@ def _impulse_outputs(setup: PaperSetup, out) -> list[dict]:
     save_figure(out / "impulse_period.png", figures.impulse_period_figure(
         period, events, setup.fig6_pair, setup.caption()))
     runs, uniform = impulse_runs(setup, FIG7_PAIRS)
-    write_csv(out / "impulses.csv", runs)
+    write_csv(out / PAPER_IMPULSES, runs)
     write_csv(out / "impulse_uniform.csv", uniform[["t", "theta", "omega", "r", "u"]])
     save_figure(out / "impulse_runs.png",
                 figures.impulse_runs_figure(runs, uniform, setup.caption()))
@@ -161,7 +162,7 @@ def run(args) -> int:
                   "start grid",
                   "recording": {"uniform.csv": setup.uniform_every * setup.dt,
                                 "extended_period.csv": setup.extended_every * setup.dt,
-                                "impulses.csv": setup.impulse_every * setup.dt,
+                                PAPER_IMPULSES: setup.impulse_every * setup.dt,
                                 "impulse_uniform.csv": setup.impulse_every * setup.dt,
                                 "impulse_period.csv": setup.dt,
                                 "over_the_top.csv": setup.impulse_every * setup.dt},

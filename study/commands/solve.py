@@ -27,19 +27,26 @@ from study.commands import HELP, announce_compile
 from study.config import EXAMPLE_CONFIG, load_config
 from study.folders import ResultFolder, check_out_dir
 from study.io import save_figure, split_timings, write_csv, write_json, write_text
+from study.schema import (
+    CERTIFICATE,
+    COMPARISON,
+    COMPARISON_TRAJECTORIES,
+    FAILED_SUMMARY,
+    LANDSCAPE,
+    SOLUTION,
+    SOLUTION_ARCS,
+    SOLVE_TIMING,
+    SUMMARY,
+)
 
 __all__ = ["add_parser", "check", "run", "refinement_summary", "parse_ipopt_options",
-           "SolvePlan", "SIGNATURE", "FAILED_SUMMARY", "TIMING_FILE"]
+           "SolvePlan", "SIGNATURE"]
 
 log = logging.getLogger(__name__)
 
-SIGNATURE = ("summary.json",)
+SIGNATURE = (SUMMARY,)
 """The file that marks a folder as a solve result."""
-FAILED_SUMMARY = "summary.failed.json"
 """Where a failed solve's summary goes, beside the previous result."""
-TIMING_FILE = "solve_timing.json"
-"""Wall times of the solve, its refinement and the comparison (untracked: they change from
-run to run, so summary.json stays byte-stable)."""
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -146,7 +153,7 @@ def run(args: argparse.Namespace) -> int:
             summary["refinement"] = refinement_summary(result, refine(result,
                                                                       plan.ipopt_options))
         if not result.success:
-            kept = (folder.target / "summary.json").is_file()
+            kept = (folder.target / SUMMARY).is_file()
             folder.keep_previous()
             write_json(folder.path / FAILED_SUMMARY, summary)
             log.error("solve failed: %s: %s (%s %s; this run's summary is %s)", result.status,
@@ -179,22 +186,22 @@ def _write_result(out: Path, plan: SolvePlan, result, summary: dict, progress: b
                                       ipopt_options=plan.ipopt_options, progress=progress)
         summary["comparison_solve_time_s"] = comparison.solve_times
     solution = result.solution_frame()
-    write_csv(out / "solution.csv", solution)
-    write_csv(out / "solution_arcs.csv", result.arcs_frame())
+    write_csv(out / SOLUTION, solution)
+    write_csv(out / SOLUTION_ARCS, result.arcs_frame())
     landscape = result.landscape_frame()
-    write_csv(out / "landscape.csv", landscape)
+    write_csv(out / LANDSCAPE, landscape)
     certificate = result.certificate_frame()
-    write_csv(out / "certificate.csv", certificate)
+    write_csv(out / CERTIFICATE, certificate)
     save_figure(out / "solution.png", solution_figure(solution, summary))
     save_figure(out / "landscape.png", landscape_figure(landscape, summary))
     if len(certificate):
         save_figure(out / "certificate.png", certificate_figure(certificate, summary))
     if comparison is not None:
-        write_csv(out / "comparison.csv", comparison.table)
-        write_csv(out / "comparison_trajectories.csv", comparison.trajectories)
+        write_csv(out / COMPARISON, comparison.table)
+        write_csv(out / COMPARISON_TRAJECTORIES, comparison.trajectories)
         save_figure(out / "comparison.png",
                     comparison_figure(comparison.trajectories, comparison.table, summary))
     stable, timings = split_timings(summary)
-    write_json(out / "summary.json", stable)
-    write_json(out / TIMING_FILE, timings)
+    write_json(out / SUMMARY, stable)
+    write_json(out / SOLVE_TIMING, timings)
     write_text(out / "config.toml", plan.config_text)

@@ -8,17 +8,15 @@ import pandas as pd
 # the figure of one optimum is the engine's (OCPResult.plot draws it); the command reuses it
 from ocp.plot import setup_text as _setup_text
 from ocp.plot import solution_figure, swing_panel
+from study.schema import FORCING_LABELS
 
 __all__ = ["solution_figure", "comparison_figure", "certificate_figure", "landscape_figure",
            "swing_panel"]
 
-STYLE = {
-    "uniform": ("uniform lengthening", "0.5", "-"),
-    "heuristic": ("heuristic (0.05, 0.95)", "tab:orange", "-"),
-    "heuristic_grid": ("heuristic on the OCP mesh", "tab:orange", ":"),
-    "ocp_stroke_budget": ("OCP, heuristic's stroke budget", "tab:blue", "-"),
-    "ocp_free": ("OCP, no stroke budget", "tab:red", "-"),
-}
+STYLE = {forcing: (FORCING_LABELS[forcing], color, line) for forcing, color, line in (
+    ("uniform", "0.5", "-"), ("heuristic", "tab:orange", "-"),
+    ("heuristic_grid", "tab:orange", ":"), ("ocp_stroke_budget", "tab:blue", "-"),
+    ("ocp_free", "tab:red", "-"))}
 
 
 def comparison_figure(trajectories: pd.DataFrame, table: pd.DataFrame, summary: dict):
