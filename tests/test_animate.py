@@ -15,6 +15,8 @@ from PIL import Image
 from study.cli import console, main
 from study.folders import MARKER
 
+pytestmark = pytest.mark.slow  # end to end: solves, subprocesses, whole commands
+
 TINY_TOML = "[horizon]\nduration = 8.0\n\n[method]\nintervals = 40\n"
 
 

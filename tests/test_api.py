@@ -86,6 +86,7 @@ def test_console_command_is_declared_and_prints_the_version(monkeypatch, capsys)
     assert capsys.readouterr().out.split() == ["poe-ocp", PYPROJECT["project"]["version"]]
 
 
+@pytest.mark.slow
 def test_importing_every_module_leaves_the_backend_alone(tmp_path):
     """With a non-Agg backend chosen by the user (svg here), importing every module of both
     packages, building the parser and making a figure must leave it as it was."""
@@ -112,6 +113,7 @@ def test_readme_example_is_the_example_script():
     assert 10 <= len(readme_example().strip().splitlines()) <= 15
 
 
+@pytest.mark.slow
 def test_readme_example_runs(tmp_path):
     (tmp_path / "example.py").write_text(readme_example())
     done = _run(["example.py"], tmp_path)
@@ -123,6 +125,7 @@ def test_readme_example_runs(tmp_path):
         assert image.format == "PNG" and image.size[0] > 300
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("script, writes", [("solve_in_python.py", "optimum.png"),
                                             ("chart_with_forcings.py", "chart.png")])
 def test_example_scripts_run(tmp_path, script, writes):
@@ -191,3 +194,14 @@ def test_importing_the_packages_and_the_cli_loads_no_solver(tmp_path):
     before, after = done.stdout.strip().splitlines()
     assert before == "[]"
     assert "models.charts" in after and "numba" in after
+
+
+def test_the_sweep_reads_fields_the_summary_writes(small_result):
+    """study.schema lists the summary fields a sweep keeps; each is one the engine's
+    summary() writes, of the type the schema says."""
+    from study.schema import SWEEP_SUMMARY_FIELDS
+
+    summary = small_result.summary()
+    for name, kind in SWEEP_SUMMARY_FIELDS.items():
+        assert name in summary, name
+        assert isinstance(summary[name], (int, float) if kind is float else kind), name

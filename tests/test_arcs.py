@@ -85,6 +85,7 @@ def test_the_answer_does_not_depend_on_the_sub_meshes_or_the_scheme(mesh_solutio
     assert legendre.run.gain == pytest.approx(base.run.gain, rel=1e-5)
 
 
+@pytest.mark.slow
 def test_turning_cuts_hold_the_tension_between_collocation_points():
     """A swing pumped to the 90-degree limit: with the arcs cut at its turning points the
     tension of the re-simulated trajectory (minimal exactly at the turning points) stays

@@ -33,6 +33,7 @@ def test_rk6_converges_at_sixth_order():
     assert np.all((orders > 5.6) & (orders < 6.6)), orders
 
 
+@pytest.mark.slow
 def test_constant_speed_run_matches_dop853():
     final, failed = final_states(np.tile(X0, (2, 1)), 60.0, LAW_CONSTANT,
                                  [[0.1, 0, 0, 0, 0], [-0.05, 0, 0, 0, 0]])

@@ -31,6 +31,8 @@ import pytest
 
 from study.folders import MARKER
 
+pytestmark = pytest.mark.slow  # end to end: solves, subprocesses, whole commands
+
 REPO = Path(__file__).resolve().parents[1]
 CLI = str(REPO / "run_ocp.py")
 TINY = "[horizon]\nduration = 8.0\n\n[method]\nintervals = 40\n"
@@ -378,7 +380,10 @@ not twenty interpreter starts."""
 
 
 def test_sigint_at_random_points_while_writing_leaves_the_old_or_the_new_result(tmp_path):
-    configs = {"a": TINY, "b": TINY.replace("[method]", "[pendulum]\ntheta = 0.25\n\n[method]")}
+    # a horizon off the heuristic's 1-ms steps skips the comparison: one solve per run,
+    # and the same writes into the staging folder to interrupt
+    quick = TINY.replace("duration = 8.0", "duration = 8.0005")
+    configs = {"a": quick, "b": quick.replace("[method]", "[pendulum]\ntheta = 0.25\n\n[method]")}
     for name, text in configs.items():
         (tmp_path / f"{name}.toml").write_text(text)
     env = {**os.environ, "PYTHONPATH": str(REPO)}

@@ -10,6 +10,8 @@ import pytest
 
 from study.cli import main
 
+pytestmark = pytest.mark.slow  # end to end: solves, subprocesses, whole commands
+
 RESOLUTION = 9
 AMPLITUDE_GRID = (15, 5)
 FAST = ["--amplitude-grid", *map(str, AMPLITUDE_GRID), "--amplitudes", "0.2,1.5"]

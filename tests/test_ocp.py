@@ -16,6 +16,8 @@ from study.compare import compare_forcings
 from study.config import EXAMPLE_CONFIG, load_config
 from study.io import write_csv
 
+pytestmark = pytest.mark.slow  # end to end: solves, subprocesses, whole commands
+
 SHORT = Problem(Pendulum(length=3.0, theta=0.3), horizon=Horizon(duration=12.0))
 """Twelve seconds of a 3-m pendulum: the pipeline in a few seconds."""
 

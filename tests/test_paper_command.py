@@ -11,6 +11,8 @@ from models.checks import InputError
 from models.paper import PaperSetup
 from study.cli import main
 
+pytestmark = pytest.mark.slow  # end to end: solves, subprocesses, whole commands
+
 
 @pytest.mark.parametrize("argv, named", [
     (["--grid", "1"], "grid must be an integer >= 2, got 1"),

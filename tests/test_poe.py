@@ -23,6 +23,8 @@ from models.slowflow import (
 from study.cli import main
 from study.poe import agreement, run_poe, table_grid
 
+pytestmark = pytest.mark.slow  # end to end: solves, subprocesses, whole commands
+
 SHORT = PoeScenario(start_length=1.0, end_length=2.0, days=3.0 / 24.0, theta0=0.05)
 SMALL_TABLE = {"amplitudes": (0.02, 0.15, 0.3), "n_descents": 2}
 

@@ -13,6 +13,8 @@ from pathlib import Path
 
 import pytest
 
+pytestmark = pytest.mark.slow  # end to end: solves, subprocesses, whole commands
+
 REPO = Path(__file__).resolve().parents[1]
 TINY_TOML = "[horizon]\nduration = 8.0\n\n[method]\nintervals = 40\n"
 TABLES = ("solution.csv", "solution_arcs.csv", "landscape.csv", "certificate.csv",

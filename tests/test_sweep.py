@@ -25,6 +25,8 @@ from study.cache import case_key, code_version, load_case, store_case
 from study.cli import main
 from study.figures.sweep import tradeoff_figure
 
+pytestmark = pytest.mark.slow  # end to end: solves, subprocesses, whole commands
+
 REPO = Path(__file__).resolve().parents[1]
 TINY = {"horizon": {"duration": 8.0}, "method": {"intervals": 40}}
 TINY_TOML = "[horizon]\nduration = 8.0\n\n[method]\nintervals = 40\n"

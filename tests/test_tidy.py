@@ -20,6 +20,8 @@ from models.poe import FORCINGS, PoeScenario, simulate_poe
 from study.cli import build_parser, main
 from study.commands import SUBCOMMANDS
 
+pytestmark = pytest.mark.slow  # end to end: solves, subprocesses, whole commands
+
 REPO = Path(__file__).resolve().parents[1]
 
 
