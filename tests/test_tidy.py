@@ -60,15 +60,24 @@ def test_an_unknown_command_lists_the_choices(argv, capsys):
 
 
 def test_the_study_with_force_solves_the_sweep_again():
-    from study.commands.all import _part_argv
+    from study.commands.all import _part_values, part_arguments
 
     parser = build_parser("all")
     forced = parser.parse_args(["all", "--force"])
-    assert forced.force and "--force" in _part_argv("sweep", forced, Path("r"))
+    sweep = part_arguments("sweep", **_part_values("sweep", forced, Path("r")))
+    assert forced.force and sweep.force and sweep.out == str(Path("r") / "sweep")
     plain = parser.parse_args(["all"])
-    assert "--force" not in _part_argv("sweep", plain, Path("r"))
-    sweep = build_parser("sweep").parse_args(_part_argv("sweep", forced, Path("r")))
-    assert sweep.force
+    assert not part_arguments("sweep", **_part_values("sweep", plain, Path("r"))).force
+
+
+def test_a_part_is_refused_an_option_it_does_not_define():
+    """The study's parts are composed by calling them: a value a part's own parser does not
+    define fails when ``all`` builds the part's arguments, before any work."""
+    from study.commands.all import part_arguments
+
+    assert part_arguments("paper", grid=5, quiet=True).grid == 5
+    with pytest.raises(TypeError, match="the paper part has no option resolution"):
+        part_arguments("paper", resolution=5)
 
 
 def test_log_lines_never_run_into_a_progress_bar(tmp_path):

@@ -62,8 +62,9 @@ def part_arguments(part: str, **values) -> argparse.Namespace:
     before any work, not half-way through the study."""
     module = importlib.import_module(f"study.commands.{part}")
     command = module.add_parser(argparse.ArgumentParser().add_subparsers())
-    defaults = {action.dest: action.default for action in command._actions
-                if action.dest != "help"}
+    # every command also takes the command line's --quiet (study.cli adds it to each)
+    defaults = {"quiet": False, **{action.dest: action.default for action in command._actions
+                                   if action.dest != "help"}}
     unknown = sorted(set(values) - set(defaults))
     if unknown:
         raise TypeError(f"the {part} part has no option {', '.join(unknown)}")
