@@ -70,28 +70,40 @@ def rhs_scalar(x, u: float, g: float = G, small_angle: bool = False) -> list[flo
     return [omega, (-2.0 * u * omega - g * restoring) / r, u]
 
 
+def _symbolic(value) -> bool:
+    return isinstance(value, (ca.SX, ca.MX, ca.DM))
+
+
 def _cos(value):
-    return ca.cos(value) if isinstance(value, (ca.SX, ca.MX, ca.DM)) else np.cos(value)
+    return ca.cos(value) if _symbolic(value) else np.cos(value)
+
+
+def _sin(value):
+    return ca.sin(value) if _symbolic(value) else np.sin(value)
 
 
 def angular_energy(theta, omega, r, g: float = G):
     """Angular (oscillation) energy per unit mass, J/kg.
 
     ``E = r^2 omega^2 / 2 + g r (1 - cos theta)``, referenced to the bottom of the current
-    swing. Works on floats, numpy arrays and CasADi expressions.
+    swing, formed as ``2 g r sin^2(theta/2) + r^2 omega^2 / 2``: ``1 - cos theta`` cancels
+    in floating point (relative error 1e-4 at theta = 1e-6 rad), the half-angle form does
+    not. Works on floats, numpy arrays and CasADi expressions.
     """
-    return 0.5 * r**2 * omega**2 + g * r * (1 - _cos(theta))
+    half = _sin(0.5 * theta)
+    return 2.0 * g * r * half * half + 0.5 * r**2 * omega**2
 
 
 def amplitude_from_energy(energy, r, g: float = G):
     """Angular amplitude, rad, of a swing with angular energy ``energy`` at length ``r``.
 
-    ``theta_amp = arccos(1 - E / (g r))``; NaN where ``E > 2 g r`` (no turning point: the
+    ``theta_amp = 2 arcsin(sqrt(E / (2 g r)))`` (the same angle as ``arccos(1 - E/(g r))``
+    without its cancellation for small E); NaN where ``E > 2 g r`` (no turning point: the
     mass swings over the top).
     """
-    ratio = 1 - np.asarray(energy, dtype=float) / (g * np.asarray(r, dtype=float))
+    ratio = np.asarray(energy, dtype=float) / (2.0 * g * np.asarray(r, dtype=float))
     with np.errstate(invalid="ignore"):
-        return np.where(ratio >= -1, np.arccos(np.clip(ratio, -1, 1)), np.nan)
+        return np.where(ratio <= 1, 2.0 * np.arcsin(np.sqrt(np.clip(ratio, 0, 1))), np.nan)
 
 
 def total_energy(theta, omega, r, u, g: float = G):

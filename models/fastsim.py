@@ -85,6 +85,8 @@ __all__ = [
     "EVENT_FIELDS",
     "BatchResult",
     "rhs_numba",
+    "energy_numba",
+    "amplitude_numba",
     "simulate_batch",
     "simulate_constant_speed",
     "uncached_kernels",
@@ -123,6 +125,24 @@ def rhs_numba(theta, omega, r, u, g, small_angle):
     """
     restoring = theta if small_angle else math.sin(theta)
     return omega, (-2.0 * u * omega - g * restoring) / r, u
+
+
+@njit(cache=True, fastmath=False)
+def energy_numba(theta, omega, r, g):
+    """:func:`models.dynamics.angular_energy` in numba, J/kg: ``2 g r sin^2(theta/2) +
+    r^2 omega^2 / 2`` (the half-angle form, which does not cancel at small theta)."""
+    half = math.sin(0.5 * theta)
+    return 2.0 * g * r * half * half + 0.5 * r * r * omega * omega
+
+
+@njit(cache=True, fastmath=False)
+def amplitude_numba(energy, r, g):
+    """:func:`models.dynamics.amplitude_from_energy` in numba, rad: ``2 arcsin(sqrt(E /
+    (2 g r)))``; pi once the angular energy reaches ``2 g r`` (no turning point)."""
+    ratio = energy / (2.0 * g * r)
+    if ratio >= 1.0:
+        return math.pi
+    return 2.0 * math.asin(math.sqrt(max(ratio, 0.0)))
 
 
 @njit(cache=True, fastmath=False)

@@ -106,8 +106,9 @@ def _periods(amplitude, rho, eps, phases, cos_nodes, sin_nodes, out):
                                    sin_nodes)
         r0 = 1.0 + eps[i] * cos_phi  # r(T) = r(0)
         out[i, j, 0] = omega
-        out[i, j, 1] = (0.5 * r0 * omega * omega + 1.0 - math.cos(theta)) / (
-            1.0 - math.cos(amplitude))
+        # E / (g L) in the half-angle form 2 sin^2(theta/2), which does not cancel
+        half, half_a = math.sin(0.5 * theta), math.sin(0.5 * amplitude)
+        out[i, j, 1] = (0.5 * r0 * omega * omega + 2.0 * half * half) / (2.0 * half_a * half_a)
 
 
 def _best_locked(values: np.ndarray) -> np.ndarray:

@@ -26,7 +26,7 @@ import math
 import numpy as np
 from numba import njit
 
-from models.fastsim import rhs_numba
+from models.fastsim import amplitude_numba, energy_numba, rhs_numba
 
 __all__ = ["quarter_swing", "quarter_swing_table", "windowed_speeds", "swing_amplitude",
            "QUARTER_FIELDS"]
@@ -55,12 +55,9 @@ def _rk4(theta, omega, r, u, dt, g):
 
 @njit(cache=True)
 def swing_amplitude(theta, omega, r, g):
-    """``arccos(1 - E / (g r))``, rad; pi once the angular energy exceeds ``2 g r``."""
-    energy = 0.5 * r * r * omega * omega + g * r * (1.0 - math.cos(theta))
-    c = 1.0 - energy / (g * r)
-    if c <= -1.0:
-        return math.pi
-    return math.acos(min(c, 1.0))
+    """``2 arcsin(sqrt(E / (2 g r)))`` (= ``arccos(1 - E / (g r))``), rad; pi once the angular
+    energy exceeds ``2 g r``."""
+    return amplitude_numba(energy_numba(theta, omega, r, g), r, g)
 
 
 @njit(cache=True)
@@ -220,7 +217,7 @@ def quarter_swing_table(amplitudes, lengths, pull_windows, let_windows, pull_spe
         a, r0 = amplitudes[i], lengths[j]
         # at most dt, and at least STEPS_PER_QUARTER steps per small-angle quarter
         step = min(dt, 0.5 * math.pi * math.sqrt(r0 / g) / STEPS_PER_QUARTER)
-        speed_at_bottom = math.sqrt(2.0 * g * (1.0 - math.cos(a)) / r0)
+        speed_at_bottom = 2.0 * math.sin(0.5 * a) * math.sqrt(g / r0)  # E = 2 g r sin^2(a/2)
         for k in range(n_k):
             for kind in range(2):
                 down = kind == 0

@@ -7,6 +7,7 @@ points (omega = 0), located by scipy's root finding on the dense output.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -14,7 +15,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from models.checks import InputError, check_finite, check_positive
-from models.dynamics import G, rhs_scalar
+from models.dynamics import G, amplitude_from_energy, angular_energy, rhs_scalar
 
 __all__ = ["Trajectory", "simulate_reference", "simulate_piecewise_constant"]
 
@@ -130,6 +131,14 @@ def simulate_reference(
     )
 
 
+def _swing_atol(x: np.ndarray, g: float) -> np.ndarray:
+    """Absolute tolerances ``(theta, omega, r)`` at the scale of the initial swing."""
+    theta, omega, r = (float(v) for v in x)
+    amplitude = float(amplitude_from_energy(angular_energy(theta, omega, r, g), r, g))
+    scale = min(1.0, amplitude) if amplitude > 0 else 1.0  # NaN (over the top): 1
+    return 1e-12 * np.array([scale, scale * math.sqrt(g / r), 1.0])
+
+
 def simulate_piecewise_constant(
     t_grid: np.ndarray,
     u: np.ndarray,
@@ -137,7 +146,7 @@ def simulate_piecewise_constant(
     *,
     g: float = G,
     rtol: float = 1e-11,
-    atol: float = 1e-12,
+    atol: float | None = None,
     samples_per_interval: int = 1,
 ) -> Trajectory:
     """Integrate a piecewise-constant cable speed, restarting the solver at every jump.
@@ -150,6 +159,10 @@ def simulate_piecewise_constant(
         Cable speed on each interval, m/s.
     x0 : array_like, shape (3,)
         Initial state.
+    rtol, atol : float
+        DOP853's tolerances. The default ``atol`` is 1e-12 scaled, for theta and omega, by
+        the initial swing's amplitude when it is below 1 rad (and by ``sqrt(g / r(0))`` for
+        omega): a fixed 1e-12 rad would be a relative error of 1e-3 on a 1e-9 rad swing.
     samples_per_interval : int
         Output points per interval (1: the mesh points only).
 
@@ -166,6 +179,8 @@ def simulate_piecewise_constant(
     if not np.all(np.isfinite(u)):
         raise InputError("u must be finite")
     x = _check_state(x0)
+    if atol is None:
+        atol = _swing_atol(x, g)
     m = samples_per_interval
     times, states, speeds = [t_grid[:1]], [x[:, None]], [u[:1]]
     bottoms, turns, turn_states = [], [], []

@@ -228,7 +228,7 @@ def uniform_exponent(amplitude: float, descent: float = 0.0) -> float:
     """
     if amplitude < 1e-4:  # the limit, to avoid 0/0 (relative error O(A^2) < 1e-8)
         return -1.5
-    eps = 1.0 - math.cos(amplitude)
+    eps = 2.0 * math.sin(0.5 * amplitude) ** 2  # 1 - cos A, without its cancellation
     return float(-1.5 * action(amplitude) / (eps * free_period(amplitude, 1.0, 1.0)))
 
 
@@ -308,7 +308,7 @@ def slow_flow(kappa, start_length: float, end_length: float, rate: float,
     def rhs(s, y):
         calls[0] += 1
         eps = min(math.exp(y[0]), 2.0)
-        amplitude = math.acos(1.0 - eps)
+        amplitude = 2.0 * math.asin(math.sqrt(0.5 * eps))  # arccos(1 - eps), eps <= 2
         r = math.exp(s)
         descent = rate * float(free_period(amplitude, r, g)) / r
         return [kappa(amplitude, descent)]
@@ -319,10 +319,10 @@ def slow_flow(kappa, start_length: float, end_length: float, rate: float,
     top.terminal, top.direction = True, 1.0
     grid = np.linspace(start_length, end_length, samples)
     sol = solve_ivp(rhs, (math.log(start_length), math.log(end_length)),
-                    [math.log(1.0 - math.cos(a0))], t_eval=np.log(grid), events=top,
+                    [math.log(2.0 * math.sin(0.5 * a0) ** 2)], t_eval=np.log(grid), events=top,
                     rtol=rtol, atol=1e-12)
     r = np.exp(sol.t)
-    amplitude = np.arccos(1.0 - np.minimum(np.exp(sol.y[0]), 2.0))
+    amplitude = 2.0 * np.arcsin(np.sqrt(0.5 * np.minimum(np.exp(sol.y[0]), 2.0)))
     over = sol.status == 1
     r_over = float(np.exp(sol.t_events[0][0])) if over else math.nan
     return SlowFlow(

@@ -48,7 +48,8 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numba import njit
 
-from models.dynamics import angular_energy
+from models.dynamics import amplitude_from_energy, angular_energy
+from models.fastsim import amplitude_numba, energy_numba
 from models.quarter_swing import quarter_swing, quarter_swing_table, windowed_speeds
 from ocp.problem import Problem
 
@@ -188,7 +189,7 @@ def _backward(table, t_grid, log_a, log_r, largest, terminal, price):
 
 @njit(cache=True)
 def _terminal_value(theta, omega, r, g, energy0, r_low, r_high, penalty):
-    energy = 0.5 * r * r * omega * omega + g * r * (1.0 - math.cos(theta))
+    energy = energy_numba(theta, omega, r, g)
     miss = max(0.0, r_low - r) + max(0.0, r - r_high)
     return math.log(max(energy, 1e-300) / energy0) - penalty * miss / r_low
 
@@ -232,9 +233,7 @@ def _play_out(values, t_grid, log_a, log_r, pulls, lets, x0, downswing0, horizon
 
 @njit(cache=True)
 def _amplitude(theta, omega, r, g):
-    energy = 0.5 * r * r * omega * omega + g * r * (1.0 - math.cos(theta))
-    c = 1.0 - energy / (g * r)
-    return math.pi if c <= -1.0 else math.acos(min(c, 1.0))
+    return amplitude_numba(energy_numba(theta, omega, r, g), r, g)
 
 
 # ---------------------------------------------------------------------------- driver
@@ -248,7 +247,7 @@ def _actions(problem: Problem, programme: QuarterSwingProgramme) -> tuple[np.nda
 
 def _grids(problem: Problem, programme: QuarterSwingProgramme, largest: float):
     pend, lim, T = problem.pendulum, problem.limits, problem.horizon.duration
-    a0 = float(np.arccos(np.clip(1 - pend.initial_energy / (pend.g * pend.length), -1, 1)))
+    a0 = float(amplitude_from_energy(pend.initial_energy, pend.length, pend.g))
     log_a = np.linspace(math.log(max(0.25 * a0, 1e-4)), math.log(largest), programme.amplitudes)
     shortest = max(lim.min_length, pend.length - lim.pull_speed * T)
     longest = min(lim.max_length, pend.length + lim.let_speed * T)
