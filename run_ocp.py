@@ -2,7 +2,13 @@
 
 import sys
 
-from study.cli import main
-
 if __name__ == "__main__":
-    sys.exit(main())
+    # the import stands inside the handler: Ctrl-C while it runs is exit 130, one line
+    try:
+        from study.cli import main
+
+        status = main()
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        status = 130
+    sys.exit(status)

@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import math
+import numbers
 import os
 from collections.abc import Iterable
 
 __all__ = [
     "InputError",
+    "check_real",
     "check_finite",
     "check_positive",
     "check_nonnegative",
@@ -30,13 +32,39 @@ class InputError(ValueError):
     """Bad input, refused before any work starts. The message names the value."""
 
 
+def _shown(value) -> str:
+    """``repr(value)``, or a short description of an integer too long to print."""
+    if isinstance(value, numbers.Integral) and abs(int(value)).bit_length() > 256:
+        digits = int(abs(int(value)).bit_length() * math.log10(2)) + 1
+        return f"an integer of about {digits} digits"
+    return repr(value)
+
+
+def check_real(name: str, value) -> float:
+    """Return ``value`` as a Python float, NaN and infinities included; raise unless it is a
+    real number of a numeric type.
+
+    The one type check of every number at the door (constructors, the TOML file, the CLI):
+    int, float and numpy's integer and floating types are accepted alike; bool, str,
+    Decimal and other objects are refused, and so is an integer beyond the range of a
+    double, each with the name of the field.
+    """
+    if (isinstance(value, bool) or not isinstance(value, numbers.Real)
+            or type(value).__name__ == "bool_"):
+        raise InputError(f"{name} must be a number, got {_shown(value)}")
+    try:
+        return float(value)
+    except OverflowError:
+        raise InputError(f"{name} = {_shown(value)} is beyond the range of a double "
+                         f"(about 1.8e308)") from None
+    except (TypeError, ValueError):  # a Real that cannot be a float (an exotic type)
+        raise InputError(f"{name} must be a number, got {_shown(value)}") from None
+
+
 def check_finite(name: str, value: float) -> float:
     """Return ``float(value)``; raise if it is not a finite real number."""
-    try:
-        number = float(value)
-    except (TypeError, ValueError):
-        raise InputError(f"{name} must be a number, got {value!r}") from None
-    if isinstance(value, bool) or not math.isfinite(number):
+    number = check_real(name, value)
+    if not math.isfinite(number):
         raise InputError(f"{name} must be a finite number, got {value!r}")
     return number
 
@@ -74,13 +102,16 @@ def check_choice(name: str, value: str, choices: Iterable[str]) -> str:
 
 
 def check_int_range(name: str, value: int, low: int, high: int | None = None) -> int:
-    """Return ``value`` if it is an integer in [low, high]; raise otherwise."""
-    if isinstance(value, bool) or not isinstance(value, int):
-        raise InputError(f"{name} must be an integer, got {value!r}")
-    if value < low or (high is not None and value > high):
+    """Return ``int(value)`` if it is an integer (Python's or numpy's) in [low, high]; raise
+    otherwise."""
+    if (isinstance(value, bool) or not isinstance(value, numbers.Integral)
+            or type(value).__name__ == "bool_"):
+        raise InputError(f"{name} must be an integer, got {_shown(value)}")
+    number = int(value)
+    if number < low or (high is not None and number > high):
         span = f">= {low}" if high is None else f"in [{low}, {high}]"
-        raise InputError(f"{name} must be an integer {span}, got {value!r}")
-    return value
+        raise InputError(f"{name} must be an integer {span}, got {_shown(value)}")
+    return number
 
 
 def reject_unknown(where: str, given: Iterable[str], known: Iterable[str]) -> None:
@@ -94,11 +125,8 @@ def reject_unknown(where: str, given: Iterable[str], known: Iterable[str]) -> No
 
 
 def _real(name: str, value: float, allow_inf: bool) -> float:
-    try:
-        number = float(value)
-    except (TypeError, ValueError):
-        raise InputError(f"{name} must be a number, got {value!r}") from None
-    if isinstance(value, bool) or math.isnan(number):
+    number = check_real(name, value)
+    if math.isnan(number):
         raise InputError(f"{name} must be a number, got {value!r}")
     if math.isinf(number) and not (allow_inf and number > 0):
         raise InputError(f"{name} must be finite, got {value!r}")

@@ -20,6 +20,7 @@ from models.checks import (
     check_int_range,
     check_nonnegative,
     check_positive,
+    check_real,
     reject_unknown,
 )
 from models.dynamics import G, angular_energy, tension
@@ -35,6 +36,8 @@ __all__ = [
     "check_resolution",
     "check_initial_swing",
     "MIN_INTERVALS",
+    "MIN_DURATION",
+    "check_instance",
     "MAX_NLP_VARIABLES",
     "MIN_INTERVALS_PER_SWING",
     "SECTIONS",
@@ -49,6 +52,11 @@ spectrum of the modulation (:mod:`models.spectrum`) its 8 samples."""
 MAX_NLP_VARIABLES = 250_000
 """Largest NLP accepted (about 17 800 intervals at degree 3): beyond it IPOPT needs
 gigabytes of memory and hours. The largest benchmarked mesh, 1600 intervals, has 22 400."""
+
+MIN_DURATION = 1e-6
+"""Shortest horizon accepted, s: over a microsecond a cable speed of 1 m/s changes the
+energy of a 1-m pendulum by about a part in a million, and ``T / intervals`` of a
+subnormal duration divides by zero."""
 
 MIN_INTERVALS_PER_SWING = 2
 """A mesh needs at least this many intervals per small-angle swing period 2 pi sqrt(r(0)/g)
@@ -113,10 +121,10 @@ class Pendulum:
     omega: float = 0.0
 
     def __post_init__(self) -> None:
-        check_positive("pendulum.g", self.g)
-        check_positive("pendulum.length", self.length)
-        check_angle("pendulum.theta", self.theta)
-        check_finite("pendulum.omega", self.omega)
+        _store(self, "g", check_positive("pendulum.g", self.g))
+        _store(self, "length", check_positive("pendulum.length", self.length))
+        _store(self, "theta", check_angle("pendulum.theta", self.theta))
+        _store(self, "omega", check_finite("pendulum.omega", self.omega))
         check_initial_swing(self.theta, self.omega, self.length, self.g)
 
     @property
@@ -163,15 +171,20 @@ class Limits:
     max_angle: float = math.pi
 
     def __post_init__(self) -> None:
-        check_nonnegative("limits.pull_speed", self.pull_speed)
-        check_nonnegative("limits.let_speed", self.let_speed)
-        check_finite("limits.min_descent_rate", self.min_descent_rate)
-        _check_real_or_inf("limits.max_descent_rate", self.max_descent_rate)
-        check_positive("limits.min_length", self.min_length)
-        check_positive("limits.max_length", self.max_length, allow_inf=True)
-        check_nonnegative("limits.stroke", self.stroke, allow_inf=True)
-        _check_real_or_minus_inf("limits.min_tension", self.min_tension)
-        check_positive("limits.max_angle", self.max_angle, allow_inf=True)
+        checked = {
+            "pull_speed": check_nonnegative("limits.pull_speed", self.pull_speed),
+            "let_speed": check_nonnegative("limits.let_speed", self.let_speed),
+            "min_descent_rate": check_finite("limits.min_descent_rate", self.min_descent_rate),
+            "max_descent_rate": _check_real_or_inf("limits.max_descent_rate",
+                                                   self.max_descent_rate),
+            "min_length": check_positive("limits.min_length", self.min_length),
+            "max_length": check_positive("limits.max_length", self.max_length, allow_inf=True),
+            "stroke": check_nonnegative("limits.stroke", self.stroke, allow_inf=True),
+            "min_tension": _check_real_or_minus_inf("limits.min_tension", self.min_tension),
+            "max_angle": check_positive("limits.max_angle", self.max_angle, allow_inf=True),
+        }
+        for name, value in checked.items():
+            _store(self, name, value)
         pairs = [
             ("limits.min_descent_rate", self.min_descent_rate, "limits.max_descent_rate",
              self.max_descent_rate),
@@ -188,7 +201,8 @@ class Limits:
         fixed = [f"limits.pull_speed = limits.let_speed = {self.let_speed!r}"
                  if self.pull_speed == self.let_speed == 0 else None,
                  f"limits.min_length = limits.max_length = {self.max_length!r}"
-                 if self.min_length == self.max_length else None]
+                 if self.min_length == self.max_length else None,
+                 "limits.stroke = 0.0 (no cable travel allowed)" if self.stroke == 0 else None]
         for reason in filter(None, fixed):
             raise InputError(f"{reason}: the cable cannot move, so E(T)/E(0) = 1 for every "
                              f"forcing and there is nothing to optimise")
@@ -222,7 +236,11 @@ class Horizon:
     duration: float = 60.0
 
     def __post_init__(self) -> None:
-        check_positive("horizon.duration", self.duration)
+        _store(self, "duration", check_positive("horizon.duration", self.duration))
+        if self.duration < MIN_DURATION:
+            raise InputError(f"horizon.duration = {self.duration!r} s is shorter than "
+                             f"{MIN_DURATION:g} s: over such a horizon no cable speed changes "
+                             f"E(T)/E(0) measurably, and its mesh steps underflow")
 
 
 @dataclass(frozen=True)
@@ -234,6 +252,8 @@ class Problem:
     horizon: Horizon = field(default_factory=Horizon)
 
     def __post_init__(self) -> None:
+        for name, cls in (("pendulum", Pendulum), ("limits", Limits), ("horizon", Horizon)):
+            check_instance(f"problem.{name}", getattr(self, name), cls)
         p, lim, T = self.pendulum, self.limits, self.horizon.duration
         if not abs(p.theta) <= lim.max_angle:
             raise InputError(f"infeasible limits: the initial state has |pendulum.theta| = "
@@ -279,9 +299,13 @@ class Collocation:
     intervals: int = 400
 
     def __post_init__(self) -> None:
+        if not isinstance(self.scheme, str):
+            raise InputError(f"method.scheme must be one of {', '.join(map(repr, SCHEMES))}, "
+                             f"got {self.scheme!r}")
         check_choice("method.scheme", self.scheme, SCHEMES)
-        check_int_range("method.degree", self.degree, 1, 9)
-        check_int_range("method.intervals", self.intervals, MIN_INTERVALS)
+        _store(self, "degree", check_int_range("method.degree", self.degree, 1, 9))
+        _store(self, "intervals", check_int_range("method.intervals", self.intervals,
+                                                  MIN_INTERVALS))
         if self.nlp_variables > MAX_NLP_VARIABLES:
             raise InputError(f"method.intervals = {self.intervals} at method.degree = "
                              f"{self.degree} makes an NLP of up to {self.nlp_variables:,} "
@@ -308,18 +332,37 @@ class Collocation:
 SECTIONS = {"pendulum": Pendulum, "limits": Limits, "horizon": Horizon, "method": Collocation}
 
 
-def _check_real_or_inf(name: str, value: Any) -> None:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or math.isnan(value):
+def _store(obj: Any, name: str, value: Any) -> None:
+    """Set a checked field of a frozen dataclass to its canonical type (np.float32(0.2) is
+    stored as the float 0.2, np.int64(400) as the int 400), so that equal inputs make equal
+    objects whatever their numeric type."""
+    object.__setattr__(obj, name, value)
+
+
+def check_instance(name: str, value: Any, cls: type) -> Any:
+    """Return ``value`` if it is a ``cls``; raise naming the field otherwise."""
+    if not isinstance(value, cls):
+        raise InputError(f"{name} must be a {cls.__name__}, got {type(value).__name__} "
+                         f"{value!r:.80}")
+    return value
+
+
+def _check_real_or_inf(name: str, value: Any) -> float:
+    number = check_real(name, value)
+    if math.isnan(number):
         raise InputError(f"{name} must be a number, got {value!r}")
-    if value == -math.inf:
+    if number == -math.inf:
         raise InputError(f"{name} must not be -inf")
+    return number
 
 
-def _check_real_or_minus_inf(name: str, value: Any) -> None:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or math.isnan(value):
+def _check_real_or_minus_inf(name: str, value: Any) -> float:
+    number = check_real(name, value)
+    if math.isnan(number):
         raise InputError(f"{name} must be a number, got {value!r}")
-    if value == math.inf:
+    if number == math.inf:
         raise InputError(f"{name} must not be +inf")
+    return number
 
 
 def _section(name: str, values: Any):
@@ -327,14 +370,7 @@ def _section(name: str, values: Any):
     if not isinstance(values, dict):
         raise InputError(f"[{name}] must be a table of keys, got {values!r}")
     reject_unknown(f"[{name}]", values, [f.name for f in fields(cls)])
-    for f in fields(cls):
-        if f.name not in values:
-            continue
-        value = values[f.name]
-        wanted = (str,) if f.type == "str" else (int,) if f.type == "int" else (int, float)
-        if isinstance(value, bool) or not isinstance(value, wanted):
-            raise InputError(f"{name}.{f.name} must be {f.type}, got {value!r}")
-    return cls(**values)
+    return cls(**values)  # each constructor checks its own types and values
 
 
 def config_from_dict(config: dict) -> tuple[Problem, Collocation]:

@@ -17,13 +17,12 @@ from __future__ import annotations
 import argparse
 import importlib
 import logging
+import os
 import signal
 import sys
 import threading
 import warnings
 from contextlib import contextmanager
-
-from tqdm.contrib.logging import logging_redirect_tqdm
 
 from models.checks import InputError
 from models.version import package_version
@@ -164,24 +163,13 @@ def _fail(message: str, code: int) -> int:
 
 
 def main(argv: list[str] | None = None, prog: str = "run_ocp.py") -> int:
-    """Run the command line; return the process exit status."""
-    import matplotlib
+    """Run the command line; return the process exit status.
 
-    matplotlib.use("Agg")  # files only; chosen before any figure is made
-    argv = _with_default_command(sys.argv[1:] if argv is None else list(argv))
-    named = [word for word in argv if word not in _TOP_LEVEL_FLAGS][:1]
-    parser = build_parser(named[0] if named and named[0] in SUBCOMMANDS else "", prog)
+    Everything after this module's own (light) imports runs inside the handlers below,
+    the imports of matplotlib, tqdm and the command's module included, so that Ctrl-C in
+    the first second is ``interrupted`` and exit 130 like Ctrl-C at any later moment."""
     try:
-        args = parser.parse_args(argv)
-    except SystemExit as exc:  # argparse: --help (0) or a refused argument (2)
-        return int(exc.code or 0)
-    # the commands report a failed solve themselves (summary.failed.json, exit 1); matched
-    # by message, not by ocp.result.SolveWarning, whose import would slow every refusal
-    warnings.filterwarnings("ignore", message="optimal-forcing solve not successful")
-    try:
-        with (_sigterm_as_exception(), _stderr_logging(getattr(args, "quiet", False)) as loggers,
-              logging_redirect_tqdm(loggers=loggers)):
-            return int(args.run(args) or 0)
+        return _run(argv, prog)
     except InputError as exc:
         return _fail(f"error: {exc}", 2)
     except OutputError as exc:
@@ -194,6 +182,35 @@ def main(argv: list[str] | None = None, prog: str = "run_ocp.py") -> int:
         return _fail("error: out of memory (the run was larger than this machine can hold)", 1)
     except OSError as exc:  # the system refused something the checks could not foresee
         return _fail(f"error: {exc}", 1)
+
+
+def _select_agg() -> None:
+    """matplotlib's Agg backend, whatever MPLBACKEND says: the command line writes files
+    only, and an unknown MPLBACKEND would make ``import matplotlib`` itself fail."""
+    if "matplotlib" not in sys.modules:
+        os.environ["MPLBACKEND"] = "agg"
+    import matplotlib
+
+    matplotlib.use("Agg")  # chosen before any figure is made
+
+
+def _run(argv: list[str] | None, prog: str) -> int:
+    _select_agg()
+    from tqdm.contrib.logging import logging_redirect_tqdm
+
+    argv = _with_default_command(sys.argv[1:] if argv is None else list(argv))
+    named = [word for word in argv if word not in _TOP_LEVEL_FLAGS][:1]
+    parser = build_parser(named[0] if named and named[0] in SUBCOMMANDS else "", prog)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # argparse: --help (0) or a refused argument (2)
+        return int(exc.code or 0)
+    # the commands report a failed solve themselves (summary.failed.json, exit 1); matched
+    # by message, not by ocp.result.SolveWarning, whose import would slow every refusal
+    warnings.filterwarnings("ignore", message="optimal-forcing solve not successful")
+    with (_sigterm_as_exception(), _stderr_logging(getattr(args, "quiet", False)) as loggers,
+          logging_redirect_tqdm(loggers=loggers)):
+        return int(args.run(args) or 0)
 
 
 def console() -> int:

@@ -8,6 +8,8 @@ application meets the user's disk.
 
 from __future__ import annotations
 
+import os
+import stat
 import sys
 from dataclasses import fields
 from pathlib import Path
@@ -21,7 +23,8 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
-__all__ = ["EXAMPLE_CONFIG", "MAX_CONFIG_BYTES", "load_config", "with_override"]
+__all__ = ["EXAMPLE_CONFIG", "MAX_CONFIG_BYTES", "load_config", "read_config_text",
+           "with_override"]
 
 EXAMPLE_CONFIG = Path(__file__).parent / "examples" / "default.toml"
 """The example problem shipped with the package (the defaults, spelled out)."""
@@ -31,26 +34,49 @@ MAX_CONFIG_BYTES = 1 << 20
 
 
 def load_config(path: str | Path) -> tuple[Problem, Collocation]:
-    """Read a TOML configuration (see ``study/examples/default.toml``)."""
+    """Read a TOML configuration (see ``study/examples/default.toml``).
+
+    The path must name a regular file (a FIFO, a device or a folder is refused before it is
+    opened, since reading one could block or never end); a UTF-8 byte-order mark is
+    accepted, as editors on some systems write one.
+    """
+    text = read_config_text(path)
+    try:
+        raw = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(f"{path}: not valid TOML ({exc})") from None
+    except ValueError as exc:  # e.g. an integer of more than 4300 digits
+        raise InputError(f"{path}: a value cannot be read ({exc})") from None
+    return config_from_dict(raw)
+
+
+def read_config_text(path: str | Path) -> str:
+    """The file's text, checked: a regular file, at most MAX_CONFIG_BYTES, UTF-8."""
+    if not str(path).strip():
+        raise InputError(f"--config: an empty path ({str(path)!r}); give a TOML file")
     path = Path(path)
-    if path.is_dir():
+    try:
+        info = os.stat(path)
+    except FileNotFoundError:
+        raise InputError(f"--config: no such file {str(path)!r}") from None
+    except OSError as exc:
+        raise InputError(f"--config: cannot read {str(path)!r} ({exc.strerror})") from None
+    if stat.S_ISDIR(info.st_mode):
         raise InputError(f"--config: {str(path)!r} is a folder, not a TOML file")
-    if not path.is_file():
-        raise InputError(f"--config: no such file {str(path)!r}")
-    if path.stat().st_size > MAX_CONFIG_BYTES:
-        raise InputError(f"--config {str(path)!r}: {path.stat().st_size:,} bytes, more than a "
+    if not stat.S_ISREG(info.st_mode):
+        raise InputError(f"--config: {str(path)!r} is not a regular file (a FIFO, a device or "
+                         f"a socket); give a TOML file")
+    if info.st_size > MAX_CONFIG_BYTES:
+        raise InputError(f"--config {str(path)!r}: {info.st_size:,} bytes, more than a "
                          f"configuration can be ({MAX_CONFIG_BYTES:,})")
     try:
-        text = path.read_bytes().decode("utf-8")
-        raw = tomllib.loads(text)
+        data = path.read_bytes()[:MAX_CONFIG_BYTES + 1]
+        return data.decode("utf-8").removeprefix("\ufeff")
     except OSError as exc:
         raise InputError(f"--config: cannot read {str(path)!r} ({exc.strerror})") from None
     except UnicodeDecodeError as exc:
         raise InputError(f"{path}: not UTF-8 text (byte 0x{exc.object[exc.start]:02x} at "
                          f"offset {exc.start}); TOML files are UTF-8") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(f"{path}: not valid TOML ({exc})") from None
-    return config_from_dict(raw)
 
 
 def with_override(config: dict, key: str, value: Any) -> dict:

@@ -28,6 +28,7 @@ from __future__ import annotations
 import ctypes
 import errno
 import functools
+import hashlib
 import os
 import shutil
 import tempfile
@@ -71,8 +72,24 @@ class OutputError(RuntimeError):
 # --- the door -----------------------------------------------------------------------------
 
 
+LONGEST_STEM = 200
+"""Longest folder name used as it is in the names of its siblings (``.DIR.lock``,
+``.DIR.staging-PID-XXXXXXXX``, ``.DIR.old-PID``): a longer DIR, which may still be a valid
+name of up to NAME_MAX (255) bytes, is shortened in them to its first 100 characters and a
+hash of the whole name, so that the siblings' names stay within NAME_MAX as well."""
+
+
+def _stem(target: Path) -> str:
+    """DIR's name as its siblings carry it (:data:`LONGEST_STEM`)."""
+    name = target.name
+    if len(os.fsencode(name)) <= LONGEST_STEM:
+        return name
+    digest = hashlib.sha256(os.fsencode(name)).hexdigest()[:16]
+    return f"{os.fsencode(name)[:100].decode(errors='ignore')}-{digest}"
+
+
 def _lock_path(target: Path) -> Path:
-    return target.parent / f".{target.name}.lock"
+    return target.parent / f".{_stem(target)}.lock"
 
 
 def _absolute(out: str | Path) -> Path:
@@ -136,6 +153,7 @@ def check_out_dir(out: str | Path, command: str, *, signature: Iterable[str] = (
         or (:class:`FolderBusy`) a folder another run is using.
     """
     given = str(out)
+    _check_path_text(given)
     target = _absolute(out)
     if target.exists() and not target.is_dir():
         raise InputError(f"--out must be a folder, but {given!r} is a file")
@@ -153,6 +171,25 @@ def check_out_dir(out: str | Path, command: str, *, signature: Iterable[str] = (
     if holder is not None:
         raise FolderBusy.held_by(given, holder)
     return target
+
+
+def _check_path_text(given: str) -> None:
+    """Refuse an empty --out (it would resolve to the current folder, replaced as a whole),
+    a symbolic-link loop and a name longer than the system allows, before any work."""
+    if not given.strip():
+        raise InputError(f"--out: an empty path ({given!r}); give the result folder's name")
+    try:
+        os.stat(given)
+    except FileNotFoundError:
+        pass
+    except OSError as exc:
+        if exc.errno == errno.ELOOP:
+            raise InputError(f"--out {given!r}: a loop of symbolic links") from None
+        if exc.errno == errno.ENAMETOOLONG:
+            raise InputError(f"--out {given!r}: the name is too long for the file system "
+                             f"({exc.strerror})") from None
+        if exc.errno != errno.ENOTDIR:  # a path under a file: refused below, by name
+            raise InputError(f"--out {given!r}: cannot use it ({exc.strerror})") from None
 
 
 def _check_contents(given: str, target: Path, command: str, signature: tuple,
@@ -197,7 +234,14 @@ class FolderLock:
         """Take the lock; raise :class:`FolderBusy` if another process holds it."""
         if fcntl is None:  # pragma: no cover
             return self
-        self.path.parent.mkdir(parents=True, exist_ok=True)
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            return self._take()
+        except OSError as exc:
+            raise InputError(f"--out {self.given!r}: cannot create its lock {str(self.path)!r} "
+                             f"({exc.strerror or exc})") from None
+
+    def _take(self) -> FolderLock:
         while True:
             fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
             try:
@@ -331,19 +375,19 @@ class ResultFolder:
         return self
 
     def _leftovers(self) -> list[Path]:
-        parent, name = self.target.parent, self.target.name
+        parent, name = self.target.parent, _stem(self.target)
         return sorted([*parent.glob(f".{name}.staging-*"), *parent.glob(f".{name}.old-*")])
 
     def _recover(self) -> None:
         """Undo what a killed run left (we hold the lock, so its owner is dead)."""
         for path in self._leftovers():
-            if path.name.startswith(f".{self.target.name}.old-") and not self.target.exists():
+            if path.name.startswith(f".{_stem(self.target)}.old-") and not self.target.exists():
                 os.rename(path, self.target)  # killed between the two renames of a swap
             else:
                 shutil.rmtree(path, ignore_errors=True)
 
     def _new_staging(self) -> Path:
-        path = Path(tempfile.mkdtemp(prefix=f".{self.target.name}.staging-{os.getpid()}-",
+        path = Path(tempfile.mkdtemp(prefix=f".{_stem(self.target)}.staging-{os.getpid()}-",
                                      dir=self.target.parent))
         os.chmod(path, 0o755)  # mkdtemp makes 0700; results are meant to be read
         return path
@@ -378,7 +422,7 @@ class ResultFolder:
                 elif _exchange(staging, self.target):
                     old = staging
                 else:
-                    old = self.target.parent / f".{self.target.name}.old-{os.getpid()}"
+                    old = self.target.parent / f".{_stem(self.target)}.old-{os.getpid()}"
                     os.rename(self.target, old)
                     try:
                         os.rename(staging, self.target)

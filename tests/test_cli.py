@@ -61,7 +61,7 @@ def test_whole_study_refuses_bad_input(results, capsys, argv, match):
 
 @pytest.mark.parametrize("toml, match", [
     ("[pendulum]\nlenght = 3.0\n", r"unknown key in \[pendulum\]: lenght"),
-    ("[pendulum]\nlength = 'long'\n", r"pendulum.length must be float, got 'long'"),
+    ("[pendulum]\nlength = 'long'\n", r"pendulum.length must be a number, got 'long'"),
     ("[pendulum]\nlength = -2.0\n", r"pendulum.length must be positive, got -2.0"),
     ("[pendulum]\ntheta = nan\n", r"pendulum.theta must be a finite number, got nan"),
     ("[pendulum]\ntheta = 3.2\n", r"pendulum.theta must lie in \(-pi, pi\] rad, got 3.2"),

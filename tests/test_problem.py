@@ -30,8 +30,8 @@ def test_missing_keys_take_defaults():
 @pytest.mark.parametrize("config, match", [
     ({"pendulum": {"lenght": 3.0}}, r"unknown key in \[pendulum\]: lenght"),
     ({"solver": {}}, r"unknown key in the configuration: solver"),
-    ({"pendulum": {"length": "ten"}}, r"pendulum.length must be float, got 'ten'"),
-    ({"method": {"intervals": 40.5}}, r"method.intervals must be int, got 40.5"),
+    ({"pendulum": {"length": "ten"}}, r"pendulum.length must be a number, got 'ten'"),
+    ({"method": {"intervals": 40.5}}, r"method.intervals must be an integer, got 40.5"),
     ({"method": {"scheme": "gauss"}}, r"method.scheme must be one of 'radau', 'legendre'"),
     ({"method": {"degree": 12}}, r"method.degree must be an integer in \[1, 9\], got 12"),
     ({"pendulum": {"length": -1.0}}, r"pendulum.length must be positive, got -1.0"),

@@ -24,7 +24,7 @@ from pathlib import Path
 from models.checks import InputError
 from ocp.problem import Collocation, Problem
 from study.commands import HELP, announce_compile
-from study.config import EXAMPLE_CONFIG, load_config
+from study.config import EXAMPLE_CONFIG, load_config, read_config_text
 from study.folders import ResultFolder, check_out_dir
 from study.io import save_figure, split_timings, write_csv, write_json, write_text
 
@@ -98,7 +98,7 @@ class SolvePlan:
 
 def check(args: argparse.Namespace) -> SolvePlan:
     """Every check the configuration allows, before any NLP is built or file written."""
-    config = args.config or str(EXAMPLE_CONFIG)
+    config = str(EXAMPLE_CONFIG) if args.config is None else args.config
     problem, method = load_config(config)
     if args.refine:  # without arcs (the switching times failed), refine solves on 2N
         try:
@@ -112,7 +112,7 @@ def check(args: argparse.Namespace) -> SolvePlan:
     announce_compile(("models.fastsim",))  # the heuristic, run just below
     from study.compare import comparison_obstacle
 
-    config_text = Path(config).read_text(encoding="utf-8")
+    config_text = read_config_text(config)
     return SolvePlan(problem, method, options, config_text, comparison_obstacle(problem))
 
 
