@@ -19,10 +19,10 @@ import sys
 from collections.abc import Mapping
 from dataclasses import dataclass
 
-from models.checks import InputError
+from models.checks import InputError, check_int_range, check_real
 
 __all__ = ["IpoptOption", "ipopt_options", "check_ipopt_options", "linear_solver_loads",
-           "MAX_PRINT_LEVEL", "CASADI_OPTIONS"]
+           "MAX_PRINT_LEVEL", "CASADI_OPTIONS", "REFUSED_OPTIONS", "INT_RANGE"]
 
 MAX_PRINT_LEVEL = 5
 """Highest ``print_level`` accepted: IPOPT's iteration table. Above it IPOPT prints vectors
@@ -30,6 +30,16 @@ and matrices at every iteration, gigabytes for one solve of the default problem.
 
 CASADI_OPTIONS = {"print_time": bool}
 """Options of CasADi's nlpsol (not IPOPT's) that ``--ipopt`` passes through."""
+
+REFUSED_OPTIONS = {
+    "option_file_name": "IPOPT would read its options from that file, past these checks "
+                        "(and a file that is not an options file stops IPOPT at start-up)",
+}
+"""IPOPT options refused whatever their value, with the reason."""
+
+INT_RANGE = (-(2**31), 2**31 - 1)
+"""IPOPT's integer options are C ints: a larger value would wrap (max_iter = 1e20 became 0
+iterations), so it is refused."""
 
 
 @dataclass(frozen=True)
@@ -57,9 +67,10 @@ class IpoptOption:
     upper_strict: bool = False
     values: tuple[str, ...] | None = None
 
-    def check(self, value):
-        """``value`` as IPOPT wants it (int, float or str); raise naming the option."""
-        name = f"--ipopt {self.name}"
+    def check(self, value, where: str = "--ipopt"):
+        """``value`` as IPOPT wants it (int, float or str); raise naming the option (as
+        ``where NAME``: the command line's ``--ipopt`` or the API's ``ipopt_options``)."""
+        name = f"{where} {self.name}"
         if self.kind == "string":
             text = str(value)
             if self.values is not None and text not in self.values:
@@ -67,13 +78,9 @@ class IpoptOption:
                                  f"{', '.join(map(repr, self.values))}")
             return text
         if self.kind == "integer":
-            if isinstance(value, bool) or not isinstance(value, int):
-                raise InputError(f"{name} must be an integer, got {value!r}")
-            number = value
+            number = check_int_range(name, value, *INT_RANGE)
         else:
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise InputError(f"{name} must be a number, got {value!r}")
-            number = float(value)
+            number = check_real(name, value)
             if math.isnan(number):
                 raise InputError(f"{name} must be a number, got {value!r}")
         if not self._in_range(number):
@@ -180,22 +187,27 @@ def linear_solver_loads(name: str) -> bool:
     return "LOADED" in done.stdout.split()
 
 
-def _bool(name: str, value) -> bool:
+def _bool(name: str, value, where: str) -> bool:
     text = str(value).strip().lower()
     if text in ("1", "true", "yes"):
         return True
     if text in ("0", "false", "no"):
         return False
-    raise InputError(f"--ipopt {name} must be true or false, got {value!r}")
+    raise InputError(f"{where} {name} must be true or false, got {value!r}")
 
 
-def check_ipopt_options(options: Mapping[str, object]) -> dict:
-    """Check ``--ipopt`` options against IPOPT's own list; return them as IPOPT wants them.
+def check_ipopt_options(options: Mapping[str, object], where: str = "--ipopt") -> dict:
+    """Check IPOPT options against IPOPT's own list; return them as IPOPT wants them.
+
+    The one check of the command line's ``--ipopt`` and of the API's ``ipopt_options``
+    (:func:`ocp.solve.solve`).
 
     Parameters
     ----------
     options : mapping
         Option name (with or without ``ipopt.``) to value (int, float or str as parsed).
+    where : str
+        How messages name the options' origin (``--ipopt``, ``ipopt_options``).
 
     Raises
     ------
@@ -204,25 +216,32 @@ def check_ipopt_options(options: Mapping[str, object]) -> dict:
         range or not among the allowed values, or ``print_level`` above
         :data:`MAX_PRINT_LEVEL`.
     """
+    if not isinstance(options, Mapping):
+        raise InputError(f"{where} must be a mapping of option names to values, got "
+                         f"{type(options).__name__}")
     known = ipopt_options()
     checked = {}
     for given, value in options.items():
+        if not isinstance(given, str):
+            raise InputError(f"{where}: option names are strings, got {given!r}")
         name = given.removeprefix("ipopt.")
         if name in CASADI_OPTIONS:
-            checked[name] = _bool(name, value)
+            checked[name] = _bool(name, value, where)
             continue
+        if name in REFUSED_OPTIONS:
+            raise InputError(f"{where} {name} is not accepted: {REFUSED_OPTIONS[name]}")
         if name not in known:
             near = difflib.get_close_matches(name, [*known, *CASADI_OPTIONS], n=3)
             hint = f" (did you mean {', '.join(near)}?)" if near else ""
-            raise InputError(f"--ipopt {given}: IPOPT has no such option{hint}")
-        checked[name] = known[name].check(value)
+            raise InputError(f"{where} {given}: IPOPT has no such option{hint}")
+        checked[name] = known[name].check(value, where)
     solver = checked.get("linear_solver")
     if solver is not None and not linear_solver_loads(solver):
-        raise InputError(f"--ipopt linear_solver: {solver!r} is one of IPOPT's linear solvers, "
+        raise InputError(f"{where} linear_solver: {solver!r} is one of IPOPT's linear solvers, "
                          f"but this IPOPT build cannot load it (leave the option out for IPOPT's "
                          f"default)")
     level = checked.get("print_level")
     if level is not None and level > MAX_PRINT_LEVEL:
-        raise InputError(f"--ipopt print_level = {level}: at most {MAX_PRINT_LEVEL} (IPOPT's "
+        raise InputError(f"{where} print_level = {level}: at most {MAX_PRINT_LEVEL} (IPOPT's "
                          f"iteration table); higher levels print gigabytes per solve")
     return checked

@@ -25,6 +25,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
 from models.checks import InputError, check_int_range, check_positive
@@ -43,6 +44,10 @@ GIF = "swing.gif"
 HEURISTIC = "heuristic"
 COLUMNS = ("t", "theta", "r", "u")
 
+MIN_FPS, MAX_FPS = 0.01, 100.0
+"""Playback rates a GIF can hold: its frame delay is a 16-bit count of centiseconds, so
+at most 655.35 s (0.0015 fps) and at least 10 ms (100 fps)."""
+
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
     """Register the ``animate`` subcommand."""
@@ -58,15 +63,18 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     parser.add_argument("--frames", type=int, default=90,
                         help="frames over the whole horizon (2 to 2000)")
     parser.add_argument("--fps", type=float, default=15.0,
-                        help="frames per second of playback")
+                        help=f"frames per second of playback ({MIN_FPS:g} to {MAX_FPS:g})")
     parser.add_argument("--dpi", type=int, default=80, help="resolution (20 to 300)")
     return parser
 
 
 def _read(path: Path, what: str) -> pd.DataFrame:
+    """A table of trajectories, checked: UTF-8 CSV with the columns COLUMNS, at least two
+    rows."""
     try:
-        table = pd.read_csv(path)
-    except (OSError, pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
+        table = pd.read_csv(path, encoding="utf-8")
+    except (OSError, UnicodeDecodeError, ValueError, pd.errors.ParserError,
+            pd.errors.EmptyDataError) as exc:
         raise InputError(f"--solution: cannot read {what} {str(path)!r}: {exc}") from None
     missing = [c for c in COLUMNS if c not in table.columns]
     if missing or len(table) < 2:
@@ -75,20 +83,56 @@ def _read(path: Path, what: str) -> pd.DataFrame:
     return table
 
 
+def _checked_rows(table: pd.DataFrame, path: Path) -> pd.DataFrame:
+    """One trajectory's rows, checked: every value a finite number (the last row's u may be
+    empty), the time strictly increasing."""
+    values = table[list(COLUMNS)].apply(pd.to_numeric, errors="coerce")
+    # the last row's u is empty by design (u holds on [t_k, t_k+1)): not a bad value
+    body = values.iloc[:, :3].to_numpy(), values["u"].iloc[:-1].to_numpy()
+    if not all(np.isfinite(part).all() for part in body):
+        raise InputError(f"--solution: {str(path)!r} holds values that are not finite numbers "
+                         f"(NaN, inf or text) in {', '.join(COLUMNS)}")
+    if not np.all(np.diff(values["t"].to_numpy()) > 0):
+        raise InputError(f"--solution: the time column t of {str(path)!r} is not strictly "
+                         f"increasing")
+    return table.reset_index(drop=True)
+
+
 def _gains(folder: Path) -> dict[str, float]:
     """Re-simulated E(T)/E(0): the optimum's (summary.json) and the comparison's forcings."""
     gains = {}
     comparison, summary = folder / "comparison.csv", folder / "summary.json"
     if comparison.is_file():
-        table = pd.read_csv(comparison)
+        try:
+            table = pd.read_csv(comparison, encoding="utf-8")
+        except (OSError, UnicodeDecodeError, ValueError, pd.errors.ParserError,
+                pd.errors.EmptyDataError) as exc:
+            raise InputError(f"--solution: cannot read {str(comparison)!r}: {exc}") from None
+        missing = [c for c in ("forcing", "gain") if c not in table.columns]
+        if missing:
+            raise InputError(f"--solution: {str(comparison)!r} has no column "
+                             f"{', '.join(missing)}")
         gains.update(zip(table["forcing"], table["gain"], strict=True))
     if summary.is_file():
-        gains["optimum"] = json.loads(summary.read_text()).get("resimulated_gain")
+        gains["optimum"] = _summary(summary).get("resimulated_gain")
     return gains
 
 
+def _summary(path: Path) -> dict:
+    """summary.json as a dict; one line if it is not UTF-8 JSON holding an object."""
+    try:
+        loaded = json.loads(path.read_bytes().decode("utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        raise InputError(f"--solution: {str(path)!r} is not readable JSON ({exc})") from None
+    if not isinstance(loaded, dict):
+        raise InputError(f"--solution: {str(path)!r} must hold a JSON object, got "
+                         f"{type(loaded).__name__}")
+    return loaded
+
+
 def _title(name: str, gain) -> str:
-    return f"{name}: E(T)/E(0) = {gain:.3g}" if isinstance(gain, (int, float)) else name
+    shown = isinstance(gain, (int, float)) and not isinstance(gain, bool)
+    return f"{name}: E(T)/E(0) = {gain:.3g}" if shown else name
 
 
 def read_panels(folder: str | Path) -> list:
@@ -102,14 +146,16 @@ def read_panels(folder: str | Path) -> list:
         raise InputError(f"--solution: no solution.csv in {str(folder)!r} (run `solve` first)")
     gains = _gains(folder)
     panels = [SwingPanel(_title("OCP optimum", gains.get("optimum")),
-                         _read(solution, "the optimum"))]
+                         _checked_rows(_read(solution, "the optimum"), solution))]
     curves = folder / "comparison_trajectories.csv"
     if curves.is_file():
         table = _read(curves, "the comparison")
+        if "forcing" not in table.columns:
+            raise InputError(f"--solution: {str(curves)!r} has no column forcing")
         rows = table[table["forcing"] == HEURISTIC].reset_index(drop=True)
         if len(rows) >= 2:
             panels.append(SwingPanel(_title("heuristic (0.05, 0.95)", gains.get(HEURISTIC)),
-                                     rows[list(COLUMNS)]))
+                                     _checked_rows(rows, curves)[list(COLUMNS)]))
     return panels
 
 
@@ -129,6 +175,9 @@ def check(args: argparse.Namespace, *, solution_pending: bool = False) -> Animat
     ``solution_pending`` (``all`` runs ``solve`` first), the solve folder's tables."""
     frames = check_int_range("--frames", args.frames, 2, 2000)
     fps = check_positive("--fps", args.fps)
+    if not MIN_FPS <= fps <= MAX_FPS:
+        raise InputError(f"--fps must lie in [{MIN_FPS:g}, {MAX_FPS:g}] (a GIF's frame delay "
+                         f"is 10 ms to 655 s), got {args.fps!r}")
     dpi = check_int_range("--dpi", args.dpi, 20, 300)
     if Path(args.out).suffix.lower() == ".gif":
         raise InputError(f"--out names the output folder (the GIF is {GIF} in it), got "

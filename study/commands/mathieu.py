@@ -107,7 +107,11 @@ def _amplitudes(text: str) -> list[float]:
         return []
     values = []
     for item in text.split(","):
-        value = check_finite("--amplitudes", item.strip())
+        try:
+            number = float(item.strip())
+        except ValueError:
+            raise InputError(f"--amplitudes must be a number, got {item.strip()!r}") from None
+        value = check_finite("--amplitudes", number)
         if not 0.0 < value < math.pi:
             raise InputError(f"--amplitudes must lie in (0, pi) rad, got {item.strip()!r}")
         values.append(value)
