@@ -10,6 +10,7 @@ from collections.abc import Iterable
 __all__ = [
     "InputError",
     "check_real",
+    "SolveWarning",
     "check_finite",
     "check_positive",
     "check_nonnegative",
@@ -59,6 +60,11 @@ def check_real(name: str, value) -> float:
                          f"(about 1.8e308)") from None
     except (TypeError, ValueError):  # a Real that cannot be a float (an exotic type)
         raise InputError(f"{name} must be a number, got {_shown(value)}") from None
+
+
+class SolveWarning(RuntimeWarning):
+    """Warned by ``ocp.solve`` and ``ocp.refine`` when the result they return has
+    ``success`` False (it is returned all the same, with its status and message)."""
 
 
 def check_finite(name: str, value: float) -> float:
@@ -176,3 +182,28 @@ def check_memory(name: str, value, needed_bytes: float, what: str) -> None:
         raise InputError(f"{name} = {value!r}: {what} would need about "
                          f"{format_bytes(needed_bytes)} of memory, more than "
                          f"{MEMORY_FRACTION:.0%} of the {format_bytes(available)} available")
+
+
+STEP_TOLERANCE = 1e-6
+"""A duration is a whole number of fixed steps when it lies within this fraction of one
+step of a multiple: far above the rounding error of ``duration / dt`` in double precision
+(about 1e-16 relative, times the step count), far below any step a user means."""
+
+
+def whole_steps(name: str, duration: float, dt: float, what: str = "duration") -> int:
+    """The number of fixed steps ``dt`` in ``duration``, refused unless it is a positive
+    whole number (:data:`STEP_TOLERANCE`).
+
+    Parameters
+    ----------
+    name : str
+        How the message names the duration (its argument or key).
+    duration, dt : float
+        s (both positive; ``dt`` already checked).
+    what : str
+        What the duration is, for the message.
+    """
+    steps = round(duration / dt)
+    if steps < 1 or abs(steps * dt - duration) > STEP_TOLERANCE * dt:
+        raise InputError(f"{name} must be a positive multiple of dt={dt!r}, got {duration!r}")
+    return int(steps)

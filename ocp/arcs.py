@@ -2,7 +2,7 @@
 
 On a uniform mesh u is piecewise constant and every switch of a bang-bang control falls on
 a node, so the optimum moves with the mesh (1.7 % from N = 400 to 800 for one fixed
-optimum, measured in the first session). Once the mesh stage has found the structure, it
+optimum). Once the mesh stage has found the structure, it
 is made exact here:
 
 1. :func:`arcs_from_control` merges the mesh intervals into arcs: runs of u at
@@ -316,7 +316,8 @@ def solve_switching_times(declaration: Declaration, t: np.ndarray, u: np.ndarray
     method = method or SwitchingTimes()
     coast = declaration.has_stroke_budget
     arcs = arcs_from_control(t, u, declaration.speed_bounds, coast)
-    grid = switching_grid(arcs, turning_times, method, (t, x[2], x[1]), declaration.g)
+    _, omega, r = x
+    grid = switching_grid(arcs, turning_times, method, (t, r, omega), declaration.g)
     tr = Transcription(declaration, method.collocation, grid,
                        {**SWITCHING_IPOPT, **(ipopt_options or {})}, store_end_states=True)
     nodes = grid.nodes()

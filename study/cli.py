@@ -24,7 +24,7 @@ import threading
 import warnings
 from contextlib import contextmanager
 
-from models.checks import InputError
+from models.checks import InputError, SolveWarning
 from models.version import package_version
 from study.commands import HELP, SUBCOMMANDS
 from study.folders import OutputError
@@ -205,11 +205,11 @@ def _run(argv: list[str] | None, prog: str) -> int:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # argparse: --help (0) or a refused argument (2)
         return int(exc.code or 0)
-    # the commands report a failed solve themselves (summary.failed.json, exit 1); matched
-    # by message, not by ocp.result.SolveWarning, whose import would slow every refusal
-    warnings.filterwarnings("ignore", message="optimal-forcing solve not successful")
-    with (_sigterm_as_exception(), _stderr_logging(getattr(args, "quiet", False)) as loggers,
+    with (warnings.catch_warnings(), _sigterm_as_exception(),
+          _stderr_logging(getattr(args, "quiet", False)) as loggers,
           logging_redirect_tqdm(loggers=loggers)):
+        # the commands report a failed solve themselves (summary.failed.json, exit 1)
+        warnings.simplefilter("ignore", SolveWarning)
         return int(args.run(args) or 0)
 
 
