@@ -36,6 +36,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from tqdm.auto import tqdm
 
+from models.checks import InputError
 from models.dynamics import small_angle_frequency
 from ocp.arcs import SwitchingSolution, SwitchingTimes, solve_switching_times
 from ocp.certificate import certify
@@ -43,7 +44,8 @@ from ocp.collocation import Transcription
 from ocp.declaration import declare
 from ocp.global_search import QuarterSwingProgramme, plan_forcing
 from ocp.guess import default_guesses, grid_average, prolong, restrict, simulated_guess
-from ocp.problem import Collocation, Problem
+from ocp.ipopt_options import check_ipopt_options
+from ocp.problem import Collocation, Problem, check_instance
 from ocp.result import LandscapeRow, OCPResult, Run, warn_if_failed
 from ocp.verify import judge, verify_control
 
@@ -307,6 +309,36 @@ def _switching_stage(problem: Problem, method: Collocation, mesh_run: Run,
     return solution if solution.run.success else None
 
 
+def check_solve_arguments(problem, method, guesses, ipopt_options, progress, programme,
+                          switching) -> tuple[Collocation, dict]:
+    """Refuse, naming the argument, what :func:`solve` cannot use, before any work; return
+    the method (the default if None) and the IPOPT options checked against IPOPT's list
+    (:func:`ocp.ipopt_options.check_ipopt_options`, the command line's check)."""
+    check_instance("problem", problem, Problem)
+    method = Collocation() if method is None else check_instance("method", method, Collocation)
+    if not isinstance(progress, (bool, np.bool_)):
+        raise InputError(f"progress must be True or False, got {progress!r}")
+    for name, value, cls in (("programme", programme, QuarterSwingProgramme),
+                             ("switching", switching, SwitchingTimes)):
+        if value is not None:
+            check_instance(name, value, cls)
+    if guesses is not None:
+        if not isinstance(guesses, Mapping):
+            raise InputError(f"guesses must be a mapping of labels to cable speeds, got "
+                             f"{type(guesses).__name__}")
+        for label, u in guesses.items():
+            try:
+                speeds = np.asarray(u, dtype=float)
+            except (TypeError, ValueError):
+                raise InputError(f"guesses[{label!r}] must be numbers, got {u!r:.80}") from None
+            if speeds.shape != (method.intervals,) or not np.isfinite(speeds).all():
+                raise InputError(f"guesses[{label!r}] must hold {method.intervals} finite cable "
+                                 f"speeds (one per interval), got shape {speeds.shape}")
+    checked = check_ipopt_options(ipopt_options or {}, "ipopt_options") if ipopt_options \
+        else {}
+    return method, checked
+
+
 def solve(problem: Problem, method: Collocation | None = None, *,
           guesses: Mapping[str, np.ndarray] | None = None, ipopt_options: dict | None = None,
           progress: bool = False, programme: QuarterSwingProgramme | None = PROGRAMME,
@@ -340,8 +372,8 @@ def solve(problem: Problem, method: Collocation | None = None, *,
         or its re-simulation does not verify it; the arrays then hold what was reached,
         re-simulated all the same.
     """
-    method = method or Collocation()
-    ipopt_options = dict(ipopt_options or {})
+    method, ipopt_options = check_solve_arguments(problem, method, guesses, ipopt_options,
+                                                  progress, programme, switching)
     started = time.perf_counter()
     starts, global_s = _starts(problem, method, guesses, programme)
     mesh_started = time.perf_counter()
@@ -415,6 +447,9 @@ def refine(result: OCPResult, ipopt_options: dict | None = None) -> OCPResult:
     A result without arcs (its switching-time stage failed) is refined on the uniform
     mesh of 2N intervals instead.
     """
+    check_instance("result", result, OCPResult)
+    ipopt_options = check_ipopt_options(ipopt_options, "ipopt_options") if ipopt_options \
+        else {}
     started = time.perf_counter()
     problem = result.problem
     if not result.arcs:
