@@ -79,11 +79,18 @@ def write_json(target: str | Path, data: dict) -> Path:
     return write_text(target, json.dumps(to_jsonable(data), indent=2, sort_keys=False) + "\n")
 
 
+def _shortest(value) -> str:
+    """The shortest text that reads back to the same double (Python's float repr)."""
+    return repr(float(value))
+
+
 def write_csv(target: str | Path, frame) -> Path:
-    """Write a pandas DataFrame as CSV atomically, with a fixed float format so that the
-    same computation always gives byte-identical files."""
+    """Write a pandas DataFrame as CSV atomically, every float as its ``repr`` (the shortest
+    text that reads back to the same double), so
+    that a file read back holds exactly what was computed, and the same computation always
+    gives byte-identical files."""
     with atomic_path(target) as tmp:
-        frame.to_csv(tmp, index=False, float_format="%.10g")
+        frame.to_csv(tmp, index=False, float_format=_shortest)
     return Path(target)
 
 

@@ -13,21 +13,17 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from study.io import merge_timings
-from study.schema import COMPARISON, FAILED_SUMMARY, LANDSCAPE, SOLVE_TIMING, SUMMARY
+from study.schema import COMPARISON, FAILED_SUMMARY, LANDSCAPE, REPORT_TITLE, SUMMARY
 
 __all__ = ["build_report"]
 
 
-def _load_json(path: Path, timing: str | None = None) -> dict | None:
-    """A summary, with the wall times of its untracked ``*_timing.json`` merged back."""
+def _load_json(path: Path) -> dict | None:
+    """A tracked summary (its wall times, in the untracked ``*_timing.json``, stay out of
+    the report)."""
     if not path.is_file():
         return None
-    data = _numbers(json.loads(path.read_text()))
-    timing_path = path.parent / timing if timing else None
-    if timing_path is not None and timing_path.is_file():
-        data = merge_timings(data, json.loads(timing_path.read_text()))
-    return data
+    return _numbers(json.loads(path.read_text()))
 
 
 def _numbers(value):
@@ -90,7 +86,7 @@ def _cell(value, floatfmt: str) -> str:
 
 def _paper_section(root: Path) -> list[str]:
     folder = root / "paper"
-    config = _load_json(folder / "paper_config.json", "paper_timing.json")
+    config = _load_json(folder / "paper_config.json")
     if config is None:
         return ["## 1. The paper's scenarios", "", "Not run.", ""]
     setup = config["setup"]
@@ -113,8 +109,7 @@ def _paper_section(root: Path) -> list[str]:
             lines.append(f"- (0.05, 0.95) against (0.95, 0.05): {pick[(0.05, 0.95)]:.4g} "
                          f"against {pick[(0.95, 0.05)]:.4g}, a factor "
                          f"{pick[(0.05, 0.95)] / pick[(0.95, 0.05)]:.3g}.")
-    lines += ["- Wall time of the parts, s: " + ", ".join(
-        f"{name} {_cell(value, '.3g')}" for name, value in config.get("wall_s", {}).items()), ""]
+    lines += [""]
     return lines + _over_the_top_lines(folder) + _figures(folder, root, PAPER_FIGURES) + [""]
 
 
@@ -134,7 +129,7 @@ def _over_the_top_lines(folder: Path) -> list[str]:
 
 def _solve_section(root: Path) -> list[str]:
     folder = root / "solve"
-    summary = _load_json(folder / SUMMARY, SOLVE_TIMING)
+    summary = _load_json(folder / SUMMARY)
     failed = _load_json(folder / FAILED_SUMMARY)
     if summary is None and failed is None:
         return ["## 2. Optimal forcing", "", "Not run.", ""]
@@ -182,11 +177,8 @@ def _solve_section(root: Path) -> list[str]:
         f"- Optimum phase: pull-in {summary['pull_phase']:.3f}, let-out "
         f"{summary['let_phase']:.3f} (0 = bottom, 1 = extreme); r(t) modulated at "
         f"{summary['modulation_ratio']:.3f} × the swing frequency.",
-        f"- Found by: {summary['strategy']}; {summary['iterations']} IPOPT iterations, "
-        f"{summary['solve_time_s']:.2f} s in all ("
-        + ", ".join(f"{stage} {summary[f'{stage}_time_s']:.2f} s"
-                    for stage in ("global", "mesh", "switching", "verify")
-                    if f"{stage}_time_s" in summary) + ").",
+        f"- Found by: {summary['strategy']}; {summary['iterations']} IPOPT iterations "
+        f"(wall times in the untracked solve_timing.json).",
     ]
     refinement = summary.get("refinement")
     if refinement:
@@ -202,12 +194,9 @@ def _solve_section(root: Path) -> list[str]:
         table = pd.read_csv(comparison)
         columns = ["label", "gain", "descent_m", "stroke_m", "pull_phase", "let_phase",
                    "modulation_ratio", "verified"]
-        times = summary.get("comparison_solve_time_s", {})
         lines += ["", "On identical terms (same pendulum, horizon, speed bounds and descent; "
                   "the budgeted OCP gets the heuristic's cable travel). `gain` is E(T)/E(0), "
-                  "re-simulated:", "", _table(table[columns]), "",
-                  "Solve times of the two comparison OCPs, s: "
-                  + ", ".join(f"{k} {v:.2f}" for k, v in times.items())]
+                  "re-simulated:", "", _table(table[columns])]
     config = (root / "solve" / "config.toml")
     if config.is_file():
         lines += ["", "Configuration:", "", "```toml", config.read_text().strip(), "```"]
@@ -222,7 +211,7 @@ def _solve_section(root: Path) -> list[str]:
 
 def _charts_section(root: Path) -> list[str]:
     folder = root / "mathieu"
-    config = _load_json(folder / "mathieu_config.json", "mathieu_timing.json")
+    config = _load_json(folder / "mathieu_config.json")
     if config is None:
         return ["## 4. Stability charts", "", "Not run.", ""]
     lines = ["## 4. Stability charts (Mathieu and Hill, Floquet multipliers; finite amplitude)", "",
@@ -257,8 +246,7 @@ def _finite_amplitude_lines(folder: Path, config: dict) -> list[str]:
             "amplitude A is started at a turning point at every relative phase; a phase is "
             "locked when the swing is at a turning point again after one modulation period, "
             "and the tongue at amplitude A is where a locked phase gains energy. Grid "
-            f"{config.get('amplitude_grid')}, "
-            f"{_cell(config.get('finite_amplitude_seconds', float('nan')), '.3g')} s. "
+            f"{config.get('amplitude_grid')}. "
             f"Smallest amplitude {config.get('small_amplitude')} rad against the Floquet "
             f"chart: tongue edges within {config.get('small_amplitude_edge_offset_cells')} "
             "grid cell(s). The tongue's centre at ε = "
@@ -318,7 +306,7 @@ def _sweep_section(root: Path) -> list[str]:
 
 def _poe_section(root: Path) -> list[str]:
     folder = root / "poe"
-    summary = _load_json(folder / "poe_summary.json", "poe_timing.json")
+    summary = _load_json(folder / "poe_summary.json")
     if summary is None:
         return ["## 5. Poe's scythe at full scale", "", "Not run.", ""]
     scenario = summary["scenario"]
@@ -331,24 +319,26 @@ def _poe_section(root: Path) -> list[str]:
     answers = folder / "poe_answers.csv"
     if answers.is_file():
         lines += [_table(pd.read_csv(answers)), ""]
-    for key in ("adiabatic_check", "timings_s"):
+    for key in ("adiabatic_check",):
         if key in summary:
             lines.append(f"- {key.replace('_', ' ')}: " + ", ".join(
                 f"{name} {_cell(value, '.4g')}" for name, value in summary[key].items()))
     return lines + [""] + _figures(folder, root, POE_FIGURES) + [""]
 
 
-def build_report(root: str | Path, wall_s: float | None = None) -> str:
-    """The markdown of results/REPORT.md for the outputs under ``root``."""
+def build_report(root: str | Path) -> str:
+    """The markdown of results/REPORT.md for the outputs under ``root``.
+
+    It holds no wall time (they live in the untracked ``*_timing.json`` files), so that
+    rerunning the study on unchanged code writes it byte for byte again."""
     root = Path(root)
     import casadi
     import numpy
 
-    header = ["# poe-ocp: results", "",
+    header = [REPORT_TITLE, "",
               "Written by `python run_ocp.py` (regenerate, never hand-edit). "
               f"Python {platform.python_version()}, numpy {numpy.__version__}, "
-              f"casadi {casadi.__version__}, on {platform.machine()}."
-              + (f" Whole study: {wall_s:.0f} s." if wall_s is not None else ""), ""]
+              f"casadi {casadi.__version__}, on {platform.machine()}.", ""]
     bench = root / "bench" / "BENCH.md"
     footer = ["## 6. Benchmarks", "",
               "See [bench/BENCH.md](bench/BENCH.md) (`python benchmarks/run.py`)."

@@ -23,6 +23,9 @@ __all__ = [
     "COMPARISON",
     "COMPARISON_TRAJECTORIES",
     "PAPER_IMPULSES",
+    "REPORT",
+    "REPORT_TITLE",
+    "STUDY_TIMING",
     "FORCING_LABELS",
     "SWEEP_SUMMARY_FIELDS",
     "SWEEP_NUMBERS",
@@ -47,6 +50,15 @@ COMPARISON = "comparison.csv"
 """The forcings compared on identical terms, one row each."""
 COMPARISON_TRAJECTORIES = "comparison_trajectories.csv"
 """The compared forcings' trajectories, long format (forcing, t, theta, r, u)."""
+
+# --- the whole study's folder -------------------------------------------------------------
+REPORT = "REPORT.md"
+"""The study's report, written by ``all`` from its parts' files."""
+REPORT_TITLE = "# poe-ocp: results"
+"""REPORT.md's first line: a REPORT.md that does not start with it was not written by the
+study, and ``all`` refuses to overwrite it."""
+STUDY_TIMING = "study_timing.json"
+"""The whole study's wall time (untracked: it changes from run to run)."""
 
 # --- the paper part's folder ------------------------------------------------------------
 PAPER_IMPULSES = "impulses.csv"

@@ -25,7 +25,8 @@ from models.checks import InputError, check_int_range
 from study.commands import HELP, announce_compile
 from study.config import EXAMPLE_CONFIG
 from study.folders import FolderBusy, FolderLock, lock_holder
-from study.io import prepare_out_dir, write_csv, write_text
+from study.io import prepare_out_dir, write_csv, write_json, write_text
+from study.schema import REPORT, REPORT_TITLE, STUDY_TIMING
 
 __all__ = ["add_parser", "check", "run", "PARTS"]
 
@@ -89,6 +90,24 @@ def _part_values(part: str, args: argparse.Namespace, out: Path,
     return common
 
 
+def _check_report(out: Path) -> None:
+    """Refuse a REPORT.md in ``out`` that the study did not write (it would be replaced)."""
+    report = out / REPORT
+    if not (report.exists() or report.is_symlink()):
+        return
+    first = None
+    if report.is_file():  # a FIFO or a device is not opened: it could block
+        try:
+            with open(report, encoding="utf-8", errors="replace") as handle:
+                first = handle.readline(200).rstrip("\n")
+        except OSError:
+            pass
+    if first != REPORT_TITLE:
+        raise InputError(f"--out {str(out)!r} holds a {REPORT} that the study did not write "
+                         f"(its first line is not {REPORT_TITLE!r}); the study would replace "
+                         f"it, so move it or choose another --out")
+
+
 def check(args: argparse.Namespace) -> list[str]:
     """Every part's checks, before any part runs; returns the parts to run."""
     check_int_range("--grid", args.grid, 2)
@@ -98,6 +117,7 @@ def check(args: argparse.Namespace) -> list[str]:
     holder = lock_holder(args.out)
     if holder is not None:
         raise FolderBusy.held_by(args.out, holder)
+    _check_report(Path(args.out))
     parts = [p for p in PARTS if p not in args.skip]
     missing = [p for p in parts if importlib.util.find_spec(f"study.commands.{p}") is None]
     if missing:
@@ -142,6 +162,7 @@ def run(args: argparse.Namespace) -> int:
                 log.error("part %s exited with status %d; the study goes on", part, code)
                 status = max(status, code)
         wall = time.perf_counter() - started
-        write_text(out / "REPORT.md", build_report(out, wall))
-    log.info("wrote %s in %.0f s", out / "REPORT.md", wall)
+        write_text(out / REPORT, build_report(out))
+        write_json(out / STUDY_TIMING, {"study_wall_s": wall})  # untracked, as every wall time
+    log.info("wrote %s in %.0f s", out / REPORT, wall)
     return status
