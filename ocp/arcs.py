@@ -39,7 +39,8 @@ from ocp.guess import grid_average, simulated_guess
 from ocp.problem import Collocation
 from ocp.result import Run
 
-__all__ = ["Arc", "arcs_from_control", "merge_arcs", "switching_grid", "SwitchingTimes",
+__all__ = ["Arc", "arcs_from_control", "control_pieces", "merge_arcs", "switching_grid",
+           "SwitchingTimes",
            "SwitchingSolution", "solve_switching_times", "BANG_TOLERANCE",
            "TRANSITION_INTERVALS", "SWITCHING_IPOPT"]
 
@@ -120,6 +121,24 @@ def merge_arcs(arcs: list[Arc], shortest: float = 0.0, tolerance: float = 0.0) -
         first, second = merged[:2]
         merged[:2] = [Arc(first.start, second.end - first.start, second.u)]
     return merged
+
+
+def control_pieces(t: np.ndarray, u: np.ndarray) -> list[Arc]:
+    """The piecewise-constant control ``u`` on nodes ``t`` as the fewest arcs that hold it
+    exactly: neighbouring intervals merge only where their speeds are equal, so an interior
+    arc stays as the pieces the solver used, each with its own constant u.
+
+    Re-simulated from the arcs' starts (and the last arc's end), the control is the one the
+    verification re-simulated (:func:`ocp.verify.verify_control` on ``t``, ``u``).
+    """
+    t, u = np.asarray(t, dtype=float), np.asarray(u, dtype=float)
+    pieces: list[Arc] = []
+    first = 0
+    for k in range(1, u.size + 1):
+        if k == u.size or u[k] != u[first]:
+            pieces.append(Arc(float(t[first]), float(t[k] - t[first]), float(u[first])))
+            first = k
+    return pieces
 
 
 def _same_speed(a: float, b: float, tolerance: float = 0.0) -> bool:

@@ -210,10 +210,16 @@ class OCPResult:
                              "r": self.r, "u": np.append(self.u, np.nan)})
 
     def arcs_frame(self) -> pd.DataFrame:
-        """Columns start, duration, u: one row per arc (u constant on each)."""
-        return pd.DataFrame({"start": [a.start for a in self.arcs],
-                             "duration": [a.duration for a in self.arcs],
-                             "u": [a.u for a in self.arcs]})
+        """Columns start, duration, u: the reported control as arcs of constant u, exactly
+        the control the verification re-simulated (:func:`ocp.arcs.control_pieces`: an
+        interior arc is written as its pieces, not as one mean speed). ``arcs`` keeps the
+        solution's structure instead (bang arcs and free arcs)."""
+        from ocp.arcs import control_pieces  # here: ocp.arcs imports this module
+
+        pieces = control_pieces(self.t, self.u)
+        return pd.DataFrame({"start": [a.start for a in pieces],
+                             "duration": [a.duration for a in pieces],
+                             "u": [a.u for a in pieces]})
 
     def landscape_frame(self) -> pd.DataFrame:
         """One row per start: label, coarse_gain, final_gain, regime, iterations, reported."""
