@@ -167,6 +167,10 @@ def check_out_dir(out: str | Path, command: str, *, signature: Iterable[str] = (
                          f"permission denied)")
     if target.is_dir():
         _check_contents(given, target, command, tuple(signature), tuple(folders))
+    lock = _lock_path(target)
+    if (lock.exists() or lock.is_symlink()) and not lock.is_file():
+        raise InputError(f"--out {given!r}: cannot create its lock {str(lock)!r} (a folder or "
+                         f"another non-file is in the way)")
     holder = lock_holder(target)
     if holder is not None:
         raise FolderBusy.held_by(given, holder)

@@ -3,6 +3,9 @@
 :class:`models.checks.InputError`) and ``run(args) -> int``; :mod:`study.cli` registers every
 name in ``SUBCOMMANDS``, importing only the module of the command being run."""
 
+import functools
+import logging
+
 HELP = {
     "paper": "reproduce the paper's figures 2-8 (uniform lengthening, impulses)",
     "solve": "solve one optimal-forcing problem, verify it, compare it",
@@ -18,16 +21,35 @@ SUBCOMMANDS = tuple(HELP)
 
 
 def announce_compile(modules: tuple[str, ...]) -> None:
-    """Log, before numba compiles the simulation kernels of ``modules`` (on a first run, or
-    after their source changed), that it is about to: it takes a while and is silent.
+    """Log once per process, when numba really starts to compile a kernel (a first run, or
+    source changed since the on-disk cache was written), that it does: it takes a while and
+    is silent. A kernel loaded from the cache compiles nothing and logs nothing.
 
-    Commands call it after their cheap checks, just before the first simulation."""
-    import logging
+    Commands call it after their cheap checks, before the first simulation; ``modules``
+    (the kernels the command runs) is accepted for the callers and not needed, since the
+    notice follows numba's own compile event."""
+    _compile_notice()
 
-    from models.fastsim import uncached_kernels
 
-    missing = uncached_kernels(modules)
-    if missing:
-        logging.getLogger(__name__).info(
-            "compiling kernels (first run only, cached afterwards): %d simulation kernels "
-            "of %s", len(missing), ", ".join(modules))
+@functools.lru_cache(maxsize=1)
+def _compile_notice():
+    """The listener on numba's ``numba:compile`` event, registered once per process."""
+    from numba.core import event
+
+    class _FirstCompile(event.Listener):
+        said = False
+
+        def on_start(self, ev) -> None:
+            if not self.said:
+                self.said = True
+                kernel = getattr(ev.data.get("dispatcher"), "py_func", None)
+                logging.getLogger(__name__).info(
+                    "compiling kernels (first run only, cached afterwards), from %s",
+                    getattr(kernel, "__qualname__", "a numba kernel"))
+
+        def on_end(self, ev) -> None:
+            pass
+
+    listener = _FirstCompile()
+    event.register("numba:compile", listener)
+    return listener
