@@ -358,6 +358,7 @@ class ResultFolder:
         self.target = _absolute(out)
         self.path: Path | None = None
         self._lock = FolderLock(out)
+        self._made_target = False
 
     # -- entering: the door, the lock, leftovers, a staging folder
     def __enter__(self) -> ResultFolder:
@@ -365,6 +366,7 @@ class ResultFolder:
         self._lock.acquire()
         try:
             self._recover()
+            self._made_target = bool(self.carry) and not self.target.exists()
             for name in self.carry:
                 (self.target / name).mkdir(parents=True, exist_ok=True)
             with _signals_deferred():  # no staging folder made and then forgotten
@@ -462,9 +464,21 @@ class ResultFolder:
             if self.path is not None:
                 with _signals_deferred():
                     shutil.rmtree(self.path, ignore_errors=True)
+            self._drop_empty_target()
         finally:
             self.path = None
             self._lock.release()
+
+    def _drop_empty_target(self) -> None:
+        """Remove DIR if this run made it for its carried folders and they are still empty
+        (a run interrupted before its first case leaves nothing, not an unmarked DIR)."""
+        if not self._made_target or (self.target / MARKER).exists():
+            return
+        carried = [self.target / name for name in self.carry]
+        entries = list(self.target.iterdir()) if self.target.is_dir() else [None]
+        if all(entry in carried and not any(entry.iterdir()) for entry in entries):
+            with _signals_deferred():
+                shutil.rmtree(self.target, ignore_errors=True)
 
     def _free_note(self, error: OSError) -> str:
         if error.errno not in _SPACE_ERRORS:

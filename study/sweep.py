@@ -56,13 +56,17 @@ from tqdm.auto import tqdm
 from models.checks import InputError, check_int_range
 from ocp.problem import Collocation, Problem, config_from_dict, config_to_dict
 from ocp.result import SolveWarning
-from study.cache import case_key, code_version, load_case, store_case
+from study.cache import case_key, case_path, code_version, load_case, store_case
 from study.config import with_override
 from study.io import write_csv
 from study.schema import SWEEP_NUMBERS, SWEEP_SUMMARY_FIELDS
 
 __all__ = [
     "Case",
+    "estimate_hours",
+    "check_size",
+    "CASE_SECONDS",
+    "MAX_SWEEP_HOURS",
     "default_config",
     "Backend",
     "SerialBackend",
@@ -581,6 +585,40 @@ def summary_problem(summary: dict) -> str | None:
         if isinstance(value, bool):
             return f"its {name!r} is {value!r}, not a number"
     return None
+
+
+CASE_SECONDS = 20.0
+"""Estimated wall time of one case at 400 intervals on one core, s (the default problem,
+60 s horizon, measured at 19-20 s for 100 and 400 intervals on a shared 2-core machine);
+finer meshes are estimated in proportion to their intervals."""
+
+MAX_SWEEP_HOURS = 12.0
+"""A sweep estimated to take longer than this (hours) is refused unless ``--yes``."""
+
+
+def estimate_hours(cases: Sequence[Case], folder: str | Path, workers: int,
+                   force: bool = False) -> tuple[float, int]:
+    """Estimated wall time of the cases not in ``folder/cases`` (all of them with
+    ``force``), hours on ``workers`` parallel workers, and how many are to be solved."""
+    cache = Path(folder) / "cases"
+    pending = [case for case in cases
+               if force or not case_path(cache, case.case_id).is_file()]
+    seconds = sum(CASE_SECONDS * max(1.0, case.config["method"]["intervals"] / 400)
+                  for case in pending)
+    return seconds / 3600 / max(1, workers), len(pending)
+
+
+def check_size(cases: Sequence[Case], folder: str | Path, workers: int, *, force: bool,
+               yes: bool) -> float:
+    """Log the sweep's estimate; refuse it past :data:`MAX_SWEEP_HOURS` unless ``yes``."""
+    hours, pending = estimate_hours(cases, folder, workers, force)
+    if hours > MAX_SWEEP_HOURS and not yes:
+        raise InputError(f"the sweep has {pending:,} cases to solve, estimated {hours:.3g} h on "
+                         f"{workers} worker(s) ({CASE_SECONDS:g} s per case at 400 "
+                         f"intervals), more than {MAX_SWEEP_HOURS:g} h; pass --yes to run it")
+    log.info("sweep: %d cases, %d to solve, estimated %.2g h on %d worker(s)", len(cases),
+             pending, hours, workers)
+    return hours
 
 
 def _cached(cases: Sequence[Case], folder: Path, version: str) -> dict[int, dict]:

@@ -9,6 +9,7 @@ options, sizes. The small angles and the exported control have tests of their ow
 import decimal
 import hashlib
 import json
+import math
 import os
 import re
 import signal
@@ -327,3 +328,19 @@ def test_the_compile_notice_is_once_per_process_and_only_when_it_compiles(tmp_pa
     notices = [line for line in first.stderr.splitlines() if "compiling kernels" in line]
     assert len(notices) == 1, first.stderr  # two kernels compiled, one line
     assert "compiling" not in second.stderr  # loaded from the cache: nothing compiles
+
+
+# --- sizes --------------------------------------------------------------------------------
+@pytest.mark.slow  # expands and checks a hundred cases
+def test_a_sweep_past_its_time_limit_is_refused_before_it_starts(tmp_path, capsys):
+    from study.sweep import CASE_SECONDS, MAX_SWEEP_HOURS
+
+    config = tmp_path / "fine.toml"
+    config.write_text("[method]\nintervals = 8000\n")  # 20 x CASE_SECONDS per case
+    cases = math.ceil(MAX_SWEEP_HOURS * 3600 / (20 * CASE_SECONDS)) + 1
+    strokes = ",".join(str(10 + k) for k in range(cases))
+    argv = ["sweep", "--config", str(config), "--vary", f"limits.stroke={strokes}",
+            "--workers", "1", "--out", str(tmp_path / "sweep")]
+    refused(capsys, argv, rf"the sweep has {cases} cases to solve, estimated .* h on 1 "
+                          rf"worker\(s\) .* more than {MAX_SWEEP_HOURS:g} h; pass --yes")
+    assert not (tmp_path / "sweep").exists()

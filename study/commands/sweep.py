@@ -33,7 +33,10 @@ from study.config import EXAMPLE_CONFIG, load_config
 from study.folders import ResultFolder, check_out_dir
 from study.io import save_figure, write_json
 from study.sweep import (
+    MAX_SWEEP_HOURS,
     Case,
+    check_size,
+    default_workers,
     expand_cases,
     make_backend,
     parse_vary,
@@ -71,6 +74,9 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                         "1: serially in this process)")
     parser.add_argument("--force", action="store_true",
                         help="solve every case again, ignoring the cache")
+    parser.add_argument("--yes", action="store_true",
+                        help=f"run a sweep estimated to take more than {MAX_SWEEP_HOURS:g} h "
+                        "(refused otherwise)")
     return parser
 
 
@@ -102,6 +108,8 @@ def check(args: argparse.Namespace) -> SweepPlan:
     elif args.workers is not None:
         make_backend(args.scheduler, args.workers, len(cases), version)  # refuses the pair
     check_out_dir(args.out, "sweep", signature=SIGNATURE, folders=(CACHE,))
+    workers = args.workers or (1 if args.scheduler else default_workers(len(cases)))
+    check_size(cases, args.out, workers, force=args.force, yes=getattr(args, "yes", False))
     return SweepPlan(cases, varies, sweep_record(base, varies, version), version)
 
 
