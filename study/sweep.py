@@ -314,9 +314,15 @@ def _die_with(parent: int) -> None:
 
 def start_worker(version: str, parent: int) -> None:
     """Pool initializer: die with the driver (:func:`_die_with`), leave Ctrl-C to the
-    driver (which stops the pool), then check the code."""
+    driver (which stops the pool), then check the code.
+
+    tqdm's lock is made a thread lock here: its default is a multiprocessing semaphore,
+    registered with the driver's resource tracker, and a worker killed on Ctrl-C cannot
+    unregister it (Python then warns of "leaked semaphore objects" at exit). A worker shows
+    no progress bar, so it needs no lock shared between processes."""
     _die_with(parent)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    tqdm.set_lock(threading.RLock())
     check_worker_code(version)
 
 

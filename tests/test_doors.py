@@ -344,3 +344,34 @@ def test_a_sweep_past_its_time_limit_is_refused_before_it_starts(tmp_path, capsy
     refused(capsys, argv, rf"the sweep has {cases} cases to solve, estimated .* h on 1 "
                           rf"worker\(s\) .* more than {MAX_SWEEP_HOURS:g} h; pass --yes")
     assert not (tmp_path / "sweep").exists()
+
+
+# --- leftovers ----------------------------------------------------------------------------
+@pytest.mark.slow  # a real sweep on a pool of two workers, interrupted after its first case
+def test_ctrl_c_during_a_sweep_leaves_no_leaked_semaphore(tmp_path):
+    import time
+
+    config = tmp_path / "tiny.toml"
+    config.write_text("[horizon]\nduration = 8.0\n[method]\nintervals = 40\n")
+    out = tmp_path / "sweep"
+    process = subprocess.Popen(
+        [sys.executable, "run_ocp.py", "--quiet", "sweep", "--config", str(config), "--vary",
+         "limits.stroke=1,2,3,4,5,6,7,8", "--workers", "2", "--out", str(out)], cwd=ROOT,
+        stderr=subprocess.PIPE, text=True, start_new_session=True,
+        env={**os.environ, "PYTHONPATH": str(ROOT), "OMP_NUM_THREADS": "1"})
+    deadline = time.monotonic() + 240
+    while not any((out / "cases").glob("*.json")) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    os.killpg(process.pid, signal.SIGINT)  # as a terminal's Ctrl-C: the whole group
+    err = process.communicate(timeout=120)[1]
+    assert process.returncode == 130 and err.strip() == "interrupted", err
+    assert "leaked" not in err
+
+
+def test_an_interrupted_sweep_leaves_no_empty_unmarked_folder(tmp_path):
+    target = tmp_path / "sweep"
+    with pytest.raises(KeyboardInterrupt):
+        with ResultFolder(target, "sweep", carry=("cases",)):
+            assert (target / "cases").is_dir()
+            raise KeyboardInterrupt
+    assert not target.exists() and list(tmp_path.iterdir()) == []
