@@ -378,8 +378,10 @@ def solve(problem: Problem, method: Collocation | None = None, *,
     starts, global_s = _starts(problem, method, guesses, programme)
     mesh_started = time.perf_counter()
     best, search, strategy = _mesh_stage(problem, method, starts, ipopt_options, progress)
-    transcription = search.transcription(method) if best.intervals == method.intervals \
-        else search.transcription(search.levels[0])
+    # the level the reported run was solved on (a continuation level when every run on
+    # the final mesh failed)
+    transcription = search.transcription(
+        next(level for level in search.levels if level.intervals == best.intervals))
     mesh_values = transcription.unpack(best.w)
     mesh_check = verify_control(problem, mesh_values["t"], mesh_values["u"])
     switching_started = time.perf_counter()
