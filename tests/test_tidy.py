@@ -88,19 +88,25 @@ def test_log_lines_never_run_into_a_progress_bar(tmp_path):
 
 
 def test_the_first_compile_is_announced_before_it_starts(tmp_path):
-    """With an empty numba cache, ``paper`` says it is compiling before anything else; the
-    run is stopped once it has said so (the compile itself takes a while)."""
+    """With an empty numba cache, ``paper`` says it is compiling when numba starts to (its
+    own lines about the run may come first); the run is stopped once it has said so (the
+    compile itself takes a while)."""
     env = {**os.environ, "PYTHONPATH": str(REPO), "NUMBA_CACHE_DIR": str(tmp_path / "nb")}
     child = subprocess.Popen([sys.executable, str(REPO / "run_ocp.py"), "paper",
                               "--grid", "2", "--out", str(tmp_path / "paper")], cwd=tmp_path,
                              env={**env, "PYTHONUNBUFFERED": "1"}, stderr=subprocess.PIPE,
                              text=True)
+    lines = []
     try:
-        first = child.stderr.readline()
+        while len(lines) < 5 and not lines[-1:] == [""]:
+            lines.append(child.stderr.readline())
+            if lines[-1].startswith("compiling kernels (first run only, cached afterwards)"):
+                break
     finally:
         child.kill()
         child.wait()
-    assert first.startswith("compiling kernels (first run only, cached afterwards)"), first
+    assert lines[-1].startswith("compiling kernels (first run only, cached afterwards)"), lines
+    assert not any("done in" in line for line in lines), lines  # before any work finished
     warm = subprocess.run([sys.executable, "-c", "from models.fastsim import "
                            "uncached_kernels as u; print(len(u(('models.fastsim',))))"],
                           env={**os.environ, "PYTHONPATH": str(REPO)}, capture_output=True,
