@@ -3,8 +3,16 @@
 State ``x = [theta, omega, r]`` (rad, rad/s, m), control ``u = r'`` (m/s)::
 
     theta' = omega
-    omega' = (-2 u omega - g sin(theta)) / r
+    omega' = (-2 u omega - g sin(theta)) / r - b omega - k r omega |omega|
     r'     = u
+
+with the rig's losses (docs/MODEL.md §1): a linear damping ``b`` (1/s, pivot friction) and
+a quadratic air drag ``k`` (1/m) on the bob, whose speed along the swing is ``r omega``.
+Both default to 0, the paper's ideal model, and then the loss terms are not built at all,
+so the ideal expressions are the same operations as without them.
+
+A winch with a finite acceleration makes the cable speed a state: :func:`winch_rhs` has
+``x = [theta, omega, r, u]`` and the control ``a = r''`` (m/s^2), with the same ``omega'``.
 
 The symbolic form (:func:`pendulum_rhs`, CasADi SX) is the single source of truth: the
 collocation uses it directly; the numeric simulators use :func:`rhs_scalar` and the batch
@@ -20,11 +28,17 @@ import math
 import casadi as ca
 import numpy as np
 
+from models.checks import check_nonnegative
+
 __all__ = [
     "G",
     "STATE_NAMES",
     "pendulum_rhs",
+    "winch_rhs",
     "rhs_scalar",
+    "winch_rhs_scalar",
+    "check_losses",
+    "power_balance",
     "angular_energy",
     "amplitude_from_energy",
     "total_energy",
@@ -37,9 +51,34 @@ G = 9.81
 """Standard gravity used throughout the study, m/s^2."""
 
 STATE_NAMES = ("theta", "omega", "r")
+WINCH_STATE_NAMES = ("theta", "omega", "r", "u")
 
 
-def pendulum_rhs(g: float = G, small_angle: bool = False) -> ca.Function:
+def check_losses(damping: float, drag: float) -> tuple[float, float]:
+    """The rig's damping b (1/s) and drag k (1/m) as floats, each finite and >= 0.
+
+    Raises
+    ------
+    models.checks.InputError
+        Naming the key and the value.
+    """
+    return (check_nonnegative("damping", damping), check_nonnegative("drag", drag))
+
+
+def _angular_acceleration(theta, omega, r, u, g, small_angle, damping, drag, sin, fabs):
+    """``omega'``, rad/s^2: gravity and the Coriolis term of a moving length, then the
+    losses; a zero loss adds no operation (the ideal model stays bit for bit)."""
+    restoring = theta if small_angle else sin(theta)
+    alpha = (-2 * u * omega - g * restoring) / r
+    if damping != 0:
+        alpha = alpha - damping * omega
+    if drag != 0:
+        alpha = alpha - drag * r * omega * fabs(omega)
+    return alpha
+
+
+def pendulum_rhs(g: float = G, small_angle: bool = False, damping: float = 0.0,
+                 drag: float = 0.0) -> ca.Function:
     """Right-hand side ``xdot = f(x, u)`` as a named CasADi Function.
 
     Parameters
@@ -49,25 +88,73 @@ def pendulum_rhs(g: float = G, small_angle: bool = False) -> ca.Function:
     small_angle : bool
         Replace ``sin(theta)`` by ``theta`` (the linearised model, whose exact solution
         under uniform lengthening is a Bessel function).
+    damping : float
+        Linear damping b, 1/s (``- b omega`` in ``omega'``).
+    drag : float
+        Quadratic drag k, 1/m (``- k r omega |omega|`` in ``omega'``).
 
     Returns
     -------
     casadi.Function
         ``pendulum_rhs(x=[theta, omega, r], u=r') -> xdot``; inputs and outputs named.
     """
+    damping, drag = check_losses(damping, drag)
     x = ca.SX.sym("x", 3)
     u = ca.SX.sym("u")
     theta, omega, r = x[0], x[1], x[2]
-    restoring = theta if small_angle else ca.sin(theta)
-    xdot = ca.vertcat(omega, (-2 * u * omega - g * restoring) / r, u)
+    alpha = _angular_acceleration(theta, omega, r, u, g, small_angle, damping, drag,
+                                  ca.sin, ca.fabs)
+    xdot = ca.vertcat(omega, alpha, u)
     return ca.Function("pendulum_rhs", [x, u], [xdot], ["x", "u"], ["xdot"])
 
 
-def rhs_scalar(x, u: float, g: float = G, small_angle: bool = False) -> list[float]:
-    """The same right-hand side in plain Python floats (fast for scipy's solvers)."""
+def winch_rhs(g: float = G, small_angle: bool = False, damping: float = 0.0,
+              drag: float = 0.0) -> ca.Function:
+    """Right-hand side of the rig whose winch has a finite acceleration.
+
+    The cable speed is a state and the control is the cable's acceleration ``a = r''``;
+    ``omega'`` is that of :func:`pendulum_rhs` at the state's ``u``.
+
+    Parameters
+    ----------
+    g, small_angle, damping, drag
+        As in :func:`pendulum_rhs`.
+
+    Returns
+    -------
+    casadi.Function
+        ``winch_rhs(x=[theta, omega, r, u], a=r'') -> xdot``; inputs and outputs named.
+    """
+    damping, drag = check_losses(damping, drag)
+    x = ca.SX.sym("x", 4)
+    a = ca.SX.sym("a")
+    theta, omega, r, u = x[0], x[1], x[2], x[3]
+    alpha = _angular_acceleration(theta, omega, r, u, g, small_angle, damping, drag,
+                                  ca.sin, ca.fabs)
+    xdot = ca.vertcat(omega, alpha, u, a)
+    return ca.Function("winch_rhs", [x, a], [xdot], ["x", "a"], ["xdot"])
+
+
+def rhs_scalar(x, u: float, g: float = G, small_angle: bool = False, damping: float = 0.0,
+               drag: float = 0.0) -> list[float]:
+    """The same right-hand side in plain Python floats (fast for scipy's solvers).
+
+    ``damping`` (1/s) and ``drag`` (1/m) are taken as given (checked by the caller once,
+    not at every evaluation).
+    """
     theta, omega, r = x
-    restoring = theta if small_angle else math.sin(theta)
-    return [omega, (-2.0 * u * omega - g * restoring) / r, u]
+    alpha = _angular_acceleration(theta, omega, r, u, g, small_angle, damping, drag,
+                                  math.sin, abs)
+    return [omega, alpha, u]
+
+
+def winch_rhs_scalar(x, a: float, g: float = G, small_angle: bool = False,
+                     damping: float = 0.0, drag: float = 0.0) -> list[float]:
+    """:func:`winch_rhs` in plain Python floats: ``x = [theta, omega, r, u]``, ``a = r''``."""
+    theta, omega, r, u = x
+    alpha = _angular_acceleration(theta, omega, r, u, g, small_angle, damping, drag,
+                                  math.sin, abs)
+    return [omega, alpha, u, a]
 
 
 def _cos(value):
@@ -92,6 +179,24 @@ def amplitude_from_energy(energy, r, g: float = G):
     ratio = 1 - np.asarray(energy, dtype=float) / (g * np.asarray(r, dtype=float))
     with np.errstate(invalid="ignore"):
         return np.where(ratio >= -1, np.arccos(np.clip(ratio, -1, 1)), np.nan)
+
+
+def power_balance(theta, omega, r, u, damping: float = 0.0, drag: float = 0.0, g: float = G):
+    """``dE/dt`` of the angular energy :func:`angular_energy` along the motion, W/kg.
+
+    Differentiating ``E = r^2 omega^2 / 2 + g r (1 - cos theta)`` along ``omega'`` of
+    :func:`pendulum_rhs`::
+
+        dE/dt = u (g (1 - cos theta) - r omega^2) - b r^2 omega^2 - k r^3 |omega|^3
+
+    The first term is the winch's work on the swing (the cable speed against the part of
+    the tension the swing carries); the other two are the losses. It holds for any cable
+    motion, so also with a finite winch acceleration (E does not contain ``r''``).
+    Works on floats and numpy arrays.
+    """
+    theta, omega, r, u = (np.asarray(v, dtype=float) for v in (theta, omega, r, u))
+    winch = u * (g * (1 - np.cos(theta)) - r * omega**2)
+    return winch - damping * r**2 * omega**2 - drag * r**3 * np.abs(omega) ** 3
 
 
 def total_energy(theta, omega, r, u, g: float = G):

@@ -74,7 +74,7 @@ from models.checks import (
     check_int_range,
     check_positive,
 )
-from models.dynamics import G
+from models.dynamics import G, check_losses
 from models.reference import Trajectory
 
 __all__ = [
@@ -115,23 +115,33 @@ _NEVER = 1e300
 
 # --------------------------------------------------------------------------- dynamics
 @njit(cache=True, fastmath=False)
-def rhs_numba(theta, omega, r, u, g, small_angle):
+def rhs_numba(theta, omega, r, u, g, small_angle, damping=0.0, drag=0.0):
     """Right-hand side of :func:`models.dynamics.pendulum_rhs` in numba, scalar.
 
     Returns ``(theta', omega', r')`` in rad/s, rad/s^2, m/s for state ``theta`` (rad),
-    ``omega`` (rad/s), ``r`` (m), cable speed ``u`` (m/s), gravity ``g`` (m/s^2).
+    ``omega`` (rad/s), ``r`` (m), cable speed ``u`` (m/s), gravity ``g`` (m/s^2), linear
+    damping ``damping`` (1/s) and quadratic drag ``drag`` (1/m). A zero loss adds no
+    operation, as in the symbolic form, so the ideal model is computed bit for bit.
     """
     restoring = theta if small_angle else math.sin(theta)
-    return omega, (-2.0 * u * omega - g * restoring) / r, u
+    alpha = (-2.0 * u * omega - g * restoring) / r
+    if damping != 0.0:
+        alpha = alpha - damping * omega
+    if drag != 0.0:
+        alpha = alpha - drag * r * omega * abs(omega)
+    return omega, alpha, u
 
 
 @njit(cache=True, fastmath=False)
-def _rk4_step(theta, omega, r, u, dt, g, small_angle):
+def _rk4_step(theta, omega, r, u, dt, g, small_angle, damping=0.0, drag=0.0):
     half = 0.5 * dt
-    a1, b1, _ = rhs_numba(theta, omega, r, u, g, small_angle)
-    a2, b2, _ = rhs_numba(theta + half * a1, omega + half * b1, r + half * u, u, g, small_angle)
-    a3, b3, _ = rhs_numba(theta + half * a2, omega + half * b2, r + half * u, u, g, small_angle)
-    a4, b4, _ = rhs_numba(theta + dt * a3, omega + dt * b3, r + dt * u, u, g, small_angle)
+    b, k = damping, drag
+    a1, b1, _ = rhs_numba(theta, omega, r, u, g, small_angle, b, k)
+    a2, b2, _ = rhs_numba(theta + half * a1, omega + half * b1, r + half * u, u, g,
+                          small_angle, b, k)
+    a3, b3, _ = rhs_numba(theta + half * a2, omega + half * b2, r + half * u, u, g,
+                          small_angle, b, k)
+    a4, b4, _ = rhs_numba(theta + dt * a3, omega + dt * b3, r + dt * u, u, g, small_angle, b, k)
     theta_new = theta + dt / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
     omega_new = omega + dt / 6.0 * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
     return theta_new, omega_new, r + dt * u
@@ -328,7 +338,8 @@ def _report_event(i, k, dt, kind, s, x0, x1, slopes, u, law, p, st, events, coun
 
 
 @njit(cache=True, fastmath=False)
-def _locate_events(i, k, dt, x0, x1, u, g, small_angle, law, p, st, events, counts):
+def _locate_events(i, k, dt, x0, x1, u, g, small_angle, law, p, st, events, counts,
+                   damping=0.0, drag=0.0):
     """Find, store and report (in time order) the events inside step k, x0 -> x1."""
     theta0, omega0, r0 = x0
     theta1, omega1, r1 = x1
@@ -336,8 +347,8 @@ def _locate_events(i, k, dt, x0, x1, u, g, small_angle, law, p, st, events, coun
     hit_turn = _crossed(omega0, omega1)
     if not (hit_bottom or hit_turn):
         return False
-    slopes = (rhs_numba(theta0, omega0, r0, u, g, small_angle)[1],
-              rhs_numba(theta1, omega1, r1, u, g, small_angle)[1])
+    slopes = (rhs_numba(theta0, omega0, r0, u, g, small_angle, damping, drag)[1],
+              rhs_numba(theta1, omega1, r1, u, g, small_angle, damping, drag)[1])
     s_bottom = _hermite_root(theta0, theta1, omega0, omega1, dt) if hit_bottom else 2.0
     s_turn = _hermite_root(omega0, omega1, slopes[0], slopes[1], dt) if hit_turn else 2.0
     if s_bottom <= s_turn:
@@ -359,7 +370,7 @@ def _record(rec, i, j, theta, omega, r, u_sum, u_count):
 
 @njit(cache=True, fastmath=False)
 def _advance_group(first, x0, law, params, n_steps, dt, g, small_angle, every, rec, events,
-                   counts, final, failed):
+                   counts, final, failed, damping, drag):
     """Advance trajectories first .. first + _LANES - 1 in lockstep.
 
     The lanes are independent dependency chains: interleaving them hides the latency of
@@ -386,12 +397,12 @@ def _advance_group(first, x0, law, params, n_steps, dt, g, small_angle, every, r
             u_sum[j] += u[j]
         for j in range(lanes):  # the RK4 steps: independent chains, interleaved
             theta1[j], omega1[j], r1[j] = _rk4_step(theta[j], omega[j], r[j], u[j], dt, g,
-                                                    small_angle)
+                                                    small_angle, damping, drag)
         for j in range(lanes):  # the events: rare
             if _crossed(theta[j], theta1[j]) or _crossed(omega[j], omega1[j]):
                 _locate_events(first + j, k, dt, (theta[j], omega[j], r[j]),
                                (theta1[j], omega1[j], r1[j]), u[j], g, small_angle, law,
-                               params[first + j], st[j], events, counts)
+                               params[first + j], st[j], events, counts, damping, drag)
                 next_change[j] = k + 1.0  # the law may have reacted
             theta[j], omega[j], r[j] = theta1[j], omega1[j], r1[j]
         u_count = 1 if sample else u_count + 1
@@ -406,11 +417,11 @@ def _advance_group(first, x0, law, params, n_steps, dt, g, small_angle, every, r
 
 @njit(cache=True, parallel=True, fastmath=False)
 def _advance_batch(x0, law, params, n_steps, dt, g, small_angle, every, rec, events, counts,
-                   final, failed):
+                   final, failed, damping, drag):
     groups = (x0.shape[0] + _LANES - 1) // _LANES
     for group in prange(groups):
         _advance_group(group * _LANES, x0, law, params, n_steps, dt, g, small_angle, every,
-                       rec, events, counts, final, failed)
+                       rec, events, counts, final, failed, damping, drag)
 
 
 # ------------------------------------------------------------------------ python side
@@ -516,6 +527,8 @@ def simulate_batch(
     dt: float = 1e-3,
     record_every: int = 1,
     event_capacity: int | None = None,
+    damping: float = 0.0,
+    drag: float = 0.0,
 ) -> BatchResult:
     """Advance ``n`` trajectories with RK4 at a fixed step, in parallel.
 
@@ -542,6 +555,9 @@ def simulate_batch(
     event_capacity : int, optional
         Events stored per kind and trajectory (0: count only). Default: twice the number
         of quarter-swings of the shortest initial length in ``duration``.
+    damping, drag : float
+        The rig's linear damping b (1/s) and quadratic drag k (1/m), >= 0 (see
+        :func:`models.dynamics.pendulum_rhs`); 0 is the ideal model.
 
     Returns
     -------
@@ -550,6 +566,7 @@ def simulate_batch(
     states = _check_initial_states(x0)
     n_steps = _step_count(duration, dt)
     g = check_positive("g", g)
+    damping, drag = check_losses(damping, drag)
     every = check_int_range("record_every", record_every, 0)
     if law not in (LAW_CONSTANT, LAW_IMPULSE):
         raise InputError(f"law must be LAW_CONSTANT or LAW_IMPULSE, got {law!r}")
@@ -564,7 +581,8 @@ def simulate_batch(
     final = np.zeros((n, 3))
     failed = np.zeros(n, dtype=np.bool_)
     _advance_batch(states, np.int64(law), params, np.int64(n_steps), float(dt), float(g),
-                   bool(small_angle), np.int64(every), rec, events, counts, final, failed)
+                   bool(small_angle), np.int64(every), rec, events, counts, final, failed,
+                   float(damping), float(drag))
     return BatchResult(
         t=steps * dt, theta=rec[:, :, 0], omega=rec[:, :, 1], r=rec[:, :, 2], u=rec[:, :, 3],
         final=final, events=events, n_events=counts, law_failed=failed, dt=float(dt),
@@ -600,6 +618,8 @@ def simulate_constant_speed(
     small_angle: bool = False,
     dt: float = 1e-3,
     record_every: int = 1,
+    damping: float = 0.0,
+    drag: float = 0.0,
 ) -> Trajectory:
     """One trajectory under uniform lengthening ``r(t) = r(0) + cable_speed * t``.
 
@@ -611,7 +631,7 @@ def simulate_constant_speed(
         Horizon, s (a multiple of ``dt``).
     cable_speed : float
         Constant r', m/s; the length must stay positive over the run.
-    g, small_angle, dt, record_every
+    g, small_angle, dt, record_every, damping, drag
         As in :func:`simulate_batch` (``record_every`` >= 1 here).
 
     Returns
@@ -627,7 +647,8 @@ def simulate_constant_speed(
                          f"before t={duration!r} s")
     check_int_range("record_every", record_every, 1)
     batch = simulate_batch(states, duration, LAW_CONSTANT, [speed], g=g,
-                           small_angle=small_angle, dt=dt, record_every=record_every)
+                           small_angle=small_angle, dt=dt, record_every=record_every,
+                           damping=damping, drag=drag)
     return batch.trajectory(0)
 
 

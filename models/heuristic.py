@@ -26,6 +26,14 @@ Rule, with the clarifications this implementation makes:
    that event (fixed step: at the first step boundary after it). Every quarter thus gets
    exactly one pull and one let: net lengthening 4 (0.08 - 0.04) = 0.16 m per cycle.
 7. Overlapping impulses add their speeds.
+8. On a rig (docs/MODEL.md §1) the swing is damped (``damping`` b, 1/s; ``drag`` k, 1/m)
+   and the winch may have a finite acceleration ``max_acceleration`` (m/s^2, reference
+   implementation only). The rule's speed is then the winch's command, which the cable
+   follows at its greatest acceleration (a slew-rate limit): an impulse of speed U and
+   duration D becomes a trapezoid, a ramp of U / a_max, a plateau at U and a ramp back
+   from the command's end, so its travel U D is kept. When D < U / a_max the ramp is cut
+   at a_max D (a triangle, with less travel); overlapping impulses are followed as their
+   sum, never faster than a_max.
 
 Three implementations: :func:`simulate_heuristic` uses the fast fixed-step kernel of
 :mod:`models.fastsim` (RK4 at dt); :func:`energy_map` by default the kernel of
@@ -49,7 +57,7 @@ import pandas as pd
 from scipy.integrate import solve_ivp
 
 from models.checks import InputError, check_angle, check_finite, check_positive
-from models.dynamics import G, angular_energy, rhs_scalar
+from models.dynamics import G, angular_energy, check_losses, rhs_scalar
 from models.fastmap import final_states
 from models.fastsim import LAW_IMPULSE, simulate_batch
 from models.reference import Trajectory
@@ -108,6 +116,8 @@ def simulate_heuristic(
     impulse_duration: float = 0.1,
     dt: float = 1e-3,
     record_every: int = 1,
+    damping: float = 0.0,
+    drag: float = 0.0,
 ) -> Trajectory:
     """Run the impulse heuristic with the fast RK4 simulator.
 
@@ -129,6 +139,8 @@ def simulate_heuristic(
         RK4 step, s.
     record_every : int
         Record every this many steps (>= 1).
+    damping, drag : float
+        The rig's linear damping b (1/s) and quadratic drag k (1/m), >= 0.
 
     Returns
     -------
@@ -141,7 +153,7 @@ def simulate_heuristic(
     if isinstance(record_every, bool) or not isinstance(record_every, int) or record_every < 1:
         raise InputError(f"record_every must be an integer >= 1, got {record_every!r}")
     batch = simulate_batch(x0, duration, LAW_IMPULSE, row, g=g, dt=dt,
-                           record_every=record_every)
+                           record_every=record_every, damping=damping, drag=drag)
     return batch.trajectory(0)
 
 
@@ -158,6 +170,8 @@ def energy_map(
     dt: float = 1e-3,
     method: str = "aligned",
     max_step: float = 0.05,
+    damping: float = 0.0,
+    drag: float = 0.0,
 ) -> pd.DataFrame:
     """Energy gain ``E(T)/E(0)`` of the heuristic over a grid of phases (paper fig. 8).
 
@@ -182,6 +196,10 @@ def energy_map(
         (:mod:`models.fastmap`).
     max_step : float
         Longest step of ``aligned``, s; a multiple of ``dt``.
+    damping, drag : float
+        The rig's linear damping b (1/s) and quadratic drag k (1/m), >= 0; a rig with
+        losses runs on ``method="rk4"`` (the aligned sixth-order kernel is the ideal
+        model's).
 
     Returns
     -------
@@ -205,18 +223,23 @@ def energy_map(
     energy0 = angular_energy(*state, g)
     if not energy0 > 0:
         raise InputError(f"x0={state.tolist()!r} has no angular energy: the ratio is undefined")
+    damping, drag = check_losses(damping, drag)
+    if (damping or drag) and method != "rk4":
+        raise InputError(f"method={method!r} integrates the ideal model only; damping="
+                         f"{damping!r} and drag={drag!r} need method='rk4'")
     states = np.tile(state, (rows.shape[0], 1))
-    final, failed = _final_states(states, duration, rows, g, dt, method, max_step)
+    final, failed = _final_states(states, duration, rows, g, dt, method, max_step,
+                                  damping, drag)
     theta, omega, r = final.T
     ratio = angular_energy(theta, omega, r, g) / energy0
     ratio = np.where(failed, np.nan, ratio)
     return pd.DataFrame({"p_pull": grid_pull, "p_let": grid_let, "energy_ratio": ratio})
 
 
-def _final_states(states, duration, rows, g, dt, method, max_step):
+def _final_states(states, duration, rows, g, dt, method, max_step, damping, drag):
     if method == "rk4":
         batch = simulate_batch(states, duration, LAW_IMPULSE, rows, g=g, dt=dt,
-                               record_every=0, event_capacity=0)
+                               record_every=0, event_capacity=0, damping=damping, drag=drag)
         return batch.final, batch.law_failed
     if method != "aligned":
         raise InputError(f"method must be 'aligned' or 'rk4', got {method!r}")
@@ -284,7 +307,12 @@ def _next_crossing_directions(theta: float, omega: float) -> list[float]:
     return [bottom, turn]
 
 
-def _segment(x, t0, t1, speed, directions, samples, g, rtol, atol):
+def _segment(x, t0, t1, motion, directions, samples, rig, rtol, atol):
+    """DOP853 from t0 to t1 at cable speed ``u0 + a (t - t0)``, ``motion = (u0, a)``,
+    stopping at the next bottom or turning point; ``rig = (g, damping, drag)``."""
+    speed, accel = motion
+    g, damping, drag = rig
+
     def bottom(t, y):
         return y[0]
 
@@ -295,8 +323,14 @@ def _segment(x, t0, t1, speed, directions, samples, g, rtol, atol):
         event.terminal, event.direction = True, direction
     # the samples in [t0, t1), then t1 itself for the end state
     inside = np.append(samples[(samples >= t0) & (samples < t1)], t1)
-    return solve_ivp(lambda t, y: rhs_scalar(y, speed, g), (t0, t1), x, method="DOP853",
-                     t_eval=inside, rtol=rtol, atol=atol, events=(bottom, turn))
+    if accel == 0.0:
+        def rhs(t, y):
+            return rhs_scalar(y, speed, g, False, damping, drag)
+    else:
+        def rhs(t, y):
+            return rhs_scalar(y, speed + accel * (t - t0), g, False, damping, drag)
+    return solve_ivp(rhs, (t0, t1), x, method="DOP853", t_eval=inside, rtol=rtol,
+                     atol=atol, events=(bottom, turn))
 
 
 def simulate_heuristic_reference(
@@ -313,6 +347,9 @@ def simulate_heuristic_reference(
     t_eval: np.ndarray | None = None,
     rtol: float = 1e-12,
     atol: float = 1e-12,
+    damping: float = 0.0,
+    drag: float = 0.0,
+    max_acceleration: float = math.inf,
 ) -> Trajectory:
     """The impulse heuristic integrated adaptively (DOP853), segment by segment.
 
@@ -328,6 +365,11 @@ def simulate_heuristic_reference(
         Output times, s; default: every 1 ms.
     rtol, atol : float
         Tolerances of DOP853.
+    damping, drag : float
+        The rig's linear damping b (1/s) and quadratic drag k (1/m), >= 0.
+    max_acceleration : float
+        The winch's greatest acceleration a_max, m/s^2 (> 0; inf: the speed jumps). A
+        finite one turns each impulse into a trapezoid (rule 8).
 
     Returns
     -------
@@ -346,22 +388,39 @@ def simulate_heuristic_reference(
     row = impulse_law_row(p_pull, p_let, pull_speed=pull_speed, let_speed=let_speed,
                           impulse_duration=impulse_duration, dt=impulse_duration)
     grid = None if start_grid is None else check_positive("start_grid", start_grid)
+    damping, drag = check_losses(damping, drag)
+    a_max = check_positive("max_acceleration", max_acceleration, allow_inf=True)
     samples = (np.linspace(0.0, duration, int(round(duration / 1e-3)) + 1) if t_eval is None
                else np.asarray(t_eval, dtype=float))
     schedule = _Schedule(row, float(impulse_duration), grid)
     at_extreme = x[1] == 0 and x[0] != 0
     schedule.plan_quarter(0.0, upswing=not (x[0] * x[1] < 0 or at_extreme),
                           quarter_duration=0.5 * math.pi * math.sqrt(x[2] / g))
-    return _integrate_schedule(x, duration, schedule, samples, g, rtol, atol)
+    return _integrate_schedule(x, duration, schedule, samples, (g, damping, drag), a_max,
+                               rtol, atol)
 
 
-def _integrate_schedule(x, duration, schedule, samples, g, rtol, atol) -> Trajectory:
+def _winch_motion(speed: float, command: float, t: float, t_next: float, a_max: float):
+    """The cable's ``(u0, a)`` from t on and the time its ramp ends (or ``t_next``): it
+    moves towards the command at ``a_max`` and holds it once reached."""
+    gap = command - speed
+    if gap == 0.0 or math.isinf(a_max):
+        return (command, 0.0), t_next
+    return (speed, math.copysign(a_max, gap)), min(t_next, t + abs(gap) / a_max)
+
+
+def _integrate_schedule(x, duration, schedule, samples, rig, a_max, rtol, atol) -> Trajectory:
     directions = _next_crossing_directions(x[0], x[1])
     t, events = 0.0, ([], [])
     out_t, out_x, out_u = [], [], []
+    cable = 0.0  # the cable's speed, m/s (the winch starts at rest)
     while t < duration:
-        speed, t_next = schedule.speed_and_next_switch(t, duration)
-        sol = _segment(x, t, t_next, speed, directions, samples, g, rtol, atol)
+        command, t_switch = schedule.speed_and_next_switch(t, duration)
+        (speed, accel), t_next = _winch_motion(cable, command, t, t_switch, a_max)
+        if not t_next > t:  # a ramp shorter than t's resolution: the command is reached
+            cable = command
+            continue
+        sol = _segment(x, t, t_next, (speed, accel), directions, samples, rig, rtol, atol)
         if not sol.success:
             return _trajectory(out_t, out_x, out_u, events, False, str(sol.message))
         reached = sol.status == 0
@@ -370,19 +429,23 @@ def _integrate_schedule(x, duration, schedule, samples, g, rtol, atol) -> Trajec
         kept = sampled.size - 1 if reached else sampled.size  # t1 starts the next segment
         out_t.append(sampled[:kept])
         out_x.append(states[:, :kept])
-        out_u.append(np.full(kept, speed))
+        out_u.append(speed + accel * (sampled[:kept] - t))
         if not reached:  # a terminal event: a quarter ends
             kind = 0 if sol.t_events[0].size else 1
-            t, x = float(sol.t_events[kind][0]), sol.y_events[kind][0]
+            t_event = float(sol.t_events[kind][0])
+            cable = speed + accel * (t_event - t)
+            t, x = t_event, sol.y_events[kind][0]
             events[kind].append(t)
             directions[kind] = -directions[kind]
             schedule.on_event(t, bottom=kind == 0)
         else:
+            ramp_done = accel != 0.0 and t_next < t_switch
+            cable = command if (accel == 0.0 or ramp_done) else speed + accel * (t_next - t)
             t, x = t_next, states[:, -1]
     if samples.size and np.isclose(samples[-1], duration):
         out_t.append(np.array([duration]))
         out_x.append(x[:, None])
-        out_u.append(np.array([speed]))
+        out_u.append(np.array([cable]))
     return _trajectory(out_t, out_x, out_u, events, True, "integration successful")
 
 

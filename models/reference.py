@@ -14,7 +14,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from models.checks import InputError, check_finite, check_positive
-from models.dynamics import G, rhs_scalar
+from models.dynamics import G, check_losses, rhs_scalar
 
 __all__ = ["Trajectory", "simulate_reference", "simulate_piecewise_constant"]
 
@@ -81,6 +81,8 @@ def simulate_reference(
     t_eval: np.ndarray | None = None,
     rtol: float = 1e-12,
     atol: float = 1e-12,
+    damping: float = 0.0,
+    drag: float = 0.0,
 ) -> Trajectory:
     """Integrate the pendulum with a smooth cable-speed law ``u(t, x)``.
 
@@ -101,12 +103,15 @@ def simulate_reference(
         Output times, s; default: the solver's own steps.
     rtol, atol : float
         Tolerances of DOP853.
+    damping, drag : float
+        Linear damping b (1/s) and quadratic drag k (1/m), >= 0; 0 is the ideal model.
 
     Returns
     -------
     Trajectory
     """
     x0 = _check_state(x0)
+    damping, drag = check_losses(damping, drag)
     if callable(cable_speed):
         law = cable_speed
     else:
@@ -116,7 +121,7 @@ def simulate_reference(
             return speed
 
     def rhs(t, x):
-        return rhs_scalar(x, law(t, x), g, small_angle)
+        return rhs_scalar(x, law(t, x), g, small_angle, damping, drag)
 
     sol = solve_ivp(
         rhs, t_span, x0, method="DOP853", t_eval=t_eval, rtol=rtol, atol=atol,
@@ -139,25 +144,36 @@ def simulate_piecewise_constant(
     rtol: float = 1e-11,
     atol: float = 1e-12,
     samples_per_interval: int = 1,
+    acceleration: np.ndarray | None = None,
+    damping: float = 0.0,
+    drag: float = 0.0,
 ) -> Trajectory:
-    """Integrate a piecewise-constant cable speed, restarting the solver at every jump.
+    """Integrate a piecewise-constant cable speed (or acceleration), restarting the solver
+    at every switch.
 
     Parameters
     ----------
     t_grid : ndarray, shape (N + 1,)
         Mesh times, s; ``u[k]`` holds on ``[t_grid[k], t_grid[k + 1])``.
     u : ndarray, shape (N,)
-        Cable speed on each interval, m/s.
+        Cable speed on each interval, m/s (with ``acceleration``: its value at the
+        interval's start).
     x0 : array_like, shape (3,)
         Initial state.
     samples_per_interval : int
         Output points per interval (1: the mesh points only).
+    acceleration : ndarray, shape (N,), optional
+        Cable acceleration ``r''`` on each interval, m/s^2, for a winch with a finite
+        acceleration: ``u(t) = u[k] + acceleration[k] (t - t_grid[k])`` there. Default:
+        zero (the speed jumps between intervals).
+    damping, drag : float
+        Linear damping b (1/s) and quadratic drag k (1/m), >= 0.
 
     Returns
     -------
     Trajectory
         Sampled at the mesh (refined ``samples_per_interval`` times); ``u`` at a sample is
-        the speed of the interval that starts there (the last sample repeats the last u).
+        the speed just after it (the last sample: the speed at the end).
     """
     t_grid = np.asarray(t_grid, dtype=float)
     u = np.asarray(u, dtype=float)
@@ -165,6 +181,11 @@ def simulate_piecewise_constant(
         raise InputError(f"u must have one value per interval: {u.shape} vs {t_grid.size - 1}")
     if not np.all(np.isfinite(u)):
         raise InputError("u must be finite")
+    accel = np.zeros_like(u) if acceleration is None else np.asarray(acceleration, float)
+    if accel.shape != u.shape or not np.all(np.isfinite(accel)):
+        raise InputError(f"acceleration must be finite with one value per interval, "
+                         f"got shape {accel.shape}")
+    damping, drag = check_losses(damping, drag)
     x = _check_state(x0)
     m = samples_per_interval
     times, states, speeds = [t_grid[:1]], [x[:, None]], [u[:1]]
@@ -176,8 +197,8 @@ def simulate_piecewise_constant(
             continue
         sample = np.linspace(t0, t1, m + 1)[1:]
         sol = solve_ivp(
-            lambda t, y, s=speed: rhs_scalar(y, s, g), (t0, t1), x, method="DOP853",
-            t_eval=sample, rtol=rtol, atol=atol, events=(_bottom, _turn),
+            _interval_rhs(speed, accel[k], t0, g, damping, drag), (t0, t1), x,
+            method="DOP853", t_eval=sample, rtol=rtol, atol=atol, events=(_bottom, _turn),
         )
         if not sol.success:
             ok, message = False, f"interval {k}: {sol.message}"
@@ -185,8 +206,9 @@ def simulate_piecewise_constant(
         x = sol.y[:, -1]
         times.append(sol.t)
         states.append(sol.y)
-        speeds.append(np.full(sol.t.size, u[min(k + 1, u.size - 1)]))
-        speeds[-1][:-1] = speed
+        speeds.append(speed + accel[k] * (sol.t - t0))
+        if accel[k] == 0.0:  # the speed jumps at t1: the end sample holds the next one
+            speeds[-1][-1] = u[min(k + 1, u.size - 1)]
         bottoms.append(sol.t_events[0])
         turns.append(sol.t_events[1])
         turn_states.append(sol.y_events[1].reshape(-1, 3))
@@ -197,6 +219,13 @@ def simulate_piecewise_constant(
         t_bottom=_unique_events(bottoms), t_turn=t_turn, success=ok, message=message,
         x_turn=x_turn,
     )
+
+
+def _interval_rhs(speed, accel, t0, g, damping, drag):
+    """``x' = f(x, u(t))`` on one interval, ``u(t) = speed + accel (t - t0)``."""
+    if accel == 0.0:  # the ideal model's interval: u constant, no time arithmetic
+        return lambda t, y: rhs_scalar(y, speed, g, False, damping, drag)
+    return lambda t, y: rhs_scalar(y, speed + accel * (t - t0), g, False, damping, drag)
 
 
 def _unique_events(chunks: list[np.ndarray], states: list[np.ndarray] | None = None):
