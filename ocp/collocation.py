@@ -93,16 +93,18 @@ def collocation_coefficients(degree: int, scheme: str) -> tuple[np.ndarray, np.n
     return tau, C, D
 
 
-def interval_function(g: float, method: Collocation) -> ca.Function:
+def interval_function(g: float, method: Collocation, damping: float = 0.0,
+                      drag: float = 0.0) -> ca.Function:
     """One interval's collocation residuals and end state.
 
     ``interval(x0 (3), xc (3d, the d collocation states stacked), u, h) -> (residual (3d),
     x_end (3))``; the residual is ``sum_r C[r, j] x_r - h f(x_j, u)`` for each point j, with
-    h the interval's length (s, or units of sqrt(r/g)).
+    h the interval's length (s, or units of sqrt(r/g)) and f the swing with its damping
+    (1/s) and drag (1/m).
     """
     d = method.degree
     _, C, D = collocation_coefficients(d, method.scheme)
-    f = pendulum_rhs(g)
+    f = pendulum_rhs(g, damping=damping, drag=drag)
     x0, xc = ca.SX.sym("x0", NX), ca.SX.sym("xc", NX * d)
     u, h = ca.SX.sym("u"), ca.SX.sym("h")
     points = ca.horzcat(x0, ca.reshape(xc, NX, d))
@@ -231,7 +233,8 @@ class Transcription:
         x = ca.horzcat(w[:NX], x_next[:, :-1])
         h = parts["h"] if lay.timed else ca.DM(grid.interval_lengths()).T
         t_next = parts.get("t")
-        out = interval_function(dec.g, self.method).map(n)(x0=x, xc=xc, u=u, h=h)
+        out = interval_function(dec.g, self.method, dec.damping, dec.drag).map(n)(
+            x0=x, xc=xc, u=u, h=h)
         rows = _Rows()
         rows.add("collocation", out["residual"], 0.0, 0.0)
         if not lay.shared_end:

@@ -93,6 +93,9 @@ class Declaration:
     objective_offset, objective_scale : float
         The NLP minimises ``-(gain - objective_offset) * objective_scale`` (the periodic
         problem's gains are 1 + O(1e-4): measured from 1, in units of the largest change).
+    damping, drag : float
+        The swing's linear damping b (1/s) and quadratic drag k (1/m) in the dynamics
+        (:func:`models.dynamics.pendulum_rhs`); 0 on the ideal model.
     """
 
     g: float
@@ -103,6 +106,8 @@ class Declaration:
     speed_scale: float = 1.0
     objective_offset: float = 0.0
     objective_scale: float = 1.0
+    damping: float = 0.0
+    drag: float = 0.0
 
     def of_kind(self, where: str) -> tuple[Constraint, ...]:
         """The constraints that apply ``where``."""
@@ -187,4 +192,5 @@ def declare(problem: Problem) -> Declaration:
     if lim.has_stroke_budget:
         constraints.append(stroke_constraint(lim.stroke))
     return Declaration(pend.g, pend.initial_state, problem.horizon.duration,
-                       pend.initial_energy, tuple(constraints))
+                       pend.initial_energy, tuple(constraints), damping=pend.damping,
+                       drag=pend.drag)

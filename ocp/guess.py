@@ -21,16 +21,18 @@ __all__ = ["rk4_hold", "simulated_guess", "prolong", "restrict", "grid_average",
            "SWITCH_PHASES", "RETURN_SWITCH_PHASES"]
 
 
-def rk4_hold(x: np.ndarray, u: float, span: float, g: float, substeps: int) -> np.ndarray:
+def rk4_hold(x: np.ndarray, u: float, span: float, g: float, substeps: int,
+             damping: float = 0.0, drag: float = 0.0) -> np.ndarray:
     """The state (theta rad, omega rad/s, r m) after ``span`` s at constant cable speed
-    ``u`` (m/s): ``substeps`` classical RK4 steps of the model's right-hand side (a guess's
-    roll-out, not a verification)."""
+    ``u`` (m/s): ``substeps`` classical RK4 steps of the model's right-hand side, with its
+    damping (1/s) and drag (1/m) (a guess's roll-out, not a verification)."""
     dt = span / substeps
+    loss = (g, False, damping, drag)
     for _ in range(substeps):
-        k1 = np.array(rhs_scalar(x, u, g))
-        k2 = np.array(rhs_scalar(x + 0.5 * dt * k1, u, g))
-        k3 = np.array(rhs_scalar(x + 0.5 * dt * k2, u, g))
-        k4 = np.array(rhs_scalar(x + dt * k3, u, g))
+        k1 = np.array(rhs_scalar(x, u, *loss))
+        k2 = np.array(rhs_scalar(x + 0.5 * dt * k1, u, *loss))
+        k3 = np.array(rhs_scalar(x + 0.5 * dt * k2, u, *loss))
+        k4 = np.array(rhs_scalar(x + dt * k3, u, *loss))
         x = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
     return x
 
@@ -63,8 +65,8 @@ def simulated_guess(transcription: Transcription, u: np.ndarray, substeps: int =
     for k, (speed, h) in enumerate(zip(u, lengths, strict=True)):
         for j, point in enumerate(fractions):
             xc[:, j, k] = rk4_hold(x[:, k], speed, point * h, dec.g,
-                                   max(1, round(point * substeps)))
-        x[:, k + 1] = rk4_hold(x[:, k], speed, h, dec.g, substeps)
+                                   max(1, round(point * substeps)), dec.damping, dec.drag)
+        x[:, k + 1] = rk4_hold(x[:, k], speed, h, dec.g, substeps, dec.damping, dec.drag)
     return transcription.pack(x, xc, u, durations if grid.free_durations else None)
 
 

@@ -105,24 +105,37 @@ class Pendulum:
         Initial angle θ(0), rad, in (-π, π].
     omega : float
         Initial angular velocity θ'(0), rad/s.
+    damping : float
+        Linear damping b of the swing, 1/s (``-b θ'`` in θ'', e.g. pivot friction); 0: none.
+    drag : float
+        Quadratic air drag k on the bob, 1/m (``-k r θ' |θ'|`` in θ''); 0: none.
     """
 
     g: float = G
     length: float = 10.0
     theta: float = 0.2
     omega: float = 0.0
+    damping: float = 0.0
+    drag: float = 0.0
 
     def __post_init__(self) -> None:
         check_positive("pendulum.g", self.g)
         check_positive("pendulum.length", self.length)
         check_angle("pendulum.theta", self.theta)
         check_finite("pendulum.omega", self.omega)
+        check_nonnegative("pendulum.damping", self.damping)
+        check_nonnegative("pendulum.drag", self.drag)
         check_initial_swing(self.theta, self.omega, self.length, self.g)
 
     @property
     def initial_state(self) -> tuple[float, float, float]:
         """``(theta, omega, r)`` at t = 0 (rad, rad/s, m)."""
         return (self.theta, self.omega, self.length)
+
+    @property
+    def lossless(self) -> bool:
+        """True on the paper's ideal model (no damping, no drag)."""
+        return self.damping == 0 and self.drag == 0
 
     @property
     def initial_energy(self) -> float:

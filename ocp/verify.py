@@ -183,7 +183,8 @@ def verify_control(problem: Problem, t_mesh: np.ndarray, u: np.ndarray,
     """
     pend = problem.pendulum
     traj = simulate_piecewise_constant(t_mesh, u, pend.initial_state, g=pend.g, rtol=rtol,
-                                       samples_per_interval=samples_per_interval)
+                                       samples_per_interval=samples_per_interval,
+                                       damping=pend.damping, drag=pend.drag)
     violations = constraint_violations(declare(problem), traj, t_mesh, u)
     pull_phase, let_phase, ratio = forcing_statistics(traj)
     energy = angular_energy(traj.theta, traj.omega, traj.r, pend.g)

@@ -107,7 +107,7 @@ def comparison_terms(problem: Problem) -> tuple[Trajectory, Problem, Problem]:
     pend, lim, T = problem.pendulum, problem.limits, problem.horizon.duration
     heur = simulate_heuristic(pend.initial_state, T, *HEURISTIC_PHASES, g=pend.g,
                               pull_speed=lim.pull_speed, let_speed=lim.let_speed,
-                              dt=HEURISTIC_DT)
+                              dt=HEURISTIC_DT, damping=pend.damping, drag=pend.drag)
     descent = float(heur.r[-1] - heur.r[0])
     stroke = float(np.sum(np.abs(heur.u[:-1]) * np.diff(heur.t)))
     terms = replace(lim, min_descent_rate=descent / T, max_descent_rate=descent / T)
@@ -140,7 +140,8 @@ def compare_forcings(problem: Problem, method: Collocation | None = None, *,
     u_grid = grid_average(heur.t, heur.u, mesh)
     on_grid = verify_control(budgeted_problem, mesh, u_grid)
     uniform = simulate_reference(pend.initial_state, (0.0, T), descent / T, g=pend.g,
-                                 t_eval=np.linspace(0.0, T, 20 * method.intervals + 1))
+                                 t_eval=np.linspace(0.0, T, 20 * method.intervals + 1),
+                                 damping=pend.damping, drag=pend.drag)
     guess = {"heuristic on the grid": u_grid}
     budgeted = solve(budgeted_problem, method, guesses=guess, ipopt_options=ipopt_options,
                      progress=progress)
