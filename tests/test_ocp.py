@@ -59,6 +59,14 @@ def test_the_default_optimum_is_the_best_known(default_optimum):
     assert default_optimum.resimulated_gain >= 78.5
 
 
+def test_the_ideal_rig_keeps_the_default_optimum(default_optimum):
+    """With no damping, no drag (the defaults) the optimum is the regression reference
+    78.6398 at N = 400, and the summary's configuration says so."""
+    pendulum = default_optimum.summary()["config"]["pendulum"]
+    assert (pendulum["damping"], pendulum["drag"]) == (0.0, 0.0)
+    assert default_optimum.resimulated_gain == pytest.approx(78.6398, abs=1e-4)
+
+
 def test_the_default_optimum_obeys_the_sign_rule(default_optimum):
     cert = default_optimum.certificate
     assert cert.agreement >= 0.99 and cert.checked_fraction > 0.5

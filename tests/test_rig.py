@@ -196,3 +196,56 @@ def test_bad_losses_are_refused_with_one_line(key, value):
 def test_bad_winch_acceleration_is_refused(value):
     with pytest.raises(InputError, match="max_acceleration"):
         simulate_heuristic_reference([0.3, 0.0, 1.0], 1.0, max_acceleration=value)
+
+
+# ------------------------------------------------------------------ the rig in the engine
+def test_bad_rig_keys_are_refused_at_the_door():
+    from ocp.problem import Pendulum, config_from_dict
+    from study.sweep import expand_cases, parse_vary
+
+    for key, value in (("damping", -0.01), ("drag", math.nan), ("damping", math.inf)):
+        with pytest.raises(InputError, match=f"pendulum.{key}") as caught:
+            Pendulum(**{key: value})
+        assert "\n" not in str(caught.value)
+        with pytest.raises(InputError, match=f"pendulum.{key}"):
+            config_from_dict({"pendulum": {key: value}})
+    key, values = parse_vary("pendulum.damping=0.001,-0.002")
+    with pytest.raises(InputError, match="pendulum.damping"):
+        expand_cases({}, [(key, values)], "test")
+
+
+def _independent_gain(problem, t, u):
+    """E(T)/E(0) of the piecewise-constant control re-simulated by the equations of this
+    module's own DOP853 (no project integrator)."""
+    pend = problem.pendulum
+    x = np.array(pend.initial_state, float)
+    for t0, t1, speed in zip(t[:-1], t[1:], u, strict=True):
+        if t1 > t0:
+            run = _independent(x, t1 - t0, speed, b=pend.damping, k=pend.drag)
+            x = run.y[:3, -1]
+    return angular_energy(*x) / pend.initial_energy
+
+
+@pytest.mark.slow
+def test_a_damped_optimum_is_verified_certified_and_below_the_ideal_one():
+    """A 12-s problem with b = 0.05 1/s and k = 0.01 1/m: the NLP's gain agrees with the
+    DOP853 re-simulation and with an independent one, the sign rule holds (its costates
+    carry the loss terms through the NLP's multipliers), and the losses cost gain."""
+    from ocp.problem import Collocation, Horizon, Pendulum, Problem
+    from ocp.solve import solve
+
+    ideal = Problem(Pendulum(length=3.0, theta=0.3), horizon=Horizon(duration=12.0))
+    lossy = Problem(Pendulum(length=3.0, theta=0.3, damping=0.05, drag=0.01),
+                    horizon=Horizon(duration=12.0))
+    method = Collocation("radau", 3, 120)
+    best, free = solve(lossy, method), solve(ideal, method)
+    assert best.verified and best.success, best.message
+    assert best.certificate.agreement >= 0.99
+    assert best.resimulated_gain == pytest.approx(
+        _independent_gain(lossy, best.t, best.u), rel=1e-7)
+    assert best.resimulated_gain < free.resimulated_gain
+    # replaying the ideal optimum on the lossy rig does worse than optimising for it
+    replay = _independent_gain(lossy, free.t, free.u)
+    assert replay < best.resimulated_gain
+    config = best.summary()["config"]["pendulum"]
+    assert (config["damping"], config["drag"]) == (0.05, 0.01)
