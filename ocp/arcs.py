@@ -73,12 +73,17 @@ class Arc:
     start, duration : float
         s.
     u : float
-        Cable speed on the arc, m/s; NaN on an interior arc, whose u is free.
+        Cable speed at the arc's start, m/s; NaN on an interior arc, whose u is free.
+    a : float
+        Cable acceleration r'' on the arc, m/s^2, so that ``u(t) = u + a (t - start)``
+        there; 0 when the winch's speed may jump (``limits``' ideal winch), as on every
+        arc these stages make.
     """
 
     start: float
     duration: float
     u: float
+    a: float = 0.0
 
     @property
     def end(self) -> float:

@@ -189,7 +189,8 @@ class OCPResult:
             "modulation_ratio": v.modulation_ratio,
             "max_amplitude": v.max_amplitude, "over_the_top": v.over_the_top,
             "min_tension": v.min_tension, "max_abs_theta": v.max_abs_theta,
-            "arcs": [{"start": a.start, "duration": a.duration, "u": a.u} for a in self.arcs],
+            "arcs": [{"start": a.start, "duration": a.duration, "u": a.u, "a": a.a}
+                     for a in self.arcs],
             "switch_times": self.switch_times.tolist(),
         }
         if self.certificate is not None:
@@ -210,10 +211,12 @@ class OCPResult:
                              "r": self.r, "u": np.append(self.u, np.nan)})
 
     def arcs_frame(self) -> pd.DataFrame:
-        """Columns start, duration, u: one row per arc (u constant on each)."""
+        """Columns start, duration, u, a: one row per arc, on which ``u(t) = u + a (t -
+        start)`` (a = 0: the speed is constant on the arc)."""
         return pd.DataFrame({"start": [a.start for a in self.arcs],
                              "duration": [a.duration for a in self.arcs],
-                             "u": [a.u for a in self.arcs]})
+                             "u": [a.u for a in self.arcs],
+                             "a": [a.a for a in self.arcs]})
 
     def landscape_frame(self) -> pd.DataFrame:
         """One row per start: label, coarse_gain, final_gain, regime, iterations, reported."""

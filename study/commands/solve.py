@@ -1,7 +1,7 @@
 """``run_ocp.py solve``: one optimal-forcing problem from a TOML file, verified and compared.
 
 Writes solution.csv (the exact-switch solution at its nodes), solution_arcs.csv (start,
-duration, u of every arc), landscape.csv (every start of the search), certificate.csv (the
+duration, u, a of every arc: u(t) = u + a (t - start) on it), landscape.csv (every start of the search), certificate.csv (the
 switching function), summary.json, the comparison with the heuristic and their figures.
 
 Everything the configuration determines is checked before any NLP is built (:func:`check`):
