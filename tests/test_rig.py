@@ -249,3 +249,43 @@ def test_a_damped_optimum_is_verified_certified_and_below_the_ideal_one():
     assert replay < best.resimulated_gain
     config = best.summary()["config"]["pendulum"]
     assert (config["damping"], config["drag"]) == (0.05, 0.01)
+
+
+# ----------------------------------------------------------- the winch's mesh stage
+@pytest.mark.parametrize("value", [0.0, -5.0, math.nan])
+def test_the_winch_stage_refuses_a_bad_acceleration(value):
+    from ocp.problem import Problem
+    from ocp.winch import solve_winch
+
+    with pytest.raises(InputError, match="limits.max_acceleration"):
+        solve_winch(Problem(), value)
+
+
+def _independent_winch_gain(problem, t, u, a):
+    """E(T)/E(0) of arcs of constant acceleration, by this module's own DOP853."""
+    pend = problem.pendulum
+    x = np.array(pend.initial_state, float)
+    for t0, t1, speed, accel in zip(t[:-1], t[1:], u[:-1], a, strict=True):
+        run = _independent(x, t1 - t0, speed, accel, b=pend.damping, k=pend.drag)
+        x = run.y[:3, -1]
+        assert abs(run.y[3, -1] - u[list(t).index(t1)]) < 1e-9  # u continuous
+    return angular_energy(*x) / pend.initial_energy
+
+
+@pytest.mark.slow
+def test_the_winch_optimum_keeps_its_acceleration_and_a_taut_cable():
+    from ocp.problem import Collocation, Horizon, Pendulum, Problem
+    from ocp.winch import solve_winch
+
+    problem = Problem(Pendulum(length=3.0, theta=0.3, damping=0.01),
+                      horizon=Horizon(duration=8.0))
+    method = Collocation("radau", 3, 60)
+    slow, fast = solve_winch(problem, 2.0, method), solve_winch(problem, 20.0, method)
+    for res, a_max in ((slow, 2.0), (fast, 20.0)):
+        assert res.success, res.status
+        assert res.u[0] == 0.0 and np.max(np.abs(res.a)) <= a_max * (1 + 1e-9)
+        assert res.min_tension >= -1e-6  # exact, with -a, on the dense re-simulation
+        assert res.resimulated_gain == pytest.approx(res.gain, rel=1e-4)
+        assert res.resimulated_gain == pytest.approx(
+            _independent_winch_gain(problem, res.t, res.u, res.a), rel=1e-8)
+    assert fast.resimulated_gain > slow.resimulated_gain > 1.0
