@@ -52,9 +52,9 @@ log = logging.getLogger("benchmarks.bench_rig")
 DAMPINGS = (0.0, 0.001, 0.003, 0.01, 0.03)
 """Linear damping b of the issue's table, 1/s."""
 
-COMPARE_DAMPINGS = (0.0, 0.01)
+COMPARE_DAMPINGS = (0.01,)
 """Dampings at which the heuristic is compared with the OCP on identical terms (two more
-OCP solves each)."""
+OCP solves each; the ideal model's comparison is the solve command's, results/solve)."""
 
 WINCH_ACCELERATIONS = (1.0, 2.0, 5.0, 10.0, 20.0, 50.0, math.inf)
 """Winch accelerations of the issue's table, m/s^2 (inf: the speed jumps)."""
