@@ -25,7 +25,10 @@ Writes ``rig_damping.csv``, ``rig_winch.csv``, ``rig_heuristic_winch.csv``,
 ``rig_damping.png``, ``rig_winch.png`` and ``rig_damping.md`` / ``rig_winch.md`` into
 ``--out`` (default ``results/bench``) and returns rows for :mod:`benchmarks.run`.
 
-Usage: ``python -m benchmarks.bench_rig [--part damping|winch|all] [--out DIR]``.
+``--part where-taut`` prints, for the winch's optimum at 10 m/s^2, how long it keeps the
+cable taut only because r'' < 0 (:func:`where_taut`).
+
+Usage: ``python -m benchmarks.bench_rig [--part damping|winch|where-taut|all] [--out DIR]``.
 """
 
 from __future__ import annotations
@@ -254,6 +257,26 @@ def run_winch(out: Path) -> list[dict]:
              "result_check": _tension_check(r["min_tension"])} for r in frame.to_dict("records")]
 
 
+def where_taut(a_max: float = 10.0) -> dict:
+    """Where the winch's optimum keeps the cable taut only through r'': on the default
+    problem at ``a_max``, the least ``g cos theta + r omega^2`` (the ideal model's tension)
+    on its re-simulation, how long it is negative, and the largest a = r'' there."""
+    from ocp.winch import solve_winch
+
+    problem, method = load_config(EXAMPLE_CONFIG)
+    ideal = solve(problem, method)
+    res = solve_winch(problem, a_max, method, start=(ideal.t, ideal.u))
+    traj, g = res.trajectory, problem.pendulum.g
+    without = g * np.cos(traj.theta) + traj.r * traj.omega**2
+    which = np.clip(np.searchsorted(res.t, traj.t, side="right") - 1, 0, res.a.size - 1)
+    below = without < 0
+    return {"max_acceleration": a_max, "gain": res.resimulated_gain,
+            "least_g_cos_plus_r_omega2": float(without.min()),
+            "seconds_below_zero": float(below.mean() * problem.horizon.duration),
+            "largest_a_there": float(res.a[which[below]].max()) if below.any() else math.nan,
+            "max_abs_theta": float(np.abs(traj.theta).max())}
+
+
 def _tension_check(least: float) -> str:
     verdict = "PASS" if least >= -1e-6 else "FAIL"
     return f"min_tension={least:.2g} ({verdict} >= -1e-6)"
@@ -271,10 +294,14 @@ def run(quick: bool = False, out: Path | None = None, part: str = "all") -> list
 def main() -> None:
     """Command line: ``--part`` and ``--out``."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--part", choices=("all", "damping", "winch"), default="all")
+    parser.add_argument("--part", choices=("all", "damping", "winch", "where-taut"),
+                        default="all")
     parser.add_argument("--out", type=Path, default=None)
     args = parser.parse_args()
     logging.basicConfig(level=logging.INFO, format="%(message)s")
+    if args.part == "where-taut":
+        print(where_taut())
+        return
     for row in run(out=args.out, part=args.part):
         print(row["result"], row["result_check"])
 
