@@ -13,6 +13,13 @@ being the multiplier of the stroke budget (0 without one):
 
 and sigma crosses the thresholds at the switches.
 
+On a rig with damping b and drag k (docs/MODEL.md §1.1) sigma is the same (neither loss
+contains u) and the costate equations gain the loss terms' derivatives; the costates here
+are the NLP's multipliers of the damped collocation equations, so they carry them. With a
+winch of finite acceleration (:mod:`ocp.winch`) the rule does not apply: the control is
+a = r'', and its switching function is ``dH/da = lambda_u`` less the multiplier of the
+exact tension bound where that is active.
+
 The costates are estimated from the NLP's multipliers (:meth:`ocp.collocation.
 Transcription.costates`) of the switching-time stage, at every sub-mesh node. For any
 other control (to show the check fails on one that is not optimal), they solve the same
