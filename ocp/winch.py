@@ -14,7 +14,7 @@ a piecewise constant on N equal intervals, end states stored apart with continui
 The start is the ideal optimum's speed averaged on the mesh and played by a rate-limited
 winch (the speed moves towards it at a_max), rolled out by RK4.
 
-What this module does not do (yet): the switching-time stage (the arcs of the winch are
+What this module does not do: the switching-time stage (the arcs of the winch are
 bang arcs a = ±a_max, arcs at a speed bound with a = 0, and arcs riding the tension bound
 with a = g cos theta + r omega^2 - min_tension, whose times it would solve) and the
 certificate (its switching function is ∂H/∂a = lambda_u minus the tension multiplier, not
