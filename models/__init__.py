@@ -38,8 +38,9 @@ __version__ = package_version()
 _EXPORTS = {
     "models.checks": ("InputError",),
     # dynamics and energies
-    "models.dynamics": ("G", "pendulum_rhs", "angular_energy", "amplitude_from_energy",
-                        "total_energy", "tension", "cartesian", "small_angle_frequency"),
+    "models.dynamics": ("G", "pendulum_rhs", "winch_rhs", "angular_energy",
+                        "amplitude_from_energy", "total_energy", "tension", "power_balance",
+                        "cartesian", "small_angle_frequency"),
     # simulators
     "models.reference": ("Trajectory", "simulate_reference", "simulate_piecewise_constant"),
     "models.fastsim": ("BatchResult", "simulate_batch", "simulate_constant_speed"),

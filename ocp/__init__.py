@@ -52,6 +52,7 @@ _EXPORTS = {
     "ocp.solve": ("solve", "refine"),
     "ocp.result": ("OCPResult", "Run", "LandscapeRow", "SolveWarning"),
     "ocp.verify": ("verify_control", "Verification"),
+    "ocp.winch": ("solve_winch", "WinchResult"),
 }
 
 __all__ = ["__version__", *(name for names in _EXPORTS.values() for name in names)]
