@@ -189,7 +189,8 @@ class OCPResult:
             "modulation_ratio": v.modulation_ratio,
             "max_amplitude": v.max_amplitude, "over_the_top": v.over_the_top,
             "min_tension": v.min_tension, "max_abs_theta": v.max_abs_theta,
-            "arcs": [{"start": a.start, "duration": a.duration, "u": a.u} for a in self.arcs],
+            "arcs": [{"start": a.start, "duration": a.duration, "u": a.u, "a": a.a}
+                     for a in self.arcs],
             "switch_times": self.switch_times.tolist(),
         }
         if self.certificate is not None:
@@ -210,16 +211,17 @@ class OCPResult:
                              "r": self.r, "u": np.append(self.u, np.nan)})
 
     def arcs_frame(self) -> pd.DataFrame:
-        """Columns start, duration, u: the reported control as arcs of constant u, exactly
-        the control the verification re-simulated (:func:`ocp.arcs.control_pieces`: an
-        interior arc is written as its pieces, not as one mean speed). ``arcs`` keeps the
-        solution's structure instead (bang arcs and free arcs)."""
+        """Columns start, duration, u, a: the reported control as arcs on which ``u(t) = u +
+        a (t - start)`` (a = 0: the speed is constant on the arc), exactly the control the
+        verification re-simulated (:func:`ocp.arcs.control_pieces`: an interior arc is
+        written as its pieces, not as one mean speed). ``arcs`` keeps the solution's
+        structure instead (bang arcs and free arcs)."""
         from ocp.arcs import control_pieces  # here: ocp.arcs imports this module
 
         pieces = control_pieces(self.t, self.u)
         return pd.DataFrame({"start": [a.start for a in pieces],
                              "duration": [a.duration for a in pieces],
-                             "u": [a.u for a in pieces]})
+                             "u": [a.u for a in pieces], "a": [a.a for a in pieces]})
 
     def landscape_frame(self) -> pd.DataFrame:
         """One row per start: label, coarse_gain, final_gain, regime, iterations, reported."""
