@@ -47,7 +47,7 @@ from ocp.guess import default_guesses, grid_average, prolong, restrict, simulate
 from ocp.ipopt_options import check_ipopt_options
 from ocp.problem import Collocation, Problem, check_instance
 from ocp.result import LandscapeRow, OCPResult, Run, warn_if_failed
-from ocp.verify import judge, verify_control
+from ocp.verify import GAIN_TOLERANCE, judge, verify_control
 
 __all__ = ["solve", "refine", "mesh_levels", "MIN_COARSE_INTERVALS",
            "COARSE_INTERVALS_PER_SWING", "PLAN_LABEL", "PROGRAMME", "SWITCHING"]
@@ -99,6 +99,12 @@ it does not lower the gain."""
 
 CERTIFIED = 0.999
 """Agreement with the sign rule at which the structure is left as it is."""
+
+SUBMESH_REFINEMENTS = 2
+"""Times the switching-time solution's sub-meshes are made twice as fine while its NLP gain
+and its re-simulation differ by more than :data:`ocp.verify.GAIN_TOLERANCE` (measured: a
+12-s damped problem, b = 0.05 1/s, k = 0.01 1/m, whose 68 sub-intervals left a gap of
+4.7e-6)."""
 
 COARSE_TOLERANCE = 1e-6
 """IPOPT tolerance on the coarser levels, which only rank and prepare the final solve."""
@@ -306,7 +312,29 @@ def _switching_stage(problem: Problem, method: Collocation, mesh_run: Run,
         if not (again.run.success and again.run.gain >= solution.run.gain * (1 - 1e-9)):
             break  # not better: the structure stays
         solution = again
-    return solution if solution.run.success else None
+    if not solution.run.success:
+        return None
+    return _resolved(problem, dec, solution, polish, ipopt_options)
+
+
+def _resolved(problem: Problem, dec, solution: SwitchingSolution, polish: SwitchingTimes,
+              ipopt_options: dict) -> SwitchingSolution:
+    """The same arcs on sub-meshes twice as fine (at most ``SUBMESH_REFINEMENTS`` times)
+    while the solution's NLP gain and its re-simulation differ by more than the
+    verification allows: the sub-meshes, not the structure, are then what is wrong."""
+    for _ in range(SUBMESH_REFINEMENTS):
+        check = verify_control(problem, solution.t, solution.u)
+        if abs(solution.run.gain - check.gain) <= GAIN_TOLERANCE * abs(check.gain):
+            break
+        polish = polish.refined()
+        x = solution.transcription.unpack(solution.run.w)["x"]
+        finer = solve_switching_times(dec, solution.t, solution.u, x,
+                                      _turning_times(problem, check.trajectory), polish,
+                                      ipopt_options, label="switching times, sub-meshes refined")
+        if not finer.run.success:
+            break
+        solution = finer
+    return solution
 
 
 def check_solve_arguments(problem, method, guesses, ipopt_options, progress, programme,
