@@ -406,14 +406,20 @@ def _result(problem, method, best, transcription, mesh_check, solution, search, 
 
 
 def _regime_note(check) -> str:
-    """A warning in words when the re-simulated swing leaves the regime of a taut cable."""
+    """A warning in words when the re-simulated swing leaves the regime of a taut cable.
+
+    A tension below zero by no more than the verification's constraint tolerance is a taut
+    cable (an optimum at the tension bound touches it to round-off). The angle named is the
+    largest |theta| the swing reaches, not ``max_amplitude``: that is the energy's amplitude
+    ``arccos(1 - E/(g r))``, which exceeds the largest angle while the cable is pulled in.
+    """
     if check.over_the_top:
         return ("; note: the mass swings over the top (angular energy above 2 g r), "
                 f"cable tension down to {check.min_tension:.3g} m/s^2 per unit mass")
-    if check.min_tension < 0:
-        return (f"; note: the swing reaches {np.degrees(check.max_amplitude):.0f} degrees, "
-                f"where a cable would go slack (tension down to {check.min_tension:.3g} "
-                "m/s^2 per unit mass)")
+    if check.min_tension < -CONSTRAINT_TOLERANCE:
+        return (f"; note: the swing reaches |theta| = {check.max_abs_theta:.4g} rad "
+                f"({np.degrees(check.max_abs_theta):.0f} degrees), where a cable would go "
+                f"slack (tension down to {check.min_tension:.3g} m/s^2 per unit mass)")
     return ""
 
 

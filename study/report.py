@@ -7,6 +7,7 @@ was not run (or failed) is reported as such.
 from __future__ import annotations
 
 import json
+import math
 import platform
 from pathlib import Path
 
@@ -330,11 +331,37 @@ def _poe_section(root: Path) -> list[str]:
     answers = folder / "poe_answers.csv"
     if answers.is_file():
         lines += [_table(pd.read_csv(answers)), ""]
+    lines += _poe_taut_lines(summary)
     for key in ("adiabatic_check", "timings_s"):
         if key in summary:
             lines.append(f"- {key.replace('_', ' ')}: " + ", ".join(
                 f"{name} {_cell(value, '.4g')}" for name, value in summary[key].items()))
     return lines + [""] + _figures(folder, root, POE_FIGURES) + [""]
+
+
+def _poe_taut_lines(summary: dict) -> list[str]:
+    """Why the optimal forcing can end below the heuristic: the tension at the turning
+    points of the final swing, g cos A, against the taut cable the optimum is held to."""
+    answers, g = summary.get("answers", {}), summary["scenario"]["g"]
+    tabulated = summary.get("tables", {}).get("amplitudes_rad")
+    if not {"heuristic", "optimal"} <= answers.keys() or not tabulated:
+        return []
+    end = {name: float(answers[name]["amplitude_at_prisoner_rad"])
+           for name in ("heuristic", "optimal")}
+    if not all(math.isfinite(a) for a in end.values()):
+        return []
+    tension = {name: g * math.cos(a) for name, a in end.items()}
+    heuristic = (f"the heuristic ends at A = {end['heuristic']:.4g} rad, where the cable "
+                 f"tension per unit mass at the turning points, g cos A, is "
+                 f"{tension['heuristic']:.3g} m/s²")
+    heuristic += (": a real cable would go slack there (the simulation holds it like a "
+                  "rigid rod)" if tension["heuristic"] < 0 else ", a taut cable")
+    return [f"Why the optimum ends where it does: {heuristic}. The optimal forcing is the "
+            "per-swing optimum under a taut cable (tension ≥ 0), tabulated up to the largest "
+            f"amplitude such a cable allows, {max(tabulated):.4g} rad (`poe_tables.csv`); it "
+            f"ends at {end['optimal']:.4g} rad (tension {tension['optimal']:.3g} m/s²). "
+            "It is optimal among the forcings that keep the cable taut, which the heuristic "
+            "does not.", ""]
 
 
 def build_report(root: str | Path, wall_s: float | None = None) -> str:

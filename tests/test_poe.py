@@ -162,3 +162,16 @@ def test_the_optimum_holds_a_taut_cable_at_ninety_degrees():
     assert optimal.amplitude.max() > 1.55  # it reached the limit: the test is not vacuous
     # held at the limit, it still descends at the mean rate: no faster than the others
     assert optimal.r[-1] == pytest.approx(scenario.end_length, rel=2e-3)
+
+
+def test_report_explains_a_heuristic_past_the_taut_limit():
+    """REPORT.md's Poe section names the tension g cos A at the final swing's turning points:
+    negative for the heuristic's 1.602 rad (past pi/2, a slack cable), positive for the
+    taut optimum's 1.566 rad, and the taut limit arccos(0) = pi/2 it was tabulated to."""
+    from study.report import _poe_taut_lines
+    summary = {"scenario": {"g": 9.81}, "tables": {"amplitudes_rad": [0.02, math.pi / 2]},
+               "answers": {"heuristic": {"amplitude_at_prisoner_rad": 1.602},
+                           "optimal": {"amplitude_at_prisoner_rad": 1.566}}}
+    text = "".join(_poe_taut_lines(summary))
+    assert f"{9.81 * math.cos(1.602):.3g} m/s²: a real cable would go slack" in text
+    assert f"tension {9.81 * math.cos(1.566):.3g} m/s²" in text and "1.571 rad" in text

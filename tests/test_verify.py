@@ -33,6 +33,20 @@ def test_swing_at_constant_length_reports_its_amplitude_and_tension(amplitude):
     assert check.min_tension == pytest.approx(G * math.cos(amplitude), abs=2e-3)
 
 
+def test_slack_note_names_the_largest_angle_and_spares_a_taut_cable():
+    """A rod released at rest from 2 rad: its tension g cos 2 < 0 at the extremes, and the
+    note names the angle it reaches, |theta| = 2 rad. At 1.2 rad the cable stays taut and
+    no note is written; nor is one for a tension below 0 by round-off only."""
+    from dataclasses import replace
+
+    from ocp.solve import _regime_note
+    slack = _free_swing(2.0, 0.0)
+    assert "|theta| = 2 rad" in _regime_note(slack) and "slack" in _regime_note(slack)
+    taut = _free_swing(1.2, 0.0)
+    assert _regime_note(taut) == ""
+    assert _regime_note(replace(taut, min_tension=-1.9e-8)) == ""
+
+
 def test_going_round_is_flagged_over_the_top():
     """At the bottom with r omega^2 = 6 g the mass goes round (E = 3 g r > 2 g r); the
     tension at the top is r omega_top^2 - g = g."""
