@@ -427,6 +427,8 @@ def test_dask_workers_at_other_code_refuse_their_cases(tmp_path):
 
 
 def test_tradeoff_figure_has_one_line_per_other_combination_and_units():
+    """Finite budgets are joined into one line per other combination (a failed case left
+    out); an infinite budget is no point on the axis but a dashed level at its gain."""
     table = pd.DataFrame({
         "limits.stroke": [1.0, 2.0, float("inf")] * 2,
         "limits.min_descent_rate": [0.0] * 3 + [0.01] * 3,
@@ -435,8 +437,19 @@ def test_tradeoff_figure_has_one_line_per_other_combination_and_units():
     })
     fig = tradeoff_figure(table, "limits.stroke", ["limits.min_descent_rate"])
     ax = fig.axes[0]
-    assert ax.get_xlabel() == "limits.stroke (m)"
-    assert [t.get_text() for t in ax.get_xticklabels()] == ["1", "2", "∞"]
-    lines = [line for line in ax.get_lines() if line.get_linestyle() != "None"]
-    assert [len(line.get_xdata()) for line in lines] == [3, 2]  # the failed case left out
+    assert ax.get_xlabel() == "stroke budget ∫|u| dt (m) [limits.stroke]"
+    assert [t.get_text() for t in ax.get_xticklabels()] == ["1", "2"]
+    solid = [line for line in ax.get_lines() if line.get_linestyle() == "-"]
+    assert [len(line.get_xdata()) for line in solid] == [2, 1]  # the failed case left out
+    levels = [line for line in ax.get_lines() if line.get_linestyle() == "--"]
+    assert sorted(line.get_ydata()[0] for line in levels) == [1.45, 1.5]
     assert "1 of 6 cases failed" in ax.get_title()
+    assert ax.get_xscale() == "linear" and ax.get_yscale() == "linear"
+
+
+def test_tradeoff_figure_is_logarithmic_where_values_span_decades():
+    table = pd.DataFrame({"limits.stroke": [2.0, 4.0, 8.0, 16.0, 32.0],
+                          "success": [True] * 5,
+                          "resimulated_gain": [1.4, 1.9, 4.0, 26.5, 78.6]})
+    ax = tradeoff_figure(table, "limits.stroke", []).axes[0]
+    assert ax.get_xscale() == "log" and ax.get_yscale() == "log"
