@@ -19,41 +19,65 @@ from models.charts import covering_ranges, hill_chart, hill_tongues, zoom_chart
 from models.checks import InputError, check_positive
 from models.dynamics import G
 from models.hill import place_forcing
+from models.swing import place_forcing_at_swing
 
 __all__ = ["chart", "place_forcings"]
 
 
 def place_forcings(forcings, g: float = G) -> pd.DataFrame:
-    """Chart coordinates of each forcing.
+    """Chart coordinates of each forcing, small-angle and against its swing's frequency.
 
     Parameters
     ----------
     forcings : Mapping or DataFrame
-        ``{label: (t, r)}`` with times (s) and cable lengths (m) of each forcing, or
-        ``{label: result}`` with anything that has arrays ``t`` and ``r`` (an
-        :class:`ocp.result.OCPResult`, a :class:`models.reference.Trajectory`); or a
-        DataFrame already placed, with columns ``label, omega_ratio, epsilon``.
+        ``{label: (t, r)}`` or ``{label: (t, r, theta)}`` with times (s), cable lengths (m)
+        and, if known, angles (rad) of each forcing; or ``{label: result}`` with anything
+        that has arrays ``t``, ``r`` and ``theta`` (an :class:`ocp.result.OCPResult`, a
+        :class:`models.reference.Trajectory`); or a DataFrame already placed, with columns
+        ``label, omega_ratio, epsilon`` (and optionally ``swing_ratio``).
     g : float
         Gravity, m/s^2 (for ω0 = √(g / mean length) of each forcing).
 
     Returns
     -------
     DataFrame
-        Columns ``label, omega_ratio, epsilon`` (Ω/ω0 and ε of the dominant modulation).
+        Columns ``label, omega_ratio, epsilon`` (Ω/ω0 and ε of the dominant modulation),
+        ``amplitude`` (rad) and ``swing_ratio`` (ω(A)/ω0, the swing's own mean frequency;
+        NaN without θ or with too few half swings), and
+        ``omega_ratio_swing = Ω/ω(A)``, where a forcing locked to a large swing sits
+        (:func:`models.swing.place_forcing_at_swing`).
     """
     if isinstance(forcings, pd.DataFrame):
         missing = {"label", "omega_ratio", "epsilon"} - set(forcings.columns)
         if missing:
             raise InputError(f"forcings lacks column(s) {', '.join(sorted(missing))}")
-        return forcings[["label", "omega_ratio", "epsilon"]].reset_index(drop=True)
+        frame = forcings.reset_index(drop=True)
+        if "swing_ratio" not in frame:
+            frame = frame.assign(amplitude=math.nan, swing_ratio=math.nan)
+        return frame.assign(omega_ratio_swing=frame.omega_ratio / frame.swing_ratio)
     if not isinstance(forcings, Mapping) or not forcings:
         raise InputError("forcings must be a non-empty {label: (t, r)} mapping or a "
                          f"DataFrame, got {type(forcings).__name__}")
-    rows = []
-    for label, value in forcings.items():
-        t, r = (value.t, value.r) if hasattr(value, "r") else value
-        rows.append((str(label), *place_forcing(t, r, g=g)))
-    return pd.DataFrame(rows, columns=["label", "omega_ratio", "epsilon"])
+    rows = [(str(label), *_placed(value, g)) for label, value in forcings.items()]
+    frame = pd.DataFrame(rows, columns=["label", "omega_ratio", "epsilon", "amplitude",
+                                        "swing_ratio"])
+    return frame.assign(omega_ratio_swing=frame.omega_ratio / frame.swing_ratio)
+
+
+def _placed(value, g: float) -> tuple[float, float, float, float]:
+    """Ω/ω0, ε, the mean amplitude A and ω(A)/ω0 of one forcing (the last two NaN when its
+    θ is unknown or it swings too few times)."""
+    if hasattr(value, "r"):
+        t, r, theta = value.t, value.r, getattr(value, "theta", None)
+    else:
+        t, r, theta = (*value, None) if len(value) == 2 else value
+    if theta is not None:
+        try:
+            at = place_forcing_at_swing(t, theta, r, g=g)
+            return at.omega_ratio, at.epsilon, at.amplitude, at.swing_ratio
+        except InputError:  # too few half swings (or over the top): small-angle only
+            pass
+    return (*place_forcing(t, r, g=g), math.nan, math.nan)
 
 
 def chart(forcings=None, *, length: float | None = None, g: float = G,

@@ -177,6 +177,29 @@ def test_chart_places_a_known_modulation_at_its_frequency_and_depth():
     plt.close("all")
 
 
+def test_chart_places_a_large_swing_at_its_own_frequency_too():
+    """A swing of amplitude 1 rad locked at twice its own frequency: study.chart's placement
+    gives ω(A)/ω0 = π / (2 K(sin²(A/2))) (scipy's ellipk) and Ω/ω(A) = (Ω/ω0) / that, and
+    the figure says what "stable" means on the linear chart."""
+    from scipy.special import ellipk
+
+    amplitude, omega0 = 1.0, np.sqrt(9.81 / 10.0)
+    ratio = np.pi / (2 * ellipk(np.sin(amplitude / 2) ** 2))
+    t = np.linspace(0.0, 120.0, 24001)
+    theta = amplitude * np.cos(ratio * omega0 * t)
+    r = 10.0 * (1.0 + 0.001 * np.cos(2.0 * ratio * omega0 * t))  # lengths at the swings ~ L
+    placed = study.place_forcings({"locked": (t, r, theta)})
+    assert placed.amplitude.iloc[0] == pytest.approx(amplitude, rel=1e-3)
+    assert placed.swing_ratio.iloc[0] == pytest.approx(ratio, rel=2e-3)
+    assert placed.omega_ratio_swing.iloc[0] == pytest.approx(2.0, rel=0.01)
+    assert np.isnan(study.place_forcings({"no θ": (t, r)}).omega_ratio_swing.iloc[0])
+    figure = study.chart({"locked": (t, r, theta)}, resolution=20, tongues=1)
+    assert "linear" in figure.get_supxlabel() and "stable" in figure.get_supxlabel().lower()
+    import matplotlib.pyplot as plt
+
+    plt.close("all")
+
+
 def test_importing_the_packages_and_the_cli_loads_no_solver(tmp_path):
     """The public names are imported on first use: ``import ocp, models, study.cli`` (what
     every command-line refusal pays for) loads neither CasADi nor numba nor python-control,

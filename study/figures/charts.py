@@ -112,25 +112,48 @@ def _physical_axis(ax, omega0: float | None) -> None:
     if omega0 is not None:
         top = ax.secondary_xaxis("top", functions=(lambda v: v * omega0, lambda v: v / omega0))
         top.set_xlabel(f"Ω, rad/s (ω0 = {omega0:.4g} rad/s)")
+        ax.spines["top"].set_visible(False)  # the secondary axis draws its own spine
 
 
-def _markers(ax, forcings: pd.DataFrame, labels: bool) -> None:
+SWING_COLOUR = "0.25"
+"""Arrows and hollow markers of the placement at the swing's own frequency: a dark grey,
+apart from every tongue colour (tab10)."""
+
+STABLE_NOTE = ("Shading: the small-angle (linear) chart. \"Stable\" there means that a small "
+               "swing stays bounded under r = L(1 + ε cos Ωt); it says nothing of a large, "
+               "nonlinear swing, whose\nfrequency ω(A) is lower (hollow markers), nor of a "
+               "forcing that is not one sinusoid: an optimum can gain energy many times over "
+               "while its marker lies in a \"stable\" region.")
+
+
+def _markers(ax, forcings: pd.DataFrame) -> None:
+    """One marker shape per forcing (named in the legend, not on the axes, where markers
+    of nearby forcings would overlap their labels): filled at Ω/ω0, hollow at Ω/ω(A)."""
     markers = "o^sDvP*Xh<>"
     swing = forcings["omega_ratio_swing"] if "omega_ratio_swing" in forcings else None
     for i, row in enumerate(forcings.itertuples(index=False)):
         marker = markers[i % len(markers)]
-        ax.plot(row.omega_ratio, row.epsilon, marker, ms=8, mfc="k", mec="w", zorder=5,
+        ax.plot(row.omega_ratio, row.epsilon, marker, ms=9, mfc="k", mec="w", zorder=5,
                 label=str(row.label))
         if swing is not None and np.isfinite(swing.iloc[i]):
             ax.annotate("", xy=(swing.iloc[i], row.epsilon), xytext=(row.omega_ratio, row.epsilon),
-                        zorder=5, arrowprops={"arrowstyle": "->", "color": "tab:purple",
-                                              "lw": 1.2, "shrinkA": 5, "shrinkB": 5})
-            ax.plot(swing.iloc[i], row.epsilon, marker, ms=8, mfc="none", mec="tab:purple",
-                    mew=1.5, zorder=5)
-        if labels:
-            ax.annotate(str(row.label), (row.omega_ratio, row.epsilon), xytext=(6, 6),
-                        textcoords="offset points", fontsize=8, zorder=6,
-                        bbox={"boxstyle": "round,pad=0.2", "fc": "w", "alpha": 0.8})
+                        zorder=5, arrowprops={"arrowstyle": "->", "color": SWING_COLOUR,
+                                              "lw": 1.2, "ls": "--", "shrinkA": 5,
+                                              "shrinkB": 5})
+            ax.plot(swing.iloc[i], row.epsilon, marker, ms=9, mfc="none", mec=SWING_COLOUR,
+                    mew=1.6, zorder=5)
+
+
+def _mark_zoom(ax, zoom: pd.DataFrame) -> None:
+    """The zoom panel's region on the full chart, where the forcings are too small to see."""
+    x0, x1 = zoom["omega_ratio"].min(), zoom["omega_ratio"].max()
+    y0, y1 = zoom["epsilon"].min(), zoom["epsilon"].max()
+    ax.add_patch(plt.Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, ec="k", lw=1.2,
+                               zorder=6))
+    ax.annotate("forcings: see the zoom", ((x0 + x1) / 2, y1), xytext=(0, 24),
+                textcoords="offset points", ha="center", fontsize=8,
+                arrowprops={"arrowstyle": "->", "color": "k", "lw": 0.8},
+                bbox={"boxstyle": "round,pad=0.2", "fc": "w", "alpha": 0.9})
 
 
 def hill_chart_figure(chart: pd.DataFrame, boundaries: pd.DataFrame,
@@ -174,23 +197,23 @@ def hill_forcings_figure(chart: pd.DataFrame, boundaries: pd.DataFrame,
         panel (forcings usually have a small depth).
     """
     panels = 1 if zoom is None else 2
-    fig, axes = plt.subplots(1, panels, figsize=(8.0 + 5.5 * (panels - 1), 6.0),
-                             squeeze=False)
+    fig, axes = plt.subplots(1, panels, figsize=(8.0 + 5.5 * (panels - 1), 6.6),
+                             squeeze=False, layout="constrained")
     handles = _hill_panel(axes[0, 0], chart, boundaries)
     _physical_axis(axes[0, 0], omega0)
-    axes[0, 0].set_title("Studied forcings at their dominant modulation (Ω/ω0, ε)",
-                         fontsize=10)
+    axes[0, 0].set_title("Forcings at their dominant modulation (Ω/ω0, ε)", fontsize=10)
     if zoom is not None:
         _hill_panel(axes[0, 1], zoom, boundaries)
         axes[0, 1].set_title("zoom around the forcings (finer grid)", fontsize=10)
-    for ax in axes.ravel():  # labels where the markers are apart: the last panel
-        _markers(ax, forcings, labels=ax is axes[0, -1])
-    if "omega_ratio_swing" in forcings:
-        handles = handles + [Line2D([], [], color="tab:purple", marker="o", mfc="none",
-                                    label="→ at Ω/ω(A): against the swing's own\n"
+        _mark_zoom(axes[0, 0], zoom)
+    _markers(axes[0, -1], forcings)
+    if "omega_ratio_swing" in forcings and forcings["omega_ratio_swing"].notna().any():
+        handles = handles + [Line2D([], [], color=SWING_COLOUR, marker="o", mfc="none",
+                                    ls="--", label="→ at Ω/ω(A): against the swing's own\n"
                                     "frequency ω(A) = ω0 π / (2K(sin(A/2)))")]
-    _legend(axes[0, -1], handles + axes[0, 0].get_legend_handles_labels()[0])
-    fig.tight_layout()
+    _legend(axes[0, -1], handles + axes[0, -1].get_legend_handles_labels()[0])
+    fig.get_layout_engine().set(h_pad=0.1)
+    fig.supxlabel(STABLE_NOTE, fontsize=8, ha="left", x=0.01)
     return fig
 
 
@@ -211,6 +234,8 @@ def _amplitude_panel(ax, rows: pd.DataFrame, boundaries: pd.DataFrame, line: pd.
     for _, curve in first.groupby("side"):
         curve = curve.sort_values("epsilon")
         ax.plot(curve["omega_ratio"], curve["epsilon"], color="tab:blue", lw=1.4)
+    for edge in _tongue_edges(grid):
+        ax.plot(*edge, color="k", lw=0.8)
     ax.axvline(line["backbone"], color="k", ls="--", lw=1.0)
     ax.plot(line["measured"], line["epsilon"], "k|", ms=12, mew=2)
     ax.set_xlim(grid.columns.min(), grid.columns.max())
@@ -222,6 +247,40 @@ def _amplitude_panel(ax, rows: pd.DataFrame, boundaries: pd.DataFrame, line: pd.
     return mesh
 
 
+def _tongue_edges(grid: pd.DataFrame) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The left and right edge of the gaining region (growth > 1), one point per row of ε:
+    halfway between the outermost gaining cell and its neighbour outside. The gain does not
+    fall continuously to 1 at the edge (beyond it no phase locks), so a contour of the
+    field would trace the cells as a staircase; a line through the row edges does not."""
+    omega = grid.columns.to_numpy(float)
+    half = 0.5 * (omega[1] - omega[0]) if omega.size > 1 else 0.0
+    gaining = np.nan_to_num(grid.to_numpy(float), nan=0.0) > 1.0
+    rows = np.flatnonzero(gaining.any(axis=1))
+    if rows.size == 0:
+        return []
+    eps = grid.index.to_numpy(float)[rows]
+    left = np.array([omega[np.argmax(gaining[i])] for i in rows]) - half
+    right = np.array([omega[omega.size - 1 - np.argmax(gaining[i][::-1])] for i in rows]) + half
+    return [(left, eps), (right, eps)]
+
+
+def _key_panel(ax, mesh, epsilon: float) -> None:
+    """The grid's spare cell: the colour bar and what the marks on the panels mean."""
+    ax.set_axis_off()
+    if mesh is not None:
+        cax = ax.inset_axes([0.0, 0.05, 0.07, 0.9])
+        ax.figure.colorbar(mesh, cax=cax,
+                           label="E(T)/E(0) per modulation period,\nbest locked phase "
+                           "(capped at 2/(1 - cos A):\na turning point lies below the top)")
+    handles = [Line2D([], [], color="tab:blue", lw=1.4, label="small-angle tongue (Floquet)"),
+               Line2D([], [], color="k", lw=0.8, label="edge of the gain (E(T)/E(0) = 1)"),
+               Line2D([], [], color="k", ls="--", lw=1.0, label="backbone 2ω(A)/ω0"),
+               Line2D([], [], color="k", marker="|", ms=12, mew=2, ls="none",
+                      label=f"tongue centre measured at ε = {epsilon:g}")]
+    ax.legend(handles=handles, loc="center left", bbox_to_anchor=(0.42, 0.5), fontsize=8,
+              frameon=False)
+
+
 def _overlay_panel(ax, chart: pd.DataFrame, boundaries: pd.DataFrame) -> None:
     colours = plt.get_cmap("viridis")
     amplitudes = sorted(chart["amplitude"].unique())
@@ -229,10 +288,9 @@ def _overlay_panel(ax, chart: pd.DataFrame, boundaries: pd.DataFrame) -> None:
         grid = chart[chart["amplitude"] == amplitude].pivot_table(
             index="epsilon", columns="omega_ratio", values="growth", aggfunc="first",
             dropna=False)
-        inside = (np.nan_to_num(grid.to_numpy(float), nan=0.0) > 1.0).astype(float)
         colour = colours(i / max(len(amplitudes) - 1, 1))
-        ax.contour(grid.columns, grid.index, inside, levels=[0.5], colors=[colour],
-                   linewidths=1.5)
+        for edge in _tongue_edges(grid):
+            ax.plot(*edge, color=colour, lw=1.5)
         ax.plot([], [], color=colour, label=f"A = {amplitude:g} rad")
     first = boundaries[(boundaries["chart"] == "hill") & (boundaries["source"] == "floquet")
                        & (boundaries["tongue"] == 1)]
@@ -280,12 +338,15 @@ def finite_amplitude_figure(chart: pd.DataFrame, boundaries: pd.DataFrame,
         mesh = _amplitude_panel(ax, chart[chart["amplitude"] == amplitude], boundaries, line,
                                 norm)
     _overlay_panel(axes.ravel()[len(amplitudes)], chart, boundaries)
-    for ax in axes.ravel()[len(amplitudes) + 1:]:
+    spare = axes.ravel()[len(amplitudes) + 1:]
+    for ax in spare[1:]:
         ax.set_visible(False)
-    if mesh is not None:
+    epsilon = float(backbone["epsilon"].iloc[0]) if len(backbone) else float("nan")
+    if len(spare):
+        _key_panel(spare[0], mesh, epsilon)
+    elif mesh is not None:
         fig.colorbar(mesh, ax=axes.ravel().tolist(), shrink=0.8,
-                     label="E(T)/E(0) per modulation period, best locked phase\n"
-                     "(capped at 2/(1 - cos A): a turning point lies below the top)")
+                     label="E(T)/E(0) per modulation period, best locked phase")
     fig.suptitle("Exact pendulum, r = L(1 + ε cos Ωt), swing of amplitude A: where it gains "
                  "energy (blue: small-angle tongue; dashed: backbone 2ω(A)/ω0)", fontsize=10)
     return fig
