@@ -77,6 +77,7 @@ __all__ = [
     "sweep_tables",
     "write_tables",
     "run_sweep",
+    "cases_to_solve",
     "default_workers",
     "make_backend",
     "sweep_record",
@@ -590,6 +591,11 @@ def _cached(cases: Sequence[Case], folder: Path, version: str) -> dict[int, dict
     found = ((i, load_case(folder, case.case_id, case.config, version, summary_problem))
              for i, case in enumerate(cases))
     return {i: summary for i, summary in found if summary is not None}
+
+
+def cases_to_solve(cases: Sequence[Case], out: str | Path, version: str) -> int:
+    """How many of ``cases`` a sweep into ``out`` would solve (those not in its cache)."""
+    return len(cases) - len(_cached(cases, Path(out) / "cases", version))
 
 
 def run_sweep(cases: Sequence[Case], out: str | Path, backend: Backend, version: str, *,

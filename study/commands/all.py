@@ -143,10 +143,12 @@ def run(args: argparse.Namespace) -> int:
 
     Returns 0, or the worst status of a part (the study goes on past a failed part)."""
     from models.fastsim import KERNEL_MODULES
+    from study.announce import announce_study
     from study.cli import build_parser
     from study.report import build_report
 
     parts = check(args)
+    log.info(announce_study(parts, args))
     announce_compile(KERNEL_MODULES)
     out = prepare_out_dir(args.out)
     parser = build_parser()

@@ -1,0 +1,78 @@
+"""The one line a long run says before it starts: what will run, into which folder, for
+about how long, and how to stop it or ask for help.
+
+The time is estimated from what is already on disk: the sweep's cases found in its cache
+and the simulation kernels numba has compiled before cost nothing again. The constants are
+wall times of ``python run_ocp.py`` on a quiet 2-core machine.
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Sequence
+from pathlib import Path
+
+__all__ = ["study_announcement", "announce_study", "estimate_seconds", "PART_SECONDS",
+           "SWEEP_CASE_SECONDS", "COMPILE_SECONDS"]
+
+PART_SECONDS = {"paper": 15.0, "solve": 35.0, "animate": 15.0, "mathieu": 10.0,
+                "sweep": 5.0, "poe": 35.0}
+"""Each part's wall time with its caches warm, s: they add up to the 118 s results/REPORT.md
+gives for the whole study with the sweep cached, split as its sections report (paper
+4 s of simulation, solve 4 s and 17 s of comparison, Poe 30 s) plus their figures."""
+SWEEP_CASE_SECONDS = 12.5
+"""Wall time per sweep case still to solve, on 2 workers, s: a fresh clone's study took
+259 s against 118 s with the sweep's 10 cases cached."""
+COMPILE_SECONDS = 20.0
+"""numba's first compilation of every simulation kernel, s (cached afterwards)."""
+
+
+def estimate_seconds(parts: Sequence[str], sweep_cases: int, kernels_to_compile: bool) -> float:
+    """About how long the study's ``parts`` take, s, with ``sweep_cases`` cases to solve."""
+    seconds = sum(PART_SECONDS.get(part, 0.0) for part in parts)
+    if "sweep" in parts:
+        seconds += SWEEP_CASE_SECONDS * sweep_cases
+    return seconds + (COMPILE_SECONDS if kernels_to_compile else 0.0)
+
+
+def _duration(seconds: float) -> str:
+    if seconds < 90:
+        return f"about {10 * max(1, round(seconds / 10)):.0f} s"
+    return f"about {max(2, round(seconds / 60)):.0f} min"
+
+
+def study_announcement(parts: Sequence[str], out: str | Path, sweep_cases: int,
+                       kernels_to_compile: bool) -> str:
+    """The line, e.g. ``running the whole study (paper, solve, ...) into results/: about
+    4 min on 2 cores (10 sweep cases to solve, kernels to compile); Ctrl-C stops it and
+    leaves each finished part's folder whole; --help lists the commands, the demo command
+    runs a one-minute subset``."""
+    why = [f"{sweep_cases} sweep case{'s' if sweep_cases != 1 else ''} to solve"
+           if "sweep" in parts and sweep_cases else "",
+           "kernels to compile" if kernels_to_compile else ""]
+    why = [w for w in why if w]
+    estimate = _duration(estimate_seconds(parts, sweep_cases, kernels_to_compile))
+    folder = str(out).rstrip("/") + "/"
+    return (f"running the whole study ({', '.join(parts)}) into {folder}: {estimate} on "
+            f"2 cores{' (' + ', '.join(why) + ')' if why else ''}; Ctrl-C stops it and "
+            "leaves every part's folder whole (finished or as it was); --help lists the "
+            "commands, and the command 'demo' runs a one-minute subset")
+
+
+def announce_study(parts: Sequence[str], args: argparse.Namespace) -> str:
+    """:func:`study_announcement` for a checked ``all`` run: its sweep cases not yet in the
+    cache under ``--out`` (all of them with ``--force``) and whether kernels will compile."""
+    from models.fastsim import KERNEL_MODULES, uncached_kernels
+    from study.cli import build_parser
+    from study.commands import all as study_all
+    from study.commands import sweep as sweep_command
+    from study.sweep import cases_to_solve
+
+    cases = 0
+    if "sweep" in parts:
+        sweep_args = build_parser("sweep").parse_args(
+            study_all._part_argv("sweep", args, Path(args.out)))
+        plan = sweep_command.check(sweep_args)
+        cases = len(plan.cases) if args.force else cases_to_solve(
+            plan.cases, Path(sweep_args.out), plan.version)
+    return study_announcement(parts, args.out, cases, bool(uncached_kernels(KERNEL_MODULES)))
