@@ -21,14 +21,27 @@ def setup_text(summary: dict) -> str:
             f"{summary['scheme']} degree {summary['degree']}")
 
 
-def solution_figure(solution: pd.DataFrame, summary: dict):
-    """θ, r and u of one optimum (columns t, theta, omega, r, u of solution.csv)."""
+def solution_figure(solution: pd.DataFrame, summary: dict,
+                    dense: pd.DataFrame | None = None):
+    """θ, r and u of one optimum.
+
+    Parameters
+    ----------
+    solution : DataFrame
+        Columns t, theta, omega, r, u of solution.csv (the nodes).
+    summary : dict
+        The result's summary (summary.json).
+    dense : DataFrame, optional
+        The same control re-simulated on an even grid (``OCPResult.sample``): θ and r are
+        drawn from it, so that the swing is a curve and not a polyline through the nodes.
+    """
+    drawn = solution if dense is None else dense
     fig, axes = plt.subplots(3, 1, figsize=(10, 7.5), sharex=True)
-    axes[0].plot(solution.t, solution.theta, color="tab:blue")
+    axes[0].plot(drawn.t, drawn.theta, color="tab:blue", lw=0.9)
     axes[0].set_ylabel("θ (rad)")
-    axes[1].plot(solution.t, solution.r, color="tab:green")
+    axes[1].plot(drawn.t, drawn.r, color="tab:green")
     axes[1].set_ylabel("r (m)")
-    axes[2].step(solution.t, solution.u, where="post", color="tab:red")
+    axes[2].step(drawn.t, drawn.u, where="post", color="tab:red", lw=0.9)
     axes[2].set_ylabel("u = r' (m/s)")
     axes[2].set_xlabel("t (s)")
     status = "verified" if summary["verified"] else "NOT verified"

@@ -145,3 +145,37 @@ def test_the_study_leaves_animate_out_when_its_solve_failed(tmp_path, monkeypatc
     assert main(["all", *skip, "--out", str(tmp_path / "study")]) == 1
     assert sorted(p.name for p in (tmp_path / "study").iterdir()) == ["REPORT.md"]
     assert "animate == skipped: the solve part failed" in capsys.readouterr().err
+
+
+def test_default_gif_is_wide_and_has_16_frames_in_the_shortest_swing(solve_folder, tmp_path):
+    """Without --frames and --dpi: at least 900 px wide, and at least 16 frames in the
+    shortest swing of either panel (its period from the bottom crossings of the tables)."""
+    from study.commands.animate import read_panels
+    from study.figures.animation import shortest_period
+
+    out = tmp_path / "animate"
+    assert main(["animate", "--solution", str(solve_folder), "--out", str(out),
+                 "--quiet"]) == 0
+    panels = read_panels(solve_folder)
+    span = min(p.table.t.iloc[-1] for p in panels) - max(p.table.t.iloc[0] for p in panels)
+    period = min(shortest_period(p.table) for p in panels)
+    with Image.open(out / "swing.gif") as image:
+        assert image.width >= 900
+        assert image.n_frames * period / span >= 16
+
+
+def test_ceiling_clears_a_swing_at_90_degrees():
+    """A mass at θ = 90° is level with the pivot: the ceiling is drawn above it."""
+    import matplotlib.pyplot as plt
+    import pandas as pd
+
+    from study.figures.animation import CEILING_GAP, SwingPanel, swing_animation
+
+    t = np.linspace(0.0, 4.0, 401)
+    table = pd.DataFrame({"t": t, "theta": 0.5 * np.pi * np.sin(t), "r": 2.0, "u": 0.0})
+    animation = swing_animation([SwingPanel("90°", table)], frames=4)
+    ax = animation._fig.axes[0]
+    ceiling = max(line.get_ydata()[0] for line in ax.get_lines()
+                  if len(line.get_ydata()) == 2 and line.get_ydata()[0] == line.get_ydata()[1])
+    assert ceiling >= CEILING_GAP * 2.0  # above the mass's highest point, y = 0
+    plt.close(animation._fig)

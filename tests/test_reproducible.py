@@ -15,7 +15,8 @@ import pytest
 
 REPO = Path(__file__).resolve().parents[1]
 TINY_TOML = "[horizon]\nduration = 8.0\n\n[method]\nintervals = 40\n"
-TABLES = ("solution.csv", "solution_arcs.csv", "landscape.csv", "certificate.csv",
+TABLES = ("solution.csv", "solution_dense.csv", "solution_arcs.csv", "landscape.csv",
+          "certificate.csv",
           "comparison.csv", "comparison_trajectories.csv", "summary.json", "config.toml",
           "solution.png", "landscape.png", "certificate.png", "comparison.png")
 WALL_TIMES = ("solve_time_s", "global_time_s", "mesh_time_s", "switching_time_s",

@@ -22,7 +22,7 @@ import argparse
 import json
 import logging
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import pandas as pd
@@ -40,6 +40,10 @@ SIGNATURE = ("animate_config.json",)
 GIF = "swing.gif"
 """The animation's file name in the result folder."""
 
+DENSE = "solution_dense.csv"
+"""The solve folder's evenly sampled re-simulation, animated when present (solution.csv,
+at the uneven nodes, otherwise)."""
+MAX_FRAMES = 2000
 HEURISTIC = "heuristic"
 COLUMNS = ("t", "theta", "r", "u")
 
@@ -55,11 +59,13 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                         help="folder written by `solve`")
     parser.add_argument("--out", default="results/animate",
                         help=f"output folder (the GIF is {GIF} in it)")
-    parser.add_argument("--frames", type=int, default=90,
-                        help="frames over the whole horizon (2 to 2000)")
-    parser.add_argument("--fps", type=float, default=15.0,
+    parser.add_argument("--frames", type=int, default=None,
+                        help="frames over the whole horizon, 2 to 2000 (default: 16 in the "
+                        "shortest swing of any panel)")
+    parser.add_argument("--fps", type=float, default=20.0,
                         help="frames per second of playback")
-    parser.add_argument("--dpi", type=int, default=80, help="resolution (20 to 300)")
+    parser.add_argument("--dpi", type=int, default=130,
+                        help="resolution, 20 to 300 (130: 936 px wide for two panels)")
     return parser
 
 
@@ -100,6 +106,8 @@ def read_panels(folder: str | Path) -> list:
     solution = folder / "solution.csv"
     if not solution.is_file():
         raise InputError(f"--solution: no solution.csv in {str(folder)!r} (run `solve` first)")
+    if (folder / DENSE).is_file():  # the re-simulated swing, evenly sampled
+        solution = folder / DENSE
     gains = _gains(folder)
     panels = [SwingPanel(_title("OCP optimum", gains.get("optimum")),
                          _read(solution, "the optimum"))]
@@ -118,7 +126,8 @@ class AnimationPlan:
     """What :func:`check` found: the checked options and the panels (None: the solve
     folder is still to be written by an earlier part of ``all``)."""
 
-    frames: int
+    frames: int | None
+    """None: chosen from the panels in run (16 frames in the shortest swing)."""
     fps: float
     dpi: int
     panels: list | None
@@ -127,7 +136,8 @@ class AnimationPlan:
 def check(args: argparse.Namespace, *, solution_pending: bool = False) -> AnimationPlan:
     """Every check before any work: the options, the output folder and, unless
     ``solution_pending`` (``all`` runs ``solve`` first), the solve folder's tables."""
-    frames = check_int_range("--frames", args.frames, 2, 2000)
+    frames = None if args.frames is None else check_int_range("--frames", args.frames, 2,
+                                                               MAX_FRAMES)
     fps = check_positive("--fps", args.fps)
     dpi = check_int_range("--dpi", args.dpi, 20, 300)
     if Path(args.out).suffix.lower() == ".gif":
@@ -163,9 +173,11 @@ def _save(animation, path: Path, plan: AnimationPlan) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Read the tables, animate, and write the result folder whole; 0 on success."""
-    from study.figures.animation import swing_animation
+    from study.figures.animation import frames_for, swing_animation
 
     plan = check(args)
+    if plan.frames is None:
+        plan = replace(plan, frames=min(MAX_FRAMES, frames_for(plan.panels)))
     started = time.perf_counter()
     animation = swing_animation(plan.panels, frames=plan.frames, fps=plan.fps, dpi=plan.dpi,
                                 title="Radially driven pendulum, to scale")

@@ -35,6 +35,9 @@ log = logging.getLogger(__name__)
 
 SIGNATURE = ("summary.json",)
 """The file that marks a folder as a solve result."""
+DENSE_DT = 0.05
+"""Spacing of solution_dense.csv, s: 50 samples in a 2.5-s swing (the default optimum's
+shortest), so that the figure and the animation draw the swing as a curve."""
 FAILED_SUMMARY = "summary.failed.json"
 """Where a failed solve's summary goes, beside the previous result."""
 TIMING_FILE = "solve_timing.json"
@@ -178,14 +181,18 @@ def _write_result(out: Path, plan: SolvePlan, result, summary: dict, progress: b
         comparison = compare_forcings(plan.problem, plan.method,
                                       ipopt_options=plan.ipopt_options, progress=progress)
         summary["comparison_solve_time_s"] = comparison.solve_times
+    from ocp.sampling import sample_control
+
     solution = result.solution_frame()
     write_csv(out / "solution.csv", solution)
+    dense = sample_control(plan.problem, result.t, result.u, DENSE_DT)
+    write_csv(out / "solution_dense.csv", dense)
     write_csv(out / "solution_arcs.csv", result.arcs_frame())
     landscape = result.landscape_frame()
     write_csv(out / "landscape.csv", landscape)
     certificate = result.certificate_frame()
     write_csv(out / "certificate.csv", certificate)
-    save_figure(out / "solution.png", solution_figure(solution, summary))
+    save_figure(out / "solution.png", solution_figure(solution, summary, dense))
     save_figure(out / "landscape.png", landscape_figure(landscape, summary))
     if len(certificate):
         save_figure(out / "certificate.png", certificate_figure(certificate, summary))

@@ -23,6 +23,33 @@ PULL_COLOUR, LET_COLOUR, COAST_COLOUR = "tab:blue", "tab:red", "0.55"
 
 TRAIL_S = 1.5
 """Length of the drawn path behind the mass, s."""
+CEILING_GAP = 0.1
+"""Height of the pivot's mount, as a fraction of the panel's reach: the ceiling is drawn
+that far above the highest point of any swing (and above the pivot), so that the mass
+never touches it."""
+FRAMES_PER_SWING = 16
+"""Frames per shortest swing period of :func:`frames_for`: fewer make the motion jerk
+while the cable is short (3-6 per swing at 90 frames over the default 60 s)."""
+
+
+def shortest_period(table: pd.DataFrame) -> float:
+    """The shortest full swing period of a trajectory table, s: twice the shortest time
+    between successive bottom crossings (sign changes of theta); NaN with fewer than two."""
+    t, theta = table["t"].to_numpy(), table["theta"].to_numpy()
+    crossings = t[1:][np.signbit(theta[1:]) != np.signbit(theta[:-1])]
+    return float(2 * np.min(np.diff(crossings))) if crossings.size > 1 else float("nan")
+
+
+def frames_for(panels: list[SwingPanel], per_swing: int = FRAMES_PER_SWING) -> int:
+    """Frames over the panels' common span for ``per_swing`` frames in the shortest swing
+    of any panel (at least 2; ``per_swing`` if no panel swings twice)."""
+    start = max(float(p.table["t"].iloc[0]) for p in panels)
+    end = min(float(p.table["t"].iloc[-1]) for p in panels)
+    periods = [shortest_period(p.table) for p in panels]
+    period = min((q for q in periods if np.isfinite(q)), default=float("nan"))
+    if not np.isfinite(period):
+        return max(2, per_swing)
+    return max(2, int(np.ceil(per_swing * (end - start) / period)))
 
 
 @dataclass(frozen=True)
@@ -66,12 +93,13 @@ def _scale_bar(ax, reach: float) -> None:
             fontsize=7)
 
 
-def _setup_axis(ax, panel: SwingPanel, reach: float, top: float) -> dict:
+def _setup_axis(ax, panel: SwingPanel, reach: float, ceiling: float) -> dict:
     ax.set_xlim(-reach, reach)
-    ax.set_ylim(-reach, top)
+    ax.set_ylim(-reach, ceiling + 0.12 * reach)
     ax.set_aspect("equal")
     ax.set_axis_off()
-    ax.axhline(0.0, color="0.3", lw=2.5)
+    ax.axhline(ceiling, color="0.3", lw=2.5)
+    ax.plot([0.0, 0.0], [0.0, ceiling], color="0.3", lw=1.5)  # the pivot's mount
     ax.plot([0.0], [0.0], marker="o", ms=3, color="k")
     ax.set_title(panel.title, fontsize=9)
     _scale_bar(ax, reach)
@@ -139,10 +167,12 @@ def swing_animation(panels: list[SwingPanel], frames: int = 90, fps: float = 15.
     end = min(float(p.table["t"].iloc[-1]) for p in panels)
     reach = 1.05 * max(float(p.table["r"].max()) for p in panels)
     highest = max(float(np.max(-p.table["r"] * np.cos(p.table["theta"]))) for p in panels)
-    top = max(0.15 * reach, 1.05 * highest)  # above the pivot only if a swing passes 90°
-    fig, axes = plt.subplots(1, len(panels), figsize=(3.6 * len(panels), 3.4), squeeze=False,
+    # the pivot hangs below the ceiling, so that a swing at 90° passes clear of it
+    ceiling = max(CEILING_GAP * reach, highest + CEILING_GAP * reach)
+    fig, axes = plt.subplots(1, len(panels), figsize=(3.6 * len(panels), 3.6), squeeze=False,
                              dpi=dpi)
-    artists = [_setup_axis(ax, p, reach, top) for ax, p in zip(axes[0], panels, strict=True)]
+    artists = [_setup_axis(ax, p, reach, ceiling)
+               for ax, p in zip(axes[0], panels, strict=True)]
     speedup = (end - start) / (frames / fps)
     fig.suptitle(f"{title}  (blue: pull-in, red: let-out, grey: coast; "
                  f"played {speedup:.3g}x fast)".strip(), fontsize=9)

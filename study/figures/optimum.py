@@ -15,7 +15,7 @@ __all__ = ["solution_figure", "comparison_figure", "certificate_figure", "landsc
 STYLE = {
     "uniform": ("uniform lengthening", "0.5", "-"),
     "heuristic": ("heuristic (0.05, 0.95)", "tab:orange", "-"),
-    "heuristic_grid": ("heuristic on the OCP mesh", "tab:orange", ":"),
+    "heuristic_grid": ("heuristic on the OCP mesh", "tab:brown", "--"),
     "ocp_stroke_budget": ("OCP, heuristic's stroke budget", "tab:blue", "-"),
     "ocp_free": ("OCP, no stroke budget", "tab:red", "-"),
 }
@@ -52,15 +52,17 @@ def comparison_figure(trajectories: pd.DataFrame, table: pd.DataFrame, summary: 
     axes[-1].set_xlabel("t (s)")
     for ax in axes[:-1]:
         ax.tick_params(labelbottom=False)
-    axes[0].legend(fontsize=7, loc="upper left", ncol=2)
+    # above the θ panel, off the curves
+    axes[0].legend(fontsize=7, loc="lower left", bbox_to_anchor=(0.0, 1.01), ncol=3,
+                   frameon=False, borderaxespad=0.0)
     descent = table.descent_m.iloc[0]
     budget = table.loc[table.forcing == "heuristic", "stroke_m"].iloc[0]
     fig.suptitle(f"Forcings on identical terms: descent {descent:.3g} m, "
-                 f"stroke budget {budget:.3g} m for the budgeted OCP", fontsize=11)
-    axes[0].set_title(_setup_text(summary), fontsize=8)
+                 f"stroke budget {budget:.3g} m for the budgeted OCP\n"
+                 f"{_setup_text(summary)}", fontsize=10)
     for ax in axes:
         ax.grid(alpha=0.3)
-    fig.subplots_adjust(left=0.08, right=0.98, top=0.93, bottom=0.06)
+    fig.subplots_adjust(left=0.08, right=0.98, top=0.89, bottom=0.06)
     return fig
 
 
