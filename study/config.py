@@ -21,10 +21,12 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
-__all__ = ["EXAMPLE_CONFIG", "MAX_CONFIG_BYTES", "load_config", "with_override"]
+__all__ = ["EXAMPLE_CONFIG", "DEMO_CONFIG", "MAX_CONFIG_BYTES", "load_config", "with_override"]
 
 EXAMPLE_CONFIG = Path(__file__).parent / "examples" / "default.toml"
 """The example problem shipped with the package (the defaults, spelled out)."""
+DEMO_CONFIG = Path(__file__).parent / "examples" / "demo.toml"
+"""The demo's smaller problem (``run_ocp.py demo``): 30 s on 150 intervals."""
 
 MAX_CONFIG_BYTES = 1 << 20
 """Largest TOML file read (a configuration is a few hundred bytes)."""

@@ -10,6 +10,7 @@ HELP = {
     "sweep": "solve the optimal-forcing problem over a product of parameter values",
     "poe": "Poe's scythe at full scale: days-long descent, three forcings",
     "animate": "animate a solved optimum beside the heuristic (GIF)",
+    "demo": "a representative subset of the study in under a minute, with DEMO.md",
     "all": "the whole study into results/ (the default)",
 }
 """One line per subcommand, for ``run_ocp.py --help``."""

@@ -1,0 +1,190 @@
+"""``run_ocp.py demo``: a representative subset of the study in under a minute, and a
+short DEMO.md.
+
+The parts, each on a smaller problem than the whole study's:
+
+1. ``paper``: the paper's figures 2-8, with the energy map on a 9 x 9 grid of phases;
+2. ``solve``: the optimal forcing of ``study/examples/demo.toml`` (the default pendulum over
+   30 s on 150 intervals), re-simulated, certified and compared with the heuristic and
+   uniform lengthening on identical terms;
+3. ``animate``: that optimum swinging beside the heuristic;
+4. ``mathieu``: the small-angle charts at 60 points per axis, with the demo's forcings
+   placed on them (no finite-amplitude tongues).
+
+The sweep and Poe's days-long descent are left out; ``run_ocp.py`` (the whole study) runs
+them. Every part's checks run before the first part starts, as in ``all``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import json
+import logging
+import tempfile
+import time
+from pathlib import Path
+
+import pandas as pd
+
+from study.commands import HELP, announce_compile
+from study.config import DEMO_CONFIG
+from study.folders import FolderBusy, FolderLock, lock_holder
+from study.io import prepare_out_dir, write_csv, write_text
+
+__all__ = ["add_parser", "check", "run", "PARTS", "build_demo_report"]
+
+log = logging.getLogger(__name__)
+
+PARTS = ("paper", "solve", "animate", "mathieu")
+
+ENERGY_MAP_GRID = 9
+"""Phases per axis of the demo's energy map: the peak sits on the grid's corner (0, 1) at
+any size, so 81 runs show the map's shape at a fifth of the study's 441."""
+CHART_RESOLUTION = 60
+"""Points per axis of the demo's stability charts (the study's 200 takes about 10 times
+longer and resolves the same tongues more finely)."""
+DEMO_LABELS = {"heuristic (0.05, 0.95), 60 s": "heuristic (0.05, 0.95), 30 s"}
+"""The study's forcing labels that name its 60-s horizon, as the demo's 30 s."""
+GIF_FRAMES = 60
+"""Frames of the demo's animation (the study's 90 over 60 s; the demo's horizon is 30 s)."""
+
+
+def add_parser(subparsers) -> argparse.ArgumentParser:
+    """Register the ``demo`` subcommand."""
+    parser = subparsers.add_parser(
+        "demo", help=HELP["demo"],
+        description="A representative subset of the study in under a minute on 2 cores: "
+        "the paper's figures, one optimal forcing verified and compared, its animation and "
+        "its place on the stability chart, with a short DEMO.md. The whole study is "
+        "run_ocp.py with no command.")
+    parser.add_argument("--out", default="demo", help="output folder")
+    return parser
+
+
+def _part_argv(part: str, args: argparse.Namespace, out: Path,
+               forcings: Path | None = None) -> list[str]:
+    quiet = ["--quiet"] if args.quiet else []
+    if part == "paper":
+        return ["paper", "--out", str(out / "paper"), "--grid", str(ENERGY_MAP_GRID), *quiet]
+    if part == "solve":
+        return ["solve", "--config", str(DEMO_CONFIG), "--out", str(out / "solve"), *quiet]
+    if part == "animate":
+        return ["animate", "--solution", str(out / "solve"), "--out", str(out / "animate"),
+                "--frames", str(GIF_FRAMES), *quiet]
+    argv = ["mathieu", "--out", str(out / "mathieu"), "--resolution", str(CHART_RESOLUTION),
+            "--amplitudes", "none"]
+    return argv + (["--forcings", str(forcings)] if forcings else []) + quiet
+
+
+def check(args: argparse.Namespace) -> None:
+    """Every part's checks (options, configuration, folders) before any part runs."""
+    from models.checks import InputError
+    from study.cli import build_parser
+
+    if Path(args.out).exists() and not Path(args.out).is_dir():
+        raise InputError(f"--out must be a folder, but {args.out!r} is a file")
+    holder = lock_holder(args.out)
+    if holder is not None:
+        raise FolderBusy.held_by(args.out, holder)
+    parser = build_parser()
+    for part in PARTS:
+        part_args = parser.parse_args(_part_argv(part, args, Path(args.out)))
+        module = importlib.import_module(f"study.commands.{part}")
+        if part == "animate":  # the solve part writes what it reads
+            module.check(part_args, solution_pending=True)
+        else:
+            module.check(part_args)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the demo's parts into ``--out`` and write DEMO.md; returns the worst status."""
+    from models.fastsim import KERNEL_MODULES
+    from study.cli import build_parser
+    from study.commands.all import _forcings
+
+    check(args)
+    announce_compile(KERNEL_MODULES)
+    out = prepare_out_dir(args.out)
+    parser = build_parser()
+    started, codes = time.perf_counter(), {}
+    with FolderLock(out), tempfile.TemporaryDirectory(prefix="poe-ocp-demo-") as scratch:
+        for part in PARTS:
+            if part == "animate" and codes.get("solve", 0):
+                log.warning("== animate == skipped: the solve part failed")
+                continue
+            log.info("== %s ==", part)
+            forcings = None
+            if part == "mathieu":
+                table = _forcings(out).replace({"label": DEMO_LABELS})
+                if len(table):
+                    forcings = write_csv(Path(scratch) / "forcings.csv", table)
+            part_args = parser.parse_args(_part_argv(part, args, out, forcings))
+            codes[part] = int(part_args.run(part_args) or 0)
+        wall = time.perf_counter() - started
+        write_text(out / "DEMO.md", build_demo_report(out, wall))
+    log.info("wrote %s in %.0f s", out / "DEMO.md", wall)
+    return max(codes.values(), default=0)
+
+
+def build_demo_report(root: str | Path, wall_s: float | None = None) -> str:
+    """The markdown of DEMO.md: a few numbers of each part and its figures."""
+    from study.report import _figures, _table
+
+    root = Path(root)
+    lines = ["# poe-ocp: demo", "",
+             "Written by `python run_ocp.py demo`, a subset of the study on smaller problems"
+             + (f", in {wall_s:.0f} s" if wall_s is not None else "") + ". The whole study "
+             "(`python run_ocp.py`, results/REPORT.md) adds the stroke-budget sweep, "
+             "Poe's days-long descent and finer grids.", ""]
+    lines += _demo_paper(root / "paper") + _demo_solve(root / "solve")
+    placed = root / "mathieu" / "forcings_placed.csv"
+    if placed.is_file():
+        columns = ["label", "omega_ratio", "epsilon", "stable", "omega_ratio_swing",
+                   "stable_swing"]
+        frame = pd.read_csv(placed)
+        lines += ["## The forcings on the small-angle stability chart", "",
+                  "Ω/ω0 against the small-swing frequency, Ω/ω(A) against the swing's own; "
+                  "`stable` is the linear (small-angle) chart's verdict, which says nothing "
+                  "about a large swing's energy gain.", "",
+                  _table(frame[[c for c in columns if c in frame]]), ""]
+    for part in PARTS:
+        lines += _figures(root / part, root) if (root / part).is_dir() else []
+    gif = root / "animate" / "swing.gif"
+    if gif.is_file():
+        lines += ["", f"![the optimum and the heuristic swinging]({gif.relative_to(root)})"]
+    return "\n".join(lines) + "\n"
+
+
+def _demo_paper(folder: Path) -> list[str]:
+    table = folder / "energy_map.csv"
+    if not table.is_file():
+        return ["## The paper's scenarios", "", "Not run.", ""]
+    frame = pd.read_csv(table)
+    best = frame.loc[frame.energy_ratio.idxmax()]
+    return ["## The paper's scenarios (figs. 2-8)", "",
+            f"- Energy map ({len(frame)} runs of 300 s): E(T)/E(0) peaks at "
+            f"{best.energy_ratio:.4g} at (p_pull, p_let) = ({best.p_pull:g}, {best.p_let:g}): "
+            "pull in at the bottom, let out at the extremes.", ""]
+
+
+def _demo_solve(folder: Path) -> list[str]:
+    summary_file = folder / "summary.json"
+    if not summary_file.is_file():
+        return ["## The optimal forcing", "", "Not run, or the solve failed.", ""]
+    from study.report import _table
+
+    summary = json.loads(summary_file.read_text())
+    lines = ["## The optimal forcing (`study/examples/demo.toml`)", "",
+             f"- E(T)/E(0) = **{summary['resimulated_gain']:.5g}**, re-simulated by DOP853 "
+             f"(status {summary['status']}, verified: {summary['verified']}); pull-in at "
+             f"phase {summary['pull_phase']:.3f}, let-out at {summary['let_phase']:.3f} "
+             "(0 = bottom, 1 = extreme); largest |θ| "
+             f"{summary['max_abs_theta']:.4g} rad.", ""]
+    comparison = folder / "comparison.csv"
+    if comparison.is_file():
+        frame = pd.read_csv(comparison)
+        lines += ["On identical terms (`gain` is E(T)/E(0), re-simulated):", "",
+                  _table(frame[[c for c in ("label", "gain", "stroke_m", "verified")
+                                if c in frame]]), ""]
+    return lines
