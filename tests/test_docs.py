@@ -96,3 +96,20 @@ def test_license_and_citation_are_present():
     assert "MIT License" in (ROOT / "LICENSE").read_text()
     citation = (ROOT / "CITATION.cff").read_text()
     assert "Am" in citation and "682" in citation and "McMillan" in citation
+
+
+def test_package_metadata_is_consistent():
+    """The licence in SPDX form (setuptools >= 77 reads it), one version and one release
+    date in pyproject.toml, CITATION.cff and CHANGELOG.md."""
+    import tomllib
+
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text())
+    assert project["project"]["license"] == "MIT"
+    assert "setuptools>=77" in project["build-system"]["requires"]
+    version = project["project"]["version"]
+    citation = (ROOT / "CITATION.cff").read_text()
+    assert f"\nversion: {version}\n" in citation
+    released = re.search(r'^date-released: "(\d{4}-\d{2}-\d{2})"$', citation, re.M)
+    assert released
+    assert f"## {version} ({released.group(1)})" in (ROOT / "CHANGELOG.md").read_text()
+    assert "repository-code" in citation and "Repository" in (ROOT / "pyproject.toml").read_text()
