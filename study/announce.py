@@ -63,15 +63,14 @@ def announce_study(parts: Sequence[str], args: argparse.Namespace) -> str:
     """:func:`study_announcement` for a checked ``all`` run: its sweep cases not yet in the
     cache under ``--out`` (all of them with ``--force``) and whether kernels will compile."""
     from models.fastsim import KERNEL_MODULES, uncached_kernels
-    from study.cli import build_parser
     from study.commands import all as study_all
     from study.commands import sweep as sweep_command
     from study.sweep import cases_to_solve
 
     cases = 0
     if "sweep" in parts:
-        sweep_args = build_parser("sweep").parse_args(
-            study_all._part_argv("sweep", args, Path(args.out)))
+        sweep_args = study_all.part_arguments(
+            "sweep", **study_all._part_values("sweep", args, Path(args.out)))
         plan = sweep_command.check(sweep_args)
         cases = len(plan.cases) if args.force else cases_to_solve(
             plan.cases, Path(sweep_args.out), plan.version)

@@ -31,6 +31,7 @@ from models.checks import InputError, check_int_range, check_positive
 from study.commands import HELP
 from study.folders import ResultFolder, check_out_dir
 from study.io import atomic_path, signals_deferred, split_timings, write_json
+from study.schema import COMPARISON, COMPARISON_TRAJECTORIES, SOLUTION, SOLUTION_DENSE, SUMMARY
 
 __all__ = ["add_parser", "check", "run", "read_panels", "AnimationPlan", "GIF"]
 
@@ -40,9 +41,6 @@ SIGNATURE = ("animate_config.json",)
 GIF = "swing.gif"
 """The animation's file name in the result folder."""
 
-DENSE = "solution_dense.csv"
-"""The solve folder's evenly sampled re-simulation, animated when present (solution.csv,
-at the uneven nodes, otherwise)."""
 MAX_FRAMES = 2000
 HEURISTIC = "heuristic"
 COLUMNS = ("t", "theta", "r", "u")
@@ -84,7 +82,7 @@ def _read(path: Path, what: str) -> pd.DataFrame:
 def _gains(folder: Path) -> dict[str, float]:
     """Re-simulated E(T)/E(0): the optimum's (summary.json) and the comparison's forcings."""
     gains = {}
-    comparison, summary = folder / "comparison.csv", folder / "summary.json"
+    comparison, summary = folder / COMPARISON, folder / SUMMARY
     if comparison.is_file():
         table = pd.read_csv(comparison)
         gains.update(zip(table["forcing"], table["gain"], strict=True))
@@ -103,15 +101,15 @@ def read_panels(folder: str | Path) -> list:
     from study.figures.animation import SwingPanel
 
     folder = Path(folder)
-    solution = folder / "solution.csv"
+    solution = folder / SOLUTION
     if not solution.is_file():
         raise InputError(f"--solution: no solution.csv in {str(folder)!r} (run `solve` first)")
-    if (folder / DENSE).is_file():  # the re-simulated swing, evenly sampled
-        solution = folder / DENSE
+    if (folder / SOLUTION_DENSE).is_file():  # the re-simulated swing, evenly sampled
+        solution = folder / SOLUTION_DENSE
     gains = _gains(folder)
     panels = [SwingPanel(_title("OCP optimum", gains.get("optimum")),
                          _read(solution, "the optimum"))]
-    curves = folder / "comparison_trajectories.csv"
+    curves = folder / COMPARISON_TRAJECTORIES
     if curves.is_file():
         table = _read(curves, "the comparison")
         rows = table[table["forcing"] == HEURISTIC].reset_index(drop=True)

@@ -31,6 +31,7 @@ from study.commands import HELP, announce_compile
 from study.config import DEMO_CONFIG
 from study.folders import FolderBusy, FolderLock, lock_holder
 from study.io import prepare_out_dir, write_csv, write_text
+from study.schema import COMPARISON, SUMMARY
 
 __all__ = ["add_parser", "check", "run", "PARTS", "build_demo_report"]
 
@@ -62,34 +63,32 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     return parser
 
 
-def _part_argv(part: str, args: argparse.Namespace, out: Path,
-               forcings: Path | None = None) -> list[str]:
-    quiet = ["--quiet"] if args.quiet else []
+def _part_values(part: str, args: argparse.Namespace, out: Path,
+                 forcings: Path | None = None) -> dict:
+    """What the demo sets for each part, over the part's own defaults."""
+    common = {"out": str(out / part), "quiet": args.quiet}
     if part == "paper":
-        return ["paper", "--out", str(out / "paper"), "--grid", str(ENERGY_MAP_GRID), *quiet]
+        return {**common, "grid": ENERGY_MAP_GRID}
     if part == "solve":
-        return ["solve", "--config", str(DEMO_CONFIG), "--out", str(out / "solve"), *quiet]
+        return {**common, "config": str(DEMO_CONFIG)}
     if part == "animate":
-        return ["animate", "--solution", str(out / "solve"), "--out", str(out / "animate"),
-                "--frames", str(GIF_FRAMES), *quiet]
-    argv = ["mathieu", "--out", str(out / "mathieu"), "--resolution", str(CHART_RESOLUTION),
-            "--amplitudes", "none"]
-    return argv + (["--forcings", str(forcings)] if forcings else []) + quiet
+        return {**common, "solution": str(out / "solve"), "frames": GIF_FRAMES}
+    return {**common, "resolution": CHART_RESOLUTION, "amplitudes": "none",
+            "forcings": str(forcings) if forcings else None}
 
 
 def check(args: argparse.Namespace) -> None:
     """Every part's checks (options, configuration, folders) before any part runs."""
     from models.checks import InputError
-    from study.cli import build_parser
+    from study.commands.all import part_arguments
 
     if Path(args.out).exists() and not Path(args.out).is_dir():
         raise InputError(f"--out must be a folder, but {args.out!r} is a file")
     holder = lock_holder(args.out)
     if holder is not None:
         raise FolderBusy.held_by(args.out, holder)
-    parser = build_parser()
     for part in PARTS:
-        part_args = parser.parse_args(_part_argv(part, args, Path(args.out)))
+        part_args = part_arguments(part, **_part_values(part, args, Path(args.out)))
         module = importlib.import_module(f"study.commands.{part}")
         if part == "animate":  # the solve part writes what it reads
             module.check(part_args, solution_pending=True)
@@ -100,13 +99,12 @@ def check(args: argparse.Namespace) -> None:
 def run(args: argparse.Namespace) -> int:
     """Run the demo's parts into ``--out`` and write DEMO.md; returns the worst status."""
     from models.fastsim import KERNEL_MODULES
-    from study.cli import build_parser
-    from study.commands.all import _forcings
+    from study.charting import studied_forcings
+    from study.commands.all import part_arguments
 
     check(args)
     announce_compile(KERNEL_MODULES)
     out = prepare_out_dir(args.out)
-    parser = build_parser()
     started, codes = time.perf_counter(), {}
     with FolderLock(out), tempfile.TemporaryDirectory(prefix="poe-ocp-demo-") as scratch:
         for part in PARTS:
@@ -116,10 +114,10 @@ def run(args: argparse.Namespace) -> int:
             log.info("== %s ==", part)
             forcings = None
             if part == "mathieu":
-                table = _forcings(out).replace({"label": DEMO_LABELS})
+                table = studied_forcings(out).replace({"label": DEMO_LABELS})
                 if len(table):
                     forcings = write_csv(Path(scratch) / "forcings.csv", table)
-            part_args = parser.parse_args(_part_argv(part, args, out, forcings))
+            part_args = part_arguments(part, **_part_values(part, args, out, forcings))
             codes[part] = int(part_args.run(part_args) or 0)
         wall = time.perf_counter() - started
         write_text(out / "DEMO.md", build_demo_report(out, wall))
@@ -169,7 +167,7 @@ def _demo_paper(folder: Path) -> list[str]:
 
 
 def _demo_solve(folder: Path) -> list[str]:
-    summary_file = folder / "summary.json"
+    summary_file = folder / SUMMARY
     if not summary_file.is_file():
         return ["## The optimal forcing", "", "Not run, or the solve failed.", ""]
     from study.report import _table
@@ -181,7 +179,7 @@ def _demo_solve(folder: Path) -> list[str]:
              f"phase {summary['pull_phase']:.3f}, let-out at {summary['let_phase']:.3f} "
              "(0 = bottom, 1 = extreme); largest |θ| "
              f"{summary['max_abs_theta']:.4g} rad.", ""]
-    comparison = folder / "comparison.csv"
+    comparison = folder / COMPARISON
     if comparison.is_file():
         frame = pd.read_csv(comparison)
         lines += ["On identical terms (`gain` is E(T)/E(0), re-simulated):", "",
