@@ -39,8 +39,9 @@ from ocp.guess import grid_average, simulated_guess
 from ocp.problem import Collocation
 from ocp.result import Run
 
-__all__ = ["Arc", "arcs_from_control", "merge_arcs", "switching_grid", "SwitchingTimes",
-           "SwitchingSolution", "solve_switching_times", "BANG_TOLERANCE",
+__all__ = ["Arc", "arcs_from_control", "merge_arcs", "drop_short_arcs", "SHORTEST_ARC",
+           "switching_grid", "SwitchingTimes", "SwitchingSolution", "solve_switching_times",
+           "BANG_TOLERANCE",
            "TRANSITION_INTERVALS", "SWITCHING_IPOPT"]
 
 BANG_TOLERANCE = 1e-3
@@ -120,6 +121,55 @@ def merge_arcs(arcs: list[Arc], shortest: float = 0.0, tolerance: float = 0.0) -
         first, second = merged[:2]
         merged[:2] = [Arc(first.start, second.end - first.start, second.u)]
     return merged
+
+
+SHORTEST_ARC = 1e-6
+"""Arcs at most this long, s, are merged into a neighbour before a result is reported
+(:func:`drop_short_arcs`): the switching-time NLP leaves some arcs it has no use for at a
+duration of ~1e-9 s instead of zero, and one of 1e-6 s at the largest speed difference
+(1.2 m/s by default) moves the cable by 1.2e-6 m, the verification's constraint tolerance;
+drawn, such an arc is a needle in u that carries no physics."""
+
+
+def drop_short_arcs(t: np.ndarray, u: np.ndarray, x: np.ndarray, arcs,
+                    shortest: float = SHORTEST_ARC):
+    """The solution with every arc of at most ``shortest`` s merged into a neighbour.
+
+    The previous arc takes the short arc's time (the next one if it is the first), as in
+    :func:`merge_arcs`, and the nodes inside the short arc are removed, so that the nodes,
+    the speeds and the arcs describe the same control.
+
+    Parameters
+    ----------
+    t : ndarray, shape (M + 1,)
+        Nodes, s (every arc starts and ends on one).
+    u : ndarray, shape (M,)
+        Cable speed on each interval, m/s.
+    x : ndarray, shape (3, M + 1)
+        States at the nodes.
+    arcs : sequence of Arc
+
+    Returns
+    -------
+    t, u, x, arcs
+        The same, without the short arcs (the inputs themselves when there are none).
+    """
+    arcs = list(arcs)
+    short = [i for i, arc in enumerate(arcs) if arc.duration <= shortest]
+    if not short or len(arcs) < 2:
+        return t, u, x, tuple(arcs)
+    drop_nodes, drop_intervals = [], []
+    for i in short:
+        first = int(np.argmin(np.abs(t - arcs[i].start)))
+        last = int(np.argmin(np.abs(t - arcs[i].end)))
+        drop_intervals += range(first, last)
+        # merged backwards the previous arc runs on to the short arc's end; the first arc
+        # is merged forwards, so its start node stays
+        drop_nodes += range(first + 1, last + 1) if i == 0 else range(first, last)
+    keep = np.setdiff1d(np.arange(t.size), drop_nodes)
+    x = np.asarray(x)
+    speeds = np.delete(u, drop_intervals)
+    return t[keep], speeds, x[:, keep], tuple(merge_arcs(arcs, shortest=shortest))
 
 
 def _same_speed(a: float, b: float, tolerance: float = 0.0) -> bool:

@@ -226,8 +226,14 @@ class OCPResult:
         c = self.certificate
         if c is None:
             return pd.DataFrame(columns=["t", "sigma", "u", "threshold"])
-        return pd.DataFrame({"t": c.t, "sigma": c.sigma, "u": np.append(self.u, np.nan),
+        return pd.DataFrame({"t": c.t, "sigma": c.sigma, "u": self._speed_at(c.t),
                              "threshold": c.threshold})
+
+    def _speed_at(self, times: np.ndarray) -> np.ndarray:
+        """u held at each of ``times`` (NaN at and after T): the certificate's nodes are the
+        switching-time NLP's, which keep the nodes of arcs too short to report."""
+        row = np.searchsorted(self.t, times, side="right") - 1
+        return np.where(row < self.u.size, self.u[np.clip(row, 0, self.u.size - 1)], np.nan)
 
     # -- convenience for interactive use (thin: the figure lives in ocp.plot) --
 

@@ -37,7 +37,7 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from models.dynamics import small_angle_frequency
-from ocp.arcs import SwitchingSolution, SwitchingTimes, solve_switching_times
+from ocp.arcs import SwitchingSolution, SwitchingTimes, drop_short_arcs, solve_switching_times
 from ocp.certificate import certify
 from ocp.collocation import Transcription
 from ocp.declaration import declare
@@ -369,8 +369,10 @@ def _result(problem, method, best, transcription, mesh_check, solution, search, 
     runs = list(search.runs)
     if solution is not None:
         runs.append(solution.run)
-        t, u, x = solution.t, solution.u, solution.transcription.unpack(solution.run.w)["x"]
-        reported, arcs = solution.run, solution.arcs
+        t, u, x, arcs = drop_short_arcs(
+            solution.t, solution.u, solution.transcription.unpack(solution.run.w)["x"],
+            solution.arcs)
+        reported = solution.run
         check = verify_control(problem, t, u)
         certificate = certify(solution.transcription, solution.run)
         strategy += f"; exact switching times ({len(arcs)} arcs)"

@@ -103,3 +103,43 @@ def test_turning_cuts_hold_the_tension_between_collocation_points():
     turning_tension = 9.81 * np.cos(traj.x_turn[0]) + traj.x_turn[2] * traj.x_turn[1] ** 2
     assert turning_tension.min() >= -1e-6
     assert turning_tension.min() < 1e-3  # the bound is reached: the test is not vacuous
+
+
+@pytest.mark.parametrize("where", ["inside", "first"])
+def test_arcs_shorter_than_the_tolerance_are_merged_away(where):
+    """A 5e-7 s let-out arc, inside the horizon or first: it is merged into its neighbour,
+    the nodes, speeds and arcs still describe one control (the arcs read back from the
+    nodes are the arcs reported), and the re-simulated energy moves by far less than the
+    verification's tolerance (DOP853 through both controls)."""
+    from ocp.arcs import SHORTEST_ARC, drop_short_arcs
+
+    tiny = 5e-7
+    if where == "inside":
+        arcs = [Arc(0.0, 2.0, -0.4), Arc(2.0, tiny, 0.8), Arc(2.0 + tiny, 2.0 - tiny, -0.4),
+                Arc(4.0, 2.0, 0.8)]
+    else:
+        arcs = [Arc(0.0, tiny, 0.8), Arc(tiny, 3.0 - tiny, -0.4), Arc(3.0, 3.0, 0.8)]
+    t = np.unique(np.concatenate([np.linspace(a.start, a.end, 4) for a in arcs]))
+    u = np.array([next(a.u for a in arcs if a.start <= mid < a.end)
+                  for mid in 0.5 * (t[1:] + t[:-1])])
+    x = np.vstack([t, t, t])
+    t2, u2, x2, merged = drop_short_arcs(t, u, x, arcs)
+    assert min(a.duration for a in merged) > SHORTEST_ARC
+    assert t2[0] == 0.0 and t2[-1] == 6.0 and x2.shape == (3, t2.size)
+    assert np.array_equal(x2[0], t2)  # the states kept are those of the nodes kept
+    read_back = arcs_from_control(t2, u2, (-0.4, 0.8), coast=False)
+    assert np.allclose([(a.start, a.end, a.u) for a in read_back],
+                       [(a.start, a.end, a.u) for a in merged])
+    energies = []
+    for nodes, speeds in ((t, u), (t2, u2)):
+        run = simulate_piecewise_constant(nodes, speeds, [0.2, 0.0, 10.0], rtol=1e-12)
+        energies.append(angular_energy(run.theta[-1], run.omega[-1], run.r[-1], 9.81))
+    assert energies[1] == pytest.approx(energies[0], rel=1e-6)
+
+
+def test_no_short_arcs_leaves_the_solution_as_it_is():
+    from ocp.arcs import drop_short_arcs
+
+    t, u, x = np.array([0.0, 1.0, 2.0]), np.array([-0.4, 0.8]), np.zeros((3, 3))
+    arcs = (Arc(0.0, 1.0, -0.4), Arc(1.0, 1.0, 0.8))
+    assert drop_short_arcs(t, u, x, arcs) == (t, u, x, arcs)
