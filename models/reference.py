@@ -14,7 +14,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from models.checks import InputError, check_finite, check_positive
-from models.dynamics import G, rhs_scalar
+from models.dynamics import G, angular_energy, rhs_scalar
 
 __all__ = ["Trajectory", "simulate_reference", "simulate_piecewise_constant"]
 
@@ -50,6 +50,13 @@ class Trajectory:
     success: bool = True
     message: str = ""
     x_turn: np.ndarray = field(default_factory=lambda: np.empty((3, 0)))
+
+    def gain(self, g: float = G) -> float:
+        """E(t_end)/E(t_0): the angular energy ``r^2 omega^2 / 2 + g r (1 - cos theta)``
+        (per unit mass) at the last sample over that at the first."""
+        first, last = (angular_energy(self.theta[k], self.omega[k], self.r[k], g)
+                       for k in (0, -1))
+        return float(last / first)
 
 
 def _bottom(t, x, *args):

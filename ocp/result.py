@@ -91,7 +91,7 @@ class LandscapeRow:
     reported: bool = False
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, repr=False)
 class OCPResult:
     """An optimal forcing, as solved and as re-simulated.
 
@@ -163,6 +163,47 @@ class OCPResult:
     stage_times: dict = field(default_factory=dict)
     verification: Verification = field(default=None, repr=False)
     decision: np.ndarray = field(default=None, repr=False)
+
+    @property
+    def pull_phase(self) -> float:
+        """|u|-weighted mean quarter phase of the pull-in arcs on the re-simulated swing
+        (0 at the bottom, 1 at an extreme; NaN without a pull-in or a verification)."""
+        return self._verified_value("pull_phase")
+
+    @property
+    def let_phase(self) -> float:
+        """|u|-weighted mean quarter phase of the let-out arcs on the re-simulated swing."""
+        return self._verified_value("let_phase")
+
+    @property
+    def modulation_ratio(self) -> float:
+        """Dominant frequency of the re-simulated r(t), in cycles per swing cycle (2 for a
+        forcing locked to twice the swing frequency)."""
+        return self._verified_value("modulation_ratio")
+
+    def _verified_value(self, name: str) -> float:
+        return float("nan") if self.verification is None else float(
+            getattr(self.verification, name))
+
+    def __repr__(self) -> str:
+        """A few lines: status, gains, phases, arcs, time (the arrays are attributes)."""
+        return (f"OCPResult(success={self.success}, status={self.status!r}, "
+                f"verified={self.verified},\n"
+                f"          gain={self.gain:.6g}, resimulated_gain={self.resimulated_gain:.6g}, "
+                f"gain_error={self.gain_error:.2g},\n"
+                f"          pull_phase={self.pull_phase:.4g}, let_phase={self.let_phase:.4g}, "
+                f"modulation_ratio={self.modulation_ratio:.4g},\n"
+                f"          nodes={self.t.size}, arcs={len(self.arcs)}, "
+                f"iterations={self.iterations}, solve_time_s={self.solve_time_s:.3g},\n"
+                f"          message={self.message!r})")
+
+    def sample(self, dt: float = 0.05) -> pd.DataFrame:
+        """The control re-simulated by DOP853 and sampled every ``dt`` s (and at every
+        switch): columns t, theta, omega, r, u, for plotting and export
+        (:func:`ocp.sampling.sample_control`; the study writes it as solution_dense.csv)."""
+        from ocp.sampling import sample_control
+
+        return sample_control(self.problem, self.t, self.u, dt)
 
     @property
     def gain_error(self) -> float:
@@ -238,9 +279,15 @@ class OCPResult:
     # -- convenience for interactive use (thin: the figure lives in ocp.plot) --
 
     def to_frame(self) -> pd.DataFrame:
-        """The solution as a DataFrame: t (s), theta (rad), omega (rad/s), r (m), u (m/s) at
-        the N + 1 mesh points (u holds on ``[t_k, t_{k+1})``, empty on the last row); the
-        table written to solution.csv."""
+        """The solution at its nodes as a DataFrame: t (s), theta (rad), omega (rad/s), r (m)
+        and u (m/s, held on ``[t_k, t_{k+1})``, empty on the last row); the table written to
+        solution.csv.
+
+        The nodes are the transcription's, not an even grid: after the switching-time stage
+        every arc has its own sub-mesh (10 sub-intervals per swing period at its shortest
+        cable), so the rows are uneven and sit closer on short arcs, with a node at every
+        switch; the states are the collocation polynomial's there. For a trajectory on an
+        even grid, re-simulated by the reference integrator, use :meth:`sample`."""
         return self.solution_frame()
 
     def plot(self, ax=None):
@@ -255,7 +302,7 @@ class OCPResult:
         from ocp.plot import solution_figure, swing_panel
 
         if ax is None:
-            return solution_figure(self.to_frame(), self.summary())
+            return solution_figure(self.to_frame(), self.summary(), self.sample())
         swing_panel(ax, self.to_frame())
         return ax.figure
 

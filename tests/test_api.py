@@ -153,6 +153,42 @@ def test_to_frame_is_the_solution_and_matches_an_independent_integration(small_r
     assert np.allclose(again.r, frame.r, atol=1e-8)
 
 
+def test_phases_are_attributes_read_from_the_verification(small_result):
+    """pull_phase, let_phase and modulation_ratio are the re-simulation's, as summary.json
+    writes them, and lie where a phase can (0 = bottom, 1 = extreme)."""
+    check, summary = small_result.verification, small_result.summary()
+    for name in ("pull_phase", "let_phase", "modulation_ratio"):
+        assert getattr(small_result, name) == getattr(check, name) == summary[name]
+    assert 0 <= small_result.pull_phase < small_result.let_phase <= 1
+
+
+def test_repr_is_compact_and_names_the_verdict(small_result):
+    text = repr(small_result)
+    assert len(text.encode()) < 2048
+    assert "success=True" in text and f"resimulated_gain={small_result.resimulated_gain:.6g}" \
+        in text and "pull_phase=" in text
+
+
+def test_sample_is_an_even_resimulation_through_every_switch(small_result):
+    """sample(dt): rows every dt and at every switch; its end state is DOP853's re-simulation
+    of the same control, so its gain is the result's resimulated_gain."""
+    from models.dynamics import angular_energy
+
+    dense = small_result.sample(0.05)
+    assert list(dense.columns) == ["t", "theta", "omega", "r", "u"]
+    assert dense.t.iloc[0] == 0.0 and dense.t.iloc[-1] == pytest.approx(8.0)
+    assert set(np.round(np.arange(0.0, 8.0, 0.05), 9)) <= set(np.round(dense.t, 9))
+    assert set(np.round(small_result.switch_times, 9)) <= set(np.round(dense.t, 9))
+    end = dense.iloc[-1]
+    gain = angular_energy(end.theta, end.omega, end.r, 9.81) / \
+        small_result.problem.pendulum.initial_energy
+    assert gain == pytest.approx(small_result.resimulated_gain, rel=1e-8)
+    from models.checks import InputError
+
+    with pytest.raises(InputError, match="dt must be in"):
+        small_result.sample(0.0)
+
+
 def test_plot_returns_a_figure_or_draws_into_the_given_axes(small_result):
     import matplotlib.pyplot as plt
 
@@ -162,6 +198,8 @@ def test_plot_returns_a_figure_or_draws_into_the_given_axes(small_result):
     assert small_result.plot(ax=ax) is fig
     theta = ax.get_lines()[-1].get_ydata()
     assert np.allclose(theta, small_result.theta)
+    dense = small_result.sample()  # the figure's swing is the re-simulated, even one
+    assert np.allclose(figure.axes[0].get_lines()[0].get_ydata(), dense.theta)
     plt.close("all")
 
 

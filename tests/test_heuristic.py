@@ -161,3 +161,21 @@ def test_heuristic_refuses_bad_input(kwargs, match):
 def test_fast_heuristic_needs_whole_steps_per_impulse():
     with pytest.raises(InputError, match="impulse_duration must be a positive multiple of dt"):
         simulate_heuristic(X0, 1.0, impulse_duration=0.1005)
+
+
+def test_a_heuristic_run_has_its_gain_as_its_own_resimulation_gives_it():
+    """trajectory.gain() of a 20-s heuristic run (RK4, dt = 1 ms) against DOP853 at rtol
+    1e-11 through the same cable speeds, restarted at every jump of u, and against the
+    energy computed by hand from the last and first samples."""
+    from models.reference import simulate_piecewise_constant
+
+    x0 = [0.2, 0.0, 10.0]
+    run = simulate_heuristic(x0, 20.0, 0.05, 0.95)
+    jumps = np.flatnonzero(np.diff(run.u[:-1]) != 0) + 1
+    nodes = np.concatenate([[0], jumps, [run.t.size - 1]])
+    check = simulate_piecewise_constant(run.t[nodes], run.u[nodes[:-1]], x0, rtol=1e-11)
+    assert run.u.min() < 0 < run.u.max()  # both impulses fired
+    assert run.gain() == pytest.approx(check.gain(), rel=1e-8)
+    by_hand = (angular_energy(run.theta[-1], run.omega[-1], run.r[-1], 9.81)
+               / angular_energy(0.2, 0.0, 10.0, 9.81))
+    assert run.gain() == pytest.approx(by_hand, rel=1e-12) and run.gain() > 1.05
