@@ -135,6 +135,21 @@ def test_example_scripts_run(tmp_path, script, writes):
         assert image.format == "PNG"
 
 
+@pytest.mark.slow
+def test_the_pin_example_passes_and_a_moved_optimum_fails_it(tmp_path):
+    """examples/test_pin_optimum.py passes as shipped; the same file with its gain pinned
+    1 % off fails that test and only that one (one pytest run over both copies)."""
+    shipped = (ROOT / "examples" / "test_pin_optimum.py").read_text()
+    (tmp_path / "test_pin_shipped.py").write_text(shipped)
+    moved = shipped.replace('"resimulated_gain": 1.3135139', '"resimulated_gain": 1.3266')
+    assert moved != shipped
+    (tmp_path / "test_pin_moved.py").write_text(moved)
+    done = _run(["-m", "pytest", "-q", "-p", "no:cacheprovider", "test_pin_shipped.py",
+                 "test_pin_moved.py"], tmp_path)
+    assert "1 failed, 9 passed" in done.stdout, done.stdout
+    assert "test_pin_moved.py::test_the_gain_is_pinned" in done.stdout
+
+
 @pytest.fixture(scope="module")
 def small_result():
     problem = ocp.Problem(ocp.Pendulum(length=10.0, theta=0.2), ocp.Limits(stroke=2.0),
