@@ -369,11 +369,10 @@ def _result(problem, method, best, transcription, mesh_check, solution, search, 
     runs = list(search.runs)
     if solution is not None:
         runs.append(solution.run)
-        t, u, x, arcs = drop_short_arcs(
-            solution.t, solution.u, solution.transcription.unpack(solution.run.w)["x"],
-            solution.arcs)
+        t, u, x, arcs, check = _without_short_arcs(
+            problem, solution.t, solution.u,
+            solution.transcription.unpack(solution.run.w)["x"], solution.arcs)
         reported = solution.run
-        check = verify_control(problem, t, u)
         certificate = certify(solution.transcription, solution.run)
         strategy += f"; exact switching times ({len(arcs)} arcs)"
     else:
@@ -396,6 +395,21 @@ def _result(problem, method, best, transcription, mesh_check, solution, search, 
         starts=tuple(runs), arcs=tuple(arcs), gain_mesh=mesh_check.gain,
         certificate=certificate, landscape=_landscape(search, best.label),
         stage_times=stage_times, verification=check, decision=best.w)
+
+
+def _without_short_arcs(problem: Problem, t, u, x, arcs):
+    """The switching-time solution with its arcs of at most ``SHORTEST_ARC`` merged away
+    (:func:`ocp.arcs.drop_short_arcs`), and its verification; the solution as solved when
+    the merge would break a constraint by more than the tolerance (short arcs on an active
+    final-length bound add up: merging ten of them can cost more than 1e-6 m)."""
+    check = verify_control(problem, t, u)
+    merged = drop_short_arcs(t, u, x, arcs)
+    if len(merged[3]) == len(arcs):
+        return t, u, x, tuple(arcs), check
+    merged_check = verify_control(problem, merged[0], merged[1])
+    if merged_check.max_violation <= max(check.max_violation, CONSTRAINT_TOLERANCE):
+        return (*merged, merged_check)
+    return t, u, x, tuple(arcs), check
 
 
 def _regime_note(check) -> str:

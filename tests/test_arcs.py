@@ -143,3 +143,30 @@ def test_no_short_arcs_leaves_the_solution_as_it_is():
     t, u, x = np.array([0.0, 1.0, 2.0]), np.array([-0.4, 0.8]), np.zeros((3, 3))
     arcs = (Arc(0.0, 1.0, -0.4), Arc(1.0, 1.0, 0.8))
     assert drop_short_arcs(t, u, x, arcs) == (t, u, x, arcs)
+
+
+@pytest.mark.parametrize("tiny_arcs, merged", [(1, True), (10, False)])
+def test_short_arcs_stay_when_merging_them_breaks_a_bound(tiny_arcs, merged):
+    """With the final-length bound met exactly, one 5e-7 s let-out arc merged away costs
+    6e-7 m (within the 1e-6 tolerance: merged); ten cost 6e-6 m (beyond it: the solution
+    is reported as solved, short arcs and all)."""
+    from ocp.arcs import drop_short_arcs
+    from ocp.problem import Limits
+    from ocp.solve import _without_short_arcs
+
+    tiny, arcs, start = 5e-7, [Arc(0.0, 1.0, -0.4)], 1.0
+    for _ in range(tiny_arcs):
+        arcs += [Arc(start, tiny, 0.8), Arc(start + tiny, 0.1 - tiny, -0.4)]
+        start += 0.1
+    arcs.append(Arc(start, 4.0 - start, 0.8))
+    t = np.array([a.start for a in arcs] + [4.0])
+    u = np.array([a.u for a in arcs])
+    x = np.zeros((3, t.size))
+    descent = float(np.sum(np.diff(t) * u))
+    problem = Problem(Pendulum(length=10.0, theta=0.2),
+                      Limits(min_descent_rate=descent / 4.0 - 1e-12), Horizon(duration=4.0))
+    t2, u2, _, reported, check = _without_short_arcs(problem, t, u, x, arcs)
+    assert (len(reported) < len(arcs)) is merged
+    assert check.max_violation <= 1e-6  # verified either way
+    if not merged:
+        assert len(drop_short_arcs(t, u, x, arcs)[3]) < len(arcs)  # it would have merged
