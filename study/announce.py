@@ -17,9 +17,10 @@ __all__ = ["study_announcement", "announce_study", "estimate_seconds", "PART_SEC
 
 PART_SECONDS = {"paper": 15.0, "solve": 35.0, "animate": 15.0, "mathieu": 10.0,
                 "sweep": 5.0, "poe": 35.0}
-"""Each part's wall time with its caches warm, s: they add up to the 118 s results/REPORT.md
-gives for the whole study with the sweep cached, split as its sections report (paper
-4 s of simulation, solve 4 s and 17 s of comparison, Poe 30 s) plus their figures."""
+"""Each part's wall time with its caches warm, s: they add up to the 118 s the whole study
+took with the sweep cached on a quiet 2-core machine, split as its REPORT.md's sections
+reported (paper 4 s of simulation, solve 4 s and 17 s of comparison, Poe 30 s) plus their
+figures."""
 SWEEP_CASE_SECONDS = 12.5
 """Wall time per sweep case still to solve, on 2 workers, s: a fresh clone's study took
 259 s against 118 s with the sweep's 10 cases cached."""
