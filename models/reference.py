@@ -52,6 +52,13 @@ class Trajectory:
     message: str = ""
     x_turn: np.ndarray = field(default_factory=lambda: np.empty((3, 0)))
 
+    def gain(self, g: float = G) -> float:
+        """E(t_end)/E(t_0): the angular energy ``r^2 omega^2 / 2 + g r (1 - cos theta)``
+        (per unit mass) at the last sample over that at the first."""
+        first, last = (angular_energy(self.theta[k], self.omega[k], self.r[k], g)
+                       for k in (0, -1))
+        return float(last / first)
+
 
 def _bottom(t, x, *args):
     return x[0]

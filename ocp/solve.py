@@ -38,7 +38,7 @@ from tqdm.auto import tqdm
 
 from models.checks import InputError
 from models.dynamics import small_angle_frequency
-from ocp.arcs import SwitchingSolution, SwitchingTimes, solve_switching_times
+from ocp.arcs import SwitchingSolution, SwitchingTimes, drop_short_arcs, solve_switching_times
 from ocp.certificate import certify
 from ocp.collocation import Transcription
 from ocp.declaration import declare
@@ -47,7 +47,7 @@ from ocp.guess import default_guesses, grid_average, prolong, restrict, simulate
 from ocp.ipopt_options import check_ipopt_options
 from ocp.problem import Collocation, Problem, check_instance
 from ocp.result import LandscapeRow, OCPResult, Run, warn_if_failed
-from ocp.verify import GAIN_TOLERANCE, judge, verify_control
+from ocp.verify import CONSTRAINT_TOLERANCE, GAIN_TOLERANCE, judge, verify_control
 
 __all__ = ["solve", "refine", "mesh_levels", "MIN_COARSE_INTERVALS",
            "COARSE_INTERVALS_PER_SWING", "PLAN_LABEL", "PROGRAMME", "SWITCHING"]
@@ -431,9 +431,10 @@ def _result(problem, method, best, transcription, mesh_check, solution, search, 
     runs = list(search.runs)
     if solution is not None:
         runs.append(solution.run)
-        t, u, x = solution.t, solution.u, solution.transcription.unpack(solution.run.w)["x"]
-        reported, arcs = solution.run, solution.arcs
-        check = verify_control(problem, t, u)
+        t, u, x, arcs, check = _without_short_arcs(
+            problem, solution.t, solution.u,
+            solution.transcription.unpack(solution.run.w)["x"], solution.arcs)
+        reported = solution.run
         certificate = certify(solution.transcription, solution.run)
         strategy += f"; exact switching times ({len(arcs)} arcs)"
     else:
@@ -458,15 +459,36 @@ def _result(problem, method, best, transcription, mesh_check, solution, search, 
         stage_times=stage_times, verification=check, decision=best.w)
 
 
+def _without_short_arcs(problem: Problem, t, u, x, arcs):
+    """The switching-time solution with its arcs of at most ``SHORTEST_ARC`` merged away
+    (:func:`ocp.arcs.drop_short_arcs`), and its verification; the solution as solved when
+    the merge would break a constraint by more than the tolerance (short arcs on an active
+    final-length bound add up: merging ten of them can cost more than 1e-6 m)."""
+    check = verify_control(problem, t, u)
+    merged = drop_short_arcs(t, u, x, arcs)
+    if len(merged[3]) == len(arcs):
+        return t, u, x, tuple(arcs), check
+    merged_check = verify_control(problem, merged[0], merged[1])
+    if merged_check.max_violation <= max(check.max_violation, CONSTRAINT_TOLERANCE):
+        return (*merged, merged_check)
+    return t, u, x, tuple(arcs), check
+
+
 def _regime_note(check) -> str:
-    """A warning in words when the re-simulated swing leaves the regime of a taut cable."""
+    """A warning in words when the re-simulated swing leaves the regime of a taut cable.
+
+    A tension below zero by no more than the verification's constraint tolerance is a taut
+    cable (an optimum at the tension bound touches it to round-off). The angle named is the
+    largest |theta| the swing reaches, not ``max_amplitude``: that is the energy's amplitude
+    ``arccos(1 - E/(g r))``, which exceeds the largest angle while the cable is pulled in.
+    """
     if check.over_the_top:
         return ("; note: the mass swings over the top (angular energy above 2 g r), "
                 f"cable tension down to {check.min_tension:.3g} m/s^2 per unit mass")
-    if check.min_tension < 0:
-        return (f"; note: the swing reaches {np.degrees(check.max_amplitude):.0f} degrees, "
-                f"where a cable would go slack (tension down to {check.min_tension:.3g} "
-                "m/s^2 per unit mass)")
+    if check.min_tension < -CONSTRAINT_TOLERANCE:
+        return (f"; note: the swing reaches |theta| = {check.max_abs_theta:.4g} rad "
+                f"({np.degrees(check.max_abs_theta):.0f} degrees), where a cable would go "
+                f"slack (tension down to {check.min_tension:.3g} m/s^2 per unit mass)")
     return ""
 
 

@@ -18,6 +18,7 @@ __all__ = [
     "SOLVE_TIMING",
     "SOLUTION",
     "SOLUTION_ARCS",
+    "SOLUTION_DENSE",
     "LANDSCAPE",
     "CERTIFICATE",
     "COMPARISON",
@@ -40,6 +41,8 @@ SOLVE_TIMING = "solve_timing.json"
 """The solve's wall times (untracked: they change from run to run)."""
 SOLUTION = "solution.csv"
 """The optimum at its nodes: t, theta, omega, r, u."""
+SOLUTION_DENSE = "solution_dense.csv"
+"""The optimum re-simulated on an even grid (and at every switch): t, theta, omega, r, u."""
 SOLUTION_ARCS = "solution_arcs.csv"
 """The optimum's cable command as arcs: start, duration, u, a (u(t) = u + a (t - start))."""
 LANDSCAPE = "landscape.csv"

@@ -135,6 +135,21 @@ def test_example_scripts_run(tmp_path, script, writes):
         assert image.format == "PNG"
 
 
+@pytest.mark.slow
+def test_the_pin_example_passes_and_a_moved_optimum_fails_it(tmp_path):
+    """examples/test_pin_optimum.py passes as shipped; the same file with its gain pinned
+    1 % off fails that test and only that one (one pytest run over both copies)."""
+    shipped = (ROOT / "examples" / "test_pin_optimum.py").read_text()
+    (tmp_path / "test_pin_shipped.py").write_text(shipped)
+    moved = shipped.replace('"resimulated_gain": 1.3135139', '"resimulated_gain": 1.3266')
+    assert moved != shipped
+    (tmp_path / "test_pin_moved.py").write_text(moved)
+    done = _run(["-m", "pytest", "-q", "-p", "no:cacheprovider", "test_pin_shipped.py",
+                 "test_pin_moved.py"], tmp_path)
+    assert "1 failed, 9 passed" in done.stdout, done.stdout
+    assert "test_pin_moved.py::test_the_gain_is_pinned" in done.stdout
+
+
 @pytest.fixture(scope="module")
 def small_result():
     problem = ocp.Problem(ocp.Pendulum(length=10.0, theta=0.2), ocp.Limits(stroke=2.0),
@@ -153,6 +168,42 @@ def test_to_frame_is_the_solution_and_matches_an_independent_integration(small_r
     assert np.allclose(again.r, frame.r, atol=1e-8)
 
 
+def test_phases_are_attributes_read_from_the_verification(small_result):
+    """pull_phase, let_phase and modulation_ratio are the re-simulation's, as summary.json
+    writes them, and lie where a phase can (0 = bottom, 1 = extreme)."""
+    check, summary = small_result.verification, small_result.summary()
+    for name in ("pull_phase", "let_phase", "modulation_ratio"):
+        assert getattr(small_result, name) == getattr(check, name) == summary[name]
+    assert 0 <= small_result.pull_phase < small_result.let_phase <= 1
+
+
+def test_repr_is_compact_and_names_the_verdict(small_result):
+    text = repr(small_result)
+    assert len(text.encode()) < 2048
+    assert "success=True" in text and f"resimulated_gain={small_result.resimulated_gain:.6g}" \
+        in text and "pull_phase=" in text
+
+
+def test_sample_is_an_even_resimulation_through_every_switch(small_result):
+    """sample(dt): rows every dt and at every switch; its end state is DOP853's re-simulation
+    of the same control, so its gain is the result's resimulated_gain."""
+    from models.dynamics import angular_energy
+
+    dense = small_result.sample(0.05)
+    assert list(dense.columns) == ["t", "theta", "omega", "r", "u"]
+    assert dense.t.iloc[0] == 0.0 and dense.t.iloc[-1] == pytest.approx(8.0)
+    assert set(np.round(np.arange(0.0, 8.0, 0.05), 9)) <= set(np.round(dense.t, 9))
+    assert set(np.round(small_result.switch_times, 9)) <= set(np.round(dense.t, 9))
+    end = dense.iloc[-1]
+    gain = angular_energy(end.theta, end.omega, end.r, 9.81) / \
+        small_result.problem.pendulum.initial_energy
+    assert gain == pytest.approx(small_result.resimulated_gain, rel=1e-8)
+    from models.checks import InputError
+
+    with pytest.raises(InputError, match="dt must be in"):
+        small_result.sample(0.0)
+
+
 def test_plot_returns_a_figure_or_draws_into_the_given_axes(small_result):
     import matplotlib.pyplot as plt
 
@@ -162,6 +213,8 @@ def test_plot_returns_a_figure_or_draws_into_the_given_axes(small_result):
     assert small_result.plot(ax=ax) is fig
     theta = ax.get_lines()[-1].get_ydata()
     assert np.allclose(theta, small_result.theta)
+    dense = small_result.sample()  # the figure's swing is the re-simulated, even one
+    assert np.allclose(figure.axes[0].get_lines()[0].get_ydata(), dense.theta)
     plt.close("all")
 
 
@@ -175,6 +228,29 @@ def test_chart_places_a_known_modulation_at_its_frequency_and_depth():
     assert placed.epsilon.iloc[0] == pytest.approx(0.05, rel=0.02)
     figure = study.chart({"pumping": (t, r)}, length=10.0, resolution=30, tongues=1)
     assert len(figure.axes) >= 2  # the chart and the zoom around the forcing
+    import matplotlib.pyplot as plt
+
+    plt.close("all")
+
+
+def test_chart_places_a_large_swing_at_its_own_frequency_too():
+    """A swing of amplitude 1 rad locked at twice its own frequency: study.chart's placement
+    gives ω(A)/ω0 = π / (2 K(sin²(A/2))) (scipy's ellipk) and Ω/ω(A) = (Ω/ω0) / that, and
+    the figure says what "stable" means on the linear chart."""
+    from scipy.special import ellipk
+
+    amplitude, omega0 = 1.0, np.sqrt(9.81 / 10.0)
+    ratio = np.pi / (2 * ellipk(np.sin(amplitude / 2) ** 2))
+    t = np.linspace(0.0, 120.0, 24001)
+    theta = amplitude * np.cos(ratio * omega0 * t)
+    r = 10.0 * (1.0 + 0.001 * np.cos(2.0 * ratio * omega0 * t))  # lengths at the swings ~ L
+    placed = study.place_forcings({"locked": (t, r, theta)})
+    assert placed.amplitude.iloc[0] == pytest.approx(amplitude, rel=1e-3)
+    assert placed.swing_ratio.iloc[0] == pytest.approx(ratio, rel=2e-3)
+    assert placed.omega_ratio_swing.iloc[0] == pytest.approx(2.0, rel=0.01)
+    assert np.isnan(study.place_forcings({"no θ": (t, r)}).omega_ratio_swing.iloc[0])
+    figure = study.chart({"locked": (t, r, theta)}, resolution=20, tongues=1)
+    assert "linear" in figure.get_supxlabel() and "stable" in figure.get_supxlabel().lower()
     import matplotlib.pyplot as plt
 
     plt.close("all")

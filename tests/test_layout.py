@@ -30,7 +30,8 @@ def test_dependencies_point_one_way(package, above):
 
 
 @pytest.mark.parametrize("name", ["summary.json", "solution.csv", "solution_arcs.csv",
-                                  "comparison.csv", "comparison_trajectories.csv"])
+                                  "solution_dense.csv", "comparison.csv",
+                                  "comparison_trajectories.csv"])
 def test_each_result_file_is_named_in_one_module(name):
     modules = [path.relative_to(ROOT).as_posix()
                for package in ("models", "ocp", "study")

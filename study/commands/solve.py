@@ -36,6 +36,7 @@ from study.schema import (
     LANDSCAPE,
     SOLUTION,
     SOLUTION_ARCS,
+    SOLUTION_DENSE,
     SOLVE_TIMING,
     SUMMARY,
 )
@@ -47,7 +48,9 @@ log = logging.getLogger(__name__)
 
 SIGNATURE = (SUMMARY,)
 """The file that marks a folder as a solve result."""
-"""Where a failed solve's summary goes, beside the previous result."""
+DENSE_DT = 0.05
+"""Spacing of solution_dense.csv, s: 50 samples in a 2.5-s swing (the default optimum's
+shortest), so that the figure and the animation draw the swing as a curve."""
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -186,14 +189,18 @@ def _write_result(out: Path, plan: SolvePlan, result, summary: dict, progress: b
         comparison = compare_forcings(plan.problem, plan.method,
                                       ipopt_options=plan.ipopt_options, progress=progress)
         summary["comparison_solve_time_s"] = comparison.solve_times
+    from ocp.sampling import sample_control
+
     solution = result.solution_frame()
     write_csv(out / SOLUTION, solution)
+    dense = sample_control(plan.problem, result.t, result.u, DENSE_DT)
+    write_csv(out / SOLUTION_DENSE, dense)
     write_csv(out / SOLUTION_ARCS, result.arcs_frame())
     landscape = result.landscape_frame()
     write_csv(out / LANDSCAPE, landscape)
     certificate = result.certificate_frame()
     write_csv(out / CERTIFICATE, certificate)
-    save_figure(out / "solution.png", solution_figure(solution, summary))
+    save_figure(out / "solution.png", solution_figure(solution, summary, dense))
     save_figure(out / "landscape.png", landscape_figure(landscape, summary))
     if len(certificate):
         save_figure(out / "certificate.png", certificate_figure(certificate, summary))
