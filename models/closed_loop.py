@@ -57,8 +57,10 @@ ARC_COLUMNS = ("start", "duration", "u", "a")
 _LAW_SCHEDULE, _LAW_PHASE, _LAW_IMPULSE = 0, 1, 2
 # controller state (one float array per run)
 (_SIDE, _PEAK, _T_PEAK, _RISING, _AMP, _KIND, _T_EVENT, _LAST_EVENT, _WINDOW, _SWITCH,
- _TARGET, _PREV_THETA, _PREV_T, _PULL_AT, _LET_AT, _PULL_END, _LET_END) = range(17)
-_STATE = 17
+ _TARGET, _PREV_THETA, _PREV_T, _PULL_AT, _LET_AT, _PULL_END, _LET_END, _HIST,
+ _QUARTER) = range(19)
+_STATE = 19
+_HISTORY = 8192  # samples kept since the last bottom (41 s at 5 ms)
 # outputs per run
 _OUT_FIELDS = ("theta", "omega", "r", "u", "gain", "min_length", "max_length", "max_speed",
                "min_speed", "max_abs_acceleration", "min_tension", "bottoms", "turns",
@@ -162,6 +164,11 @@ class PhaseLaw:
         The uniform grids (s, ln rad, ln m).
     nominal_length : float
         The length the law assumes at release, m (it adds the winch's travel to it).
+    nominal_g : float
+        Gravity the law assumes, m/s^2 (it predicts the first quarter).
+    clock : {"angle", "time"}
+        How the phase is sensed: ``(2/pi) arcsin(|theta| / A)`` with A the last sensed
+        amplitude, or the time since the quarter's event over the last measured quarter.
     """
 
     table: np.ndarray
@@ -169,6 +176,8 @@ class PhaseLaw:
     log_amplitude: tuple[float, float]
     log_length: tuple[float, float]
     nominal_length: float
+    nominal_g: float = 9.81
+    clock: str = "time"
 
     def __post_init__(self) -> None:
         table = np.asarray(self.table, float)
@@ -176,6 +185,9 @@ class PhaseLaw:
             raise InputError(f"table must have shape (2, n_t, n_a, n_r) with phases in [0, 1], "
                              f"got shape {table.shape}")
         check_positive("nominal_length", self.nominal_length)
+        check_positive("nominal_g", self.nominal_g)
+        if self.clock not in ("angle", "time"):
+            raise InputError(f"clock must be 'angle' or 'time', got {self.clock!r}")
 
     def grid_row(self) -> np.ndarray:
         """``[t first, t step, ln A first, ln A step, ln r first, ln r step]``."""
@@ -233,29 +245,50 @@ def _energy(theta, omega, r, g):
 
 # --------------------------------------------------------------------------- sensing
 @njit(cache=True)
-def _sense(st, theta_s, t, noise):
+def _turn_time(hist, n, level):
+    """Midpoint of the first and the last sample at or above ``level`` among the ``n`` (at
+    most ``hist.shape[0]``) samples since the last bottom: near an extreme the angle is flat,
+    and the midpoint of a level's two crossings locates the turn far better than the peak
+    sample does under noise."""
+    size = hist.shape[0]
+    first, last = -1.0, -1.0
+    for m in range(max(0, n - size), n):
+        if hist[m % size, 1] >= level:
+            if first < 0.0:
+                first = hist[m % size, 0]
+            last = hist[m % size, 0]
+    return 0.5 * (first + last)
+
+
+@njit(cache=True)
+def _sense(st, theta_s, t, noise, hist):
     """Update the event detector with one sample; 0: nothing, 1: a bottom, 2: a turning
-    point. The event's estimated time goes to ``st[_T_EVENT]``."""
+    point. The event's estimated time goes to ``st[_T_EVENT]``; ``hist`` keeps the samples
+    (t, |theta|) since the last bottom, ``st[_HIST]`` counts them."""
     event = 0
     side = st[_SIDE]
     if theta_s * side < 0.0 and abs(theta_s) > 3.0 * noise:
         lo = abs(st[_PREV_THETA])
         st[_T_EVENT] = st[_PREV_T] + (t - st[_PREV_T]) * lo / (lo + abs(theta_s))
         st[_SIDE] = -side
-        st[_PEAK], st[_T_PEAK], st[_RISING] = abs(theta_s), t, 1.0
+        st[_PEAK], st[_T_PEAK], st[_RISING], st[_HIST] = abs(theta_s), t, 1.0, 0.0
         event = 1
     else:
         if theta_s * side >= 0.0:
             st[_PREV_THETA], st[_PREV_T] = theta_s, t
         if abs(theta_s) > st[_PEAK]:
             st[_PEAK], st[_T_PEAK] = abs(theta_s), t
-        if st[_RISING] > 0.0 and abs(theta_s) < st[_PEAK] * (1.0 - 1e-3) - 4.0 * noise:
+        level = st[_PEAK] * (1.0 - 1e-3) - 4.0 * noise
+        if st[_RISING] > 0.0 and abs(theta_s) < level:
             st[_RISING] = 0.0
             st[_AMP] = st[_PEAK]
-            st[_T_EVENT] = st[_T_PEAK]
+            st[_T_EVENT] = _turn_time(hist, int(st[_HIST]), level)
             event = 2
     if event == 1:
         st[_PREV_THETA], st[_PREV_T] = theta_s, t
+    n = int(st[_HIST])
+    hist[n % hist.shape[0], 0], hist[n % hist.shape[0], 1] = t, abs(theta_s)
+    st[_HIST] = n + 1
     return event
 
 
@@ -295,17 +328,30 @@ def _lookup(table, kind, grid, t, amplitude, r):
 
 
 @njit(cache=True)
+def _sensed_phase(st, theta_s, t, clock):
+    """Quarter phase (0 at the bottom, 1 at an extreme) from the angle and the last sensed
+    amplitude (``clock`` 0), or from the time since the quarter's event over the last
+    measured quarter (``clock`` 1, the heuristic's timing)."""
+    if clock == 0:
+        amp = st[_AMP]
+        return 2.0 / math.pi * math.asin(min(abs(theta_s) / amp, 1.0)) if amp > 0 else 0.0
+    fraction = min(max((t - st[_LAST_EVENT]) / st[_QUARTER], 0.0), 1.0)
+    return 1.0 - fraction if st[_KIND] == 0.0 else fraction
+
+
+@njit(cache=True)
 def _phase_target(st, event, theta_s, t, r_known, table, grid, pull_speed, let_speed):
     """Target cable speed of :class:`PhaseLaw` after one sample."""
     if event != 0:
         kind = 0 if event == 2 else 1  # a turning point starts a downswing
         st[_KIND], st[_WINDOW] = kind, 0.0
-        st[_SWITCH] = _lookup(table, kind, grid, t, st[_AMP], r_known)
-    amp = st[_AMP]
-    phase = 2.0 / math.pi * math.asin(min(abs(theta_s) / amp, 1.0)) if amp > 0 else 0.0
+        st[_QUARTER] = st[_T_EVENT] - st[_LAST_EVENT]
+        st[_LAST_EVENT] = st[_T_EVENT]
+        st[_SWITCH] = _lookup(table, kind, grid, st[_T_EVENT], st[_AMP], r_known)
+    phase = _sensed_phase(st, theta_s, t, grid[8])
     s = st[_SWITCH]
     if st[_KIND] == 0.0:  # downswing: let out, then pull in once below s
-        if st[_WINDOW] == 0.0 and phase < s:
+        if st[_WINDOW] == 0.0 and (phase < s or s >= 1.0):  # s = 1: pull in at once
             st[_WINDOW] = 1.0
         return let_speed if st[_WINDOW] == 0.0 else -pull_speed
     if st[_WINDOW] == 0.0 and phase >= s and s < 1.0:  # upswing: pull in, then let out
@@ -361,8 +407,9 @@ def _init_state(law, rig, table, grid, imp, nominal_length):
     st[_SIDE] = 1.0 if theta0 > 0 else -1.0
     st[_PULL_AT], st[_LET_AT], st[_PULL_END], st[_LET_END] = _NEVER, _NEVER, -1.0, -1.0
     st[_AMP] = st[_PEAK] = abs(theta0)  # released at rest: the first sample is the extreme
-    if law == _LAW_PHASE:
+    if law == _LAW_PHASE:  # a downswing first, predicted at the small-angle quarter
         st[_SWITCH] = _lookup(table, 0, grid, 0.0, st[_AMP], nominal_length)
+        st[_QUARTER] = 0.5 * math.pi * math.sqrt(nominal_length / grid[7])
     elif law == _LAW_IMPULSE:  # a downswing first, predicted at the small-angle quarter
         _schedule_impulses(st, 0.0, 0.5 * math.pi * math.sqrt(imp[3] / imp[4]), False,
                            imp[0], imp[1])
@@ -370,7 +417,7 @@ def _init_state(law, rig, table, grid, imp, nominal_length):
 
 
 @njit(cache=True)
-def _controller(law, st, sample, theta_s, t, r_known, rig, table, grid, imp):
+def _controller(law, st, sample, theta_s, t, r_known, rig, table, grid, imp, hist):
     """One sample of the law: the target cable speed, m/s."""
     noise, vpull, vlet = rig[5], rig[9], rig[10]
     event = 0
@@ -378,7 +425,7 @@ def _controller(law, st, sample, theta_s, t, r_known, rig, table, grid, imp):
         st[_AMP] = st[_PEAK] = abs(theta_s)
         st[_PREV_THETA], st[_PREV_T] = theta_s, t
     else:
-        event = _sense(st, theta_s, t, noise)
+        event = _sense(st, theta_s, t, noise, hist)
     if law == _LAW_PHASE:
         target = _phase_target(st, event, theta_s, t, r_known, table, grid, vpull, vlet)
     else:
@@ -395,6 +442,7 @@ def _run(rig, law, sched_t, sched_u, table, grid, imp, horizon, max_step, normal
     g, b, k, noise, ts, delay, amax = rig[2], rig[3], rig[4], rig[5], rig[6], rig[7], rig[8]
     nominal_length = imp[3] if law == _LAW_IMPULSE else grid[6]
     st = _init_state(law, rig, table, grid, imp, nominal_length)
+    hist = np.zeros((_HISTORY, 2))
     cap = sched_t.size + int(horizon / ts) + 4
     q_t, q_u = np.empty(cap), np.empty(cap)
     head, tail = 0, 0
@@ -410,7 +458,8 @@ def _run(rig, law, sched_t, sched_u, table, grid, imp, horizon, max_step, normal
         if law != _LAW_SCHEDULE and sample * ts <= t + 1e-12 and tail < cap:
             theta_s = theta + noise * normals[min(sample, normals.size - 1)]
             target, event = _controller(law, st, sample, theta_s, t,
-                                        nominal_length + r - rig[1], rig, table, grid, imp)
+                                        nominal_length + r - rig[1], rig, table, grid, imp,
+                                        hist)
             events[event] += 1.0
             if target != st[_TARGET]:
                 q_t[tail], q_u[tail] = t + delay, target
@@ -497,7 +546,7 @@ class ClosedLoopRun:
 
 
 def _law_arrays(law, horizon: float):
-    empty4, grid = np.zeros((2, 1, 1, 1)), np.zeros(7)
+    empty4, grid = np.zeros((2, 1, 1, 1)), np.array([0, 1, 0, 1, 0, 1, 1, 1, 0], float)
     sched_t = sched_u = np.zeros(0)
     imp = np.array([0.0, 0.0, 0.1, 1.0, 1.0])
     if isinstance(law, ScheduleLaw):
@@ -505,7 +554,8 @@ def _law_arrays(law, horizon: float):
         sched_t, sched_u = np.asarray(law.starts, float), np.asarray(law.speeds, float)
     elif isinstance(law, PhaseLaw):
         kind, empty4 = _LAW_PHASE, np.ascontiguousarray(law.table, dtype=float)
-        grid = np.append(law.grid_row(), law.nominal_length)
+        grid = np.append(law.grid_row(), [law.nominal_length, law.nominal_g,
+                                          float(law.clock == "time")])
     elif isinstance(law, ImpulseLaw):
         kind = _LAW_IMPULSE
         imp = np.array([law.p_pull, law.p_let, law.duration, law.nominal_length,

@@ -1,0 +1,224 @@
+"""From an optimal schedule to a forcing law: the optimum's switch phases, quarter by quarter.
+
+An optimum is an open-loop schedule: arcs at fixed times, which pump only on the exact
+model (docs/MODEL.md §5: a release angle 5 % off loses 46 % of the gain). Its *shape* is a
+phase law: in every quarter swing the cable is pulled in around the bottom and let out
+around the extremes, with one switch between the two. This module reads that switch phase
+off the optimum, quarter by quarter, and tabulates it against time, so that a rig can play
+it on what it senses (:class:`models.closed_loop.PhaseLaw`): at each sensed bottom or
+turning point it looks up the switch phase of the quarter starting then, and switches when
+the sensed phase ``(2/pi) arcsin(|theta| / A)`` (A the last sensed amplitude) crosses it.
+The pumping stays locked to the swing's own phase, whatever its frequency, amplitude or
+losses; only the plan's timing (how long to shorten the cable, when to let it out) is taken
+from the optimum as it was.
+
+Reading the phase: the optimum is re-simulated by DOP853 at its exact switches; each quarter
+runs from one event to the next, with A the angle of the turning point before it, which is
+what the rig knows. The switch phase of a quarter is the one whose two-window law agrees
+with the optimum's cable speed for the longest time over the quarter (a quarter without a
+switch gets 1, all pull-in, or 0, all let-out). On a uniform time grid, one table per kind
+of quarter, each time takes the phase of the optimum's quarter of that kind that starts
+nearest to it (no blending: a phase of 1 means "pull in all the quarter", and a blend of 1
+with 0.97 would mean "let out at the extreme").
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+from models.checks import InputError, check_positive
+from models.closed_loop import PhaseLaw
+from models.reference import simulate_piecewise_constant
+from ocp.problem import Problem
+
+__all__ = ["FeedbackPolicy", "policy_from_arcs", "policy_from_result", "quarter_phases",
+           "POLICY_COLUMNS"]
+
+POLICY_COLUMNS = ("kind", "t", "time_left", "switch_phase")
+"""Columns of :meth:`FeedbackPolicy.to_frame`: ``kind`` is ``"down"`` (a quarter starting at
+a turning point) or ``"up"`` (starting at the bottom); ``t`` and ``time_left`` in s."""
+
+_CANDIDATE_PHASES = np.linspace(0.0, 1.0, 201)
+
+
+@dataclass(frozen=True)
+class FeedbackPolicy:
+    """A switch-phase law read off an optimum, ready for a rig.
+
+    Attributes
+    ----------
+    law : models.closed_loop.PhaseLaw
+        The table the closed-loop simulator plays (time axis only).
+    quarters : pandas.DataFrame
+        The optimum's quarters: ``start`` (s), ``kind`` (0 down, 1 up), ``amplitude`` (rad,
+        the turning point before it), ``length`` (m, at its start), ``switch_phase`` and
+        ``agreement`` (fraction of the quarter's time where the law's speed is the
+        optimum's).
+    horizon : float
+        s.
+    optimum_gain : float
+        E(T)/E(0) of the re-simulated optimum it was read from.
+    """
+
+    law: PhaseLaw
+    quarters: pd.DataFrame
+    horizon: float
+    optimum_gain: float
+
+    def to_frame(self) -> pd.DataFrame:
+        """The table a motor controller runs: one row per kind of quarter and time, columns
+        :data:`POLICY_COLUMNS` (the table written to policy.csv)."""
+        table = self.law.table[:, :, 0, 0]
+        first, step = self.law.t_grid
+        t = first + step * np.arange(table.shape[1])
+        return pd.DataFrame({
+            "kind": np.repeat(["down", "up"], t.size), "t": np.tile(t, 2),
+            "time_left": np.tile(self.horizon - t, 2), "switch_phase": table.ravel()})
+
+
+def _quarter_bounds(trajectory, horizon: float, first_quarter: float):
+    """Quarters as (start, end, kind, amplitude, predicted duration): kind 0 starts at a
+    turning point; the prediction is the previous quarter's duration, as a rig measures it."""
+    events = sorted([(0.0, 0)] + [(float(t), 1) for t in trajectory.t_bottom]
+                    + [(float(t), 0) for t in trajectory.t_turn if t > 0])
+    turn_angle = np.interp([e[0] for e in events], trajectory.t, np.abs(trajectory.theta))
+    quarters, amplitude, predicted = [], float(abs(trajectory.theta[0])), first_quarter
+    for i, (start, kind) in enumerate(events):
+        if kind == 0:
+            amplitude = float(turn_angle[i])
+        if i > 0:
+            predicted = start - events[i - 1][0]
+        end = events[i + 1][0] if i + 1 < len(events) else horizon
+        if end > start:
+            quarters.append((start, end, kind, amplitude, predicted))
+    return quarters
+
+
+def _phase(theta, t, start, kind, amplitude, predicted, clock: str) -> np.ndarray:
+    """The quarter phase a rig senses (:class:`models.closed_loop.PhaseLaw`'s clock)."""
+    if clock == "angle":
+        return 2 / math.pi * np.arcsin(np.minimum(np.abs(theta) / amplitude, 1.0))
+    fraction = np.clip((t - start) / predicted, 0.0, 1.0)
+    return 1.0 - fraction if kind == 0 else fraction
+
+
+def _best_switch(phase: np.ndarray, u: np.ndarray, weight: np.ndarray, kind: int,
+                 pull_speed: float, let_speed: float) -> tuple[float, float]:
+    """Switch phase whose law agrees longest with ``u``, and that agreement (0..1)."""
+    pulling = u < -0.5 * pull_speed
+    letting = u > 0.5 * let_speed
+    best, best_phase = -1.0, 1.0
+    for s in _CANDIDATE_PHASES:
+        below = phase < s  # one window, then the other, once per quarter
+        if kind == 0:
+            law_pulls = np.maximum.accumulate(below)
+        else:  # s = 1 pulls the whole upswing (the law never switches on it)
+            law_pulls = np.minimum.accumulate(below) if s < 1 else np.ones_like(below)
+        agree = np.sum(weight * ((law_pulls & pulling) | (~law_pulls & letting)))
+        if agree > best + 1e-12:
+            best, best_phase = agree, float(s)
+    return best_phase, float(best / max(weight.sum(), 1e-300))
+
+
+def quarter_phases(problem: Problem, arcs, clock: str = "time") -> tuple[pd.DataFrame, float]:
+    """The switch phase of every quarter of an optimum.
+
+    Parameters
+    ----------
+    problem : Problem
+    arcs : sequence of (start, duration, u)
+        The optimum's arcs (s, s, m/s).
+    clock : {"time", "angle"}
+        How the rig senses the phase (:class:`models.closed_loop.PhaseLaw`).
+
+    Returns
+    -------
+    quarters : pandas.DataFrame
+        As :attr:`FeedbackPolicy.quarters`.
+    gain : float
+        E(T)/E(0) of the re-simulated arcs.
+    """
+    arcs = [(float(a), float(b), float(c)) for a, b, c in arcs if b > 0]
+    if not arcs:
+        raise InputError("arcs: an optimum needs at least one arc of positive duration")
+    grid = np.array([a[0] for a in arcs] + [arcs[-1][0] + arcs[-1][1]])
+    speeds = np.array([a[2] for a in arcs])
+    pend, lim, T = problem.pendulum, problem.limits, problem.horizon.duration
+    samples = max(20, int(math.ceil(max(a[1] for a in arcs) / 2e-3)))
+    traj = simulate_piecewise_constant(grid, speeds, pend.initial_state, g=pend.g,
+                                       samples_per_interval=samples)
+    t, order = np.unique(traj.t, return_index=True)
+    theta, r, u = traj.theta[order], traj.r[order], traj.u[order]
+    weight = np.diff(np.append(t, T))
+    rows = []
+    first = 0.5 * math.pi * math.sqrt(pend.length / pend.g)
+    for start, end, kind, amplitude, predicted in _quarter_bounds(traj, T, first):
+        inside = (t >= start) & (t < end)
+        phase = _phase(theta[inside], t[inside], start, kind, amplitude, predicted, clock)
+        s, agreement = _best_switch(phase, u[inside], weight[inside], kind, lim.pull_speed,
+                                    lim.let_speed)
+        rows.append((start, kind, amplitude, float(np.interp(start, t, r)), s, agreement))
+    frame = pd.DataFrame(rows, columns=["start", "kind", "amplitude", "length", "switch_phase",
+                                        "agreement"])
+    energy = 0.5 * traj.r[-1] ** 2 * traj.omega[-1] ** 2 \
+        + pend.g * traj.r[-1] * (1 - math.cos(traj.theta[-1]))
+    return frame, float(energy / pend.initial_energy)
+
+
+def policy_from_arcs(problem: Problem, arcs, *, time_step: float = 0.02,
+                     clock: str = "time") -> FeedbackPolicy:
+    """Build the switch-phase law of an optimum given by its arcs.
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem the arcs solve (its release state, g and cable limits).
+    arcs : sequence of (start, duration, u)
+        s, s, m/s.
+    time_step : float
+        Spacing of the table's time grid, s.
+    clock : {"time", "angle"}
+        How the rig senses the phase (:class:`models.closed_loop.PhaseLaw`).
+
+    Returns
+    -------
+    FeedbackPolicy
+    """
+    time_step = check_positive("time_step", time_step)
+    if problem.pendulum.omega != 0.0:
+        raise InputError(f"pendulum.omega must be 0 (a rig is released at rest), got "
+                         f"{problem.pendulum.omega!r}")
+    if clock not in ("time", "angle"):
+        raise InputError(f"clock must be 'time' or 'angle', got {clock!r}")
+    quarters, gain = quarter_phases(problem, arcs, clock)
+    T = problem.horizon.duration
+    t_grid = np.arange(0.0, T + 0.5 * time_step, time_step)
+    table = np.zeros((2, t_grid.size, 1, 1))
+    for kind in (0, 1):
+        own = quarters[quarters["kind"] == kind]
+        starts = own["start"].to_numpy()
+        nearest = np.abs(t_grid[:, None] - starts[None, :]).argmin(axis=1)
+        table[kind, :, 0, 0] = own["switch_phase"].to_numpy()[nearest]
+    law = PhaseLaw(table, (0.0, time_step), (0.0, 1.0), (0.0, 1.0),
+                   nominal_length=problem.pendulum.length, nominal_g=problem.pendulum.g,
+                   clock=clock)
+    return FeedbackPolicy(law, quarters, T, gain)
+
+
+def policy_from_result(result, *, time_step: float = 0.02, clock: str = "time") -> FeedbackPolicy:
+    """The switch-phase law of an :class:`ocp.result.OCPResult` (its exact-switch arcs).
+
+    Raises
+    ------
+    InputError
+        If the result has no arcs (its switching-time stage failed) or did not succeed.
+    """
+    if not result.success or not result.arcs:
+        raise InputError(f"result: a policy needs a successful optimum with arcs, got success="
+                         f"{result.success!r} and {len(result.arcs)} arcs")
+    return policy_from_arcs(result.problem, [(a.start, a.duration, a.u) for a in result.arcs],
+                            time_step=time_step, clock=clock)
