@@ -63,8 +63,8 @@ _STATE = 19
 _HISTORY = 8192  # samples kept since the last bottom (41 s at 5 ms)
 # outputs per run
 _OUT_FIELDS = ("theta", "omega", "r", "u", "gain", "min_length", "max_length", "max_speed",
-               "min_speed", "max_abs_acceleration", "min_tension", "bottoms", "turns",
-               "overflow")
+               "min_speed", "max_abs_acceleration", "min_tension", "min_tension_exact",
+               "bottoms", "turns", "overflow")
 _NEVER = 1e300
 
 
@@ -452,7 +452,8 @@ def _run(rig, law, sched_t, sched_u, table, grid, imp, horizon, max_step, normal
             tail += 1
     a, w_target, ramp_end = 0.0, 0.0, _NEVER
     t, sample, n_arcs, overflow = 0.0, 0, 0, 0.0
-    min_r, max_r, min_v, max_v, max_a, min_tension = r, r, 0.0, 0.0, 0.0, _NEVER
+    min_r, max_r, min_v, max_v, max_a = r, r, 0.0, 0.0, 0.0
+    min_tension, min_exact = _NEVER, _NEVER
     events = np.zeros(3)
     while True:
         if law != _LAW_SCHEDULE and sample * ts <= t + 1e-12 and tail < cap:
@@ -500,11 +501,12 @@ def _run(rig, law, sched_t, sched_u, table, grid, imp, horizon, max_step, normal
         for _ in range(n):
             theta, omega, r, v = _rk4(theta, omega, r, v, a, h, g, b, k)
             min_r, max_r = min(min_r, r), max(max_r, r)
-            min_tension = min(min_tension, g * math.cos(theta) + r * omega * omega - a)
+            taut = g * math.cos(theta) + r * omega * omega
+            min_tension, min_exact = min(min_tension, taut), min(min_exact, taut - a)
         t = t_next
     energy0 = _energy(rig[0], 0.0, rig[1], g)
     values = (theta, omega, r, v, _energy(theta, omega, r, g) / energy0, min_r, max_r, max_v,
-              min_v, max_a, min_tension, events[1], events[2], overflow)
+              min_v, max_a, min_tension, min_exact, events[1], events[2], overflow)
     for i in range(len(values)):
         out[i] = values[i]
     return n_arcs
@@ -534,8 +536,10 @@ class ClosedLoopRun:
         The realised command, columns :data:`ARC_COLUMNS`.
     stats : dict of str to float
         ``min_length, max_length`` (m), ``max_speed, min_speed`` (m/s),
-        ``max_abs_acceleration`` (m/s^2), ``min_tension`` (m/s^2 per unit mass, at the RK4
-        steps), ``bottoms, turns`` (events sensed), ``overflow`` (1: arcs were dropped).
+        ``max_abs_acceleration`` (m/s^2), ``min_tension`` (``g cos theta + r omega^2``, the
+        optimum's taut-cable constraint, which leaves the winch's acceleration out) and
+        ``min_tension_exact`` (``- r''`` included), both m/s^2 per unit mass at the RK4
+        steps, ``bottoms, turns`` (events sensed), ``overflow`` (1: arcs were dropped).
     """
 
     rig: Rig

@@ -9,8 +9,16 @@ it on what it senses (:class:`models.closed_loop.PhaseLaw`): at each sensed bott
 turning point it looks up the switch phase of the quarter starting then, and switches when
 the sensed phase ``(2/pi) arcsin(|theta| / A)`` (A the last sensed amplitude) crosses it.
 The pumping stays locked to the swing's own phase, whatever its frequency, amplitude or
-losses; only the plan's timing (how long to shorten the cable, when to let it out) is taken
-from the optimum as it was.
+losses; the plan's timing (how long to shorten the cable, when to let it out) is taken from
+the optimum as it was, and the amplitude is steered back to the optimum's: a swing below it
+is pumped longer in the quarter, one above it less (``amplitude_gain``), never beyond the
+largest amplitude a taut cable allows less a margin.
+
+Why the time clock (measured, default problem, 60 s, optimum 78.640): the rig's phase read
+from the angle (``arcsin(|theta| / A)``) puts the switches of the growing swings of the
+first 22 s, which fall where ``|theta|`` is close to the last amplitude, where a small error
+in A moves them far: 67.86 on the nominal rig; the time since the event over the last
+measured quarter (the heuristic's clock) reaches 78.08 without amplitude feedback.
 
 Reading the phase: the optimum is re-simulated by DOP853 at its exact switches; each quarter
 runs from one event to the next, with A the angle of the turning point before it, which is
@@ -30,19 +38,35 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from models.checks import InputError, check_positive
+from models.checks import (InputError, check_finite, check_int_range, check_nonnegative,
+                           check_positive)
 from models.closed_loop import PhaseLaw
 from models.reference import simulate_piecewise_constant
+from ocp.global_search import largest_turning_amplitude
 from ocp.problem import Problem
 
 __all__ = ["FeedbackPolicy", "policy_from_arcs", "policy_from_result", "quarter_phases",
            "POLICY_COLUMNS"]
 
-POLICY_COLUMNS = ("kind", "t", "time_left", "switch_phase")
+POLICY_COLUMNS = ("kind", "t", "time_left", "amplitude", "switch_phase")
 """Columns of :meth:`FeedbackPolicy.to_frame`: ``kind`` is ``"down"`` (a quarter starting at
-a turning point) or ``"up"`` (starting at the bottom); ``t`` and ``time_left`` in s."""
+a turning point) or ``"up"`` (starting at the bottom); ``t`` and ``time_left`` in s; the
+last sensed ``amplitude`` in rad."""
 
 _CANDIDATE_PHASES = np.linspace(0.0, 1.0, 201)
+
+AMPLITUDE_GAIN = 1.0
+"""Default of ``amplitude_gain`` in :func:`policy_from_arcs`. Measured on 15 rigs of the
+default problem whose own optima were solved (θ(0) 0.18-0.22 rad, each with delay/a_max
+0/inf, 0.02 s/5 m/s², 0.01 s/20 m/s², 1 mrad of noise), gain over the rig's own optimum:
+gain 0 median 0.80, 10th percentile 0.48; 0.5: 0.92, 0.86; 1: 0.94, 0.90; 1.5: 0.93, 0.87;
+4: 0.35, 0.04 (over-correction), all with no taut margin."""
+
+TAUT_MARGIN = 0.03
+"""Default of ``taut_margin`` in :func:`policy_from_arcs`, rad. Measured on the same 15
+rigs with gain 1: margin 0 leaves 13 of them slack somewhere (tension down to -0.88 m/s²,
+median ratio 0.94), 0.03 seven (-0.53 m/s², 0.91), 0.1 three (-0.06 m/s², 0.84): riding the
+limit is where the optimum's gain is, and a margin trades gain for tension."""
 
 
 @dataclass(frozen=True)
@@ -72,12 +96,17 @@ class FeedbackPolicy:
     def to_frame(self) -> pd.DataFrame:
         """The table a motor controller runs: one row per kind of quarter and time, columns
         :data:`POLICY_COLUMNS` (the table written to policy.csv)."""
-        table = self.law.table[:, :, 0, 0]
+        table = self.law.table[:, :, :, 0]
         first, step = self.law.t_grid
         t = first + step * np.arange(table.shape[1])
+        amplitude = np.exp(self.law.log_amplitude[0]
+                           + self.law.log_amplitude[1] * np.arange(table.shape[2]))
+        kind, ti, ai = np.meshgrid([0, 1], np.arange(t.size), np.arange(amplitude.size),
+                                   indexing="ij")
         return pd.DataFrame({
-            "kind": np.repeat(["down", "up"], t.size), "t": np.tile(t, 2),
-            "time_left": np.tile(self.horizon - t, 2), "switch_phase": table.ravel()})
+            "kind": np.where(kind.ravel() == 0, "down", "up"), "t": t[ti.ravel()],
+            "time_left": self.horizon - t[ti.ravel()], "amplitude": amplitude[ai.ravel()],
+            "switch_phase": table.ravel()})
 
 
 def _quarter_bounds(trajectory, horizon: float, first_quarter: float):
@@ -170,7 +199,8 @@ def quarter_phases(problem: Problem, arcs, clock: str = "time") -> tuple[pd.Data
 
 
 def policy_from_arcs(problem: Problem, arcs, *, time_step: float = 0.02,
-                     clock: str = "time") -> FeedbackPolicy:
+                     clock: str = "time", amplitude_gain: float = AMPLITUDE_GAIN,
+                     taut_margin: float = TAUT_MARGIN, amplitudes: int = 41) -> FeedbackPolicy:
     """Build the switch-phase law of an optimum given by its arcs.
 
     Parameters
@@ -183,6 +213,17 @@ def policy_from_arcs(problem: Problem, arcs, *, time_step: float = 0.02,
         Spacing of the table's time grid, s.
     clock : {"time", "angle"}
         How the rig senses the phase (:class:`models.closed_loop.PhaseLaw`).
+    amplitude_gain : float
+        Switch phase added per unit of ``ln(A_opt / A)``: a swing below the optimum's
+        amplitude at that time is pumped longer (pull-in, which always adds energy against
+        a taut cable, takes more of the quarter), one above it less (0: the optimum's phases
+        whatever the amplitude).
+    taut_margin : float
+        The amplitude the law steers to is the optimum's, but at most the largest a taut
+        cable allows (:func:`ocp.global_search.largest_turning_amplitude`) less this, rad:
+        the optimum rides that limit, and a rig steered onto it overshoots it.
+    amplitudes : int
+        Points of the table's ln-amplitude axis.
 
     Returns
     -------
@@ -197,13 +238,23 @@ def policy_from_arcs(problem: Problem, arcs, *, time_step: float = 0.02,
     quarters, gain = quarter_phases(problem, arcs, clock)
     T = problem.horizon.duration
     t_grid = np.arange(0.0, T + 0.5 * time_step, time_step)
-    table = np.zeros((2, t_grid.size, 1, 1))
+    check_finite("amplitude_gain", amplitude_gain)
+    check_int_range("amplitudes", amplitudes, 2)
+    ceiling = largest_turning_amplitude(problem) - check_nonnegative("taut_margin", taut_margin)
+    if not ceiling > 0:
+        raise InputError(f"taut_margin must be below the largest turning amplitude "
+                         f"{largest_turning_amplitude(problem)!r} rad, got {taut_margin!r}")
+    log_a = np.linspace(math.log(0.25 * quarters["amplitude"].min()), math.log(0.6 * math.pi),
+                        amplitudes)
+    table = np.zeros((2, t_grid.size, amplitudes, 1))
     for kind in (0, 1):
         own = quarters[quarters["kind"] == kind]
-        starts = own["start"].to_numpy()
-        nearest = np.abs(t_grid[:, None] - starts[None, :]).argmin(axis=1)
-        table[kind, :, 0, 0] = own["switch_phase"].to_numpy()[nearest]
-    law = PhaseLaw(table, (0.0, time_step), (0.0, 1.0), (0.0, 1.0),
+        nearest = np.abs(t_grid[:, None] - own["start"].to_numpy()[None, :]).argmin(axis=1)
+        phase = own["switch_phase"].to_numpy()[nearest]
+        reference = np.log(np.minimum(own["amplitude"].to_numpy()[nearest], ceiling))
+        table[kind, :, :, 0] = np.clip(phase[:, None] + amplitude_gain
+                                       * (reference[:, None] - log_a[None, :]), 0.0, 1.0)
+    law = PhaseLaw(table, (0.0, time_step), (log_a[0], log_a[1] - log_a[0]), (0.0, 1.0),
                    nominal_length=problem.pendulum.length, nominal_g=problem.pendulum.g,
                    clock=clock)
     return FeedbackPolicy(law, quarters, T, gain)

@@ -1,0 +1,184 @@
+"""The robustness study: a law designed on the model, played on rigs that are not the model.
+
+Rigs are drawn around the problem's nominal rig (issue 22): θ(0) ±10 %, r(0) ±5 cm,
+g ±0.5 %, pivot damping 0-0.01 1/s and air drag 0-0.01 1/m, an angle sensor with 1 mrad of
+noise sampled every 5 ms, an actuation delay of 0-20 ms and a winch acceleration bound
+from 5 m/s² to infinity (``1 / a_max`` uniform on [0, 1/5]). Rig 0 is the nominal rig
+(the model's θ(0), r(0) and g, no losses, no delay, an ideal winch; the same sensor).
+
+Four laws:
+
+- ``open_loop``: the nominal optimum's arcs, commanded at their times;
+- ``feedback``: :func:`ocp.policy.policy_from_result` of the nominal optimum;
+- ``heuristic``: the paper's phase rule (impulses at phases 0.05 and 0.95, 0.1 s);
+- ``reoptimised``: on a subset, each rig's own optimum (``ocp.solve`` with the rig's θ(0),
+  r(0) and g), commanded at its times through the rig's own winch. The engine's problem
+  has no damping or drag, so the subset is drawn among the rigs without losses (rigs 1 to
+  ``subset``, drawn with b = k = 0); :func:`rig_problem` is the one place where a rig
+  becomes a problem, and refuses a lossy rig until the problem can carry its losses.
+
+Each rig's own optimum is the reference: every law's gain on a subset rig is divided by
+it. Every realised command is replayed by DOP853 (:func:`models.closed_loop.replay_arcs`)
+and its gain compared with the closed loop's.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+from models.checks import InputError
+from models.closed_loop import ImpulseLaw, Rig, ScheduleLaw, replay_arcs, simulate_closed_loop
+from ocp.problem import Problem
+
+__all__ = ["RigFamily", "draw_rigs", "rig_problem", "schedule_of", "laws_of", "play",
+           "replay_frame", "summary_of", "LAWS", "REPLAY_TOLERANCE"]
+
+LAWS = ("open_loop", "feedback", "heuristic", "reoptimised")
+"""The laws compared, in the order of robust.csv."""
+
+REPLAY_TOLERANCE = 1e-6
+"""A gain is verified when DOP853 on its realised arcs agrees to this (relative), and the
+arcs hold the speed and acceleration bounds."""
+
+ROBUST_COLUMNS = ("rig", "law", "theta0", "length", "g", "damping", "drag", "noise", "delay",
+                  "max_acceleration", "gain", "verified")
+
+
+@dataclass(frozen=True)
+class RigFamily:
+    """How the rigs are drawn around the nominal one (fractions and absolute spreads).
+
+    Attributes
+    ----------
+    theta_fraction, length_spread, g_fraction : float
+        θ(0) × U(1 ± theta_fraction), r(0) + U(± length_spread) m, g × U(1 ± g_fraction).
+    max_damping, max_drag : float
+        b ~ U(0, max_damping) 1/s, k ~ U(0, max_drag) 1/m.
+    noise, sample_period, max_delay : float
+        Sensor deviation (rad), sampling period (s), delay ~ U(0, max_delay) s.
+    min_acceleration : float
+        ``1 / a_max ~ U(0, 1 / min_acceleration)``, m/s².
+    """
+
+    theta_fraction: float = 0.10
+    length_spread: float = 0.05
+    g_fraction: float = 0.005
+    max_damping: float = 0.01
+    max_drag: float = 0.01
+    noise: float = 1e-3
+    sample_period: float = 0.005
+    max_delay: float = 0.02
+    min_acceleration: float = 5.0
+
+
+def draw_rigs(problem: Problem, count: int, seed: int, subset: int,
+              family: RigFamily | None = None) -> list[Rig]:
+    """Rig 0 nominal, rigs 1..subset without losses, the rest with damping and drag."""
+    family = family or RigFamily()
+    if not 0 <= subset < count:
+        raise InputError(f"--subset must lie in [0, --rigs) = [0, {count}), got {subset!r}")
+    pend, lim = problem.pendulum, problem.limits
+    base = Rig(theta0=pend.theta, length=pend.length, g=pend.g, noise=family.noise,
+               sample_period=family.sample_period, pull_speed=lim.pull_speed,
+               let_speed=lim.let_speed, min_length=lim.min_length, max_length=lim.max_length)
+    rng = np.random.default_rng(seed)
+    rigs = [base]
+    for index in range(1, count):
+        lossy = index > subset
+        u = rng.uniform(size=7)
+        inverse_acceleration = u[6] / family.min_acceleration
+        rigs.append(dataclasses.replace(
+            base, theta0=pend.theta * (1 + family.theta_fraction * (2 * u[0] - 1)),
+            length=pend.length + family.length_spread * (2 * u[1] - 1),
+            g=pend.g * (1 + family.g_fraction * (2 * u[2] - 1)),
+            damping=family.max_damping * u[3] if lossy else 0.0,
+            drag=family.max_drag * u[4] if lossy else 0.0,
+            delay=family.max_delay * u[5],
+            max_acceleration=1 / inverse_acceleration if inverse_acceleration > 0 else math.inf))
+    return rigs
+
+
+def rig_problem(problem: Problem, rig: Rig) -> Problem:
+    """The optimal-forcing problem of a rig: its release angle, length and gravity.
+
+    Raises
+    ------
+    InputError
+        If the rig has damping or drag and :class:`ocp.problem.Pendulum` has no such
+        fields (the hook for an engine that models losses).
+    """
+    names = {f.name for f in dataclasses.fields(problem.pendulum)}
+    losses = {"damping": rig.damping, "drag": rig.drag}
+    extra = {name: value for name, value in losses.items() if name in names}
+    missing = [name for name, value in losses.items() if value > 0 and name not in names]
+    if missing:
+        raise InputError(f"rig: {', '.join(missing)} > 0, which the problem cannot carry "
+                         f"(ocp.problem.Pendulum has no {', '.join(missing)} field)")
+    pendulum = dataclasses.replace(problem.pendulum, theta=rig.theta0, length=rig.length,
+                                   g=rig.g, **extra)
+    return dataclasses.replace(problem, pendulum=pendulum)
+
+
+def schedule_of(result) -> ScheduleLaw:
+    """An optimum's arcs as an open-loop command."""
+    arcs = [a for a in result.arcs if a.duration > 0]
+    return ScheduleLaw(np.array([a.start for a in arcs]), np.array([a.u for a in arcs]))
+
+
+def laws_of(problem: Problem, optimum, policy) -> dict:
+    """The nominal laws: open loop, feedback and the heuristic."""
+    pend = problem.pendulum
+    return {"open_loop": schedule_of(optimum), "feedback": policy.law,
+            "heuristic": ImpulseLaw(nominal_length=pend.length, nominal_g=pend.g)}
+
+
+def play(rigs: list[Rig], law, horizon: float, seed: int) -> tuple[list, float]:
+    """Every rig under one law (noise seeds ``seed + rig index``); the runs and the wall
+    time, s."""
+    started = time.perf_counter()
+    runs = simulate_closed_loop(rigs, law, horizon, seeds=seed + np.arange(len(rigs)))
+    return runs, time.perf_counter() - started
+
+
+def replay_frame(run, rig: Rig, tolerance: float = REPLAY_TOLERANCE) -> dict:
+    """DOP853 on a run's realised arcs: its gain, the agreement, and the bounds."""
+    replay = replay_arcs(run.arcs, rig)
+    error = abs(replay["gain"] - run.gain) / abs(run.gain) if replay["success"] else math.inf
+    bounds = bool(replay["success"]
+                  and replay["max_speed"] <= rig.let_speed * (1 + 1e-12)
+                  and replay["min_speed"] >= -rig.pull_speed * (1 + 1e-12)
+                  and replay["max_abs_acceleration"] <= rig.max_acceleration * (1 + 1e-12)
+                  and replay["min_length"] >= rig.min_length
+                  and replay["max_length"] <= rig.max_length
+                  and run.stats["overflow"] == 0)
+    return {"replay_gain": replay["gain"], "replay_error": error, "bounds_held": bounds,
+            "verified": bool(error <= tolerance and bounds)}
+
+
+def summary_of(frame: pd.DataFrame) -> dict:
+    """Per law, on the re-optimised subset: median and 10th percentile of gain over the
+    rig's own optimum (and the count); on rig 0, the gain and its ratio to the optimum."""
+    out = {}
+    reference = frame[frame.law == "reoptimised"].set_index("rig")["reference_gain"]
+    for law in LAWS:
+        rows = frame[(frame.law == law) & frame.rig.isin(reference.index)]
+        ratio = rows["gain"].to_numpy() / reference.loc[rows["rig"]].to_numpy()
+        nominal = frame[(frame.law == law) & (frame.rig == 0)]
+        out[law] = {
+            "subset_rigs": int(ratio.size),
+            "median_ratio": float(np.median(ratio)) if ratio.size else math.nan,
+            "p10_ratio": float(np.percentile(ratio, 10)) if ratio.size else math.nan,
+            "min_ratio": float(ratio.min()) if ratio.size else math.nan,
+            "all_rigs": int((frame.law == law).sum()),
+            "median_gain": float(frame[frame.law == law]["gain"].median()),
+            "nominal_gain": float(nominal["gain"].iloc[0]) if len(nominal) else math.nan,
+            "verified": int(frame[frame.law == law]["verified"].sum()),
+            "slack_rigs": int((frame[frame.law == law]["min_tension"] < 0).sum()),
+        }
+    return out
