@@ -38,8 +38,13 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from models.checks import (InputError, check_finite, check_int_range, check_nonnegative,
-                           check_positive)
+from models.checks import (
+    InputError,
+    check_finite,
+    check_int_range,
+    check_nonnegative,
+    check_positive,
+)
 from models.closed_loop import PhaseLaw
 from models.reference import simulate_piecewise_constant
 from ocp.global_search import largest_turning_amplitude
