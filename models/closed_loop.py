@@ -169,6 +169,9 @@ class PhaseLaw:
     clock : {"angle", "time"}
         How the phase is sensed: ``(2/pi) arcsin(|theta| / A)`` with A the last sensed
         amplitude, or the time since the quarter's event over the last measured quarter.
+    length_margin : float
+        The law stops the cable this far inside the length bounds, m (its length is the
+        nominal one plus the winch's travel, as wrong as the nominal length is).
     """
 
     table: np.ndarray
@@ -178,6 +181,7 @@ class PhaseLaw:
     nominal_length: float
     nominal_g: float = 9.81
     clock: str = "time"
+    length_margin: float = 0.0
 
     def __post_init__(self) -> None:
         table = np.asarray(self.table, float)
@@ -186,6 +190,7 @@ class PhaseLaw:
                              f"got shape {table.shape}")
         check_positive("nominal_length", self.nominal_length)
         check_positive("nominal_g", self.nominal_g)
+        check_nonnegative("length_margin", self.length_margin)
         if self.clock not in ("angle", "time"):
             raise InputError(f"clock must be 'angle' or 'time', got {self.clock!r}")
 
@@ -197,13 +202,15 @@ class PhaseLaw:
 @dataclass(frozen=True)
 class ImpulseLaw:
     """The paper's heuristic: impulses at phases ``p_pull``, ``p_let`` of ``duration`` s;
-    ``nominal_length`` and ``nominal_g`` predict the first quarter."""
+    ``nominal_length`` and ``nominal_g`` predict the first quarter; ``length_margin`` as in
+    :class:`PhaseLaw`."""
 
     p_pull: float = 0.05
     p_let: float = 0.95
     duration: float = 0.1
     nominal_length: float = 10.0
     nominal_g: float = 9.81
+    length_margin: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("p_pull", "p_let"):
@@ -212,6 +219,7 @@ class ImpulseLaw:
                 raise InputError(f"{name} must lie in [0, 1], got {value!r}")
         for name in ("duration", "nominal_length", "nominal_g"):
             check_positive(name, getattr(self, name))
+        check_nonnegative("length_margin", self.length_margin)
 
 
 # --------------------------------------------------------------------------- dynamics
@@ -388,10 +396,12 @@ def _schedule_impulses(st, t_e, quarter, up, p_pull, p_let):
 
 
 @njit(cache=True)
-def _guard(target, r_known, rig):
-    """Stop the cable where it would run past a length bound before it can stop (the
-    sample, the delay and the braking distance at a_max)."""
-    ts, delay, amax, rmin, rmax = rig[6], rig[7], rig[8], rig[11], rig[12]
+def _guard(target, r_known, rig, margin):
+    """Stop the cable where it would run past a length bound (less ``margin``, the law's
+    doubt about its length, m) before it can stop (the sample, the delay and the braking
+    distance at a_max)."""
+    ts, delay, amax = rig[6], rig[7], rig[8]
+    rmin, rmax = rig[11] + margin, rig[12] - margin
     speed = abs(target)
     reach = speed * (ts + delay) + (0.5 * speed * speed / amax if amax < math.inf else 0.0)
     if (target < 0.0 and r_known - reach <= rmin) or (target > 0.0 and r_known + reach >= rmax):
@@ -430,7 +440,8 @@ def _controller(law, st, sample, theta_s, t, r_known, rig, table, grid, imp, his
         target = _phase_target(st, event, theta_s, t, r_known, table, grid, vpull, vlet)
     else:
         target = _impulse_target(st, event, t, imp, vpull, vlet)
-    return _guard(target, r_known, rig), event
+    margin = imp[5] if law == _LAW_IMPULSE else grid[9]
+    return _guard(target, r_known, rig, margin), event
 
 
 @njit(cache=True)
@@ -550,20 +561,20 @@ class ClosedLoopRun:
 
 
 def _law_arrays(law, horizon: float):
-    empty4, grid = np.zeros((2, 1, 1, 1)), np.array([0, 1, 0, 1, 0, 1, 1, 1, 0], float)
+    empty4, grid = np.zeros((2, 1, 1, 1)), np.array([0, 1, 0, 1, 0, 1, 1, 1, 0, 0], float)
     sched_t = sched_u = np.zeros(0)
-    imp = np.array([0.0, 0.0, 0.1, 1.0, 1.0])
+    imp = np.array([0.0, 0.0, 0.1, 1.0, 1.0, 0.0])
     if isinstance(law, ScheduleLaw):
         kind = _LAW_SCHEDULE
         sched_t, sched_u = np.asarray(law.starts, float), np.asarray(law.speeds, float)
     elif isinstance(law, PhaseLaw):
         kind, empty4 = _LAW_PHASE, np.ascontiguousarray(law.table, dtype=float)
         grid = np.append(law.grid_row(), [law.nominal_length, law.nominal_g,
-                                          float(law.clock == "time")])
+                                          float(law.clock == "time"), law.length_margin])
     elif isinstance(law, ImpulseLaw):
         kind = _LAW_IMPULSE
         imp = np.array([law.p_pull, law.p_let, law.duration, law.nominal_length,
-                        law.nominal_g])
+                        law.nominal_g, law.length_margin])
     else:
         raise InputError(f"law must be a ScheduleLaw, PhaseLaw or ImpulseLaw, got "
                          f"{type(law).__name__}")

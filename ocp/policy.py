@@ -53,10 +53,11 @@ from ocp.problem import Problem
 __all__ = ["FeedbackPolicy", "policy_from_arcs", "policy_from_result", "quarter_phases",
            "POLICY_COLUMNS"]
 
-POLICY_COLUMNS = ("kind", "t", "time_left", "amplitude", "switch_phase")
+POLICY_COLUMNS = ("kind", "t", "time_left", "switch_phase", "amplitude_reference",
+                  "amplitude_gain")
 """Columns of :meth:`FeedbackPolicy.to_frame`: ``kind`` is ``"down"`` (a quarter starting at
-a turning point) or ``"up"`` (starting at the bottom); ``t`` and ``time_left`` in s; the
-last sensed ``amplitude`` in rad."""
+a turning point) or ``"up"`` (starting at the bottom); ``t`` and ``time_left`` in s;
+``amplitude_reference`` in rad."""
 
 _CANDIDATE_PHASES = np.linspace(0.0, 1.0, 201)
 
@@ -91,27 +92,36 @@ class FeedbackPolicy:
         s.
     optimum_gain : float
         E(T)/E(0) of the re-simulated optimum it was read from.
+    amplitude_gain : float
+        Switch phase per unit of ln(A_ref / A).
+    amplitude_ceiling : float
+        Largest reference amplitude, rad (the taut limit less the margin).
     """
 
     law: PhaseLaw
     quarters: pd.DataFrame
     horizon: float
     optimum_gain: float
+    amplitude_gain: float
+    amplitude_ceiling: float
 
     def to_frame(self) -> pd.DataFrame:
-        """The table a motor controller runs: one row per kind of quarter and time, columns
-        :data:`POLICY_COLUMNS` (the table written to policy.csv)."""
-        table = self.law.table[:, :, :, 0]
-        first, step = self.law.t_grid
-        t = first + step * np.arange(table.shape[1])
-        amplitude = np.exp(self.law.log_amplitude[0]
-                           + self.law.log_amplitude[1] * np.arange(table.shape[2]))
-        kind, ti, ai = np.meshgrid([0, 1], np.arange(t.size), np.arange(amplitude.size),
-                                   indexing="ij")
+        """The rule a motor controller runs, one row per quarter of the optimum (the table
+        written to policy.csv), columns :data:`POLICY_COLUMNS`.
+
+        At a sensed event of a kind (``down``: a turning point, ``up``: a bottom) at time
+        t, take the row of that kind whose ``t`` is nearest; with A the last sensed
+        amplitude, the quarter's switch phase is
+        ``clip(switch_phase + amplitude_gain * ln(amplitude_reference / A), 0, 1)``; pull
+        in while the phase is below it, let out above it (the law's table samples this
+        rule on its time and ln-amplitude grids).
+        """
+        q = self.quarters
         return pd.DataFrame({
-            "kind": np.where(kind.ravel() == 0, "down", "up"), "t": t[ti.ravel()],
-            "time_left": self.horizon - t[ti.ravel()], "amplitude": amplitude[ai.ravel()],
-            "switch_phase": table.ravel()})
+            "kind": np.where(q["kind"] == 0, "down", "up"), "t": q["start"],
+            "time_left": self.horizon - q["start"], "switch_phase": q["switch_phase"],
+            "amplitude_reference": np.minimum(q["amplitude"], self.amplitude_ceiling),
+            "amplitude_gain": self.amplitude_gain})
 
 
 def _quarter_bounds(trajectory, horizon: float, first_quarter: float):
@@ -205,7 +215,8 @@ def quarter_phases(problem: Problem, arcs, clock: str = "time") -> tuple[pd.Data
 
 def policy_from_arcs(problem: Problem, arcs, *, time_step: float = 0.02,
                      clock: str = "time", amplitude_gain: float = AMPLITUDE_GAIN,
-                     taut_margin: float = TAUT_MARGIN, amplitudes: int = 41) -> FeedbackPolicy:
+                     taut_margin: float = TAUT_MARGIN, length_margin: float = 0.0,
+                     amplitudes: int = 41) -> FeedbackPolicy:
     """Build the switch-phase law of an optimum given by its arcs.
 
     Parameters
@@ -227,6 +238,9 @@ def policy_from_arcs(problem: Problem, arcs, *, time_step: float = 0.02,
         The amplitude the law steers to is the optimum's, but at most the largest a taut
         cable allows (:func:`ocp.global_search.largest_turning_amplitude`) less this, rad:
         the optimum rides that limit, and a rig steered onto it overshoots it.
+    length_margin : float
+        The law stops the cable this far inside the length bounds, m (the doubt about the
+        rig's length at release).
     amplitudes : int
         Points of the table's ln-amplitude axis.
 
@@ -261,12 +275,13 @@ def policy_from_arcs(problem: Problem, arcs, *, time_step: float = 0.02,
                                        * (reference[:, None] - log_a[None, :]), 0.0, 1.0)
     law = PhaseLaw(table, (0.0, time_step), (log_a[0], log_a[1] - log_a[0]), (0.0, 1.0),
                    nominal_length=problem.pendulum.length, nominal_g=problem.pendulum.g,
-                   clock=clock)
-    return FeedbackPolicy(law, quarters, T, gain)
+                   clock=clock, length_margin=length_margin)
+    return FeedbackPolicy(law, quarters, T, gain, amplitude_gain, ceiling)
 
 
-def policy_from_result(result, *, time_step: float = 0.02, clock: str = "time") -> FeedbackPolicy:
-    """The switch-phase law of an :class:`ocp.result.OCPResult` (its exact-switch arcs).
+def policy_from_result(result, **options) -> FeedbackPolicy:
+    """The switch-phase law of an :class:`ocp.result.OCPResult` (its exact-switch arcs);
+    ``options`` are those of :func:`policy_from_arcs`.
 
     Raises
     ------
@@ -277,4 +292,4 @@ def policy_from_result(result, *, time_step: float = 0.02, clock: str = "time") 
         raise InputError(f"result: a policy needs a successful optimum with arcs, got success="
                          f"{result.success!r} and {len(result.arcs)} arcs")
     return policy_from_arcs(result.problem, [(a.start, a.duration, a.u) for a in result.arcs],
-                            time_step=time_step, clock=clock)
+                            **options)

@@ -34,10 +34,11 @@ import pandas as pd
 
 from models.checks import InputError
 from models.closed_loop import ImpulseLaw, Rig, ScheduleLaw, replay_arcs, simulate_closed_loop
+from ocp.policy import AMPLITUDE_GAIN, TAUT_MARGIN
 from ocp.problem import Problem
 
-__all__ = ["RigFamily", "draw_rigs", "rig_problem", "schedule_of", "laws_of", "play",
-           "replay_frame", "summary_of", "LAWS", "REPLAY_TOLERANCE"]
+__all__ = ["RigFamily", "RobustStudy", "run_study", "draw_rigs", "rig_problem", "schedule_of",
+           "laws_of", "play", "replay_frame", "summary_of", "LAWS", "REPLAY_TOLERANCE"]
 
 LAWS = ("open_loop", "feedback", "heuristic", "reoptimised")
 """The laws compared, in the order of robust.csv."""
@@ -131,11 +132,12 @@ def schedule_of(result) -> ScheduleLaw:
     return ScheduleLaw(np.array([a.start for a in arcs]), np.array([a.u for a in arcs]))
 
 
-def laws_of(problem: Problem, optimum, policy) -> dict:
+def laws_of(problem: Problem, optimum, policy, length_margin: float) -> dict:
     """The nominal laws: open loop, feedback and the heuristic."""
     pend = problem.pendulum
     return {"open_loop": schedule_of(optimum), "feedback": policy.law,
-            "heuristic": ImpulseLaw(nominal_length=pend.length, nominal_g=pend.g)}
+            "heuristic": ImpulseLaw(nominal_length=pend.length, nominal_g=pend.g,
+                                    length_margin=length_margin)}
 
 
 def play(rigs: list[Rig], law, horizon: float, seed: int) -> tuple[list, float]:
@@ -182,3 +184,117 @@ def summary_of(frame: pd.DataFrame) -> dict:
             "slack_rigs": int((frame[frame.law == law]["min_tension"] < 0).sum()),
         }
     return out
+
+
+@dataclass(frozen=True)
+class RobustStudy:
+    """What :func:`run_study` measured.
+
+    Attributes
+    ----------
+    frame : pandas.DataFrame
+        One row per rig and law (robust.csv).
+    arcs : pandas.DataFrame
+        Every realised command: ``rig, law, start, duration, u, a`` (robust_arcs.csv).
+    policy : ocp.policy.FeedbackPolicy
+    summary : dict
+        ``laws`` (see :func:`summary_of`), the nominal optimum, the solves' statuses.
+    timings : dict of str to float
+        Wall times, s (``closed_loop_<law>_time_s`` for all rigs at once).
+    success : bool
+        Every solve succeeded and every gain was verified.
+    """
+
+    frame: pd.DataFrame
+    arcs: pd.DataFrame
+    policy: object
+    summary: dict
+    timings: dict
+    success: bool
+
+
+def _rows(rigs, law: str, runs, reference: dict) -> list[dict]:
+    rows = []
+    for index, (rig, run) in enumerate(zip(rigs, runs, strict=True)):
+        if run is None:
+            continue
+        ref = reference.get(index, (math.nan, ""))
+        rows.append({"rig": index, "law": law, **{name: getattr(rig, name) for name in (
+            "theta0", "length", "g", "damping", "drag", "noise", "delay",
+            "max_acceleration")}, "gain": run.gain, "reference_gain": ref[0],
+            "ratio": run.gain / ref[0], "min_tension": run.stats["min_tension"],
+            "min_tension_exact": run.stats["min_tension_exact"],
+            "min_length": run.stats["min_length"], "max_length": run.stats["max_length"],
+            "max_abs_acceleration": run.stats["max_abs_acceleration"], "solve_status": ref[1]})
+    return rows
+
+
+def _reoptimise(problem: Problem, method, rigs, subset: int, optimum, seed: int, progress):
+    """Rig 0's optimum is the nominal one; rigs 1..subset are solved on their own."""
+    from tqdm.auto import tqdm
+
+    from ocp import solve
+
+    runs, reference, statuses = [None] * len(rigs), {}, {}
+    started = time.perf_counter()
+    for index in tqdm(range(subset + 1), desc="re-optimised rigs", disable=not progress):
+        rig = rigs[index]
+        result = optimum if index == 0 else solve(rig_problem(problem, rig), method)
+        statuses[index] = {"status": result.status, "success": bool(result.success),
+                           "gain": result.resimulated_gain}
+        reference[index] = (result.resimulated_gain if result.success else math.nan,
+                            result.status)
+        if result.success:
+            runs[index] = play([rig], schedule_of(result), problem.horizon.duration,
+                               seed + index)[0][0]
+    return runs, reference, statuses, time.perf_counter() - started
+
+
+def run_study(problem: Problem, method, count: int, seed: int, subset: int, *,
+              progress: bool = False) -> RobustStudy:
+    """Solve the nominal optimum, build the feedback law, and play every law on the rigs."""
+    from tqdm.auto import tqdm
+
+    from ocp import solve
+    from ocp.policy import policy_from_result
+
+    timings = {}
+    started = time.perf_counter()
+    optimum = solve(problem, method)
+    timings["nominal_solve_time_s"] = time.perf_counter() - started
+    if not optimum.success:
+        raise InputError(f"the nominal optimum failed ({optimum.status}: {optimum.message}); "
+                         f"no law can be built from it")
+    family = RigFamily()
+    policy = policy_from_result(optimum, length_margin=family.length_spread)
+    rigs = draw_rigs(problem, count, seed, subset, family)
+    T = problem.horizon.duration
+    runs = {}
+    for law, command in laws_of(problem, optimum, policy, family.length_spread).items():
+        runs[law], timings[f"closed_loop_{law}_time_s"] = play(rigs, command, T, seed)
+    runs["reoptimised"], reference, statuses, timings["reoptimised_time_s"] = _reoptimise(
+        problem, method, rigs, subset, optimum, seed, progress)
+    rows, arcs = [], []
+    started = time.perf_counter()
+    for law in LAWS:
+        kept = [(i, run) for i, run in enumerate(runs[law]) if run is not None]
+        for row, (index, run) in zip(_rows(rigs, law, runs[law], reference),
+                                     tqdm(kept, desc=f"DOP853 {law}", disable=not progress),
+                                     strict=True):
+            rows.append({**row, **replay_frame(run, rigs[index])})
+            arcs.append(run.arcs.assign(rig=index, law=law))
+    timings["replay_time_s"] = time.perf_counter() - started
+    frame = pd.DataFrame(rows)
+    columns = [*ROBUST_COLUMNS, *(c for c in frame.columns if c not in ROBUST_COLUMNS)]
+    frame = frame[columns]
+    arcs_frame = pd.concat(arcs, ignore_index=True)[["rig", "law", "start", "duration", "u",
+                                                      "a"]]
+    solved = all(s["success"] for s in statuses.values())
+    summary = {"laws": summary_of(frame), "nominal_optimum": optimum.resimulated_gain,
+               "rigs": count, "seed": seed, "subset": subset, "horizon": T,
+               "solves": {str(k): v for k, v in statuses.items()},
+               "replay_tolerance": REPLAY_TOLERANCE,
+               "policy": {"amplitude_gain": AMPLITUDE_GAIN, "taut_margin": TAUT_MARGIN,
+                          "clock": policy.law.clock}}
+    return RobustStudy(frame, arcs_frame, policy, summary, timings,
+                       bool(solved and frame["verified"].all()))

@@ -10,6 +10,7 @@ HELP = {
     "sweep": "solve the optimal-forcing problem over a product of parameter values",
     "poe": "Poe's scythe at full scale: days-long descent, three forcings",
     "animate": "animate a solved optimum beside the heuristic (GIF)",
+    "robust": "a feedback law from the optimum, played on rigs that are not the model",
     "all": "the whole study into results/ (the default)",
 }
 """One line per subcommand, for ``run_ocp.py --help``."""
