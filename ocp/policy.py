@@ -68,11 +68,16 @@ default problem whose own optima were solved (θ(0) 0.18-0.22 rad, each with del
 gain 0 median 0.80, 10th percentile 0.48; 0.5: 0.92, 0.86; 1: 0.94, 0.90; 1.5: 0.93, 0.87;
 4: 0.35, 0.04 (over-correction), all with no taut margin."""
 
-TAUT_MARGIN = 0.03
+TAUT_MARGIN = 0.01
 """Default of ``taut_margin`` in :func:`policy_from_arcs`, rad. Measured on the same 15
-rigs with gain 1: margin 0 leaves 13 of them slack somewhere (tension down to -0.88 m/s²,
-median ratio 0.94), 0.03 seven (-0.53 m/s², 0.91), 0.1 three (-0.06 m/s², 0.84): riding the
-limit is where the optimum's gain is, and a margin trades gain for tension."""
+rigs with gain 1 (median and 10th percentile of gain / own optimum; rigs slack somewhere;
+least tension ``g cos θ + r ω²``) and on the nominal rig (no noise; three noise seeds):
+margin 0: 0.94, 0.90, 13 slack, -0.88 m/s²; nominal 76.39, 76.36-76.98;
+0.01: 0.93, 0.89, 11, -0.76 m/s²; nominal 75.56, 75.54-76.01;
+0.02: 0.92, 0.88, 7, -0.65 m/s²; nominal 74.31, 74.44-75.49 (below 95 % of 78.64);
+0.03: 0.91, 0.87, 7, -0.53 m/s²; nominal 73.0.
+The optimum's gain is made riding the taut limit: a margin trades gain for tension, and
+0.01 rad is the largest that keeps the nominal rig above 95 % of the optimum."""
 
 
 @dataclass(frozen=True)

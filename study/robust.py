@@ -152,12 +152,13 @@ def replay_frame(run, rig: Rig, tolerance: float = REPLAY_TOLERANCE) -> dict:
     """DOP853 on a run's realised arcs: its gain, the agreement, and the bounds."""
     replay = replay_arcs(run.arcs, rig)
     error = abs(replay["gain"] - run.gain) / abs(run.gain) if replay["success"] else math.inf
+    slack = 1e-9  # m/s and m: the rounding of a ramp's end speed, u + a * duration
     bounds = bool(replay["success"]
-                  and replay["max_speed"] <= rig.let_speed * (1 + 1e-12)
-                  and replay["min_speed"] >= -rig.pull_speed * (1 + 1e-12)
+                  and replay["max_speed"] <= rig.let_speed + slack
+                  and replay["min_speed"] >= -rig.pull_speed - slack
                   and replay["max_abs_acceleration"] <= rig.max_acceleration * (1 + 1e-12)
-                  and replay["min_length"] >= rig.min_length
-                  and replay["max_length"] <= rig.max_length
+                  and replay["min_length"] >= rig.min_length - slack
+                  and replay["max_length"] <= rig.max_length + slack
                   and run.stats["overflow"] == 0)
     return {"replay_gain": replay["gain"], "replay_error": error, "bounds_held": bounds,
             "verified": bool(error <= tolerance and bounds)}

@@ -1,0 +1,90 @@
+"""The robustness study: rigs drawn as the issue says, the refusals at the door, and (slow)
+the command end to end on a small problem, every gain re-simulated from robust_arcs.csv."""
+
+import json
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from models.checks import InputError
+from models.closed_loop import Rig, replay_arcs
+from study.cli import main
+from study.config import EXAMPLE_CONFIG, load_config
+from study.robust import draw_rigs, rig_problem
+
+SMALL = """[pendulum]
+length = 2.0
+theta = 0.2
+[horizon]
+duration = 8.0
+[method]
+intervals = 80
+"""
+
+
+def test_rigs_are_drawn_around_the_nominal_one():
+    problem = load_config(EXAMPLE_CONFIG)[0]
+    rigs = draw_rigs(problem, 400, seed=5, subset=30)
+    nominal = rigs[0]
+    assert (nominal.theta0, nominal.length, nominal.g) == (0.2, 10.0, 9.81)
+    assert nominal.damping == nominal.drag == nominal.delay == 0.0
+    assert math.isinf(nominal.max_acceleration)
+    theta = np.array([r.theta0 for r in rigs[1:]])
+    assert theta.min() >= 0.18 and theta.max() <= 0.22 and np.ptp(theta) > 0.035
+    assert all(abs(r.length - 10.0) <= 0.05 and abs(r.g / 9.81 - 1) <= 0.005 for r in rigs)
+    assert all(r.damping == r.drag == 0.0 for r in rigs[1:31])
+    lossy = rigs[31:]
+    assert max(r.damping for r in lossy) <= 0.01 and max(r.drag for r in lossy) <= 0.01
+    assert min(r.damping for r in lossy) < 0.001 and max(r.damping for r in lossy) > 0.009
+    assert all(0.0 <= r.delay <= 0.02 and r.max_acceleration >= 5.0 for r in rigs)
+    assert all(r.noise == 1e-3 for r in rigs)
+
+
+def test_a_lossy_rig_is_refused_by_a_problem_without_losses():
+    problem = load_config(EXAMPLE_CONFIG)[0]
+    assert rig_problem(problem, Rig(theta0=0.19)).pendulum.theta == 0.19
+    fields = {"damping", "drag"} & set(type(problem.pendulum).__dataclass_fields__)
+    if not fields:
+        with pytest.raises(InputError, match="damping"):
+            rig_problem(problem, Rig(damping=0.004))
+
+
+@pytest.mark.parametrize(("argv", "named"), [
+    (["--rigs", "1"], "--rigs"), (["--rigs", "5", "--subset", "5"], "--subset"),
+    (["--seed", "-1"], "--seed")])
+def test_bad_input_is_one_line_and_exit_2(argv, named, tmp_path, capsys):
+    status = main(["robust", "--quiet", "--out", str(tmp_path / "out"), *argv])
+    err = capsys.readouterr().err
+    assert status == 2
+    assert err.count("\n") == 1 and named in err and "Traceback" not in err
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.slow
+def test_the_study_end_to_end_re_simulates_every_gain(tmp_path):
+    config = tmp_path / "small.toml"
+    config.write_text(SMALL)
+    out = tmp_path / "robust"
+    status = main(["robust", "--quiet", "--config", str(config), "--rigs", "4", "--subset",
+                   "1", "--seed", "3", "--out", str(out)])
+    assert status == 0
+    frame = pd.read_csv(out / "robust.csv")
+    arcs = pd.read_csv(out / "robust_arcs.csv")
+    summary = json.loads((out / "robust_summary.json").read_text())
+    assert list(frame.columns[:12]) == ["rig", "law", "theta0", "length", "g", "damping",
+                                        "drag", "noise", "delay", "max_acceleration", "gain",
+                                        "verified"]
+    assert set(frame.law) == {"open_loop", "feedback", "heuristic", "reoptimised"}
+    for row in frame.itertuples():
+        rig = Rig(theta0=row.theta0, length=row.length, g=row.g, damping=row.damping,
+                  drag=row.drag, max_acceleration=row.max_acceleration)
+        command = arcs[(arcs.rig == row.rig) & (arcs.law == row.law)]
+        replay = replay_arcs(command, rig)  # from the file: its 10 digits
+        assert replay["gain"] == pytest.approx(row.gain, rel=1e-6)
+        assert np.all(np.abs(command["a"]) <= row.max_acceleration * (1 + 1e-9))
+    assert frame.verified.all()
+    nominal = frame[(frame.rig == 0) & (frame.law == "open_loop")].gain.iloc[0]
+    assert summary["nominal_optimum"] == pytest.approx(nominal, rel=1e-6)
+    assert (out / "robust.png").stat().st_size > 0 and (out / "policy.csv").is_file()
