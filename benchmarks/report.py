@@ -39,7 +39,7 @@ default problem, is a check row of bench_mesh)."""
 EARLIER = "earlier target, set before the global and switching-time stages"
 ROCKIT_DC = "rockit DirectCollocation radau 3"
 SLOPE_TOOL = "scaling_mesh_one_start: time_per_iteration vs N"
-CHECK_CASES = ("mesh_checks", "global_checks", "ocp_checks")
+CHECK_CASES = ("mesh_checks", "global_checks", "ocp_checks", "closed_loop_checks")
 """Cases whose rows are headline checks (one bullet each, verdict in result_check), in
 the order shown."""
 MESH_CASES = ("mesh_default", "mesh_budgeted", "mesh_rigid_rod")

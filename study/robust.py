@@ -38,7 +38,8 @@ from ocp.policy import AMPLITUDE_GAIN, TAUT_MARGIN
 from ocp.problem import Problem
 
 __all__ = ["RigFamily", "RobustStudy", "run_study", "draw_rigs", "rig_problem", "schedule_of",
-           "laws_of", "play", "replay_frame", "summary_of", "LAWS", "REPLAY_TOLERANCE"]
+           "laws_of", "laws_of_arcs", "play", "replay_frame", "summary_of", "LAWS",
+           "REPLAY_TOLERANCE"]
 
 LAWS = ("open_loop", "feedback", "heuristic", "reoptimised")
 """The laws compared, in the order of robust.csv."""
@@ -134,8 +135,16 @@ def schedule_of(result) -> ScheduleLaw:
 
 def laws_of(problem: Problem, optimum, policy, length_margin: float) -> dict:
     """The nominal laws: open loop, feedback and the heuristic."""
+    arcs = [(a.start, a.duration, a.u) for a in optimum.arcs]
+    return laws_of_arcs(problem, arcs, policy, length_margin)
+
+
+def laws_of_arcs(problem: Problem, arcs, policy, length_margin: float) -> dict:
+    """As :func:`laws_of`, from the optimum's arcs ``(start, duration, u)``."""
     pend = problem.pendulum
-    return {"open_loop": schedule_of(optimum), "feedback": policy.law,
+    kept = [a for a in arcs if a[1] > 0]
+    schedule = ScheduleLaw(np.array([a[0] for a in kept]), np.array([a[2] for a in kept]))
+    return {"open_loop": schedule, "feedback": policy.law,
             "heuristic": ImpulseLaw(nominal_length=pend.length, nominal_g=pend.g,
                                     length_margin=length_margin)}
 

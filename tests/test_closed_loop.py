@@ -9,8 +9,14 @@ import pandas as pd
 import pytest
 
 from models.checks import InputError
-from models.closed_loop import (ImpulseLaw, PhaseLaw, Rig, ScheduleLaw, replay_arcs,
-                                simulate_closed_loop)
+from models.closed_loop import (
+    ImpulseLaw,
+    PhaseLaw,
+    Rig,
+    ScheduleLaw,
+    replay_arcs,
+    simulate_closed_loop,
+)
 from models.dynamics import angular_energy
 from models.heuristic import simulate_heuristic_reference
 from models.reference import simulate_piecewise_constant
