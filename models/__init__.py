@@ -14,6 +14,7 @@ fastmap    : final states of switched runs by sixth-order steps aligned with the
 rk6        : Butcher's sixth-order Runge-Kutta step for the pendulum's equation.
 exact      : the exact small-angle solution under uniform lengthening (Bessel functions).
 heuristic  : the paper's phase-timed impulse heuristic and its energy map.
+closed_loop : a rig in closed loop (noisy sampled angle, delayed winch, losses), its DOP853 replay.
 paper      : the paper's scenarios (figs. 2-8).
 phase      : the quarter phase of a trajectory; arc phases of a forcing.
 spectrum   : dominant modulation of r(t); swing frequency.
@@ -47,6 +48,9 @@ _EXPORTS = {
     "models.poe": ("PoeScenario", "simulate_poe"),
     # the paper's impulse heuristic
     "models.heuristic": ("simulate_heuristic", "simulate_heuristic_reference", "energy_map"),
+    # a rig in closed loop
+    "models.closed_loop": ("Rig", "ScheduleLaw", "PhaseLaw", "ImpulseLaw",
+                           "simulate_closed_loop", "replay_arcs"),
     # phases and spectra
     "models.phase": ("quarter_phase", "arc_phases"),
     "models.spectrum": ("dominant_modulation", "swing_frequency"),

@@ -1,8 +1,8 @@
 """A rig in closed loop: it senses its swing, a law sets the winch, the winch moves the cable
 (numba), and the DOP853 reference that replays the cable command the rig realised.
 
-The rig (docs/MODEL.md, SPEC §5)
---------------------------------
+The rig (docs/MODEL.md §6)
+--------------------------
 - Dynamics with losses: ``theta'' = (-2 r' theta' - g sin theta)/r - b theta'
   - k r theta' |theta'|`` (pivot friction b, 1/s; air drag k, 1/m).
 - Sensing: the angle only, every ``sample_period`` s, with Gaussian noise of standard

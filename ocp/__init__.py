@@ -13,6 +13,9 @@ Use from Python::
     frame = result.to_frame()        # t, theta, omega, r, u
     figure = result.plot()
 
+    policy = policy_from_result(result)   # the optimum as a feedback law (issue 22)
+    table = policy.to_frame()             # the rule a motor controller runs
+
 The names in ``__all__`` are the public interface, each imported from its module on first
 use (:mod:`models.exports`), so that importing ``ocp`` or one of its modules stays cheap (the
 command line refuses bad input before CasADi is loaded). Importing ``ocp`` never selects a
@@ -52,6 +55,7 @@ _EXPORTS = {
     "ocp.solve": ("solve", "refine"),
     "ocp.result": ("OCPResult", "Run", "LandscapeRow", "SolveWarning"),
     "ocp.verify": ("verify_control", "Verification"),
+    "ocp.policy": ("FeedbackPolicy", "policy_from_result", "policy_from_arcs"),
 }
 
 __all__ = ["__version__", *(name for names in _EXPORTS.values() for name in names)]

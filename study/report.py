@@ -337,6 +337,42 @@ def _poe_section(root: Path) -> list[str]:
     return lines + [""] + _figures(folder, root, POE_FIGURES) + [""]
 
 
+ROBUST_FIGURES = {"robust": "Each law's gain over each rig's own optimum, and on every rig"}
+
+
+def _robust_section(root: Path) -> list[str]:
+    folder = root / "robust"
+    summary = _load_json(folder / "robust_summary.json", "robust_timing.json")
+    title = "## 6. Feedback: the optimum as a law, on rigs that are not the model (`robust`)"
+    if summary is None:
+        return [title, "", "Not run (`python run_ocp.py robust`; it solves one optimum per "
+                "re-optimised rig, so `all` leaves it out).", ""]
+    laws = summary["laws"]
+    rows = [{"law": law, "nominal gain": v["nominal_gain"],
+             "nominal / optimum": v["nominal_gain"] / summary["nominal_optimum"],
+             "median of gain / own optimum": v["median_ratio"],
+             "10th percentile": v["p10_ratio"], "worst": v["min_ratio"],
+             "median gain, all rigs": v["median_gain"],
+             "verified": f"{v['verified']}/{v['all_rigs']}",
+             "slack somewhere": v["slack_rigs"]} for law, v in laws.items()]
+    lines = [title, "",
+             f"{summary['rigs']} rigs (seed {summary['seed']}) around the nominal one: θ(0) "
+             "±10 %, r(0) ±5 cm, g ±0.5 %, damping 0-0.01 1/s and drag 0-0.01 1/m (rigs "
+             f"above {summary['subset']}), an angle sensor with 1 mrad of noise every 5 ms, "
+             "a delay of 0-20 ms, a winch accelerating at 5 m/s² to inf. Rigs 0 to "
+             f"{summary['subset']} have no losses and their own optimum solved "
+             "(`reoptimised`: that optimum commanded through the rig's own winch); the "
+             "ratios are to those optima (the ideal winch's). Every gain is replayed by "
+             f"DOP853 from robust_arcs.csv (tolerance {summary['replay_tolerance']:g}); "
+             "'slack' counts runs where g cos θ + r ω² < 0 somewhere.", "",
+             _table(pd.DataFrame(rows)), ""]
+    timings = summary.get("timings_s", {})
+    if timings:
+        lines.append("- wall times: " + ", ".join(f"{name} {_cell(value, '.3g')} s"
+                                                  for name, value in timings.items()))
+    return lines + [""] + _figures(folder, root, ROBUST_FIGURES) + [""]
+
+
 def build_report(root: str | Path, wall_s: float | None = None) -> str:
     """The markdown of results/REPORT.md for the outputs under ``root``."""
     root = Path(root)
@@ -349,10 +385,10 @@ def build_report(root: str | Path, wall_s: float | None = None) -> str:
               f"casadi {casadi.__version__}, on {platform.machine()}."
               + (f" Whole study: {wall_s:.0f} s." if wall_s is not None else ""), ""]
     bench = root / "bench" / "BENCH.md"
-    footer = ["## 6. Benchmarks", "",
+    footer = ["## 7. Benchmarks", "",
               "See [bench/BENCH.md](bench/BENCH.md) (`python benchmarks/run.py`)."
               if bench.is_file() else "Not run (`python benchmarks/run.py`).", ""]
     # the paper's figures 2-8 first, then the optimal control, the charts and Poe
     parts = [header, _paper_section(root), _solve_section(root), _sweep_section(root),
-             _charts_section(root), _poe_section(root), footer]
+             _charts_section(root), _poe_section(root), _robust_section(root), footer]
     return "\n".join(line for part in parts for line in part)
