@@ -158,19 +158,25 @@ def play(rigs: list[Rig], law, horizon: float, seed: int) -> tuple[list, float]:
 
 
 def replay_frame(run, rig: Rig, tolerance: float = REPLAY_TOLERANCE) -> dict:
-    """DOP853 on a run's realised arcs: its gain, the agreement, and the bounds."""
+    """DOP853 on a run's realised arcs: its gain, the agreement, and the bounds.
+
+    ``verified``: the gains agree to ``tolerance`` and the arcs hold the speed and
+    acceleration bounds (no arc dropped). ``length_held`` is reported beside it: an
+    open-loop schedule commanded through a delayed winch with a finite acceleration has no
+    guard and can run past a length bound its ideal optimum touched.
+    """
     replay = replay_arcs(run.arcs, rig)
     error = abs(replay["gain"] - run.gain) / abs(run.gain) if replay["success"] else math.inf
     slack = 1e-9  # m/s and m: the rounding of a ramp's end speed, u + a * duration
-    bounds = bool(replay["success"]
-                  and replay["max_speed"] <= rig.let_speed + slack
+    ok = bool(replay["success"])
+    bounds = bool(ok and replay["max_speed"] <= rig.let_speed + slack
                   and replay["min_speed"] >= -rig.pull_speed - slack
                   and replay["max_abs_acceleration"] <= rig.max_acceleration * (1 + 1e-12)
-                  and replay["min_length"] >= rig.min_length - slack
-                  and replay["max_length"] <= rig.max_length + slack
                   and run.stats["overflow"] == 0)
+    length = bool(ok and replay["min_length"] >= rig.min_length - slack
+                  and replay["max_length"] <= rig.max_length + slack)
     return {"replay_gain": replay["gain"], "replay_error": error, "bounds_held": bounds,
-            "verified": bool(error <= tolerance and bounds)}
+            "length_held": length, "verified": bool(error <= tolerance and bounds)}
 
 
 def summary_of(frame: pd.DataFrame) -> dict:
@@ -192,6 +198,7 @@ def summary_of(frame: pd.DataFrame) -> dict:
             "nominal_gain": float(nominal["gain"].iloc[0]) if len(nominal) else math.nan,
             "verified": int(frame[frame.law == law]["verified"].sum()),
             "slack_rigs": int((frame[frame.law == law]["min_tension"] < 0).sum()),
+            "length_bound_missed": int((~frame[frame.law == law]["length_held"]).sum()),
         }
     return out
 

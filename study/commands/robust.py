@@ -11,7 +11,8 @@ Writes into ``--out`` (default ``results/robust``):
 
 - ``robust.csv``: one row per rig and law: ``rig, law, theta0, length, g, damping, drag,
   noise, delay, max_acceleration, gain, verified``, then ``reference_gain`` (the rig's own
-  optimum, where solved), ``ratio``, ``replay_gain``, ``replay_error``, ``bounds_held``,
+  optimum, where solved), ``ratio``, ``replay_gain``, ``replay_error``, ``bounds_held``
+  (speed and acceleration), ``length_held``,
   ``min_tension`` (``g cos θ + r ω²``, m/s²), ``min_tension_exact`` (``- r''`` included),
   ``min_length``, ``max_length``, ``max_abs_acceleration``, ``solve_status``;
 - ``robust_arcs.csv``: ``rig, law, start, duration, u, a`` for every run: ``r'' = a`` on an
@@ -21,7 +22,8 @@ Writes into ``--out`` (default ``results/robust``):
 - ``policy.csv``: the feedback law's table (:meth:`ocp.policy.FeedbackPolicy.to_frame`);
 - ``robust.png``; ``robust_timing.json`` (wall times, untracked).
 
-Exit 0, or 1 if a solve failed or a gain did not re-simulate to 1e-6 within the bounds.
+Exit 0, or 1 if a solve failed or a gain did not re-simulate to 1e-6 within the speed and
+acceleration bounds.
 Bad input: exit 2 before any work.
 """
 
