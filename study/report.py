@@ -354,7 +354,8 @@ def _robust_section(root: Path) -> list[str]:
              "10th percentile": v["p10_ratio"], "worst": v["min_ratio"],
              "median gain, all rigs": v["median_gain"],
              "verified": f"{v['verified']}/{v['all_rigs']}",
-             "slack somewhere": v["slack_rigs"]} for law, v in laws.items()]
+             "slack somewhere": v["slack_rigs"],
+             "past a length bound": v.get("length_bound_missed", 0)} for law, v in laws.items()]
     lines = [title, "",
              f"{summary['rigs']} rigs (seed {summary['seed']}) around the nominal one: θ(0) "
              "±10 %, r(0) ±5 cm, g ±0.5 %, damping 0-0.01 1/s and drag 0-0.01 1/m (rigs "
@@ -364,7 +365,10 @@ def _robust_section(root: Path) -> list[str]:
              "(`reoptimised`: that optimum commanded through the rig's own winch); the "
              "ratios are to those optima (the ideal winch's). Every gain is replayed by "
              f"DOP853 from robust_arcs.csv (tolerance {summary['replay_tolerance']:g}); "
-             "'slack' counts runs where g cos θ + r ω² < 0 somewhere.", "",
+             "'verified' counts the runs whose replay agrees and whose command holds the "
+             "speed and acceleration bounds; 'slack' the runs where g cos θ + r ω² < 0 "
+             "somewhere; 'past a length bound' the runs that left [r_min, r_max] (an "
+             "open-loop schedule through a delayed winch has no guard).", "",
              _table(pd.DataFrame(rows)), ""]
     timings = summary.get("timings_s", {})
     if timings:
