@@ -15,7 +15,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 import pandas as pd
 
-from models.checks import InputError
+from models.checks import InputError, whole_steps
 from models.heuristic import simulate_heuristic
 from models.reference import Trajectory, simulate_reference
 from ocp.guess import grid_average
@@ -23,6 +23,7 @@ from ocp.problem import Collocation, Problem
 from ocp.result import OCPResult
 from ocp.solve import solve
 from ocp.verify import energy_gain, forcing_statistics, largest_amplitude, verify_control
+from study.schema import FORCING_LABELS
 
 __all__ = ["Comparison", "compare_forcings", "comparison_obstacle", "comparison_terms",
            "grid_average", "HEURISTIC_PHASES", "HEURISTIC_DT"]
@@ -89,8 +90,9 @@ def comparison_obstacle(problem: Problem) -> str | None:
                                                                 lim.let_speed)):
         if not speed > 0:
             return f"the impulse heuristic needs {key} > 0, got {speed!r}"
-    steps = round(T / HEURISTIC_DT)
-    if abs(steps * HEURISTIC_DT - T) > 1e-6 * HEURISTIC_DT:
+    try:
+        whole_steps("horizon.duration", T, HEURISTIC_DT)
+    except InputError:
         return (f"the impulse heuristic steps by {HEURISTIC_DT * 1e3:g} ms, and horizon.duration "
                 f"= {T!r} s is not a whole number of steps")
     try:
@@ -147,16 +149,16 @@ def compare_forcings(problem: Problem, method: Collocation | None = None, *,
                  progress=progress)
     g = pend.g
     rows = [
-        _row("uniform", "uniform lengthening", uniform, energy_gain(problem, uniform),
+        _row("uniform", FORCING_LABELS["uniform"], uniform, energy_gain(problem, uniform),
              abs(descent), g),
-        _row("heuristic", f"heuristic {HEURISTIC_PHASES}", heur, energy_gain(problem, heur),
+        _row("heuristic", FORCING_LABELS["heuristic"], heur, energy_gain(problem, heur),
              stroke, g),
-        _row("heuristic_grid", "heuristic averaged on the OCP mesh", on_grid.trajectory,
+        _row("heuristic_grid", FORCING_LABELS["heuristic_grid"], on_grid.trajectory,
              on_grid.gain, on_grid.stroke_used, g),
-        _row("ocp_stroke_budget", "OCP, the heuristic's stroke as budget",
+        _row("ocp_stroke_budget", FORCING_LABELS["ocp_stroke_budget"],
              budgeted.verification.trajectory, budgeted.resimulated_gain,
              budgeted.verification.stroke_used, g, budgeted),
-        _row("ocp_free", "OCP, no stroke budget", free.verification.trajectory,
+        _row("ocp_free", FORCING_LABELS["ocp_free"], free.verification.trajectory,
              free.resimulated_gain, free.verification.stroke_used, g, free),
     ]
     curves = [("uniform", uniform), ("heuristic", _thin(heur, 10)),
