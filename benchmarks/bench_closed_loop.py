@@ -25,13 +25,14 @@ from models.closed_loop import simulate_closed_loop
 from ocp.policy import policy_from_arcs
 from study.config import EXAMPLE_CONFIG, load_config
 from study.robust import RigFamily, draw_rigs, laws_of_arcs
+from study.schema import SOLUTION_ARCS
 
 __all__ = ["run", "TARGET_S"]
 
 TARGET_S = 10.0
 """Issue 22's bound on 200 rigs x 60 s in closed loop, per law, s."""
 
-ARCS = Path(__file__).resolve().parent.parent / "results" / "solve" / "solution_arcs.csv"
+ARCS = Path(__file__).resolve().parent.parent / "results" / "solve" / SOLUTION_ARCS
 
 
 def run(quick: bool = False) -> list[dict]:

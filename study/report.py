@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from study import schema
 from study.io import merge_timings
 from study.schema import COMPARISON, FAILED_SUMMARY, LANDSCAPE, SOLVE_TIMING, SUMMARY
 
@@ -343,7 +344,7 @@ ROBUST_FIGURES = {"robust": "Each law's gain over each rig's own optimum, and on
 
 def _robust_section(root: Path) -> list[str]:
     folder = root / "robust"
-    summary = _load_json(folder / "robust_summary.json", "robust_timing.json")
+    summary = _load_json(folder / schema.ROBUST_SUMMARY, schema.ROBUST_TIMING)
     title = "## 6. Feedback: the optimum as a law, on rigs that are not the model (`robust`)"
     if summary is None:
         return [title, "", "Not run (`python run_ocp.py robust`; it solves one optimum per "

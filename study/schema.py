@@ -23,6 +23,12 @@ __all__ = [
     "COMPARISON",
     "COMPARISON_TRAJECTORIES",
     "PAPER_IMPULSES",
+    "ROBUST",
+    "ROBUST_ARCS",
+    "ROBUST_SUMMARY",
+    "ROBUST_TIMING",
+    "ROBUST_POLICY",
+    "ROBUST_FIGURE",
     "FORCING_LABELS",
     "SWEEP_SUMMARY_FIELDS",
     "SWEEP_NUMBERS",
@@ -51,6 +57,20 @@ COMPARISON_TRAJECTORIES = "comparison_trajectories.csv"
 # --- the paper part's folder ------------------------------------------------------------
 PAPER_IMPULSES = "impulses.csv"
 """The paper's four impulse runs (fig. 7), long format."""
+
+# --- the robust part's folder -----------------------------------------------------------
+ROBUST = "robust.csv"
+"""One row per rig and law: the rig's parameters, the gain, the verification, the ratio."""
+ROBUST_ARCS = "robust_arcs.csv"
+"""Every cable command realised, as arcs: rig, law, start, duration, u, a."""
+ROBUST_SUMMARY = "robust_summary.json"
+"""Per law: median and 10th percentile of gain over the rig's own optimum."""
+ROBUST_TIMING = "robust_timing.json"
+"""The robustness study's wall times (untracked)."""
+ROBUST_POLICY = "policy.csv"
+"""The feedback law as the table a motor controller runs."""
+ROBUST_FIGURE = "robust.png"
+"""The distributions of gain over own optimum, per law."""
 
 FORCING_LABELS = MappingProxyType({
     "uniform": "uniform lengthening",

@@ -13,8 +13,9 @@ from models.checks import InputError
 from models.closed_loop import Rig, ScheduleLaw, replay_arcs, simulate_closed_loop
 from ocp.policy import POLICY_COLUMNS, policy_from_arcs
 from study.config import EXAMPLE_CONFIG, load_config
+from study.schema import SOLUTION_ARCS
 
-ARCS = Path(__file__).resolve().parents[1] / "results" / "solve" / "solution_arcs.csv"
+ARCS = Path(__file__).resolve().parents[1] / "results" / "solve" / SOLUTION_ARCS
 
 
 @pytest.fixture(scope="module")

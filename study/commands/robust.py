@@ -35,6 +35,7 @@ import math
 import time
 
 from models.checks import InputError, check_int_range
+from study import schema
 from study.commands import HELP, announce_compile
 from study.config import EXAMPLE_CONFIG, load_config
 from study.folders import ResultFolder, check_out_dir
@@ -44,7 +45,7 @@ __all__ = ["add_parser", "check", "run", "SIGNATURE"]
 
 log = logging.getLogger(__name__)
 
-SIGNATURE = ("robust_summary.json",)
+SIGNATURE = (schema.ROBUST_SUMMARY,)
 
 MIN_SUBSET = 20
 """The issue's smallest re-optimised subset; fewer are refused unless ``--subset`` says so."""
@@ -95,19 +96,19 @@ def run(args: argparse.Namespace) -> int:
         out = folder.path
         study = run_study(problem, method, args.rigs, args.seed, args.subset,
                           progress=not args.quiet)
-        write_csv(out / "robust.csv", study.frame)
-        write_csv(out / "robust_arcs.csv", study.arcs)
-        write_csv(out / "policy.csv", study.policy.to_frame())
+        write_csv(out / schema.ROBUST, study.frame)
+        write_csv(out / schema.ROBUST_ARCS, study.arcs)
+        write_csv(out / schema.ROBUST_POLICY, study.policy.to_frame())
         caption = (f"{args.rigs} rigs (seed {args.seed}), {args.subset} re-optimised; "
                    f"θ(0) {problem.pendulum.theta:g} rad ±10 %, r(0) {problem.pendulum.length:g}"
                    f" m ±5 cm, g ±0.5 %, b 0-0.01 1/s, k 0-0.01 1/m, noise 1 mrad, "
                    f"delay 0-20 ms, a_max 5 m/s² to inf; T = {problem.horizon.duration:g} s")
-        save_figure(out / "robust.png", robust_figure(study.frame, caption))
+        save_figure(out / schema.ROBUST_FIGURE, robust_figure(study.frame, caption))
         summary = dict(study.summary)
         summary["timings_s"] = {**study.timings, "total_s": time.perf_counter() - started}
         stable, timing = split_timings(summary)
-        write_json(out / "robust_summary.json", stable)
-        write_json(out / "robust_timing.json", timing)
+        write_json(out / schema.ROBUST_SUMMARY, stable)
+        write_json(out / schema.ROBUST_TIMING, timing)
     law = study.summary["laws"]["feedback"]
     log.info("robust: feedback median %.3f, 10th percentile %.3f of each rig's optimum "
              "(%d rigs); nominal %.4g", law["median_ratio"], law["p10_ratio"],
