@@ -68,6 +68,14 @@ default problem whose own optima were solved (θ(0) 0.18-0.22 rad, each with del
 gain 0 median 0.80, 10th percentile 0.48; 0.5: 0.92, 0.86; 1: 0.94, 0.90; 1.5: 0.93, 0.87;
 4: 0.35, 0.04 (over-correction), all with no taut margin."""
 
+LARGEST_PHASE = 0.9
+"""Default of ``largest_phase`` in :func:`policy_from_arcs`. Measured with the defaults
+above: 1 leaves the four weakest lossy rigs of the robustness study (θ(0) 0.18-0.19 rad,
+b 0.007-0.009 1/s, k 0.008-0.009 1/m) pulled to the length bound and no longer pumping
+(gains 0.74, 0.85, 0.88, 0.90); 0.9 gives them 22.5-26.6, the 15 re-optimised rigs median
+0.93 and 10th percentile 0.89 (1: 0.93, 0.89), slack on 7 of them (1: 11), the nominal rig
+75.27 (1: 75.56)."""
+
 TAUT_MARGIN = 0.01
 """Default of ``taut_margin`` in :func:`policy_from_arcs`, rad. Measured on the same 15
 rigs with gain 1 (median and 10th percentile of gain / own optimum; rigs slack somewhere;
@@ -221,6 +229,7 @@ def quarter_phases(problem: Problem, arcs, clock: str = "time") -> tuple[pd.Data
 def policy_from_arcs(problem: Problem, arcs, *, time_step: float = 0.02,
                      clock: str = "time", amplitude_gain: float = AMPLITUDE_GAIN,
                      taut_margin: float = TAUT_MARGIN, length_margin: float = 0.0,
+                     largest_phase: float = LARGEST_PHASE,
                      amplitudes: int = 41) -> FeedbackPolicy:
     """Build the switch-phase law of an optimum given by its arcs.
 
@@ -246,6 +255,10 @@ def policy_from_arcs(problem: Problem, arcs, *, time_step: float = 0.02,
     length_margin : float
         The law stops the cable this far inside the length bounds, m (the doubt about the
         rig's length at release).
+    largest_phase : float
+        The amplitude feedback raises a switch phase at most to this, except where the
+        optimum itself pulls in the whole quarter: a phase of 1 pulls in all the quarter,
+        and a weak swing on a lossy rig pulled to the length bound would stop pumping.
     amplitudes : int
         Points of the table's ln-amplitude axis.
 
@@ -264,6 +277,9 @@ def policy_from_arcs(problem: Problem, arcs, *, time_step: float = 0.02,
     t_grid = np.arange(0.0, T + 0.5 * time_step, time_step)
     check_finite("amplitude_gain", amplitude_gain)
     check_int_range("amplitudes", amplitudes, 2)
+    largest_phase = check_finite("largest_phase", largest_phase)
+    if not 0 < largest_phase <= 1:
+        raise InputError(f"largest_phase must lie in (0, 1], got {largest_phase!r}")
     ceiling = largest_turning_amplitude(problem) - check_nonnegative("taut_margin", taut_margin)
     if not ceiling > 0:
         raise InputError(f"taut_margin must be below the largest turning amplitude "
@@ -276,8 +292,11 @@ def policy_from_arcs(problem: Problem, arcs, *, time_step: float = 0.02,
         nearest = np.abs(t_grid[:, None] - own["start"].to_numpy()[None, :]).argmin(axis=1)
         phase = own["switch_phase"].to_numpy()[nearest]
         reference = np.log(np.minimum(own["amplitude"].to_numpy()[nearest], ceiling))
+        # the amplitude feedback pumps harder up to largest_phase; 1 (pull in all the
+        # quarter) stays where the optimum itself pulls in all the quarter
+        top = np.where(phase >= 1.0, 1.0, largest_phase)[:, None]
         table[kind, :, :, 0] = np.clip(phase[:, None] + amplitude_gain
-                                       * (reference[:, None] - log_a[None, :]), 0.0, 1.0)
+                                       * (reference[:, None] - log_a[None, :]), 0.0, top)
     law = PhaseLaw(table, (0.0, time_step), (log_a[0], log_a[1] - log_a[0]), (0.0, 1.0),
                    nominal_length=problem.pendulum.length, nominal_g=problem.pendulum.g,
                    clock=clock, length_margin=length_margin)
