@@ -54,7 +54,7 @@ __all__ = ["FeedbackPolicy", "policy_from_arcs", "policy_from_result", "quarter_
            "POLICY_COLUMNS"]
 
 POLICY_COLUMNS = ("kind", "t", "time_left", "switch_phase", "amplitude_reference",
-                  "amplitude_gain")
+                  "amplitude_gain", "largest_phase")
 """Columns of :meth:`FeedbackPolicy.to_frame`: ``kind`` is ``"down"`` (a quarter starting at
 a turning point) or ``"up"`` (starting at the bottom); ``t`` and ``time_left`` in s;
 ``amplitude_reference`` in rad."""
@@ -109,6 +109,8 @@ class FeedbackPolicy:
         Switch phase per unit of ln(A_ref / A).
     amplitude_ceiling : float
         Largest reference amplitude, rad (the taut limit less the margin).
+    largest_phase : float
+        Largest switch phase the amplitude feedback sets (where the optimum's is below 1).
     """
 
     law: PhaseLaw
@@ -117,6 +119,7 @@ class FeedbackPolicy:
     optimum_gain: float
     amplitude_gain: float
     amplitude_ceiling: float
+    largest_phase: float = 1.0
 
     def to_frame(self) -> pd.DataFrame:
         """The rule a motor controller runs, one row per quarter of the optimum (the table
@@ -125,7 +128,8 @@ class FeedbackPolicy:
         At a sensed event of a kind (``down``: a turning point, ``up``: a bottom) at time
         t, take the row of that kind whose ``t`` is nearest; with A the last sensed
         amplitude, the quarter's switch phase is
-        ``clip(switch_phase + amplitude_gain * ln(amplitude_reference / A), 0, 1)``; pull
+        ``clip(switch_phase + amplitude_gain * ln(amplitude_reference / A), 0,
+        largest_phase)``; pull
         in while the phase is below it, let out above it (the law's table samples this
         rule on its time and ln-amplitude grids).
         """
@@ -134,7 +138,8 @@ class FeedbackPolicy:
             "kind": np.where(q["kind"] == 0, "down", "up"), "t": q["start"],
             "time_left": self.horizon - q["start"], "switch_phase": q["switch_phase"],
             "amplitude_reference": np.minimum(q["amplitude"], self.amplitude_ceiling),
-            "amplitude_gain": self.amplitude_gain})
+            "amplitude_gain": self.amplitude_gain,
+            "largest_phase": np.where(q["switch_phase"] >= 1.0, 1.0, self.largest_phase)})
 
 
 def _quarter_bounds(trajectory, horizon: float, first_quarter: float):
@@ -300,7 +305,7 @@ def policy_from_arcs(problem: Problem, arcs, *, time_step: float = 0.02,
     law = PhaseLaw(table, (0.0, time_step), (log_a[0], log_a[1] - log_a[0]), (0.0, 1.0),
                    nominal_length=problem.pendulum.length, nominal_g=problem.pendulum.g,
                    clock=clock, length_margin=length_margin)
-    return FeedbackPolicy(law, quarters, T, gain, amplitude_gain, ceiling)
+    return FeedbackPolicy(law, quarters, T, gain, amplitude_gain, ceiling, largest_phase)
 
 
 def policy_from_result(result, **options) -> FeedbackPolicy:

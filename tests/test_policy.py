@@ -66,7 +66,9 @@ def test_frame_is_the_rule_the_table_samples(policy):
     j = 7
     amplitude = np.exp(law.log_amplitude[0] + j * law.log_amplitude[1])
     expected = np.clip(row["switch_phase"] + row["amplitude_gain"]
-                       * np.log(row["amplitude_reference"] / amplitude), 0, 1)
+                       * np.log(row["amplitude_reference"] / amplitude), 0,
+                       row["largest_phase"])
+    assert row["switch_phase"] < 1 and row["largest_phase"] < 1
     assert law.table[kind, i, j, 0] == pytest.approx(expected, abs=1e-12)
 
 
