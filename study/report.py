@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from study import schema
 from study.schema import COMPARISON, FAILED_SUMMARY, LANDSCAPE, REPORT_TITLE, SUMMARY
 
 __all__ = ["build_report"]
@@ -353,6 +354,46 @@ def _poe_taut_lines(summary: dict) -> list[str]:
             "does not.", ""]
 
 
+ROBUST_FIGURES = {"robust": "Each law's gain over each rig's own optimum, and on every rig"}
+
+
+def _robust_section(root: Path) -> list[str]:
+    folder = root / "robust"
+    summary = _load_json(folder / schema.ROBUST_SUMMARY, schema.ROBUST_TIMING)
+    title = "## 6. Feedback: the optimum as a law, on rigs that are not the model (`robust`)"
+    if summary is None:
+        return [title, "", "Not run (`python run_ocp.py robust`; it solves one optimum per "
+                "re-optimised rig, so `all` leaves it out).", ""]
+    laws = summary["laws"]
+    rows = [{"law": law, "nominal gain": v["nominal_gain"],
+             "nominal / optimum": v["nominal_gain"] / summary["nominal_optimum"],
+             "median of gain / own optimum": v["median_ratio"],
+             "10th percentile": v["p10_ratio"], "worst": v["min_ratio"],
+             "median gain, all rigs": v["median_gain"],
+             "verified": f"{v['verified']}/{v['all_rigs']}",
+             "slack somewhere": v["slack_rigs"],
+             "past a length bound": v.get("length_bound_missed", 0)} for law, v in laws.items()]
+    lines = [title, "",
+             f"{summary['rigs']} rigs (seed {summary['seed']}) around the nominal one: θ(0) "
+             "±10 %, r(0) ±5 cm, g ±0.5 %, damping 0-0.01 1/s and drag 0-0.01 1/m (rigs "
+             f"above {summary['subset']}), an angle sensor with 1 mrad of noise every 5 ms, "
+             "a delay of 0-20 ms, a winch accelerating at 5 m/s² to inf. Rigs 0 to "
+             f"{summary['subset']} have no losses and their own optimum solved "
+             "(`reoptimised`: that optimum commanded through the rig's own winch); the "
+             "ratios are to those optima (the ideal winch's). Every gain is replayed by "
+             f"DOP853 from robust_arcs.csv (tolerance {summary['replay_tolerance']:g}); "
+             "'verified' counts the runs whose replay agrees and whose command holds the "
+             "speed and acceleration bounds; 'slack' the runs where g cos θ + r ω² < 0 "
+             "somewhere; 'past a length bound' the runs that left [r_min, r_max] (an "
+             "open-loop schedule through a delayed winch has no guard).", "",
+             _table(pd.DataFrame(rows)), ""]
+    timings = summary.get("timings_s", {})
+    if timings:
+        lines.append("- wall times: " + ", ".join(f"{name} {_cell(value, '.3g')} s"
+                                                  for name, value in timings.items()))
+    return lines + [""] + _figures(folder, root, ROBUST_FIGURES) + [""]
+
+
 def build_report(root: str | Path) -> str:
     """The markdown of results/REPORT.md for the outputs under ``root``.
 
@@ -367,10 +408,10 @@ def build_report(root: str | Path) -> str:
               f"Python {platform.python_version()}, numpy {numpy.__version__}, "
               f"casadi {casadi.__version__}, on {platform.machine()}.", ""]
     bench = root / "bench" / "BENCH.md"
-    footer = ["## 6. Benchmarks", "",
+    footer = ["## 7. Benchmarks", "",
               "See [bench/BENCH.md](bench/BENCH.md) (`python benchmarks/run.py`)."
               if bench.is_file() else "Not run (`python benchmarks/run.py`).", ""]
     # the paper's figures 2-8 first, then the optimal control, the charts and Poe
     parts = [header, _paper_section(root), _solve_section(root), _sweep_section(root),
-             _charts_section(root), _poe_section(root), footer]
+             _charts_section(root), _poe_section(root), _robust_section(root), footer]
     return "\n".join(line for part in parts for line in part)

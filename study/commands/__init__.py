@@ -14,6 +14,7 @@ HELP = {
     "poe": "Poe's scythe at full scale: days-long descent, three forcings",
     "animate": "animate a solved optimum beside the heuristic (GIF)",
     "demo": "a representative subset of the study in under a minute, with DEMO.md",
+    "robust": "a feedback law from the optimum, played on rigs that are not the model",
     "all": "the whole study into results/ (the default)",
 }
 """One line per subcommand, for ``run_ocp.py --help``."""
