@@ -387,10 +387,6 @@ def _robust_section(root: Path) -> list[str]:
              "somewhere; 'past a length bound' the runs that left [r_min, r_max] (an "
              "open-loop schedule through a delayed winch has no guard).", "",
              _table(pd.DataFrame(rows)), ""]
-    timings = summary.get("timings_s", {})
-    if timings:
-        lines.append("- wall times: " + ", ".join(f"{name} {_cell(value, '.3g')} s"
-                                                  for name, value in timings.items()))
     return lines + [""] + _figures(folder, root, ROBUST_FIGURES) + [""]
 
 
