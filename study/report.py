@@ -359,7 +359,7 @@ ROBUST_FIGURES = {"robust": "Each law's gain over each rig's own optimum, and on
 
 def _robust_section(root: Path) -> list[str]:
     folder = root / "robust"
-    summary = _load_json(folder / schema.ROBUST_SUMMARY, schema.ROBUST_TIMING)
+    summary = _load_json(folder / schema.ROBUST_SUMMARY)
     title = "## 6. Feedback: the optimum as a law, on rigs that are not the model (`robust`)"
     if summary is None:
         return [title, "", "Not run (`python run_ocp.py robust`; it solves one optimum per "
