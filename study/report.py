@@ -375,10 +375,10 @@ def _robust_section(root: Path) -> list[str]:
              "past a length bound": v.get("length_bound_missed", 0)} for law, v in laws.items()]
     lines = [title, "",
              f"{summary['rigs']} rigs (seed {summary['seed']}) around the nominal one: θ(0) "
-             "±10 %, r(0) ±5 cm, g ±0.5 %, damping 0-0.01 1/s and drag 0-0.01 1/m (rigs "
-             f"above {summary['subset']}), an angle sensor with 1 mrad of noise every 5 ms, "
-             "a delay of 0-20 ms, a winch accelerating at 5 m/s² to inf. Rigs 0 to "
-             f"{summary['subset']} have no losses and their own optimum solved "
+             "±10 %, r(0) ±5 cm, g ±0.5 %, damping 0-0.01 1/s and drag 0-0.01 1/m, an angle "
+             "sensor with 1 mrad of noise every 5 ms, a delay of 0-20 ms, a winch "
+             "accelerating at 5 m/s² to inf. Rigs 0 to "
+             f"{summary['subset']} have their own optimum solved, losses included "
              "(`reoptimised`: that optimum commanded through the rig's own winch); the "
              "ratios are to those optima (the ideal winch's). Every gain is replayed by "
              f"DOP853 from robust_arcs.csv (tolerance {summary['replay_tolerance']:g}); "

@@ -11,11 +11,10 @@ Four laws:
 - ``open_loop``: the nominal optimum's arcs, commanded at their times;
 - ``feedback``: :func:`ocp.policy.policy_from_result` of the nominal optimum;
 - ``heuristic``: the paper's phase rule (impulses at phases 0.05 and 0.95, 0.1 s);
-- ``reoptimised``: on a subset, each rig's own optimum (``ocp.solve`` with the rig's θ(0),
-  r(0) and g), commanded at its times through the rig's own winch. The engine's problem
-  has no damping or drag, so the subset is drawn among the rigs without losses (rigs 1 to
-  ``subset``, drawn with b = k = 0); :func:`rig_problem` is the one place where a rig
-  becomes a problem, and refuses a lossy rig until the problem can carry its losses.
+- ``reoptimised``: on a subset (rigs 1 to ``subset``, drawn like all the others, losses
+  included), each rig's own optimum (``ocp.solve`` with the rig's θ(0), r(0), g, damping
+  and drag), commanded at its times through the rig's own winch; :func:`rig_problem` is
+  the one place where a rig becomes a problem.
 
 Each rig's own optimum is the reference: every law's gain on a subset rig is divided by
 it. Every realised command is replayed by DOP853 (:func:`models.closed_loop.replay_arcs`)
@@ -81,7 +80,8 @@ class RigFamily:
 
 def draw_rigs(problem: Problem, count: int, seed: int, subset: int,
               family: RigFamily | None = None) -> list[Rig]:
-    """Rig 0 nominal, rigs 1..subset without losses, the rest with damping and drag."""
+    """Rig 0 nominal, every other rig drawn from the family (damping and drag included);
+    rigs 1..subset are the ones re-optimised."""
     family = family or RigFamily()
     if not 0 <= subset < count:
         raise InputError(f"--subset must lie in [0, --rigs) = [0, {count}), got {subset!r}")
@@ -91,16 +91,14 @@ def draw_rigs(problem: Problem, count: int, seed: int, subset: int,
                let_speed=lim.let_speed, min_length=lim.min_length, max_length=lim.max_length)
     rng = np.random.default_rng(seed)
     rigs = [base]
-    for index in range(1, count):
-        lossy = index > subset
+    for _ in range(1, count):
         u = rng.uniform(size=7)
         inverse_acceleration = u[6] / family.min_acceleration
         rigs.append(dataclasses.replace(
             base, theta0=pend.theta * (1 + family.theta_fraction * (2 * u[0] - 1)),
             length=pend.length + family.length_spread * (2 * u[1] - 1),
             g=pend.g * (1 + family.g_fraction * (2 * u[2] - 1)),
-            damping=family.max_damping * u[3] if lossy else 0.0,
-            drag=family.max_drag * u[4] if lossy else 0.0,
+            damping=family.max_damping * u[3], drag=family.max_drag * u[4],
             delay=family.max_delay * u[5],
             max_acceleration=1 / inverse_acceleration if inverse_acceleration > 0 else math.inf))
     return rigs

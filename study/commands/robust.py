@@ -64,7 +64,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     parser.add_argument("--rigs", type=int, default=200, help="rigs drawn (rig 0 nominal)")
     parser.add_argument("--seed", type=int, default=2013, help="seed of the rigs and noise")
     parser.add_argument("--subset", type=int, default=24,
-                        help="rigs 1..SUBSET are drawn without losses and re-optimised")
+                        help="rigs 1..SUBSET get their own optimum solved (losses included)")
     return parser
 
 

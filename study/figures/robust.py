@@ -36,7 +36,7 @@ def robust_figure(frame: pd.DataFrame, caption: str) -> Figure:
     left.axhline(0.9, color="tab:red", lw=0.6, ls="--")
     left.axhline(0.75, color="tab:red", lw=0.6, ls=":")
     left.set_ylabel("gain / the rig's own optimum")
-    left.set_title("re-optimised subset (rigs without losses)")
+    left.set_title("re-optimised subset (each rig's own optimum, losses included)")
     right.set_yscale("log")
     right.set_ylabel("E(T)/E(0)")
     right.set_title("every rig (damping and drag included)")
