@@ -3,6 +3,7 @@
 :class:`models.checks.InputError`) and ``run(args) -> int``; :mod:`study.cli` registers every
 name in ``SUBCOMMANDS``, importing only the module of the command being run."""
 
+import argparse
 import functools
 import logging
 
@@ -20,6 +21,19 @@ HELP = {
 """One line per subcommand, for ``run_ocp.py --help``."""
 
 SUBCOMMANDS = tuple(HELP)
+
+
+def command_parser(subparsers, name: str, description: str, *, config: str | None = None,
+                   out: str | None = None, out_help: str = "output folder"
+                   ) -> argparse.ArgumentParser:
+    """A subcommand's parser with the options the commands share: its one-line help from
+    :data:`HELP`, ``--config`` (when ``config``, its help, is given) and ``--out`` (default
+    ``results/NAME``)."""
+    parser = subparsers.add_parser(name, help=HELP[name], description=description)
+    if config is not None:
+        parser.add_argument("--config", help=config)
+    parser.add_argument("--out", default=out or f"results/{name}", help=out_help)
+    return parser
 
 
 def announce_compile(modules: tuple[str, ...]) -> None:

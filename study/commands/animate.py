@@ -29,7 +29,7 @@ import numpy as np
 import pandas as pd
 
 from models.checks import InputError, check_int_range, check_positive
-from study.commands import HELP
+from study.commands import command_parser
 from study.folders import ResultFolder, check_out_dir
 from study.io import atomic_path, signals_deferred, split_timings, write_json
 from study.schema import COMPARISON, COMPARISON_TRAJECTORIES, SOLUTION, SOLUTION_DENSE, SUMMARY
@@ -53,15 +53,14 @@ at most 655.35 s (0.0015 fps) and at least 10 ms (100 fps)."""
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
     """Register the ``animate`` subcommand."""
-    parser = subparsers.add_parser(
-        "animate", help=HELP["animate"],
-        description="Draw the pendulum to scale swinging under the optimum of a solve folder "
+    parser = command_parser(
+        subparsers, "animate",
+        "Draw the pendulum to scale swinging under the optimum of a solve folder "
         "and, beside it, under the paper's impulse heuristic (0.05, 0.95), and write an "
-        "animated GIF (Pillow writer).")
+        "animated GIF (Pillow writer).",
+        out_help=f"output folder (the GIF is {GIF} in it)")
     parser.add_argument("--solution", default="results/solve",
                         help="folder written by `solve`")
-    parser.add_argument("--out", default="results/animate",
-                        help=f"output folder (the GIF is {GIF} in it)")
     parser.add_argument("--frames", type=int, default=None,
                         help="frames over the whole horizon, 2 to 2000 (default: 16 in the "
                         "shortest swing of any panel)")

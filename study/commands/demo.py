@@ -27,7 +27,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from study.commands import HELP, announce_compile
+from study.commands import announce_compile, command_parser
 from study.config import DEMO_CONFIG
 from study.folders import FolderBusy, FolderLock, lock_holder
 from study.io import prepare_out_dir, write_csv, write_text
@@ -53,13 +53,13 @@ GIF_FRAMES = 60
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
     """Register the ``demo`` subcommand."""
-    parser = subparsers.add_parser(
-        "demo", help=HELP["demo"],
-        description="A representative subset of the study in under a minute on 2 cores: "
+    parser = command_parser(
+        subparsers, "demo",
+        "A representative subset of the study in under a minute on 2 cores: "
         "the paper's figures, one optimal forcing verified and compared, its animation and "
         "its place on the stability chart, with a short DEMO.md. The whole study is "
-        "run_ocp.py with no command.")
-    parser.add_argument("--out", default="demo", help="output folder")
+        "run_ocp.py with no command.",
+        out="demo")
     return parser
 
 

@@ -46,7 +46,7 @@ from models.checks import (
 )
 from models.dynamics import G
 from models.linear import constant_length_model, natural_frequency
-from study.commands import HELP, announce_compile
+from study.commands import announce_compile, command_parser
 from study.folders import ResultFolder, check_out_dir
 from study.io import save_figure, split_timings, write_csv, write_json
 
@@ -69,12 +69,11 @@ _OPTIONAL_FORCING_COLUMNS = ("amplitude", "swing_ratio", "measured_swing_ratio")
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
     """Register ``mathieu`` and its options."""
-    p = subparsers.add_parser(
-        "mathieu", help=HELP["mathieu"],
-        description="Floquet stability charts of the canonical Mathieu equation and of the "
+    p = command_parser(
+        subparsers, "mathieu",
+        "Floquet stability charts of the canonical Mathieu equation and of the "
         "pendulum with r = L(1 + eps cos Omega t), tongue boundaries, studied forcings, and "
         "the tongues of the exact pendulum at finite swing amplitudes.")
-    p.add_argument("--out", default="results/mathieu", help="output folder")
     p.add_argument("--resolution", type=int, default=200, help="grid points per axis (2 to 4000)")
     p.add_argument("--forcings", default=None,
                    help="CSV with label, omega_ratio, epsilon [, amplitude, swing_ratio, "

@@ -30,7 +30,7 @@ from models.paper import (
     uniform_lengthening,
 )
 from ocp.problem import check_initial_swing
-from study.commands import HELP, announce_compile
+from study.commands import announce_compile, command_parser
 from study.figures import paper as figures
 from study.folders import ResultFolder, check_out_dir
 from study.io import save_figure, split_timings, write_csv, write_json
@@ -49,13 +49,11 @@ models.heuristic.energy_map at 300 x 300 and 600 x 600), plus the table written.
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
     """Register the ``paper`` subcommand."""
-    parser = subparsers.add_parser(
-        "paper", help=HELP["paper"],
-        description="Uniform lengthening, the extended run and its path, the impulse "
+    parser = command_parser(
+        subparsers, "paper",
+        "Uniform lengthening, the extended run and its path, the impulse "
         "heuristic (one period, four runs, two that go over the top) and the energy map "
-        "E(300 s)/E(0), with the fast simulators.",
-    )
-    parser.add_argument("--out", default="results/paper", help="output folder")
+        "E(300 s)/E(0), with the fast simulators.")
     parser.add_argument("--grid", type=int, default=21,
                         help="phases per axis of the energy map (>= 2)")
     parser.add_argument("--theta0", type=float, default=1.0, help="initial angle, rad")

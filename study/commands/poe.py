@@ -35,7 +35,7 @@ from models.checks import InputError, check_angle, check_int_range, check_memory
 from models.dynamics import cartesian
 from models.poe import PoeScenario, free_period
 from ocp.problem import check_initial_swing
-from study.commands import HELP, announce_compile
+from study.commands import announce_compile, command_parser
 from study.folders import ResultFolder, check_out_dir
 from study.io import save_figure, split_timings, write_csv, write_json
 
@@ -56,13 +56,12 @@ _BYTES_PER_TURN = 3 * 3 * 8 * 2  # t, r, amplitude for three forcings, and the t
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
     """Register the ``poe`` subcommand."""
-    parser = subparsers.add_parser(
-        "poe", help=HELP["poe"],
-        description="The cable lengthens from --start-length to --end-length over --days "
+    parser = command_parser(
+        subparsers, "poe",
+        "The cable lengthens from --start-length to --end-length over --days "
         "from a swing released at --theta, under uniform lengthening, the paper's impulse "
         "heuristic scaled to the slow descent, and the per-swing optimum of a periodic OCP; "
         "direct simulation of the whole descent against a slow-flow prediction.")
-    parser.add_argument("--out", default="results/poe", help="output folder")
     parser.add_argument("--days", type=float, default=2.5, help="duration of the descent, d")
     parser.add_argument("--theta", type=float, default=0.05, help="initial angle, rad")
     parser.add_argument("--start-length", type=float, default=1.0, help="initial length, m")

@@ -36,7 +36,7 @@ import time
 
 from models.checks import InputError, check_int_range
 from study import schema
-from study.commands import HELP, announce_compile
+from study.commands import announce_compile, command_parser
 from study.config import EXAMPLE_CONFIG, load_config
 from study.folders import ResultFolder, check_out_dir
 from study.io import save_figure, split_timings, write_csv, write_json
@@ -53,14 +53,13 @@ MIN_SUBSET = 20
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
     """Register the ``robust`` subcommand."""
-    parser = subparsers.add_parser(
-        "robust", help=HELP["robust"],
-        description="Play the optimum's schedule, the feedback law built from it, the "
+    parser = command_parser(
+        subparsers, "robust",
+        "Play the optimum's schedule, the feedback law built from it, the "
         "paper's heuristic and each rig's own optimum on rigs drawn around the nominal one "
         "(release angle, length, g, damping, drag, sensor noise, delay, winch acceleration), "
-        "in closed loop, and replay every realised command with DOP853.")
-    parser.add_argument("--config", help="problem TOML (default: study/examples/default.toml)")
-    parser.add_argument("--out", default="results/robust", help="output folder")
+        "in closed loop, and replay every realised command with DOP853.",
+        config="problem TOML (default: study/examples/default.toml)")
     parser.add_argument("--rigs", type=int, default=200, help="rigs drawn (rig 0 nominal)")
     parser.add_argument("--seed", type=int, default=2013, help="seed of the rigs and noise")
     parser.add_argument("--subset", type=int, default=24,

@@ -24,7 +24,7 @@ from pathlib import Path
 
 from models.checks import InputError
 from ocp.problem import Collocation, Problem
-from study.commands import HELP, announce_compile
+from study.commands import announce_compile, command_parser
 from study.config import EXAMPLE_CONFIG, load_config, read_config_text
 from study.folders import ResultFolder, check_out_dir
 from study.io import save_figure, split_timings, write_csv, write_json, write_text
@@ -55,14 +55,13 @@ shortest), so that the figure and the animation draw the swing as a curve."""
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
     """Register the ``solve`` subcommand."""
-    parser = subparsers.add_parser(
-        "solve", help=HELP["solve"],
-        description="Maximise E(T)/E(0) by direct collocation (CasADi + IPOPT), re-simulate "
+    parser = command_parser(
+        subparsers, "solve",
+        "Maximise E(T)/E(0) by direct collocation (CasADi + IPOPT), re-simulate "
         "the optimum with an independent integrator, and compare it with the impulse "
-        "heuristic and uniform lengthening on identical terms.")
-    parser.add_argument("--config", help="problem TOML (default: the shipped example "
+        "heuristic and uniform lengthening on identical terms.",
+        config="problem TOML (default: the shipped example "
                         "study/examples/default.toml, which lists every key with its default)")
-    parser.add_argument("--out", default="results/solve", help="output folder")
     parser.add_argument("--refine", action="store_true",
                         help="solve the switching times again with every arc's sub-mesh "
                         "twice as fine and report the objective's change")

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 from ocp.problem import config_to_dict
 from study.cache import code_version
-from study.commands import HELP
+from study.commands import command_parser
 from study.config import EXAMPLE_CONFIG, load_config
 from study.folders import ResultFolder, check_out_dir
 from study.io import save_figure, write_json
@@ -55,17 +55,16 @@ CACHE = "cases"
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
     """Register the ``sweep`` subcommand."""
-    parser = subparsers.add_parser(
-        "sweep", help=HELP["sweep"],
-        description="Solve the OCP for every combination of the --vary values (in parallel, "
+    parser = command_parser(
+        subparsers, "sweep",
+        "Solve the OCP for every combination of the --vary values (in parallel, "
         "cached), and write one row per case to OUT/sweep.csv with trade-off figures. "
-        "Exit 0 if every case succeeded, 1 if any failed, 2 on bad input.")
-    parser.add_argument("--config", help="base problem TOML (default: the shipped example "
+        "Exit 0 if every case succeeded, 1 if any failed, 2 on bad input.",
+        config="base problem TOML (default: the shipped example "
                         "study/examples/default.toml)")
     parser.add_argument("--vary", action="append", required=True, metavar="KEY=V1,V2,...",
                         help="a configuration key (SECTION.NAME, e.g. limits.stroke) and its "
                         "values; repeat for a product of several keys")
-    parser.add_argument("--out", default="results/sweep", help="output folder")
     parser.add_argument("--scheduler", metavar="ADDRESS",
                         help="run on the Dask cluster at this scheduler address "
                         "(needs the 'dask' extra)")
