@@ -13,6 +13,14 @@ being the multiplier of the stroke budget (0 without one):
 
 and sigma crosses the thresholds at the switches.
 
+The other objectives (:class:`ocp.problem.Objective`) keep this maximum rule with their own
+terminal costate (SPEC §5): under ``min_energy`` ``lambda(T) = -dE/dx / E(0)``, the sign of
+sigma reversed, so that the rule lets the cable out near the bottom and pulls it in near
+the extremes; under ``min_stroke`` the cost ``∫|u| dt`` takes the budget's place, with
+weight 1 (``mu = 1``: coasting where ``|sigma| < 1``) and ``lambda(T)`` the multiplier of
+the target gain. The NLP's multipliers carry the sign (:meth:`ocp.collocation.
+Transcription.costates`), so the check itself is the same for every objective.
+
 The costates are estimated from the NLP's multipliers (:meth:`ocp.collocation.
 Transcription.costates`) of the switching-time stage, at every sub-mesh node. For any
 other control (to show the check fails on one that is not optimal), they solve the same
@@ -214,7 +222,10 @@ def certify(transcription: Transcription, run: Run, costates: np.ndarray | None 
 
 
 def _stroke_multiplier(tr: Transcription, run: Run) -> float:
-    """mu >= 0 of the stroke budget, gain per m (0 without a budget)."""
+    """mu >= 0 of the stroke budget, gain per m (0 without a budget); 1 when the stroke
+    is the objective (``min_stroke``: the costates are then in units of its weight)."""
+    if tr.declaration.objective == "min_stroke":
+        return 1.0
     for con in tr.declaration.constraints:
         if con.where == "integral" and con.name in run.multipliers:
             return float(abs(run.multipliers[con.name][0]) / con.scale

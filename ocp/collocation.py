@@ -142,9 +142,10 @@ class Grid:
     longest_intervals: tuple[float, ...] = field(default=())
 
     @classmethod
-    def uniform(cls, duration: float, intervals: int) -> Grid:
-        """One segment of ``intervals`` equal intervals, cable speed free on each."""
-        return cls((intervals,), (duration,), (math.nan,))
+    def uniform(cls, duration: float, intervals: int, free_horizon: bool = False) -> Grid:
+        """One segment of ``intervals`` equal intervals, cable speed free on each (with
+        ``free_horizon``, their common length a decision variable: ``min_time``)."""
+        return cls((intervals,), (duration,), (math.nan,), free_durations=free_horizon)
 
     @property
     def total_intervals(self) -> int:
@@ -209,7 +210,8 @@ class Transcription:
     def __init__(self, declaration: Declaration, method: Collocation, grid: Grid | None = None,
                  ipopt_options: dict | None = None, store_end_states: bool | None = None) -> None:
         self.declaration, self.method = declaration, method
-        self.grid = grid or Grid.uniform(declaration.duration, method.intervals)
+        self.grid = grid or Grid.uniform(declaration.duration, method.intervals,
+                                         free_horizon=declaration.free_horizon)
         controls = 2 if declaration.has_stroke_budget else 1
         if store_end_states is None:
             store_end_states = not (method.scheme == "radau" and controls == 1
@@ -253,14 +255,27 @@ class Transcription:
             omega = STATE_NAMES.index("omega")
             rows.add("turning point", states[omega, list(grid.turning_nodes)], 0.0, 0.0)
         gain = angular_energy(*ca.vertsplit(x_next[:, -1]), dec.g) / dec.initial_energy
-        objective = -(gain - dec.objective_offset) * dec.objective_scale
+        value = self._objective_value(gain, h, u_split, t_next)
+        objective = (-1.0 if dec.objective == "max_energy" else 1.0) * dec.objective_scale * (
+            value - dec.objective_offset if dec.objective.endswith("energy") else value)
         self.solver = ca.nlpsol("pendulum_ocp", "ipopt",
                                 {"x": w, "f": objective, "g": ca.vertcat(*rows.expressions)},
                                 ipopt_options(extra_options))
-        self._gain = ca.Function("gain", [w], [gain], ["w"], ["gain"])
+        self._gain = ca.Function("gain", [w], [gain, value], ["w"], ["gain", "objective"])
         self.rows = rows.slices
         self.bounds = {"lbx": self._variable_bounds(True), "ubx": self._variable_bounds(False),
                        "lbg": np.concatenate(rows.low), "ubg": np.concatenate(rows.high)}
+
+    def _objective_value(self, gain, h, u_split, t_next):
+        """The objective in its own unit: the gain E(T)/E(0) (``max_energy``,
+        ``min_energy``), the cable travel ``∫|u| dt`` in m (``min_stroke``: u split into
+        ``u+ - u-``) or the horizon T in s (``min_time``: the last node's time)."""
+        dec = self.declaration
+        if dec.objective == "min_stroke":
+            return ca.sum2(h * dec.speed_scale * ca.sum1(u_split))
+        if dec.objective == "min_time":
+            return t_next[-1]
+        return gain
 
     def _path_rows(self, rows: _Rows, xc, x_next, u) -> None:
         """General path constraints at every collocation state, and at the end states
@@ -304,7 +319,8 @@ class Transcription:
                        if grid.longest_intervals else dec.duration)
             bounds[h_rows] = 0.0 if lower else np.minimum(longest, dec.duration)
             bounds[t_rows] = 0.0 if lower else dec.duration
-            bounds[t_rows[-1]] = dec.duration  # t_M = T
+            if not dec.free_horizon:
+                bounds[t_rows[-1]] = dec.duration  # t_M = T
         return bounds
 
     # ------------------------------------------------------------------ solving
@@ -315,7 +331,8 @@ class Transcription:
         w = np.asarray(sol["x"]).ravel()
         lam_g = np.asarray(sol["lam_g"]).ravel()
         return Run(label=label, stage=stage, intervals=self.layout.intervals,
-                   gain=self.gain(w), status=str(stats["return_status"]),
+                   gain=self.gain(w), objective_value=self.objective_value(w),
+                   status=str(stats["return_status"]),
                    success=bool(stats["success"]), iterations=int(stats.get("iter_count", -1)),
                    swings=self.swings(w), w=w,
                    multipliers={name: lam_g[s] for name, s in self.rows.items()},
@@ -355,6 +372,10 @@ class Transcription:
         """The NLP's E(T)/E(0) at ``w``."""
         return float(self._gain(w=w)["gain"])
 
+    def objective_value(self, w: np.ndarray) -> float:
+        """The NLP's objective at ``w`` in its own unit (see :meth:`_objective_value`)."""
+        return float(self._gain(w=w)["objective"])
+
     @property
     def collocation_fractions(self) -> np.ndarray:
         """The collocation points as fractions of an interval, shape (d,)."""
@@ -372,6 +393,10 @@ class Transcription:
         ``-gain * objective_scale``. So ``lambda(t_{k+1}) = dgain/dx(t_{k+1}) =
         lam_g / objective_scale``, the costate of Pontryagin's principle for maximising
         the gain (Betts, *Practical Methods for Optimal Control*, 2nd ed., sec. 4.11).
+        Under the other objectives ``f`` is ``+J * objective_scale`` (J the gain, the
+        stroke or T to be minimised), so the same formula gives the costates of maximising
+        ``-J``: for ``min_energy`` ``lambda(T) = -dE/dx / E(0)``, and the certificate's
+        maximum rule holds unchanged (SPEC §5).
         """
         if self.layout.shared_end:
             raise ValueError("costates need end states stored apart (store_end_states=True)")

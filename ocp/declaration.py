@@ -17,10 +17,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from models.dynamics import tension
+from models.dynamics import angular_energy, tension
 from ocp.problem import Problem
 
-__all__ = ["Constraint", "Declaration", "declare", "cable_travel", "PATH", "FINAL", "INTEGRAL"]
+__all__ = ["Constraint", "Declaration", "declare", "cable_travel",
+           "target_constraint", "PATH", "FINAL", "INTEGRAL"]
 
 PATH, FINAL, INTEGRAL = "path", "final", "integral"
 """Where a constraint applies: at every point, at t = T, or to the integral over [0, T]."""
@@ -91,8 +92,14 @@ class Declaration:
     speed_scale : float
         The NLP's control variables are ``u / speed_scale`` (order one).
     objective_offset, objective_scale : float
-        The NLP minimises ``-(gain - objective_offset) * objective_scale`` (the periodic
-        problem's gains are 1 + O(1e-4): measured from 1, in units of the largest change).
+        Under ``max_energy`` the NLP minimises ``-(gain - objective_offset) *
+        objective_scale`` (the periodic problem's gains are 1 + O(1e-4): measured from 1, in
+        units of the largest change); under ``min_energy`` ``+(gain - objective_offset) *
+        objective_scale``, under ``min_stroke`` ``∫|u| dt * objective_scale`` and under
+        ``min_time`` ``T * objective_scale``.
+    objective : str
+        One of :data:`ocp.problem.OBJECTIVE_KINDS`; ``min_time`` makes the horizon a
+        decision variable, at most ``duration``.
     """
 
     g: float
@@ -103,6 +110,7 @@ class Declaration:
     speed_scale: float = 1.0
     objective_offset: float = 0.0
     objective_scale: float = 1.0
+    objective: str = "max_energy"
 
     def of_kind(self, where: str) -> tuple[Constraint, ...]:
         """The constraints that apply ``where``."""
@@ -123,8 +131,14 @@ class Declaration:
 
     @property
     def has_stroke_budget(self) -> bool:
-        """True when an integral of |u| is bounded."""
-        return bool(self.of_kind(INTEGRAL))
+        """True when an integral of |u| is bounded or is the objective (``min_stroke``):
+        the NLP then splits u into ``u+ - u-``, and u = 0 is an arc of its own."""
+        return bool(self.of_kind(INTEGRAL)) or self.objective == "min_stroke"
+
+    @property
+    def free_horizon(self) -> bool:
+        """True when T is a decision variable (``min_time``), at most ``duration``."""
+        return self.objective == "min_time"
 
 
 def cable_travel(t_nodes, u) -> float:
@@ -169,6 +183,17 @@ def path_constraints(g: float, pull_speed: float, let_speed: float, min_length: 
     return constraints
 
 
+def target_constraint(initial_energy: float, g: float, target: float,
+                      pumping: bool) -> Constraint:
+    """The gain to reach at the end: ``E(T)/E(0) >= target`` (``pumping``) or
+    ``<= target`` (damping), dimensionless."""
+    def gain(theta, omega, r, u):
+        return angular_energy(theta, omega, r, g) / initial_energy
+
+    low, high = (target, math.inf) if pumping else (-math.inf, target)
+    return Constraint("target gain", FINAL, low, high, "", gain)
+
+
 def stroke_constraint(stroke: float, unit: str = "m") -> Constraint:
     """``∫ |u| dt <= stroke`` (its row in units of the budget)."""
     return Constraint("stroke", INTEGRAL, 0.0, stroke, unit, _travel,
@@ -178,7 +203,8 @@ def stroke_constraint(stroke: float, unit: str = "m") -> Constraint:
 def declare(problem: Problem) -> Declaration:
     """The declaration of the optimal-forcing problem (docs/MODEL.md): cable speed, length,
     angle and tension on every arc, the final length from the descent and length bounds,
-    and the stroke budget."""
+    the stroke budget, the objective and the gain it must reach (``objective.target``).
+    Under ``min_time`` the final-length bounds are those of the longest horizon."""
     pend, lim = problem.pendulum, problem.limits
     constraints = path_constraints(pend.g, lim.pull_speed, lim.let_speed, lim.min_length,
                                    lim.max_length, lim.min_tension, lim.max_angle)
@@ -186,5 +212,10 @@ def declare(problem: Problem) -> Declaration:
     constraints.append(Constraint("final length", FINAL, low, high, "m", _length, "r"))
     if lim.has_stroke_budget:
         constraints.append(stroke_constraint(lim.stroke))
+    objective = problem.objective
+    if objective.target is not None:  # min_time reaches it from below or above, min_stroke
+        pumping = objective.kind == "min_stroke" or objective.target >= 1.0  # from below
+        constraints.append(target_constraint(pend.initial_energy, pend.g, objective.target,
+                                             pumping))
     return Declaration(pend.g, pend.initial_state, problem.horizon.duration,
-                       pend.initial_energy, tuple(constraints))
+                       pend.initial_energy, tuple(constraints), objective=objective.kind)

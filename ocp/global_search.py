@@ -187,16 +187,16 @@ def _backward(table, t_grid, log_a, log_r, largest, terminal, price):
 
 
 @njit(cache=True)
-def _terminal_value(theta, omega, r, g, energy0, r_low, r_high, penalty):
+def _terminal_value(theta, omega, r, g, energy0, r_low, r_high, penalty, sign):
     energy = 0.5 * r * r * omega * omega + g * r * (1.0 - math.cos(theta))
     miss = max(0.0, r_low - r) + max(0.0, r - r_high)
-    return math.log(max(energy, 1e-300) / energy0) - penalty * miss / r_low
+    return sign * math.log(max(energy, 1e-300) / energy0) - penalty * miss / r_low
 
 
 @njit(cache=True)
 def _play_out(values, t_grid, log_a, log_r, pulls, lets, x0, downswing0, horizon, pull_speed,
               let_speed, coast, g, dt, min_length, max_length, largest, price, energy0,
-              r_low, r_high, penalty, speeds):
+              r_low, r_high, penalty, sign, speeds):
     """Closed-loop play-out of the programme from ``x0``: per quarter, the action whose
     exactly simulated end state has the best value; in the last quarter, the one whose
     state at T does. Returns the number of speeds written and the cable travel."""
@@ -210,7 +210,7 @@ def _play_out(values, t_grid, log_a, log_r, pulls, lets, x0, downswing0, horizon
                                              pull_speed, let_speed, coast, g, dt,
                                              min_length, max_length, horizon - t)
             if t + d >= horizon - 1e-9:
-                v = _terminal_value(th, om, r1, g, energy0, r_low, r_high, penalty)
+                v = _terminal_value(th, om, r1, g, energy0, r_low, r_high, penalty, sign)
             else:
                 from_a = _amplitude(th, om, r1, g)
                 if kind == 1 and from_a > largest:
@@ -239,7 +239,7 @@ def _amplitude(theta, omega, r, g):
 
 # ---------------------------------------------------------------------------- driver
 def _actions(problem: Problem, programme: QuarterSwingProgramme) -> tuple[np.ndarray, np.ndarray]:
-    if problem.limits.has_stroke_budget:
+    if problem.limits.has_stroke_budget or problem.objective.kind == "min_stroke":
         pairs = [(p, q) for p in programme.windows for q in programme.windows if p + q <= 1.0]
         return np.array([p for p, _ in pairs]), np.array([q for _, q in pairs])
     phases = np.linspace(0.0, 1.0, programme.switch_phases)
@@ -249,7 +249,8 @@ def _actions(problem: Problem, programme: QuarterSwingProgramme) -> tuple[np.nda
 def _grids(problem: Problem, programme: QuarterSwingProgramme, largest: float):
     pend, lim, T = problem.pendulum, problem.limits, problem.horizon.duration
     a0 = float(np.arccos(np.clip(1 - pend.initial_energy / (pend.g * pend.length), -1, 1)))
-    log_a = np.linspace(math.log(max(0.25 * a0, 1e-4)), math.log(largest), programme.amplitudes)
+    floor = DAMPED_AMPLITUDE_FLOOR if problem.objective.kind == "min_energy" else 0.25
+    log_a = np.linspace(math.log(max(floor * a0, 1e-4)), math.log(largest), programme.amplitudes)
     shortest = max(lim.min_length, pend.length - lim.pull_speed * T)
     longest = min(lim.max_length, pend.length + lim.let_speed * T)
     longest = max(longest, shortest * (1 + 1e-6))
@@ -260,6 +261,23 @@ def _grids(problem: Problem, programme: QuarterSwingProgramme, largest: float):
     n_t = int(np.clip(math.ceil(T / (0.5 * quarter)), 20, programme.time_steps))
     t_grid = np.linspace(0.0, T, n_t + 1)
     return t_grid, log_a, log_r
+
+
+DAMPED_AMPLITUDE_FLOOR = 0.01
+"""Under ``min_energy`` the amplitude grid reaches down to this fraction of the initial
+amplitude (0.25 otherwise: an optimum that pumps never swings much below its start)."""
+
+
+def _objective_terms(problem: Problem) -> tuple[float, float, float]:
+    """The programme's sign on ln(E(T)/E(0)) (+1: maximised, -1: minimised) and the cable
+    speeds of its windows ``(pull_speed, let_speed)`` as :mod:`models.quarter_swing` reads
+    them. Damping (``min_energy``) swaps the windows' speeds: the window near the bottom
+    lets out (``-pull_speed = +let_speed``), the one near the extreme pulls in -- the
+    paper's reverse law, with the same phases."""
+    lim = problem.limits
+    if problem.objective.kind == "min_energy":
+        return -1.0, -lim.let_speed, -lim.pull_speed
+    return 1.0, lim.pull_speed, lim.let_speed
 
 
 def plan_forcing(problem: Problem, programme: QuarterSwingProgramme | None = None,
@@ -280,22 +298,24 @@ def plan_forcing(problem: Problem, programme: QuarterSwingProgramme | None = Non
     """
     started = time.perf_counter()
     pend, lim, T = problem.pendulum, problem.limits, problem.horizon.duration
+    priced = lim.has_stroke_budget or problem.objective.kind == "min_stroke"
     if programme is None:  # a budget prices the stroke: several passes, each on a coarser grid
         programme = QuarterSwingProgramme()
-        if lim.has_stroke_budget:
+        if priced:
             programme = replace(programme, time_steps=150, amplitudes=20, lengths=20)
     largest = largest_turning_amplitude(problem)
     pulls, lets = _actions(problem, programme)
     t_grid, log_a, log_r = _grids(problem, programme, largest)
     coast = 0.0
-    table = quarter_swing_table(np.exp(log_a), np.exp(log_r), pulls, lets, lim.pull_speed,
-                                lim.let_speed, coast, pend.g, programme.rk4_step,
+    sign, pull_speed, let_speed = _objective_terms(problem)
+    table = quarter_swing_table(np.exp(log_a), np.exp(log_r), pulls, lets, pull_speed,
+                                let_speed, coast, pend.g, programme.rk4_step,
                                 lim.min_length, lim.max_length)
     r_low, r_high = problem.final_length_bounds
     amplitude, length = np.meshgrid(np.exp(log_a), np.exp(log_r), indexing="ij")
     energy = angular_energy(amplitude, 0.0, length, pend.g)
     miss = np.maximum(0.0, r_low - length) + np.maximum(0.0, length - r_high)
-    terminal = np.log(energy / pend.initial_energy) - programme.penalty * miss / r_low
+    terminal = sign * np.log(energy / pend.initial_energy) - programme.penalty * miss / r_low
     steps = int(math.ceil(T / programme.rk4_step)) + 8
     # moving towards the bottom (theta omega < 0) or released at rest: a downswing first
     downswing = pend.theta * pend.omega < 0 or pend.omega == 0.0
@@ -305,9 +325,10 @@ def plan_forcing(problem: Problem, programme: QuarterSwingProgramme | None = Non
         speeds = np.zeros(steps)
         n, travel = _play_out(values, t_grid, log_a, log_r, pulls, lets,
                               np.array(pend.initial_state, float), downswing, T,
-                              lim.pull_speed, lim.let_speed, coast, pend.g, programme.rk4_step,
+                              pull_speed, let_speed, coast, pend.g, programme.rk4_step,
                               lim.min_length, lim.max_length, largest, price,
-                              pend.initial_energy, r_low, r_high, programme.penalty, speeds)
+                              pend.initial_energy, r_low, r_high, programme.penalty, sign,
+                              speeds)
         a0 = _amplitude(*pend.initial_state, pend.g)
         value = _interpolate(values[0 if downswing else 1], t_grid, log_a, log_r, 0.0,
                              max(a0, 1e-300), pend.length)
@@ -317,9 +338,36 @@ def plan_forcing(problem: Problem, programme: QuarterSwingProgramme | None = Non
     speeds, travel, value = run(price)
     if lim.has_stroke_budget and travel > lim.stroke:
         speeds, travel, value, price = _priced(run, lim.stroke, programme.price_steps)
+    if problem.objective.kind == "min_stroke" and value > math.log(problem.objective.target):
+        speeds, travel, value, price = _priced_for_target(
+            run, math.log(problem.objective.target), programme.price_steps)
     t = np.minimum(programme.rk4_step * np.arange(speeds.size + 1), T)
-    return Plan(label, t, speeds, float(math.exp(value)), float(travel), price,
+    return Plan(label, t, speeds, float(math.exp(sign * value)), float(travel), price,
                 time.perf_counter() - started)
+
+
+def _priced_for_target(run, log_target: float, steps: int):
+    """``min_stroke``: the highest stroke price (bisected geometrically) whose plan still
+    reaches the target ln-gain -- the least travel the programme finds for it (the price
+    is the Lagrange multiplier of the target, inverted)."""
+    low, best = 0.0, None
+    high = 1.0
+    for _ in range(40):  # find a price too high to reach the target
+        speeds, travel, value = run(high)
+        if value < log_target:
+            break
+        best, low, high = (speeds, travel, value, high), high, 4.0 * high
+    for _ in range(steps):
+        mid = math.sqrt(low * high) if low > 0 else 0.25 * high
+        speeds, travel, value = run(mid)
+        if value >= log_target:
+            low, best = mid, (speeds, travel, value, mid)
+        else:
+            high = mid
+    if best is None:
+        speeds, travel, value = run(0.0)
+        best = (speeds, travel, value, 0.0)
+    return best
 
 
 def _priced(run, stroke: float, steps: int):

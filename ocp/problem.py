@@ -28,6 +28,8 @@ __all__ = [
     "Pendulum",
     "Limits",
     "Horizon",
+    "Objective",
+    "OBJECTIVE_KINDS",
     "Problem",
     "Collocation",
     "config_from_dict",
@@ -41,6 +43,14 @@ __all__ = [
 ]
 
 SCHEMES = ("radau", "legendre")
+
+OBJECTIVE_KINDS = ("max_energy", "min_energy", "min_time", "min_stroke")
+"""What the optimal forcing optimises (docs/MODEL.md, SPEC §5): the most or the least
+E(T)/E(0) at the horizon, the least time to reach a target E(T)/E(0), the least cable
+travel that ends at or above a target E(T)/E(0)."""
+
+TARGETED_KINDS = ("min_time", "min_stroke")
+"""The kinds that need ``objective.target``."""
 
 MIN_INTERVALS = 8
 """Fewest mesh intervals: the re-simulated r(t) at 4 samples per interval must give the
@@ -226,12 +236,66 @@ class Horizon:
 
 
 @dataclass(frozen=True)
+class Objective:
+    """What the forcing optimises.
+
+    Attributes
+    ----------
+    kind : str
+        ``"max_energy"`` (the most E(T)/E(0) at the horizon), ``"min_energy"`` (the least:
+        damp the swing), ``"min_time"`` (the least T at which E(T)/E(0) reaches
+        ``target``; ``horizon.duration`` is then the longest T allowed) or
+        ``"min_stroke"`` (the least cable travel ``∫|u| dt`` with E(T)/E(0) >= ``target``).
+    target : float or None
+        The gain E(T)/E(0) to reach (dimensionless, > 0; above 1 pumps, below 1 damps);
+        needed by ``min_time`` and ``min_stroke``, refused by the others.
+    """
+
+    kind: str = "max_energy"
+    target: float | None = None
+
+    def __post_init__(self) -> None:
+        check_choice("objective.kind", self.kind, OBJECTIVE_KINDS)
+        if self.target is None:
+            if self.kind in TARGETED_KINDS:
+                raise InputError(f"objective.kind = {self.kind!r} needs objective.target, the "
+                                 f"gain E(T)/E(0) to reach (e.g. objective.target = 10.0)")
+            return
+        if isinstance(self.target, bool) or not isinstance(self.target, (int, float)):
+            raise InputError(f"objective.target must be a number, got {self.target!r}")
+        if self.kind not in TARGETED_KINDS:
+            raise InputError(f"objective.target = {self.target!r} is not used by "
+                             f"objective.kind = {self.kind!r} (only by "
+                             f"{' and '.join(TARGETED_KINDS)}); leave it out")
+        check_positive("objective.target", self.target)
+
+    @property
+    def maximises(self) -> bool:
+        """True when a larger objective value is better (``max_energy`` alone)."""
+        return self.kind == "max_energy"
+
+    def better(self, value: float, other: float) -> bool:
+        """Whether ``value`` is strictly better than ``other`` for this objective."""
+        return value > other if self.maximises else value < other
+
+    def merit(self, value: float) -> float:
+        """``value`` signed so that larger is better (for ranking)."""
+        return value if self.maximises else -value
+
+    def summary(self) -> dict:
+        """``{"kind", "target"}``, as written to summary.json."""
+        return {"kind": self.kind, "target": self.target}
+
+
+@dataclass(frozen=True)
 class Problem:
-    """Maximise E(T)/E(0) for a pendulum, under limits, over a horizon (docs/MODEL.md §3)."""
+    """Optimise the swing's energy (by default: maximise E(T)/E(0)) for a pendulum, under
+    limits, over a horizon (docs/MODEL.md §3; other objectives: :class:`Objective`)."""
 
     pendulum: Pendulum = field(default_factory=Pendulum)
     limits: Limits = field(default_factory=Limits)
     horizon: Horizon = field(default_factory=Horizon)
+    objective: Objective = field(default_factory=Objective)
 
     def __post_init__(self) -> None:
         p, lim, T = self.pendulum, self.limits, self.horizon.duration
@@ -255,6 +319,10 @@ class Problem:
                              f"[{p.length + lim.min_descent_rate * T:g}, "
                              f"{p.length + lim.max_descent_rate * T:g}] m, outside the length "
                              f"bounds [{lim.min_length:g}, {lim.max_length:g}] m")
+        if self.objective.kind == "min_stroke" and lim.has_stroke_budget:
+            raise InputError(f"limits.stroke = {lim.stroke!r} m with objective.kind = "
+                             f"'min_stroke': the cable travel is the objective there, not a "
+                             f"budget; leave limits.stroke out")
         forced = max(lim.min_descent_rate * T, -lim.max_descent_rate * T, 0.0)
         if lim.stroke < forced:
             raise InputError(f"infeasible limits: limits.stroke = {lim.stroke!r} m is less than "
@@ -309,7 +377,8 @@ class Collocation:
         return replace(self, intervals=2 * self.intervals)
 
 
-SECTIONS = {"pendulum": Pendulum, "limits": Limits, "horizon": Horizon, "method": Collocation}
+SECTIONS = {"pendulum": Pendulum, "limits": Limits, "horizon": Horizon,
+            "objective": Objective, "method": Collocation}
 
 
 def _check_real_or_inf(name: str, value: Any) -> None:
@@ -337,7 +406,7 @@ def _section(name: str, values: Any):
         value = values[f.name]
         wanted = (str,) if f.type == "str" else (int,) if f.type == "int" else (int, float)
         if isinstance(value, bool) or not isinstance(value, wanted):
-            raise InputError(f"{name}.{f.name} must be {f.type}, got {value!r}")
+            raise InputError(f"{name}.{f.name} must be {f.type.split(' |')[0]}, got {value!r}")
     return cls(**values)
 
 
@@ -350,7 +419,7 @@ def config_from_dict(config: dict) -> tuple[Problem, Collocation]:
         raise InputError(f"configuration must be a table, got {config!r}")
     reject_unknown("the configuration", config, SECTIONS)
     parts = {name: _section(name, config.get(name, {})) for name in SECTIONS}
-    problem = Problem(parts["pendulum"], parts["limits"], parts["horizon"])
+    problem = Problem(parts["pendulum"], parts["limits"], parts["horizon"], parts["objective"])
     check_resolution(problem, parts["method"])
     return problem, parts["method"]
 
@@ -374,5 +443,7 @@ def config_to_dict(problem: Problem, method: Collocation) -> dict:
         "pendulum": asdict(problem.pendulum),
         "limits": asdict(problem.limits),
         "horizon": asdict(problem.horizon),
+        "objective": {key: value for key, value in asdict(problem.objective).items()
+                      if value is not None},
         "method": asdict(method),
     }

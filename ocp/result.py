@@ -36,6 +36,9 @@ class Run:
     iterations : int
     swings : bool
         Angular energy at most 2 g r at every node (the mass never goes round).
+    objective_value : float
+        The NLP's objective in its own unit: the gain (``max_energy``, ``min_energy``),
+        the cable travel in m (``min_stroke``) or the horizon in s (``min_time``).
     w : ndarray
         The decision vector returned (see :class:`ocp.collocation.Layout`).
     multipliers : dict of str to ndarray
@@ -52,6 +55,7 @@ class Run:
     success: bool
     iterations: int
     swings: bool = True
+    objective_value: float = float("nan")
     w: np.ndarray = field(default=None, repr=False, compare=False)
     multipliers: dict = field(default_factory=dict, repr=False, compare=False)
     bound_multipliers: np.ndarray = field(default=None, repr=False, compare=False)
@@ -60,7 +64,8 @@ class Run:
         """The scalars, as written to summary.json."""
         return {"label": self.label, "stage": self.stage, "intervals": self.intervals,
                 "gain": self.gain, "status": self.status, "success": self.success,
-                "iterations": self.iterations, "swings": self.swings}
+                "iterations": self.iterations, "swings": self.swings,
+                "objective_value": self.objective_value}
 
 
 @dataclass(frozen=True)
@@ -81,6 +86,10 @@ class LandscapeRow:
         IPOPT iterations over all its runs.
     reported : bool
         The reported optimum came from this start.
+    coarse_objective, final_objective : float
+        The objective on each mesh in its own unit (the gain again under ``max_energy``
+        and ``min_energy``; the cable travel, m, under ``min_stroke``; T, s, under
+        ``min_time``).
     """
 
     label: str
@@ -89,6 +98,8 @@ class LandscapeRow:
     regime: str
     iterations: int
     reported: bool = False
+    coarse_objective: float = float("nan")
+    final_objective: float = float("nan")
 
 
 @dataclass(frozen=True)
@@ -137,6 +148,10 @@ class OCPResult:
     verification : Verification
     decision : ndarray
         The mesh stage's decision vector (see :class:`ocp.collocation.Layout`).
+    objective_value : float
+        The reported solve's objective (``problem.objective``) in its own unit: the gain
+        E(T)/E(0), the cable travel in m (``min_stroke``) or the horizon found in s
+        (``min_time``).
     """
 
     success: bool
@@ -163,6 +178,7 @@ class OCPResult:
     stage_times: dict = field(default_factory=dict)
     verification: Verification = field(default=None, repr=False)
     decision: np.ndarray = field(default=None, repr=False)
+    objective_value: float = float("nan")
 
     @property
     def gain_error(self) -> float:
@@ -191,7 +207,11 @@ class OCPResult:
             "min_tension": v.min_tension, "max_abs_theta": v.max_abs_theta,
             "arcs": [{"start": a.start, "duration": a.duration, "u": a.u} for a in self.arcs],
             "switch_times": self.switch_times.tolist(),
+            "objective": self.problem.objective.summary(),
+            "objective_value": self.objective_value,
         }
+        if self.problem.objective.kind == "min_time":
+            summary["duration"] = float(self.t[-1])
         if self.certificate is not None:
             summary.update(self.certificate.summary())
         summary.update({
@@ -216,10 +236,12 @@ class OCPResult:
                              "u": [a.u for a in self.arcs]})
 
     def landscape_frame(self) -> pd.DataFrame:
-        """One row per start: label, coarse_gain, final_gain, regime, iterations, reported."""
+        """One row per start: label, coarse_gain, final_gain, regime, iterations, reported,
+        coarse_objective, final_objective."""
         return pd.DataFrame([vars(row) for row in self.landscape],
                             columns=["label", "coarse_gain", "final_gain", "regime",
-                                     "iterations", "reported"])
+                                     "iterations", "reported", "coarse_objective",
+                                     "final_objective"])
 
     def certificate_frame(self) -> pd.DataFrame:
         """Columns t, sigma, u (u of the interval starting at t) and the threshold mu."""

@@ -43,7 +43,7 @@ from ocp.collocation import Transcription
 from ocp.declaration import declare
 from ocp.global_search import QuarterSwingProgramme, plan_forcing
 from ocp.guess import default_guesses, grid_average, prolong, restrict, simulated_guess
-from ocp.problem import Collocation, Problem
+from ocp.problem import Collocation, Objective, Problem
 from ocp.result import LandscapeRow, OCPResult, Run, warn_if_failed
 from ocp.verify import judge, verify_control
 
@@ -167,10 +167,20 @@ class _Search:
         return run
 
 
-def _ranked(runs: list[Run]) -> list[Run]:
+def _ranked(runs: list[Run], objective: Objective) -> list[Run]:
     """The converged runs, best first: those that keep swinging (never over the top at a
-    node) by gain, then the others by gain."""
-    return sorted((r for r in runs if r.success), key=lambda r: (not r.swings, -r.gain))
+    node) by their objective, then the others by it."""
+    return sorted((r for r in runs if r.success),
+                  key=lambda r: (not r.swings, -objective.merit(r.objective_value)))
+
+
+def _may_beat(run: Run, plan: Run, objective: Objective) -> bool:
+    """Whether a coarse run is close enough to the plan's final-mesh objective to be
+    carried (:data:`CARRY_FRACTION`, on the gain or, for an objective minimised, on its
+    reciprocal)."""
+    if objective.maximises:
+        return run.objective_value >= CARRY_FRACTION * plan.objective_value
+    return CARRY_FRACTION * run.objective_value <= plan.objective_value
 
 
 def _starts(problem: Problem, method: Collocation, guesses, programme):
@@ -206,7 +216,7 @@ def _mesh_stage(problem: Problem, method: Collocation, starts: dict, ipopt_optio
     # from the coarse mesh like the other starts (measured on the default problem with
     # budgets 2, 8 and 16 m: the same optima, 7.6-9.8 s instead of 8.8-15.6 s; from the
     # budgeted plan IPOPT takes up to 410 iterations on 400 intervals directly)
-    direct = planned and len(levels) > 1 and not problem.limits.has_stroke_budget
+    direct = planned and len(levels) > 1 and not declare(problem).has_stroke_budget
     coarse = search.transcription(levels[0], final=False)
     first = {}
     for label, u in tqdm(starts.items(), desc="multi-start", disable=not progress,
@@ -214,13 +224,14 @@ def _mesh_stage(problem: Problem, method: Collocation, starts: dict, ipopt_optio
         if not (direct and label == PLAN_LABEL):
             first[label] = search.run(levels[0], simulated_guess(
                 coarse, restrict(u, levels[0].intervals)), label, final=False)
-    finals, chains = [], _ranked(list(first.values()))
+    objective = problem.objective
+    finals, chains = [], _ranked(list(first.values()), objective)
     if direct:
         final = search.transcription(method)
         plan = search.run(method, simulated_guess(final, starts[PLAN_LABEL]), PLAN_LABEL)
         finals.append(plan)
         if plan.success and plan.swings:  # carry a structured start only if it may beat it
-            chains = [r for r in chains if r.gain >= CARRY_FRACTION * plan.gain]
+            chains = [r for r in chains if _may_beat(r, plan, objective)]
     for number, run in enumerate(chains[: 1 + FALLBACKS]):
         if len(levels) > 1:
             finals.append(search.carry(run, run.label, number == FALLBACKS))
@@ -230,7 +241,7 @@ def _mesh_stage(problem: Problem, method: Collocation, starts: dict, ipopt_optio
             break
     if not finals:  # nothing converged anywhere: report the last run made
         finals = [search.runs[-1]]
-    ranked = [r for r in _ranked(finals) if r.intervals == method.intervals]
+    ranked = [r for r in _ranked(finals, objective) if r.intervals == method.intervals]
     best = ranked[0] if ranked else finals[-1]
     strategy = (f"best of {len(starts)} starts on {levels[0].intervals} intervals"
                 + (f" and the programme's plan on {method.intervals}"
@@ -248,12 +259,13 @@ def _landscape(search: _Search, reported: str) -> tuple[LandscapeRow, ...]:
     for run in search.runs:
         row = rows.setdefault(run.label, {"label": run.label, "coarse_gain": math.nan,
                                           "final_gain": math.nan, "regime": "failed",
-                                          "iterations": 0})
+                                          "iterations": 0, "coarse_objective": math.nan,
+                                          "final_objective": math.nan})
         row["iterations"] += run.iterations
         if run.stage == "multi-start":
-            row["coarse_gain"] = run.gain
+            row["coarse_gain"], row["coarse_objective"] = run.gain, run.objective_value
         if run.stage == "mesh":
-            row["final_gain"] = run.gain
+            row["final_gain"], row["final_objective"] = run.gain, run.objective_value
         row["regime"] = ("failed" if not run.success else
                          "swinging" if run.swings else "over the top")
     return tuple(LandscapeRow(**row, reported=row["label"] == reported)
@@ -301,7 +313,9 @@ def _switching_stage(problem: Problem, method: Collocation, mesh_run: Run,
         moved = verify_control(problem, t, u)
         again = solve_switching_times(dec, t, u, x, _turning_times(problem, moved.trajectory),
                                       polish, ipopt_options)
-        if not (again.run.success and again.run.gain >= solution.run.gain * (1 - 1e-9)):
+        if not (again.run.success and problem.objective.merit(again.run.objective_value)
+                >= problem.objective.merit(solution.run.objective_value)
+                - 1e-9 * abs(solution.run.objective_value)):
             break  # not better: the structure stays
         solution = again
     return solution if solution.run.success else None
@@ -393,7 +407,8 @@ def _result(problem, method, best, transcription, mesh_check, solution, search, 
         iterations=sum(run.iterations for run in runs), strategy=strategy,
         starts=tuple(runs), arcs=tuple(arcs), gain_mesh=mesh_check.gain,
         certificate=certificate, landscape=_landscape(search, best.label),
-        stage_times=stage_times, verification=check, decision=best.w)
+        stage_times=stage_times, verification=check, decision=best.w,
+        objective_value=reported.objective_value)
 
 
 def _regime_note(check) -> str:
@@ -438,4 +453,5 @@ def refine(result: OCPResult, ipopt_options: dict | None = None) -> OCPResult:
         resimulated_gain=check.gain, verified=verdict.verified,
         solve_time_s=result.solve_time_s + time.perf_counter() - started,
         strategy=strategy, starts=(*result.starts, solution.run), arcs=solution.arcs,
+        objective_value=solution.run.objective_value,
         certificate=certify(solution.transcription, solution.run), verification=check))

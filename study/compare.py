@@ -6,6 +6,10 @@ for every forcing, and its cable travel the OCP's stroke budget. The heuristic's
 history is not piecewise constant on the OCP's mesh, so it is also averaged over each mesh
 interval: that *grid-feasible heuristic* has the same descent and no more travel, so it is
 a feasible point of the budgeted OCP, which must therefore do at least as well (docs/MODEL.md §3).
+
+A damping problem (``objective.kind = "min_energy"``) is compared on the same terms with
+the paper's reverse heuristic (its phases swapped: pull in near the extremes, let out near
+the bottom), and its optima are the least E(T)/E(0): the decay factors side by side.
 """
 
 from __future__ import annotations
@@ -26,10 +30,35 @@ from ocp.verify import energy_gain, forcing_statistics, largest_amplitude, verif
 from study.schema import FORCING_LABELS
 
 __all__ = ["Comparison", "compare_forcings", "comparison_obstacle", "comparison_terms",
-           "grid_average", "HEURISTIC_PHASES", "HEURISTIC_DT"]
+           "grid_average", "heuristic_phases", "forcing_key", "HEURISTIC_PHASES",
+           "REVERSE_PHASES", "DAMPING_KEYS", "HEURISTIC_DT"]
 
 HEURISTIC_PHASES = (0.05, 0.95)
 """(p_pull, p_let) of the paper's best impulse timing."""
+
+REVERSE_PHASES = (0.95, 0.05)
+"""(p_pull, p_let) of the paper's reverse heuristic, which damps the swing: the phases
+swapped, so the pull-in comes near the extremes and the let-out near the bottom."""
+
+DAMPING_KEYS = {"heuristic": "reverse_heuristic", "heuristic_grid": "reverse_heuristic_grid",
+                "ocp_stroke_budget": "ocp_min_energy_stroke_budget",
+                "ocp_free": "ocp_min_energy_free"}
+"""The forcings' keys in a damping problem's comparison (``objective.kind = "min_energy"``)."""
+
+COMPARED_KINDS = ("max_energy", "min_energy")
+"""The objectives a heuristic is compared with (the others have no fixed horizon to share,
+or a target instead of a gain)."""
+
+
+def heuristic_phases(problem: Problem) -> tuple[float, float]:
+    """The heuristic's (p_pull, p_let) for the problem's objective: the paper's pumping
+    timing, or its reverse for damping."""
+    return REVERSE_PHASES if problem.objective.kind == "min_energy" else HEURISTIC_PHASES
+
+
+def forcing_key(problem: Problem, key: str) -> str:
+    """A forcing's key in the comparison of ``problem`` (see :data:`DAMPING_KEYS`)."""
+    return DAMPING_KEYS.get(key, key) if problem.objective.kind == "min_energy" else key
 
 HEURISTIC_DT = 1e-3
 """RK4 step of the heuristic's run, s (the paper's)."""
@@ -86,6 +115,9 @@ def comparison_obstacle(problem: Problem) -> str | None:
     on its terms must themselves be feasible; this runs the heuristic (milliseconds), no NLP.
     """
     lim, T = problem.limits, problem.horizon.duration
+    if problem.objective.kind not in COMPARED_KINDS:
+        return (f"objective.kind = {problem.objective.kind!r} has no heuristic to compare "
+                f"with (only {' and '.join(COMPARED_KINDS)} do)")
     for key, speed in (("limits.pull_speed", lim.pull_speed), ("limits.let_speed",
                                                                 lim.let_speed)):
         if not speed > 0:
@@ -104,9 +136,10 @@ def comparison_obstacle(problem: Problem) -> str | None:
 
 def comparison_terms(problem: Problem) -> tuple[Trajectory, Problem, Problem]:
     """The heuristic's run, and the budgeted and free problems on its terms (its net descent
-    imposed, and its cable travel as the budgeted one's stroke)."""
+    imposed, and its cable travel as the budgeted one's stroke); the reverse heuristic
+    for a damping problem (:func:`heuristic_phases`)."""
     pend, lim, T = problem.pendulum, problem.limits, problem.horizon.duration
-    heur = simulate_heuristic(pend.initial_state, T, *HEURISTIC_PHASES, g=pend.g,
+    heur = simulate_heuristic(pend.initial_state, T, *heuristic_phases(problem), g=pend.g,
                               pull_speed=lim.pull_speed, let_speed=lim.let_speed,
                               dt=HEURISTIC_DT)
     descent = float(heur.r[-1] - heur.r[0])
@@ -148,23 +181,27 @@ def compare_forcings(problem: Problem, method: Collocation | None = None, *,
     free = solve(free_problem, method, guesses=guess, ipopt_options=ipopt_options,
                  progress=progress)
     g = pend.g
+
+    def key(name: str) -> str:
+        return forcing_key(problem, name)
+
     rows = [
         _row("uniform", FORCING_LABELS["uniform"], uniform, energy_gain(problem, uniform),
              abs(descent), g),
-        _row("heuristic", FORCING_LABELS["heuristic"], heur, energy_gain(problem, heur),
-             stroke, g),
-        _row("heuristic_grid", FORCING_LABELS["heuristic_grid"], on_grid.trajectory,
-             on_grid.gain, on_grid.stroke_used, g),
-        _row("ocp_stroke_budget", FORCING_LABELS["ocp_stroke_budget"],
+        _row(key("heuristic"), FORCING_LABELS[key("heuristic")], heur,
+             energy_gain(problem, heur), stroke, g),
+        _row(key("heuristic_grid"), FORCING_LABELS[key("heuristic_grid")],
+             on_grid.trajectory, on_grid.gain, on_grid.stroke_used, g),
+        _row(key("ocp_stroke_budget"), FORCING_LABELS[key("ocp_stroke_budget")],
              budgeted.verification.trajectory, budgeted.resimulated_gain,
              budgeted.verification.stroke_used, g, budgeted),
-        _row("ocp_free", FORCING_LABELS["ocp_free"], free.verification.trajectory,
+        _row(key("ocp_free"), FORCING_LABELS[key("ocp_free")], free.verification.trajectory,
              free.resimulated_gain, free.verification.stroke_used, g, free),
     ]
-    curves = [("uniform", uniform), ("heuristic", _thin(heur, 10)),
-              ("heuristic_grid", on_grid.trajectory),
-              ("ocp_stroke_budget", budgeted.verification.trajectory),
-              ("ocp_free", free.verification.trajectory)]
+    curves = [("uniform", uniform), (key("heuristic"), _thin(heur, 10)),
+              (key("heuristic_grid"), on_grid.trajectory),
+              (key("ocp_stroke_budget"), budgeted.verification.trajectory),
+              (key("ocp_free"), free.verification.trajectory)]
     trajectories = pd.concat(
         [pd.DataFrame({"forcing": name, "t": tr.t, "theta": tr.theta, "r": tr.r, "u": tr.u})
          for name, tr in curves], ignore_index=True)

@@ -58,9 +58,15 @@ FORCING_LABELS = MappingProxyType({
     "heuristic_grid": "heuristic averaged on the OCP mesh",
     "ocp_stroke_budget": "OCP, the heuristic's stroke as budget",
     "ocp_free": "OCP, no stroke budget",
+    "reverse_heuristic": "reverse heuristic (0.95, 0.05)",
+    "reverse_heuristic_grid": "reverse heuristic averaged on the OCP mesh",
+    "ocp_min_energy_stroke_budget": "least-energy OCP, the reverse heuristic's stroke as budget",
+    "ocp_min_energy_free": "least-energy OCP, no stroke budget",
 })
 """The comparison's forcings: the key in comparison.csv's ``forcing`` column -> its label
-in tables, figures and the report."""
+in tables, figures and the report. A damping problem (``objective.kind = "min_energy"``)
+is compared with the paper's reverse heuristic (pull in near the extremes, let out near the
+bottom) and least-energy optima, under the ``reverse_`` and ``ocp_min_energy_`` keys."""
 
 SWEEP_SUMMARY_FIELDS = MappingProxyType({
     "success": bool, "status": str, "message": str, "gain": float,

@@ -189,7 +189,8 @@ def parse_vary(spec: str, base: dict | None = None) -> tuple[str, tuple]:
     except InputError as exc:
         raise InputError(f"--vary {key}: {exc}") from None
     section, _, name = key.partition(".")
-    kind = type(defaults[section][name])
+    # a key with no default (objective.target, None unless given) takes numbers
+    kind = type(defaults[section].get(name, 0.0))
     texts = [text.strip() for text in listed.split(",")]
     if "" in texts:
         raise InputError(f"--vary {key}: empty value in {listed!r}")

@@ -16,7 +16,9 @@ __all__ = ["solution_figure", "comparison_figure", "certificate_figure", "landsc
 STYLE = {forcing: (FORCING_LABELS[forcing], color, line) for forcing, color, line in (
     ("uniform", "0.5", "-"), ("heuristic", "tab:orange", "-"),
     ("heuristic_grid", "tab:orange", ":"), ("ocp_stroke_budget", "tab:blue", "-"),
-    ("ocp_free", "tab:red", "-"))}
+    ("ocp_free", "tab:red", "-"), ("reverse_heuristic", "tab:orange", "-"),
+    ("reverse_heuristic_grid", "tab:orange", ":"),
+    ("ocp_min_energy_stroke_budget", "tab:blue", "-"), ("ocp_min_energy_free", "tab:red", "-"))}
 
 
 def comparison_figure(trajectories: pd.DataFrame, table: pd.DataFrame, summary: dict):
@@ -52,7 +54,8 @@ def comparison_figure(trajectories: pd.DataFrame, table: pd.DataFrame, summary: 
         ax.tick_params(labelbottom=False)
     axes[0].legend(fontsize=7, loc="upper left", ncol=2)
     descent = table.descent_m.iloc[0]
-    budget = table.loc[table.forcing == "heuristic", "stroke_m"].iloc[0]
+    budget = table.loc[table.forcing.isin(("heuristic", "reverse_heuristic")),
+                       "stroke_m"].iloc[0]
     fig.suptitle(f"Forcings on identical terms: descent {descent:.3g} m, "
                  f"stroke budget {budget:.3g} m for the budgeted OCP", fontsize=11)
     axes[0].set_title(_setup_text(summary), fontsize=8)
@@ -96,25 +99,35 @@ def certificate_figure(certificate: pd.DataFrame, summary: dict):
     return fig
 
 
+_OTHER_UNITS = {"min_stroke": "∫|u| dt (m)", "min_time": "T (s)"}
+"""The landscape's axis for an objective that is not the gain."""
+
+
 def landscape_figure(landscape: pd.DataFrame, summary: dict):
     """The local optima the search found (columns of landscape.csv), sorted, the reported
     one marked: every start's E(T)/E(0) on the coarse mesh and, where it got there, on the
     final one."""
     fig, ax = plt.subplots(figsize=(10, 4.5))
-    order = landscape.assign(key=landscape.final_gain.fillna(landscape.coarse_gain)) \
-        .sort_values("key", ascending=False).reset_index(drop=True)
+    kind = summary.get("objective", {}).get("kind", "max_energy")
+    coarse, final, unit, value = ("coarse_gain", "final_gain", "E(T)/E(0)",
+                                  summary["resimulated_gain"])
+    if kind in _OTHER_UNITS and "coarse_objective" in landscape:
+        coarse, final, unit = "coarse_objective", "final_objective", _OTHER_UNITS[kind]
+        value = summary["objective_value"]
+    order = landscape.assign(key=landscape[final].fillna(landscape[coarse])) \
+        .sort_values("key", ascending=kind != "max_energy").reset_index(drop=True)
     x = range(len(order))
-    ax.scatter(x, order.coarse_gain, marker="o", facecolors="none", edgecolors="0.4",
+    ax.scatter(x, order[coarse], marker="o", facecolors="none", edgecolors="0.4",
                label="coarse mesh")
-    ax.scatter(x, order.final_gain, marker="s", color="tab:blue", label="final mesh")
+    ax.scatter(x, order[final], marker="s", color="tab:blue", label="final mesh")
     reported = order.index[order.reported]
-    ax.scatter(reported, order.final_gain[reported], marker="*", s=250, color="tab:red",
-               zorder=3, label=f"reported (exact switches: {summary['resimulated_gain']:.4g})")
+    ax.scatter(reported, order[final][reported], marker="*", s=250, color="tab:red",
+               zorder=3, label=f"reported (exact switches: {value:.4g})")
     failed = order.regime != "swinging"
-    ax.scatter(order.index[failed], order.coarse_gain[failed], marker="x", color="k",
+    ax.scatter(order.index[failed], order[coarse][failed], marker="x", color="k",
                label="did not converge / went over the top")
     ax.set_xticks(list(x), order.label, rotation=30, ha="right", fontsize=7)
-    ax.set_ylabel("E(T)/E(0)")
+    ax.set_ylabel(unit)
     ax.set_yscale("log")
     ax.set_title("The landscape: the local optimum each start reached", fontsize=10)
     ax.legend(fontsize=7)

@@ -1,0 +1,113 @@
+"""Other objectives than the most energy (issue 23): damping (min_energy), the least cable
+travel to a target gain (min_stroke), and their checks at the door.
+
+The references are independent of the objective under test: the budgeted max_energy
+optimum (duality: its gain as the target must cost its stroke), the paper's reverse
+heuristic averaged on the mesh (a feasible point of the budgeted damping problem, so the
+optimum must end at most as high), and DOP853 re-simulation of every optimum.
+"""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from models.checks import InputError
+from ocp.problem import Collocation, Horizon, Limits, Objective, Problem, config_from_dict
+from ocp.solve import solve
+from study.sweep import parse_vary
+
+SMALL = Collocation(intervals=40)
+"""A mesh of 40 intervals: a few seconds per solve on a 10-s horizon."""
+
+
+@pytest.mark.parametrize(("objective", "match"), [
+    ({"kind": "max_power"}, r"objective\.kind.*'max_power'"),
+    ({"kind": "min_time"}, r"objective\.kind = 'min_time' needs objective\.target"),
+    ({"kind": "min_stroke"}, r"objective\.kind = 'min_stroke' needs objective\.target"),
+    ({"kind": "min_time", "target": 0.0}, r"objective\.target.*0"),
+    ({"kind": "min_stroke", "target": -2.0}, r"objective\.target.*-2"),
+    ({"kind": "min_time", "target": "ten"}, r"objective\.target must be float, got 'ten'"),
+    ({"kind": "max_energy", "target": 3.0}, r"objective\.target = 3\.0 is not used"),
+    ({"kind": "min_energy", "speed": 3.0}, r"\[objective\].*speed"),
+])
+def test_bad_objectives_are_refused_at_the_door_in_one_line(objective, match):
+    with pytest.raises(InputError, match=match) as caught:
+        config_from_dict({"objective": objective})
+    assert "\n" not in str(caught.value)
+
+
+def test_min_stroke_refuses_a_stroke_budget_too():
+    with pytest.raises(InputError, match=r"limits\.stroke = 2\.0 m with objective\.kind"):
+        Problem(limits=Limits(stroke=2.0), objective=Objective("min_stroke", 1.5))
+
+
+def test_the_default_objective_is_today_s_and_the_sweep_varies_objective_keys():
+    assert Problem().objective == Objective("max_energy", None)
+    problem, _ = config_from_dict({"objective": {"kind": "min_stroke", "target": 2.0}})
+    assert problem.objective == Objective("min_stroke", 2.0)
+    assert parse_vary("objective.target=1.5,2") == ("objective.target", (1.5, 2.0))
+    assert parse_vary("objective.kind=max_energy,min_energy") == (
+        "objective.kind", ("max_energy", "min_energy"))
+
+
+def _short(T: float = 10.0, **limits) -> Problem:
+    return Problem(limits=Limits(**limits), horizon=Horizon(T))
+
+
+@pytest.mark.slow
+def test_min_energy_damps_with_the_phases_reversed_and_certified():
+    """The least-energy optimum ends below 1, verified by DOP853 with every constraint,
+    obeys the sign rule, and pulls in near the extremes / lets out near the bottom: its
+    phases reversed against the pumping optimum of the same problem."""
+    problem = _short()
+    pumping = solve(problem, SMALL)
+    damping = solve(Problem(problem.pendulum, problem.limits, problem.horizon,
+                            Objective("min_energy")), SMALL)
+    assert damping.success and damping.verified, damping.message
+    assert damping.resimulated_gain < 1.0 < pumping.resimulated_gain
+    assert damping.verification.max_violation <= 1e-6
+    assert damping.certificate.agreement >= 0.99
+    assert damping.objective_value == pytest.approx(damping.gain)
+    v, p = damping.verification, pumping.verification
+    assert p.pull_phase < 0.5 < p.let_phase  # pumping: pull near the bottom
+    assert v.let_phase < 0.5 < v.pull_phase  # damping: let out near the bottom
+    summary = damping.summary()
+    assert summary["objective"] == {"kind": "min_energy", "target": None}
+    assert summary["objective_value"] == pytest.approx(damping.gain)
+
+
+@pytest.mark.slow
+def test_min_energy_beats_the_reverse_heuristic_on_its_terms():
+    """The reverse heuristic averaged on the mesh is a feasible point of the budgeted
+    damping problem (its stroke, its descent), so the least-energy optimum ends lower."""
+    from study.compare import compare_forcings
+
+    comparison = compare_forcings(Problem(horizon=Horizon(10.0),
+                                          objective=Objective("min_energy")), SMALL)
+    table = comparison.table.set_index("forcing")
+    assert comparison.budgeted.success, comparison.budgeted.message
+    optimum = table.loc["ocp_min_energy_stroke_budget", "gain"]
+    assert optimum <= table.loc["reverse_heuristic_grid", "gain"] * (1 + 1e-6)
+    assert optimum < table.loc["reverse_heuristic", "gain"] < 1.0
+    assert table.loc["reverse_heuristic", "pull_phase"] > table.loc["reverse_heuristic",
+                                                                    "let_phase"]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("duration", "stroke"), [(10.0, 2.0), (8.0, 1.0), (12.0, 3.0)])
+def test_min_stroke_with_the_budgeted_optimum_s_gain_finds_its_stroke(duration, stroke):
+    """Duality (SPEC §5): the least travel that reaches G*(T, S), the budgeted max_energy
+    optimum at stroke S, is S."""
+    budgeted = solve(_short(duration, stroke=stroke), SMALL)
+    assert budgeted.success, budgeted.message
+    least = solve(Problem(horizon=Horizon(duration),
+                          objective=Objective("min_stroke", budgeted.resimulated_gain)), SMALL)
+    assert least.success and least.verified, least.message
+    assert least.objective_value == pytest.approx(stroke, rel=1e-4)
+    assert least.verification.stroke_used == pytest.approx(stroke, rel=1e-4)
+    assert least.resimulated_gain >= budgeted.resimulated_gain * (1 - 1e-6)
+    assert least.certificate.agreement >= 0.99
+    assert least.certificate.threshold == 1.0
+    assert math.isfinite(least.landscape_frame().coarse_objective.iloc[0])
