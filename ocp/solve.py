@@ -355,6 +355,11 @@ def solve(problem: Problem, method: Collocation | None = None, *,
         re-simulated all the same.
     """
     method = method or Collocation()
+    if problem.objective.kind == "min_time":  # T free: reach the target, then the fastest
+        from ocp.fastest import solve_min_time
+
+        return solve_min_time(problem, method, guesses=guesses, ipopt_options=ipopt_options,
+                              progress=progress, programme=programme, switching=switching)
     ipopt_options = dict(ipopt_options or {})
     started = time.perf_counter()
     starts, global_s = _starts(problem, method, guesses, programme)

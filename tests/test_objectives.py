@@ -10,6 +10,7 @@ optimum must end at most as high), and DOP853 re-simulation of every optimum.
 from __future__ import annotations
 
 import math
+import re
 
 import pytest
 
@@ -111,3 +112,46 @@ def test_min_stroke_with_the_budgeted_optimum_s_gain_finds_its_stroke(duration, 
     assert least.certificate.agreement >= 0.99
     assert least.certificate.threshold == 1.0
     assert math.isfinite(least.landscape_frame().coarse_objective.iloc[0])
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("duration", "theta"), [(10.0, 0.2), (8.0, 0.3), (12.0, 0.15)])
+@pytest.mark.parametrize("kind", ["max_energy", "min_energy"])
+def test_min_time_with_the_fixed_horizon_optimum_s_gain_finds_its_horizon(kind, duration,
+                                                                         theta):
+    """Duality (SPEC §5): with G(T) the max_energy (pumping) or min_energy (damping)
+    optimum at horizon T, the least time to reach G(T), within a longest horizon of 1.5 T,
+    is T to 1e-4 relative."""
+    from ocp.problem import Pendulum
+
+    pendulum = Pendulum(theta=theta)
+    fixed = solve(Problem(pendulum, horizon=Horizon(duration), objective=Objective(kind)),
+                  SMALL)
+    assert fixed.success, fixed.message
+    fastest = solve(Problem(pendulum, horizon=Horizon(1.5 * duration),
+                            objective=Objective("min_time", fixed.resimulated_gain)),
+                    Collocation(intervals=60))
+    assert fastest.success and fastest.verified, fastest.message
+    assert fastest.objective_value == pytest.approx(duration, rel=1e-4)
+    assert fastest.summary()["duration"] == pytest.approx(duration, rel=1e-4)
+    assert fastest.verification.trajectory.t[-1] == pytest.approx(duration, rel=1e-4)
+    assert fastest.verification.violations["target gain"] <= 1e-6
+    assert fastest.certificate.agreement >= 0.99
+
+
+@pytest.mark.slow
+def test_a_target_beyond_reach_is_a_failed_solve_with_the_best_ratio_and_when(tmp_path,
+                                                                             capsys):
+    from study.cli import main
+
+    config = tmp_path / "far.toml"
+    config.write_text('[horizon]\nduration = 8.0\n[objective]\nkind = "min_time"\n'
+                      'target = 1000.0\n[method]\nintervals = 40\n', encoding="utf-8")
+    code = main(["solve", "--config", str(config), "--out", str(tmp_path / "out")])
+    err = capsys.readouterr().err
+    assert code == 1
+    match = re.search(r"objective.target = 1000.0 is not reached within horizon.duration = "
+                      r"8.0 s: the best E\(t\)/E\(0\) the max_energy optimum reaches is "
+                      r"([0-9.]+), at t = ([0-9.]+) s", err)
+    assert match, err
+    assert 1.0 < float(match.group(1)) < 1000.0 and 0.0 < float(match.group(2)) <= 8.0

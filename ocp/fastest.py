@@ -1,0 +1,155 @@
+"""The least time to reach a gain (``objective.kind = "min_time"``): T free, at most
+``horizon.duration``.
+
+The pipeline reaches the target in two steps, each of the existing stages:
+
+1. **Reach**: the fixed-horizon problem at the longest horizon, with the energy maximised
+   (a target above 1) or minimised (below 1), solved by :func:`ocp.solve.solve` (global,
+   mesh and switching-time stages, verified). Its re-simulated E(t)/E(0) tells whether the
+   target can be reached at all: if it never gets there, no forcing does (within what the
+   search finds), and the solve fails with the best ratio reached and when. Otherwise the
+   fixed-horizon problem is solved again at the time it first crosses the target, until
+   that time settles (:data:`REACH_PASSES`).
+2. **Fastest**: the same mesh with its common interval length free (the horizon T a
+   decision variable, :attr:`ocp.declaration.Declaration.free_horizon`), minimising T
+   subject to the target gain at the end, started from the reach optimum cut at the time
+   it first crosses the target; then the switching-time stage, whose arc durations are
+   free and no longer sum to a fixed T.
+
+Duality (SPEC §5) ties the answer to the max-energy optimum: the least time to reach
+G*(T) is T (tests/test_objectives.py).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from dataclasses import replace
+
+import numpy as np
+
+from models.dynamics import angular_energy
+from ocp.collocation import Grid, Transcription
+from ocp.declaration import declare
+from ocp.guess import grid_average, simulated_guess
+from ocp.problem import Collocation, Objective, Problem
+from ocp.result import OCPResult, warn_if_failed
+from ocp.verify import verify_control
+
+__all__ = ["solve_min_time", "reach_objective", "first_crossing", "REACH_LABEL"]
+
+log = logging.getLogger(__name__)
+
+REACH_LABEL = "fastest from the reach optimum"
+"""Label of the min-time NLP's start."""
+
+REACH_PASSES = 4
+"""Fixed-horizon solves at most: the longest horizon, then each time at the horizon where
+the last optimum first crossed the target (an optimum planned for a shorter horizon gets
+there sooner). Measured on a 10-s damping problem (longest horizon 15 s): the optimum at
+15 s first crosses at 11.06 s and the min-time NLP from there stops at 10.035 s, a local
+optimum; from the optimum at 11.06 s it finds the 10 s of the dual problem."""
+
+REACH_CONVERGED = 1e-3
+"""The passes stop when the crossing moves by less than this fraction."""
+
+
+def reach_objective(problem: Problem) -> Objective:
+    """The fixed-horizon objective that reaches the target fastest in spirit: the most
+    energy for a target above 1, the least for one below."""
+    return Objective("max_energy" if problem.objective.target >= 1.0 else "min_energy")
+
+
+def first_crossing(t: np.ndarray, ratio: np.ndarray, target: float,
+                   pumping: bool) -> float | None:
+    """The first time (s) at which ``ratio`` reaches ``target`` from below (``pumping``)
+    or from above, linearly interpolated between samples; None if it never does."""
+    reached = ratio >= target if pumping else ratio <= target
+    if not reached.any():
+        return None
+    k = int(np.argmax(reached))
+    if k == 0:
+        return float(t[0])
+    a, b = ratio[k - 1], ratio[k]
+    return float(t[k - 1] + (target - a) / (b - a) * (t[k] - t[k - 1]))
+
+
+def _unreached(problem: Problem, reach: OCPResult, t: np.ndarray, ratio: np.ndarray,
+               pumping: bool) -> OCPResult:
+    """The failed result of a target the reach optimum never gets to."""
+    k = int(np.argmax(ratio) if pumping else np.argmin(ratio))
+    T = problem.horizon.duration
+    message = (f"objective.target = {problem.objective.target!r} is not reached within "
+               f"horizon.duration = {T!r} s: the best E(t)/E(0) the "
+               f"{reach_objective(problem).kind} optimum reaches is {ratio[k]:.6g}, at "
+               f"t = {t[k]:.4g} s ({reach.message})")
+    return replace(reach, problem=problem, success=False, status="Target_Not_Reached",
+                   message=message, objective_value=math.nan)
+
+
+def _fastest_mesh(problem: Problem, method: Collocation, reach: OCPResult, crossing: float,
+                  ipopt_options: dict | None, label: str):
+    """The min-time NLP on ``method``'s mesh (T free), from ``reach`` cut at ``crossing``."""
+    n = method.intervals
+    grid = Grid((n,), (crossing,), (math.nan,), free_durations=True)
+    transcription = Transcription(declare(problem), method, grid, ipopt_options=ipopt_options)
+    u0 = grid_average(reach.t, reach.u, np.linspace(0.0, crossing, n + 1))
+    run = transcription.solve(simulated_guess(transcription, u0, durations=[crossing]),
+                              label=label, stage="mesh")
+    return transcription, run
+
+
+def solve_min_time(problem: Problem, method: Collocation, *, guesses=None,
+                   ipopt_options: dict | None = None, progress: bool = False,
+                   programme=None, switching=None) -> OCPResult:
+    """Solve ``min T`` such that E(T)/E(0) reaches ``problem.objective.target``, T at most
+    ``problem.horizon.duration`` (see the module docstring; the arguments as for
+    :func:`ocp.solve.solve`)."""
+    from ocp.solve import _result, _Search, _switching_stage, solve
+
+    started = time.perf_counter()
+    target, pend = problem.objective.target, problem.pendulum
+    pumping = target >= 1.0
+    def reached(horizon: float):
+        fixed = replace(problem, horizon=replace(problem.horizon, duration=horizon),
+                        objective=reach_objective(problem))
+        result = solve(fixed, method, guesses=guesses, ipopt_options=ipopt_options,
+                       progress=progress, programme=programme, switching=switching)
+        traj = result.verification.trajectory
+        ratio = angular_energy(traj.theta, traj.omega, traj.r, pend.g) / pend.initial_energy
+        crossing = first_crossing(traj.t, ratio, target, pumping) if result.success else None
+        return result, traj.t, ratio, crossing
+
+    reach, t, ratio, crossing = reached(problem.horizon.duration)
+    if crossing is None or crossing <= 0.0:
+        return warn_if_failed(_unreached(problem, reach, t, ratio, pumping))
+    passes = [(reach, float(t[-1]), crossing)]
+    for _ in range(REACH_PASSES - 1):  # the optimum at its own crossing reaches it sooner
+        again, t, _, sooner = reached(crossing)
+        if sooner is None or sooner >= crossing * (1 - REACH_CONVERGED):
+            break
+        crossing = sooner
+        passes.append((again, float(t[-1]), crossing))
+    reached_s = time.perf_counter()
+    search = _Search(problem, [method], dict(ipopt_options or {}), [], {})
+    for reach, horizon, crossing in reversed(passes):  # the soonest first, then the others
+        transcription, run = _fastest_mesh(problem, method, reach, crossing, ipopt_options,
+                                           f"{REACH_LABEL} at {horizon:.6g} s")
+        search.runs.append(run)
+        if run.success:
+            break
+    values = transcription.unpack(run.w)
+    mesh_check = verify_control(problem, values["t"], values["u"])
+    switching_started = time.perf_counter()
+    solution = None
+    if switching is not None and run.success:
+        solution = _switching_stage(problem, method, run, transcription, mesh_check,
+                                    dict(ipopt_options or {}), switching.for_mesh(method))
+    strategy = (f"the {reach_objective(problem).kind} optimum at horizon {horizon:.6g} s "
+                f"first reaches the target at {crossing:.6g} s; T minimised from there")
+    stage_times = {"reach": reached_s - started, "mesh": switching_started - reached_s,
+                   "switching": time.perf_counter() - switching_started}
+    return warn_if_failed(_result(problem, method, run, transcription, mesh_check, solution,
+                                  search, strategy, started, stage_times,
+                                  switching is not None))
