@@ -81,6 +81,11 @@ class Certificate:
         The cable speed the rule asks for on each interval, m/s.
     checked : ndarray of bool, shape (M,)
         The intervals checked.
+    hamiltonian : ndarray, shape (M,)
+        ``H = lambda . f(x, u)`` at the end of each interval (its u), in the objective's
+        unit per s. The problem is autonomous, so H is constant along an optimum; with T
+        free (``min_time``, the costates those of maximising -T) the end condition is
+        H(T) = 1: a state jump along f by f dt reaches the target dt sooner.
     """
 
     t: np.ndarray
@@ -92,6 +97,7 @@ class Certificate:
     checked_fraction: float
     wanted: np.ndarray = field(default=None, repr=False)
     checked: np.ndarray = field(default=None, repr=False)
+    hamiltonian: np.ndarray = field(default=None, repr=False)
 
     def needle(self, u: np.ndarray, width: float = 0.02) -> tuple[np.ndarray, np.ndarray]:
         """A needle variation where the rule is broken worst: at the node of a checked,
@@ -110,12 +116,18 @@ class Certificate:
         t = np.insert(self.t, k + 1, [at - half, at + half])
         return t, np.insert(u, k + 1, [self.wanted[k], u[k]])
 
+    @property
+    def hamiltonian_end(self) -> float:
+        """H at t = T (1 at a min_time optimum)."""
+        return float(self.hamiltonian[-1]) if self.hamiltonian is not None else float("nan")
+
     def summary(self) -> dict:
         """The scalars, as written to summary.json."""
         return {"certificate_agreement": self.agreement,
                 "certificate_max_mismatch": self.max_mismatch,
                 "certificate_checked_fraction": self.checked_fraction,
-                "stroke_multiplier": self.threshold}
+                "stroke_multiplier": self.threshold,
+                "hamiltonian_end": self.hamiltonian_end}
 
 
 def _wrong_side(u: np.ndarray, sigma: np.ndarray, mu: float) -> np.ndarray:
@@ -215,10 +227,20 @@ def certify(transcription: Transcription, run: Run, costates: np.ndarray | None 
     time_checked = float(np.sum(h[checked]))
     return Certificate(
         t=values["t"], costates=lam, sigma=sigma, threshold=mu,
+        hamiltonian=_hamiltonian(lam[:, 1:], values["x"][:, 1:], u, dec.g),
         agreement=float(np.sum(h[checked & agree]) / time_checked) if time_checked else
         float("nan"),
         max_mismatch=float(max(0.0, np.max(need[checked], initial=0.0)) / norm),
         checked_fraction=time_checked / float(np.sum(h)), wanted=wanted, checked=checked)
+
+
+def _hamiltonian(costates: np.ndarray, x: np.ndarray, u: np.ndarray, g: float) -> np.ndarray:
+    """``H = lambda . f(x, u)`` at the nodes t_1..t_M with the u of the interval ending
+    there (the pendulum's f: ``(omega, (-2 u omega - g sin theta) / r, u)``)."""
+    theta, omega, r = x
+    lambda_theta, lambda_omega, lambda_r = costates
+    return lambda_theta * omega + lambda_omega * (-2.0 * u * omega - g * np.sin(theta)) / r \
+        + lambda_r * u
 
 
 def _stroke_multiplier(tr: Transcription, run: Run) -> float:

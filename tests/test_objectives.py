@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 import re
 
+import numpy as np
 import pytest
 
 from models.checks import InputError
@@ -137,6 +138,10 @@ def test_min_time_with_the_fixed_horizon_optimum_s_gain_finds_its_horizon(kind, 
     assert fastest.verification.trajectory.t[-1] == pytest.approx(duration, rel=1e-4)
     assert fastest.verification.violations["target gain"] <= 1e-6
     assert fastest.certificate.agreement >= 0.99
+    # T free: the Hamiltonian (costates of maximising -T) is 1 at the end and all along
+    hamiltonian = fastest.certificate.hamiltonian
+    assert fastest.certificate.hamiltonian_end == pytest.approx(1.0, abs=1e-4)
+    assert np.percentile(hamiltonian, [5, 95]) == pytest.approx([1.0, 1.0], abs=1e-4)
 
 
 @pytest.mark.slow
