@@ -220,6 +220,64 @@ def _solve_section(root: Path) -> list[str]:
     return lines + [""] + _figures(folder, root, SOLVE_FIGURES) + [""]
 
 
+DAMPING_COMMAND = ("python run_ocp.py solve --config study/examples/damping.toml "
+                   "--out results/damping")
+"""How the damping result that :func:`_damping_section` reads is made."""
+
+
+def _phases_reversed(damping: dict, pumping: dict | None) -> str:
+    """The damping optimum's pull and let phases against the pumping optimum's, in words."""
+    if pumping is None or not pumping.get("success"):
+        return "no pumping optimum (`solve/`) to compare the phases with"
+    reversed_ = (damping["pull_phase"] > damping["let_phase"]) and (
+        pumping["pull_phase"] < pumping["let_phase"])
+    return (f"pumping pulls in at {pumping['pull_phase']:.3f} and lets out at "
+            f"{pumping['let_phase']:.3f}, damping pulls in at {damping['pull_phase']:.3f} "
+            f"and lets out at {damping['let_phase']:.3f}: "
+            + ("**reversed**" if reversed_ else "**not reversed**"))
+
+
+def _damping_section(root: Path) -> list[str]:
+    """Damping: the least-energy optimum beside the paper's reverse heuristic."""
+    folder = root / "damping"
+    summary = _load_json(folder / SUMMARY, SOLVE_TIMING)
+    lines = ["## 2b. Damping a swing (objective.kind = \"min_energy\")", ""]
+    if summary is None:
+        failed = _load_json(folder / FAILED_SUMMARY)
+        if failed is not None:
+            return lines + [f"**The damping solve failed**: status `{failed['status']}`: "
+                            f"{failed['message']}", ""]
+        return lines + [f"Not run (`{DAMPING_COMMAND}`).", ""]
+    pumping = _load_json(root / "solve" / SUMMARY)
+    lines += [
+        f"The default pendulum with the least E(T)/E(0) as objective (`{DAMPING_COMMAND}`): "
+        f"E(T)/E(0) = **{summary['resimulated_gain']:.6g}** re-simulated by DOP853 "
+        f"(verified: {summary['verified']}; status `{summary['status']}`; largest "
+        f"constraint violation {summary['max_constraint_violation']:.1e}); certificate "
+        f"agreement {100 * summary.get('certificate_agreement', float('nan')):.2f} %.",
+        f"- Phases (0 = bottom, 1 = extreme): {_phases_reversed(summary, pumping)}.",
+    ]
+    comparison = folder / COMPARISON
+    if comparison.is_file():
+        table = pd.read_csv(comparison).set_index("forcing")
+        if {"reverse_heuristic", "ocp_min_energy_stroke_budget"} <= set(table.index):
+            heuristic = table.loc["reverse_heuristic"]
+            optimum = table.loc["ocp_min_energy_stroke_budget"]
+            verdict = "beats" if optimum.gain < heuristic.gain else "does **not** beat"
+            lines += [
+                f"- Under the reverse heuristic's stroke budget ({heuristic.stroke_m:.4g} m) "
+                f"and descent ({heuristic.descent_m:.4g} m): the least-energy optimum's decay "
+                f"factor E(T)/E(0) = **{optimum.gain:.6g}** (verified: {optimum.verified}) "
+                f"{verdict} the reverse heuristic's **{heuristic.gain:.6g}**; phases: optimum "
+                f"pull {optimum.pull_phase:.3f} / let {optimum.let_phase:.3f}, reverse "
+                f"heuristic pull {heuristic.pull_phase:.3f} / let {heuristic.let_phase:.3f}.",
+                "", _table(table.reset_index()[["label", "gain", "descent_m", "stroke_m",
+                                                "pull_phase", "let_phase", "verified"]])]
+    elif summary.get("comparison_skipped"):
+        lines += [f"- The comparison was skipped: {summary['comparison_skipped']}."]
+    return lines + [""] + _figures(folder, root, SOLVE_FIGURES) + [""]
+
+
 def _charts_section(root: Path) -> list[str]:
     folder = root / "mathieu"
     config = _load_json(folder / "mathieu_config.json", "mathieu_timing.json")
@@ -354,6 +412,7 @@ def build_report(root: str | Path, wall_s: float | None = None) -> str:
               "See [bench/BENCH.md](bench/BENCH.md) (`python benchmarks/run.py`)."
               if bench.is_file() else "Not run (`python benchmarks/run.py`).", ""]
     # the paper's figures 2-8 first, then the optimal control, the charts and Poe
-    parts = [header, _paper_section(root), _solve_section(root), _sweep_section(root),
+    parts = [header, _paper_section(root), _solve_section(root), _damping_section(root),
+             _sweep_section(root),
              _charts_section(root), _poe_section(root), footer]
     return "\n".join(line for part in parts for line in part)

@@ -81,20 +81,33 @@ def test_min_energy_damps_with_the_phases_reversed_and_certified():
 
 
 @pytest.mark.slow
-def test_min_energy_beats_the_reverse_heuristic_on_its_terms():
+def test_min_energy_beats_the_reverse_heuristic_on_its_terms_and_the_report_says_so(tmp_path):
     """The reverse heuristic averaged on the mesh is a feasible point of the budgeted
-    damping problem (its stroke, its descent), so the least-energy optimum ends lower."""
-    from study.compare import compare_forcings
+    damping problem (its stroke, its descent), so the least-energy optimum ends lower; the
+    report's damping section gives both decay factors and the phases, reversed against the
+    pumping optimum's."""
+    import pandas as pd
 
-    comparison = compare_forcings(Problem(horizon=Horizon(10.0),
-                                          objective=Objective("min_energy")), SMALL)
-    table = comparison.table.set_index("forcing")
-    assert comparison.budgeted.success, comparison.budgeted.message
-    optimum = table.loc["ocp_min_energy_stroke_budget", "gain"]
-    assert optimum <= table.loc["reverse_heuristic_grid", "gain"] * (1 + 1e-6)
-    assert optimum < table.loc["reverse_heuristic", "gain"] < 1.0
-    assert table.loc["reverse_heuristic", "pull_phase"] > table.loc["reverse_heuristic",
-                                                                    "let_phase"]
+    from study.cli import main
+    from study.report import build_report
+
+    for folder, kind in (("solve", "max_energy"), ("damping", "min_energy")):
+        config = tmp_path / f"{folder}.toml"
+        config.write_text(f'[horizon]\nduration = 10.0\n[objective]\nkind = "{kind}"\n'
+                          '[method]\nintervals = 40\n', encoding="utf-8")
+        assert main(["solve", "--quiet", "--config", str(config), "--out",
+                     str(tmp_path / "results" / folder)]) == 0
+    table = pd.read_csv(tmp_path / "results" / "damping" / "comparison.csv").set_index("forcing")
+    optimum = table.loc["ocp_min_energy_stroke_budget"]
+    assert optimum.verified
+    assert optimum.gain <= table.loc["reverse_heuristic_grid", "gain"] * (1 + 1e-6)
+    assert optimum.gain < table.loc["reverse_heuristic", "gain"] < 1.0
+    assert optimum.pull_phase > 0.5 > optimum.let_phase
+    report = build_report(tmp_path / "results")
+    section = report[report.index("## 2b. Damping"):]
+    assert f"**{optimum.gain:.6g}**" in section and "beats the reverse heuristic" in section
+    assert f"**{table.loc['reverse_heuristic', 'gain']:.6g}**" in section
+    assert "**reversed**" in section
 
 
 @pytest.mark.slow
