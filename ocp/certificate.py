@@ -14,9 +14,9 @@ being the multiplier of the stroke budget (0 without one):
 and sigma crosses the thresholds at the switches.
 
 The other objectives (:class:`ocp.problem.Objective`) keep this maximum rule with their own
-terminal costate (SPEC §5): under ``min_energy`` ``lambda(T) = -dE/dx / E(0)``, the sign of
-sigma reversed, so that the rule lets the cable out near the bottom and pulls it in near
-the extremes; under ``min_stroke`` the cost ``∫|u| dt`` takes the budget's place, with
+terminal costate (docs/MODEL.md §3.6): under ``min_energy`` ``lambda(T) = -dE/dx / E(0)``,
+the sign of sigma reversed, so that the rule lets the cable out near the bottom and pulls
+it in near the extremes; under ``min_stroke`` the cost ``∫|u| dt`` takes the budget's place, with
 weight 1 (``mu = 1``: coasting where ``|sigma| < 1``) and ``lambda(T)`` the multiplier of
 the target gain. The NLP's multipliers carry the sign (:meth:`ocp.collocation.
 Transcription.costates`), so the check itself is the same for every objective.

@@ -396,7 +396,7 @@ class Transcription:
         Under the other objectives ``f`` is ``+J * objective_scale`` (J the gain, the
         stroke or T to be minimised), so the same formula gives the costates of maximising
         ``-J``: for ``min_energy`` ``lambda(T) = -dE/dx / E(0)``, and the certificate's
-        maximum rule holds unchanged (SPEC §5).
+        maximum rule holds unchanged (docs/MODEL.md §3.6).
         """
         if self.layout.shared_end:
             raise ValueError("costates need end states stored apart (store_end_states=True)")

@@ -16,7 +16,7 @@ The pipeline reaches the target in two steps, each of the existing stages:
    it first crosses the target; then the switching-time stage, whose arc durations are
    free and no longer sum to a fixed T.
 
-Duality (SPEC §5) ties the answer to the max-energy optimum: the least time to reach
+Duality (docs/MODEL.md §3.6) ties the answer to the max-energy optimum: the least time to reach
 G*(T) is T (tests/test_objectives.py).
 """
 

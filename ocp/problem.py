@@ -45,7 +45,7 @@ __all__ = [
 SCHEMES = ("radau", "legendre")
 
 OBJECTIVE_KINDS = ("max_energy", "min_energy", "min_time", "min_stroke")
-"""What the optimal forcing optimises (docs/MODEL.md, SPEC §5): the most or the least
+"""What the optimal forcing optimises (docs/MODEL.md §3.6): the most or the least
 E(T)/E(0) at the horizon, the least time to reach a target E(T)/E(0), the least cable
 travel that ends at or above a target E(T)/E(0)."""
 

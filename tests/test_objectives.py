@@ -113,7 +113,7 @@ def test_min_energy_beats_the_reverse_heuristic_on_its_terms_and_the_report_says
 @pytest.mark.slow
 @pytest.mark.parametrize(("duration", "stroke"), [(10.0, 2.0), (8.0, 1.0), (12.0, 3.0)])
 def test_min_stroke_with_the_budgeted_optimum_s_gain_finds_its_stroke(duration, stroke):
-    """Duality (SPEC §5): the least travel that reaches G*(T, S), the budgeted max_energy
+    """Duality (docs/MODEL.md §3.6): the least travel that reaches G*(T, S), the budgeted max_energy
     optimum at stroke S, is S."""
     budgeted = solve(_short(duration, stroke=stroke), SMALL)
     assert budgeted.success, budgeted.message
@@ -133,7 +133,7 @@ def test_min_stroke_with_the_budgeted_optimum_s_gain_finds_its_stroke(duration, 
 @pytest.mark.parametrize("kind", ["max_energy", "min_energy"])
 def test_min_time_with_the_fixed_horizon_optimum_s_gain_finds_its_horizon(kind, duration,
                                                                          theta):
-    """Duality (SPEC §5): with G(T) the max_energy (pumping) or min_energy (damping)
+    """Duality (docs/MODEL.md §3.6): with G(T) the max_energy (pumping) or min_energy (damping)
     optimum at horizon T, the least time to reach G(T), within a longest horizon of 1.5 T,
     is T to 1e-4 relative."""
     from ocp.problem import Pendulum
