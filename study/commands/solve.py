@@ -53,9 +53,11 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     """Register the ``solve`` subcommand."""
     parser = subparsers.add_parser(
         "solve", help=HELP["solve"],
-        description="Maximise E(T)/E(0) by direct collocation (CasADi + IPOPT), re-simulate "
-        "the optimum with an independent integrator, and compare it with the impulse "
-        "heuristic and uniform lengthening on identical terms.")
+        description="Maximise E(T)/E(0) (or, as [objective] in the configuration says, "
+        "minimise it, reach a target soonest or with the least cable) by direct collocation "
+        "(CasADi + IPOPT), re-simulate the optimum with an independent integrator, and "
+        "compare it with the impulse heuristic (its reverse for damping) and uniform "
+        "lengthening on identical terms.")
     parser.add_argument("--config", help="problem TOML (default: the shipped example "
                         "study/examples/default.toml, which lists every key with its default)")
     parser.add_argument("--out", default="results/solve", help="output folder")
