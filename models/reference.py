@@ -174,7 +174,9 @@ def simulate_piecewise_constant(
         t0, t1 = t_grid[k], t_grid[k + 1]
         if not t1 > t0:  # an arc of zero duration (switching-time solutions have them)
             continue
-        sample = np.linspace(t0, t1, m + 1)[1:]
+        # strictly increasing, as solve_ivp needs: on an interval a few ulps of t long
+        # (a collapsed arc) the samples would repeat
+        sample = np.unique(np.linspace(t0, t1, m + 1)[1:])
         sol = solve_ivp(
             lambda t, y, s=speed: rhs_scalar(y, s, g), (t0, t1), x, method="DOP853",
             t_eval=sample, rtol=rtol, atol=atol, events=(_bottom, _turn),

@@ -310,7 +310,6 @@ def _switching_stage(problem: Problem, method: Collocation, mesh_run: Run,
                 break
             t, u = certificate.needle(solution.u)
             x = np.vstack([np.interp(t, solution.t, row) for row in x])
-        t = _monotone(t)
         moved = verify_control(problem, t, u)
         again = solve_switching_times(dec, t, u, x, _turning_times(problem, moved.trajectory),
                                       polish, ipopt_options)
@@ -389,8 +388,7 @@ def _result(problem, method, best, transcription, mesh_check, solution, search, 
     runs = list(search.runs)
     if solution is not None:
         runs.append(solution.run)
-        t, u, x = (_monotone(solution.t), solution.u,
-                   solution.transcription.unpack(solution.run.w)["x"])
+        t, u, x = solution.t, solution.u, solution.transcription.unpack(solution.run.w)["x"]
         reported, arcs = solution.run, solution.arcs
         check = verify_control(problem, t, u)
         certificate = certify(solution.transcription, solution.run)
@@ -416,14 +414,6 @@ def _result(problem, method, best, transcription, mesh_check, solution, search, 
         certificate=certificate, landscape=_landscape(search, best.label),
         stage_times=stage_times, verification=check, decision=best.w,
         objective_value=reported.objective_value)
-
-
-def _monotone(t: np.ndarray) -> np.ndarray:
-    """Node times made non-decreasing: IPOPT relaxes the bounds h >= 0 of the arcs'
-    sub-intervals by up to its bound_relax_factor (1e-8 by default), so a collapsed arc's
-    node can come back a few 1e-10 s before the one ahead of it, which the re-simulation's
-    sorted output times refuse."""
-    return np.maximum.accumulate(np.asarray(t, float))
 
 
 def _regime_note(check) -> str:

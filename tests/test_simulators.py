@@ -113,3 +113,19 @@ def test_event_overflow_is_reported_not_hidden():
     # counting goes on: one turning point per half period of the constant-length swing
     period = 2 * (batch.event_table(0, TURN)[2, 0] - batch.event_table(0, TURN)[1, 0])
     assert batch.n_events[0, TURN] == int(100.0 / (period / 2))
+
+
+def test_an_interval_a_few_ulps_long_is_integrated_without_repeated_samples():
+    """A collapsed arc of a switching-time solution (1e-14 s at t = 50 s) leaves the
+    re-simulation as it is without it (solve_ivp refuses repeated output times)."""
+    from models.reference import simulate_piecewise_constant
+
+    x0 = (0.2, 0.0, 10.0)
+    with_sliver = simulate_piecewise_constant(np.array([0.0, 50.0, 50.0 + 1e-14, 60.0]),
+                                              np.array([0.1, -0.4, 0.1]), x0,
+                                              samples_per_interval=4)
+    without = simulate_piecewise_constant(np.array([0.0, 50.0, 60.0]), np.array([0.1, 0.1]),
+                                          x0, samples_per_interval=4)
+    assert np.all(np.diff(with_sliver.t) >= 0)
+    assert with_sliver.theta[-1] == pytest.approx(without.theta[-1], abs=1e-9)
+    assert with_sliver.r[-1] == pytest.approx(without.r[-1], abs=1e-12)
