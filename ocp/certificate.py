@@ -45,10 +45,15 @@ from ocp.result import Run
 
 __all__ = ["Certificate", "certify", "certify_control", "adjoint_costates",
            "switching_function",
-           "ACTIVE_TOLERANCE", "SPEED_TOLERANCE"]
+           "ACTIVE_TOLERANCE", "SPEED_TOLERANCE", "COLLAPSED_FRACTION"]
 
 ACTIVE_TOLERANCE = 1e-6
 """A path constraint counts as active where it is within this of its bound (its unit)."""
+
+COLLAPSED_FRACTION = 1e-6
+"""An interval shorter than this fraction of the horizon is a collapsed arc (the
+switching-time NLP shrinks an arc it does not want to a few 1e-9 s, at whatever speed it
+had): its Hamiltonian is left out (NaN), since its u is not the control there."""
 
 SPEED_TOLERANCE = 1e-3
 """u agrees with the rule when within this fraction of the larger speed bound."""
@@ -83,9 +88,10 @@ class Certificate:
         The intervals checked.
     hamiltonian : ndarray, shape (M,)
         ``H = lambda . f(x, u)`` at the end of each interval (its u), in the objective's
-        unit per s. The problem is autonomous, so H is constant along an optimum; with T
-        free (``min_time``, the costates those of maximising -T) the end condition is
-        H(T) = 1: a state jump along f by f dt reaches the target dt sooner.
+        unit per s; NaN on collapsed intervals (:data:`COLLAPSED_FRACTION`). The problem
+        is autonomous, so H is constant along an optimum; with T free (``min_time``, the
+        costates those of maximising -T) the end condition is H(T) = 1: a state jump
+        along f by f dt reaches the target dt sooner.
     """
 
     t: np.ndarray
@@ -118,8 +124,11 @@ class Certificate:
 
     @property
     def hamiltonian_end(self) -> float:
-        """H at t = T (1 at a min_time optimum)."""
-        return float(self.hamiltonian[-1]) if self.hamiltonian is not None else float("nan")
+        """H at t = T, on the last interval that is not collapsed (1 at a min_time
+        optimum)."""
+        if self.hamiltonian is None or not np.isfinite(self.hamiltonian).any():
+            return float("nan")
+        return float(self.hamiltonian[np.isfinite(self.hamiltonian)][-1])
 
     def summary(self) -> dict:
         """The scalars, as written to summary.json."""
@@ -227,7 +236,8 @@ def certify(transcription: Transcription, run: Run, costates: np.ndarray | None 
     time_checked = float(np.sum(h[checked]))
     return Certificate(
         t=values["t"], costates=lam, sigma=sigma, threshold=mu,
-        hamiltonian=_hamiltonian(lam[:, 1:], values["x"][:, 1:], u, dec.g),
+        hamiltonian=np.where(h > COLLAPSED_FRACTION * np.sum(h),
+                             _hamiltonian(lam[:, 1:], values["x"][:, 1:], u, dec.g), np.nan),
         agreement=float(np.sum(h[checked & agree]) / time_checked) if time_checked else
         float("nan"),
         max_mismatch=float(max(0.0, np.max(need[checked], initial=0.0)) / norm),

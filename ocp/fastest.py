@@ -13,8 +13,9 @@ The pipeline reaches the target in two steps, each of the existing stages:
 2. **Fastest**: the same mesh with its common interval length free (the horizon T a
    decision variable, :attr:`ocp.declaration.Declaration.free_horizon`), minimising T
    subject to the target gain at the end, started from the reach optimum cut at the time
-   it first crosses the target; then the switching-time stage, whose arc durations are
-   free and no longer sum to a fixed T.
+   it first crosses the target with its cable within the final-length bounds (a feasible
+   point); then the switching-time stage, whose arc durations are free and no longer sum
+   to a fixed T.
 
 Duality (docs/MODEL.md §3.6) ties the answer to the max-energy optimum: the least time to reach
 G*(T) is T (tests/test_objectives.py).
@@ -61,16 +62,20 @@ def reach_objective(problem: Problem) -> Objective:
     return Objective("max_energy" if problem.objective.target >= 1.0 else "min_energy")
 
 
-def first_crossing(t: np.ndarray, ratio: np.ndarray, target: float,
-                   pumping: bool) -> float | None:
+def first_crossing(t: np.ndarray, ratio: np.ndarray, target: float, pumping: bool,
+                   feasible: np.ndarray | None = None) -> float | None:
     """The first time (s) at which ``ratio`` reaches ``target`` from below (``pumping``)
-    or from above, linearly interpolated between samples; None if it never does."""
-    reached = ratio >= target if pumping else ratio <= target
+    or from above where ``feasible`` holds too (the final-length bounds: a trajectory cut
+    there is a feasible point of the min-time problem); linearly interpolated between
+    samples when the ratio alone decides; None if it never gets there."""
+    gets_there = ratio >= target if pumping else ratio <= target
+    allowed = np.ones(t.size, bool) if feasible is None else np.asarray(feasible, bool)
+    reached = gets_there & allowed
     if not reached.any():
         return None
     k = int(np.argmax(reached))
-    if k == 0:
-        return float(t[0])
+    if k == 0 or gets_there[k - 1] or not allowed[k - 1]:
+        return float(t[k])
     a, b = ratio[k - 1], ratio[k]
     return float(t[k - 1] + (target - a) / (b - a) * (t[k] - t[k - 1]))
 
@@ -118,7 +123,10 @@ def solve_min_time(problem: Problem, method: Collocation, *, guesses=None,
                        progress=progress, programme=programme, switching=switching)
         traj = result.verification.trajectory
         ratio = angular_energy(traj.theta, traj.omega, traj.r, pend.g) / pend.initial_energy
-        crossing = first_crossing(traj.t, ratio, target, pumping) if result.success else None
+        low, high = problem.final_length_bounds
+        feasible = (traj.r >= low) & (traj.r <= high)
+        crossing = (first_crossing(traj.t, ratio, target, pumping, feasible)
+                    if result.success else None)
         return result, traj.t, ratio, crossing
 
     reach, t, ratio, crossing = reached(problem.horizon.duration)
@@ -127,10 +135,13 @@ def solve_min_time(problem: Problem, method: Collocation, *, guesses=None,
     passes = [(reach, float(t[-1]), crossing)]
     for _ in range(REACH_PASSES - 1):  # the optimum at its own crossing reaches it sooner
         again, t, _, sooner = reached(crossing)
-        if sooner is None or sooner >= crossing * (1 - REACH_CONVERGED):
+        if sooner is None:
             break
-        crossing = sooner
+        settled = sooner >= crossing * (1 - REACH_CONVERGED)
+        crossing = min(sooner, crossing)
         passes.append((again, float(t[-1]), crossing))
+        if settled:
+            break
     reached_s = time.perf_counter()
     search = _Search(problem, [method], dict(ipopt_options or {}), [], {})
     for reach, horizon, crossing in reversed(passes):  # the soonest first, then the others

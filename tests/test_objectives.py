@@ -154,7 +154,7 @@ def test_min_time_with_the_fixed_horizon_optimum_s_gain_finds_its_horizon(kind, 
     # T free: the Hamiltonian (costates of maximising -T) is 1 at the end and all along
     hamiltonian = fastest.certificate.hamiltonian
     assert fastest.certificate.hamiltonian_end == pytest.approx(1.0, abs=1e-4)
-    assert np.percentile(hamiltonian, [5, 95]) == pytest.approx([1.0, 1.0], abs=1e-4)
+    assert np.nanpercentile(hamiltonian, [5, 95]) == pytest.approx([1.0, 1.0], abs=1e-4)
 
 
 @pytest.mark.slow
