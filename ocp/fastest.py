@@ -9,7 +9,8 @@ The pipeline reaches the target in two steps, each of the existing stages:
    target can be reached at all: if it never gets there, no forcing does (within what the
    search finds), and the solve fails with the best ratio reached and when. Otherwise the
    fixed-horizon problem is solved again at the time it first crosses the target, until
-   that time settles (:data:`REACH_PASSES`).
+   that time settles (:data:`REACH_PASSES`), and then bisected on the horizon
+   (:data:`REACH_BISECTIONS`) down to the shortest horizon found whose optimum reaches it.
 2. **Fastest**: the same mesh with its common interval length free (the horizon T a
    decision variable, :attr:`ocp.declaration.Declaration.free_horizon`), minimising T
    subject to the target gain at the end, started from the reach optimum cut at the time
@@ -55,6 +56,20 @@ optimum; from the optimum at 11.06 s it finds the 10 s of the dual problem."""
 REACH_CONVERGED = 1e-3
 """The passes stop when the crossing moves by less than this fraction."""
 
+REACH_BISECTIONS = 8
+"""Fixed-horizon solves at most, bisecting the horizon once the passes have settled: on
+the default problem (target 10 within 60 s) the passes settle at 45.78 s, where the
+final-length bound holds only at the end, and the min-time NLP from there stopped at a
+local optimum of 39.67 s, while the max_energy optimum at 39.67 s reaches 19.7."""
+
+REACH_STEP = 0.05
+"""The first shortening of the horizon below the settled passes, as a fraction (doubled,
+up to a half, while the target is still reached)."""
+
+REACH_BRACKET = 0.05
+"""The search stops when the bracket is this fraction of its upper end; the min-time NLP
+does the rest (on the 8- to 12-s duality problems it finds T from a start 5 % long)."""
+
 
 def reach_objective(problem: Problem) -> Objective:
     """The fixed-horizon objective that reaches the target fastest in spirit: the most
@@ -91,6 +106,27 @@ def _unreached(problem: Problem, reach: OCPResult, t: np.ndarray, ratio: np.ndar
                f"t = {t[k]:.4g} s ({reach.message})")
     return replace(reach, problem=problem, success=False, status="Target_Not_Reached",
                    message=message, objective_value=math.nan)
+
+
+def _bisected(reached, crossing: float) -> list:
+    """Fixed-horizon optima on shorter horizons than ``crossing`` (s), where the passes
+    settled: G*(T) does not fall as T grows (the cable may wait at its length), so a
+    horizon whose optimum reaches the target bounds the least time from above, one whose
+    optimum does not, from below. The horizon is shortened by :data:`REACH_STEP`, the step
+    doubled while the target is still reached, then the bracket bisected down to
+    :data:`REACH_BRACKET`. Returns the passes that reached it, soonest last."""
+    low, high, step, found = 0.0, crossing, REACH_STEP, []
+    for _ in range(REACH_BISECTIONS):
+        if high - low <= REACH_BRACKET * high:
+            break
+        trial = high * (1 - step) if low == 0.0 else 0.5 * (low + high)
+        result, t, _, sooner = reached(trial)
+        if sooner is None:
+            low = trial
+        else:
+            high, step = min(sooner, trial), min(2 * step, 0.5)
+            found.append((result, float(t[-1]), high))
+    return found
 
 
 def _fastest_mesh(problem: Problem, method: Collocation, reach: OCPResult, crossing: float,
@@ -142,6 +178,7 @@ def solve_min_time(problem: Problem, method: Collocation, *, guesses=None,
         passes.append((again, float(t[-1]), crossing))
         if settled:
             break
+    passes += _bisected(reached, crossing)
     reached_s = time.perf_counter()
     search = _Search(problem, [method], dict(ipopt_options or {}), [], {})
     for reach, horizon, crossing in reversed(passes):  # the soonest first, then the others
