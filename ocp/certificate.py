@@ -20,6 +20,14 @@ winch of finite acceleration (:mod:`ocp.winch`) the rule does not apply: the con
 a = r'', and its switching function is ``dH/da = lambda_u`` less the multiplier of the
 exact tension bound where that is active.
 
+The other objectives (:class:`ocp.problem.Objective`) keep this maximum rule with their own
+terminal costate (docs/MODEL.md §3.6): under ``min_energy`` ``lambda(T) = -dE/dx / E(0)``,
+the sign of sigma reversed, so that the rule lets the cable out near the bottom and pulls
+it in near the extremes; under ``min_stroke`` the cost ``∫|u| dt`` takes the budget's place, with
+weight 1 (``mu = 1``: coasting where ``|sigma| < 1``) and ``lambda(T)`` the multiplier of
+the target gain. The NLP's multipliers carry the sign (:meth:`ocp.collocation.
+Transcription.costates`), so the check itself is the same for every objective.
+
 The costates are estimated from the NLP's multipliers (:meth:`ocp.collocation.
 Transcription.costates`) of the switching-time stage, at every sub-mesh node. For any
 other control (to show the check fails on one that is not optimal), they solve the same
@@ -44,10 +52,15 @@ from ocp.result import Run
 
 __all__ = ["Certificate", "certify", "certify_control", "adjoint_costates",
            "switching_function",
-           "ACTIVE_TOLERANCE", "SPEED_TOLERANCE"]
+           "ACTIVE_TOLERANCE", "SPEED_TOLERANCE", "COLLAPSED_FRACTION"]
 
 ACTIVE_TOLERANCE = 1e-6
 """A path constraint counts as active where it is within this of its bound (its unit)."""
+
+COLLAPSED_FRACTION = 1e-6
+"""An interval shorter than this fraction of the horizon is a collapsed arc (the
+switching-time NLP shrinks an arc it does not want to a few 1e-9 s, at whatever speed it
+had): its Hamiltonian is left out (NaN), since its u is not the control there."""
 
 SPEED_TOLERANCE = 1e-3
 """u agrees with the rule when within this fraction of the larger speed bound."""
@@ -80,6 +93,12 @@ class Certificate:
         The cable speed the rule asks for on each interval, m/s.
     checked : ndarray of bool, shape (M,)
         The intervals checked.
+    hamiltonian : ndarray, shape (M,)
+        ``H = lambda . f(x, u)`` at the end of each interval (its u), in the objective's
+        unit per s; NaN on collapsed intervals (:data:`COLLAPSED_FRACTION`). The problem
+        is autonomous, so H is constant along an optimum; with T free (``min_time``, the
+        costates those of maximising -T) the end condition is H(T) = 1: a state jump
+        along f by f dt reaches the target dt sooner.
     """
 
     t: np.ndarray
@@ -91,6 +110,7 @@ class Certificate:
     checked_fraction: float
     wanted: np.ndarray = field(default=None, repr=False)
     checked: np.ndarray = field(default=None, repr=False)
+    hamiltonian: np.ndarray = field(default=None, repr=False)
 
     def needle(self, u: np.ndarray, width: float = 0.02) -> tuple[np.ndarray, np.ndarray]:
         """A needle variation where the rule is broken worst: at the node of a checked,
@@ -109,12 +129,21 @@ class Certificate:
         t = np.insert(self.t, k + 1, [at - half, at + half])
         return t, np.insert(u, k + 1, [self.wanted[k], u[k]])
 
+    @property
+    def hamiltonian_end(self) -> float:
+        """H at t = T, on the last interval that is not collapsed (1 at a min_time
+        optimum)."""
+        if self.hamiltonian is None or not np.isfinite(self.hamiltonian).any():
+            return float("nan")
+        return float(self.hamiltonian[np.isfinite(self.hamiltonian)][-1])
+
     def summary(self) -> dict:
         """The scalars, as written to summary.json."""
         return {"certificate_agreement": self.agreement,
                 "certificate_max_mismatch": self.max_mismatch,
                 "certificate_checked_fraction": self.checked_fraction,
-                "stroke_multiplier": self.threshold}
+                "stroke_multiplier": self.threshold,
+                "hamiltonian_end": self.hamiltonian_end}
 
 
 def _wrong_side(u: np.ndarray, sigma: np.ndarray, mu: float) -> np.ndarray:
@@ -214,14 +243,28 @@ def certify(transcription: Transcription, run: Run, costates: np.ndarray | None 
     time_checked = float(np.sum(h[checked]))
     return Certificate(
         t=values["t"], costates=lam, sigma=sigma, threshold=mu,
+        hamiltonian=np.where(h > COLLAPSED_FRACTION * np.sum(h),
+                             _hamiltonian(lam[:, 1:], values["x"][:, 1:], u, dec.g), np.nan),
         agreement=float(np.sum(h[checked & agree]) / time_checked) if time_checked else
         float("nan"),
         max_mismatch=float(max(0.0, np.max(need[checked], initial=0.0)) / norm),
         checked_fraction=time_checked / float(np.sum(h)), wanted=wanted, checked=checked)
 
 
+def _hamiltonian(costates: np.ndarray, x: np.ndarray, u: np.ndarray, g: float) -> np.ndarray:
+    """``H = lambda . f(x, u)`` at the nodes t_1..t_M with the u of the interval ending
+    there (the pendulum's f: ``(omega, (-2 u omega - g sin theta) / r, u)``)."""
+    theta, omega, r = x
+    lambda_theta, lambda_omega, lambda_r = costates
+    return lambda_theta * omega + lambda_omega * (-2.0 * u * omega - g * np.sin(theta)) / r \
+        + lambda_r * u
+
+
 def _stroke_multiplier(tr: Transcription, run: Run) -> float:
-    """mu >= 0 of the stroke budget, gain per m (0 without a budget)."""
+    """mu >= 0 of the stroke budget, gain per m (0 without a budget); 1 when the stroke
+    is the objective (``min_stroke``: the costates are then in units of its weight)."""
+    if tr.declaration.objective == "min_stroke":
+        return 1.0
     for con in tr.declaration.constraints:
         if con.where == "integral" and con.name in run.multipliers:
             return float(abs(run.multipliers[con.name][0]) / con.scale

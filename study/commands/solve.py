@@ -57,9 +57,11 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     """Register the ``solve`` subcommand."""
     parser = command_parser(
         subparsers, "solve",
-        "Maximise E(T)/E(0) by direct collocation (CasADi + IPOPT), re-simulate "
-        "the optimum with an independent integrator, and compare it with the impulse "
-        "heuristic and uniform lengthening on identical terms.",
+        "Maximise E(T)/E(0) (or, as [objective] in the configuration says, "
+        "minimise it, reach a target soonest or with the least cable) by direct collocation "
+        "(CasADi + IPOPT), re-simulate the optimum with an independent integrator, and "
+        "compare it with the impulse heuristic (its reverse for damping) and uniform "
+        "lengthening on identical terms.",
         config="problem TOML (default: the shipped example "
                         "study/examples/default.toml, which lists every key with its default)")
     parser.add_argument("--refine", action="store_true",
