@@ -26,13 +26,18 @@ def rk4_hold(x: np.ndarray, u: float, span: float, g: float, substeps: int,
     """The state (theta rad, omega rad/s, r m) after ``span`` s at constant cable speed
     ``u`` (m/s): ``substeps`` classical RK4 steps of the model's right-hand side, with its
     damping (1/s) and drag (1/m) (a guess's roll-out, not a verification)."""
+    return rk4_steps(lambda y: rhs_scalar(y, u, g, False, damping, drag), x, span, substeps)
+
+
+def rk4_steps(rate, x: np.ndarray, span: float, substeps: int) -> np.ndarray:
+    """``substeps`` classical RK4 steps of ``x' = rate(x)`` over ``span`` (a guess's
+    roll-out at a fixed control, not a verification)."""
     dt = span / substeps
-    loss = (g, False, damping, drag)
     for _ in range(substeps):
-        k1 = np.array(rhs_scalar(x, u, *loss))
-        k2 = np.array(rhs_scalar(x + 0.5 * dt * k1, u, *loss))
-        k3 = np.array(rhs_scalar(x + 0.5 * dt * k2, u, *loss))
-        k4 = np.array(rhs_scalar(x + dt * k3, u, *loss))
+        k1 = np.array(rate(x))
+        k2 = np.array(rate(x + 0.5 * dt * k1))
+        k3 = np.array(rate(x + 0.5 * dt * k2))
+        k4 = np.array(rate(x + dt * k3))
         x = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
     return x
 

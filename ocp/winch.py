@@ -39,7 +39,7 @@ from models.dynamics import angular_energy, tension, winch_rhs, winch_rhs_scalar
 from models.reference import Trajectory, simulate_piecewise_constant
 from ocp.collocation import collocation_coefficients, ipopt_options
 from ocp.declaration import FINAL, PATH, declare
-from ocp.guess import grid_average
+from ocp.guess import grid_average, rk4_steps
 from ocp.problem import Collocation, Problem
 from ocp.verify import CONSTRAINT_TOLERANCE, GAIN_TOLERANCE, energy_gain
 
@@ -161,15 +161,8 @@ def winch_guess(problem: Problem, t_mesh: np.ndarray, u_target: np.ndarray,
 
 
 def _rk4(x, a, span, pend, substeps):
-    dt = span / substeps
     rig = (pend.g, False, pend.damping, pend.drag)
-    for _ in range(substeps):
-        k1 = np.array(winch_rhs_scalar(x, a, *rig))
-        k2 = np.array(winch_rhs_scalar(x + 0.5 * dt * k1, a, *rig))
-        k3 = np.array(winch_rhs_scalar(x + 0.5 * dt * k2, a, *rig))
-        k4 = np.array(winch_rhs_scalar(x + dt * k3, a, *rig))
-        x = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-    return x
+    return rk4_steps(lambda y: winch_rhs_scalar(y, a, *rig), x, span, substeps)
 
 
 class _WinchNLP:
