@@ -145,7 +145,8 @@ def test_the_study_leaves_animate_out_when_its_solve_failed(tmp_path, monkeypatc
     monkeypatch.setattr(study.commands.solve, "run", lambda args: 1)
     skip = [arg for part in ("paper", "mathieu", "sweep", "poe") for arg in ("--skip", part)]
     assert main(["all", *skip, "--out", str(tmp_path / "study")]) == 1
-    assert sorted(p.name for p in (tmp_path / "study").iterdir()) == ["REPORT.md"]
+    written = sorted(p.name for p in (tmp_path / "study").iterdir())
+    assert written == ["REPORT.md", "study_timing.json"]  # the report and its wall time
     assert "animate == skipped: the solve part failed" in capsys.readouterr().err
 
 

@@ -202,7 +202,7 @@ REFUSALS = [
      "--days 1000000.0 at --dt 0.001 s is 8.64e+13 RK4 steps per forcing"),
     ("unknown-command", _argv("bogus", "--out", "o"),
      "argument COMMAND: invalid choice: 'bogus' (choose from 'paper', 'solve', 'mathieu', "
-     "'sweep', 'poe', 'animate', 'demo', 'all')"),
+     "'sweep', 'poe', 'animate', 'demo', 'robust', 'all')"),
     ("animate-no-solution", _argv("animate", "--solution", "nothing", "--out", "a"),
      "--solution: no solution.csv in 'nothing' (run `solve` first)"),
     ("animate-frames", _argv("animate", "--frames", "1", "--out", "a"),

@@ -30,7 +30,7 @@ SMALL = Collocation(intervals=40)
     ({"kind": "min_stroke"}, r"objective\.kind = 'min_stroke' needs objective\.target"),
     ({"kind": "min_time", "target": 0.0}, r"objective\.target.*0"),
     ({"kind": "min_stroke", "target": -2.0}, r"objective\.target.*-2"),
-    ({"kind": "min_time", "target": "ten"}, r"objective\.target must be float, got 'ten'"),
+    ({"kind": "min_time", "target": "ten"}, r"objective\.target must be a number, got 'ten'"),
     ({"kind": "max_energy", "target": 3.0}, r"objective\.target = 3\.0 is not used"),
     ({"kind": "min_energy", "speed": 3.0}, r"\[objective\].*speed"),
 ])

@@ -26,7 +26,7 @@ intervals = 80
 
 def test_rigs_are_drawn_around_the_nominal_one():
     problem = load_config(EXAMPLE_CONFIG)[0]
-    rigs = draw_rigs(problem, 400, seed=5, subset=30)
+    rigs = draw_rigs(problem, 400, seed=5, subset=30)  # the subset is drawn like the rest
     nominal = rigs[0]
     assert (nominal.theta0, nominal.length, nominal.g) == (0.2, 10.0, 9.81)
     assert nominal.damping == nominal.drag == nominal.delay == 0.0
@@ -34,8 +34,7 @@ def test_rigs_are_drawn_around_the_nominal_one():
     theta = np.array([r.theta0 for r in rigs[1:]])
     assert theta.min() >= 0.18 and theta.max() <= 0.22 and np.ptp(theta) > 0.035
     assert all(abs(r.length - 10.0) <= 0.05 and abs(r.g / 9.81 - 1) <= 0.005 for r in rigs)
-    assert all(r.damping == r.drag == 0.0 for r in rigs[1:31])
-    lossy = rigs[31:]
+    lossy = rigs[1:]
     assert max(r.damping for r in lossy) <= 0.01 and max(r.drag for r in lossy) <= 0.01
     assert min(r.damping for r in lossy) < 0.001 and max(r.damping for r in lossy) > 0.009
     assert all(0.0 <= r.delay <= 0.02 and r.max_acceleration >= 5.0 for r in rigs)

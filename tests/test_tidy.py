@@ -56,7 +56,7 @@ def test_an_unknown_command_lists_the_choices(argv, capsys):
     err = capsys.readouterr().err
     assert err.count("\n") == 1
     assert f"invalid choice: '{[w for w in argv if not w.startswith('-')][0]}' (choose from " \
-           "'paper', 'solve', 'mathieu', 'sweep', 'poe', 'animate', 'demo', 'all')" in err
+           "'paper', 'solve', 'mathieu', 'sweep', 'poe', 'animate', 'demo', 'robust', 'all')" in err
 
 
 def test_the_study_with_force_solves_the_sweep_again():
