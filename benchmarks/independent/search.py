@@ -1,0 +1,278 @@
+"""The search: structured closed-loop starts, a coarse-mesh ranking, the best carried to a
+fine mesh, basin hopping around the best, and the switching-time polish of the best few,
+each checked by DOP853.
+
+Starts (seeded). A start is a cable-length profile r_ref(t) (shorten to a random length by
+a random time, drift, return to a random allowed final length) tracked by a phase-locked
+law: with v the rate that reaches r_ref half a swing ahead, pull in while the quarter phase
+is below s = (let - v) / (pull + let), let out above it (the pull fraction s of each quarter
+gives the net rate v for a harmonic swing), s jittered by a random slow function of time
+(random switch phases). Under a stroke budget the law pulls in below p and lets out above
+1 - q, coasting between, with p and q spending the budget at a random rate over a random
+window of the horizon. The first start tracks a steady descent.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .check import Check, check_arcs
+from .nlp import MeshNLP, MeshSolution, arcs_from_mesh, cut_at_turns, merge_arcs, polish
+from .problem import Case, final_length_bounds, phase, rk4, swing_period
+
+__all__ = ["Settings", "Outcome", "search", "rollout", "random_start"]
+
+
+@dataclass(frozen=True)
+class Settings:
+    """How wide the search runs.
+
+    starts : random structured starts solved on the coarse mesh.  hops : basin-hopping
+    perturbations of the best coarse optimum.  carried : how many of the best distinct
+    coarse optima are solved again on the fine mesh.  polished : how many of the best distinct fine
+    optima get the switching-time polish.  coarse_per_swing, fine_per_swing : intervals per
+    small-angle swing at the initial length.  max_intervals : cap on either mesh.
+    """
+
+    starts: int = 30
+    carried: int = 3
+    hops: int = 10
+    polished: int = 3
+    coarse_per_swing: int = 20
+    fine_per_swing: int = 40
+    max_intervals: int = 800
+    rounds: int = 3
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """The search's answer on one case.
+
+    gain : best DOP853-verified E(T)/E(0) (nan when nothing verified).  check : its Check.
+    u, durations : its arcs.  mesh_gains : every coarse optimum's gain (the landscape).
+    hops_accepted : basin hops that improved.  time_s : wall time.  starts : starts solved.
+    """
+
+    case: Case
+    gain: float
+    check: Check | None
+    u: np.ndarray
+    durations: np.ndarray
+    mesh_gains: tuple
+    fine_gains: tuple
+    hops_accepted: int
+    starts: int
+    time_s: float
+    log: tuple = field(default=())
+
+
+def _clip_u(case: Case, x: np.ndarray, u: float, used: float, dt: float) -> float:
+    if (x[2] <= case.min_length and u < 0) or (x[2] >= case.max_length and u > 0):
+        return 0.0
+    if case.has_budget and used + abs(u) * dt > case.stroke:
+        return 0.0
+    return u
+
+
+def rollout(case: Case, n: int, law, substeps: int = 8) -> tuple[np.ndarray, np.ndarray]:
+    """Roll a closed-loop law ``law(t, x, used) -> u`` out by RK4 at substeps per interval;
+    return u averaged on each of the n intervals (m/s) and the states at the nodes."""
+    h = case.duration / n
+    dt = h / substeps
+    x, t, used = case.x0, 0.0, 0.0
+    U, X = np.zeros(n), [x]
+    for k in range(n):
+        acc = 0.0
+        for _ in range(substeps):
+            u = _clip_u(case, x, float(law(t, x, used)), used, dt)
+            x = rk4(x, u, dt, case.g)
+            used += abs(u) * dt
+            acc += u
+            t += dt
+        U[k] = acc / substeps
+        X.append(x)
+    return U, np.array(X)
+
+
+def replay(case: Case, u: np.ndarray, substeps: int = 4) -> np.ndarray:
+    """Open-loop RK4 states at the nodes of a piecewise-constant u."""
+    h = case.duration / len(u)
+    x, X = case.x0, [case.x0]
+    for uk in u:
+        for _ in range(substeps):
+            x = rk4(x, float(uk), h / substeps, case.g)
+        X.append(x)
+    return np.array(X)
+
+
+def _jitter(rng, T: float, amplitude: float):
+    k = rng.integers(1, 6, size=3)
+    a = rng.normal(0, amplitude, size=3) / np.sqrt(3)
+    phi = rng.uniform(0, 2 * np.pi, size=3)
+    bias = rng.normal(0, amplitude / 2)
+    return lambda t: bias + float(np.sum(a * np.sin(2 * np.pi * k * t / T + phi)))
+
+
+def _profile(case: Case, rng, steady: bool):
+    """Random knots (t, r_ref) of a length profile from r(0) to an allowed r(T)."""
+    T, r0 = case.duration, case.length
+    low, high = final_length_bounds(case)
+    span = min(high, case.max_length, low + 0.3 * case.let * T)
+    r_end = low if (steady or rng.random() < 0.5) else rng.uniform(low, max(low, span))
+    if steady:
+        return np.array([0.0, T]), np.array([r0, r_end])
+    floor = max(case.min_length, 0.05 * r0)
+    r_low = r0 if rng.random() < 0.2 else math.exp(rng.uniform(math.log(floor),
+                                                                math.log(r0)))
+    t1 = rng.uniform(0.05, 0.6) * T
+    t2 = rng.uniform(t1, 0.95 * T)
+    r_mid = min(case.max_length, r_low * rng.uniform(1.0, 3.0))
+    return np.array([0.0, t1, t2, T]), np.array([r0, r_low, r_mid, r_end])
+
+
+def _tracking_law(case: Case, knots_t, knots_r, jitter, budget_window):
+    T, pull, let = case.duration, case.pull, case.let
+
+    def law(t, x, used):
+        ahead = max(0.5 * swing_period(x[2], case.g), 1e-3)
+        t_ahead = min(t + ahead, T)
+        tau = max(t_ahead - t, 1e-3)
+        v = (float(np.interp(t_ahead, knots_t, knots_r)) - x[2]) / tau
+        p_now = phase(x, case.g)
+        if not case.has_budget:
+            s = float(np.clip((let - v) / (pull + let) + jitter(t), 0.0, 1.0))
+            return -pull if p_now < s else let
+        ta, tb, factor = budget_window
+        inside = ta <= t <= tb
+        rate = factor * (case.stroke - used) / max(tb - t, 1e-3) if inside else abs(v)
+        c = max(rate, abs(v))
+        p = float(np.clip((c - v) / (2 * pull) + jitter(t), 0.0, 1.0))
+        q = float(np.clip((c + v) / (2 * let) + jitter(t + 0.37 * T), 0.0, 1.0))
+        if p + q > 1:
+            p, q = p / (p + q), q / (p + q)
+        return -pull if p_now < p else (let if p_now > 1 - q else 0.0)
+
+    return law
+
+
+def random_start(case: Case, n: int, rng, steady: bool = False):
+    """One structured start on n intervals: (u, x) at the nodes (see the module docstring)."""
+    knots_t, knots_r = _profile(case, rng, steady)
+    jitter = (lambda t: 0.0) if steady else _jitter(rng, case.duration, 0.15)
+    ta = rng.uniform(0, 0.7) * case.duration
+    window = (ta, rng.uniform(ta + 0.2 * case.duration, case.duration), rng.uniform(0.6, 1.2))
+    return rollout(case, n, _tracking_law(case, knots_t, knots_r, jitter, window))
+
+
+def _intervals(case: Case, per_swing: int, cap: int) -> int:
+    swings = case.duration / swing_period(case.length, case.g)
+    return int(min(cap, max(60, math.ceil(per_swing * swings))))
+
+
+def _resample(u: np.ndarray, n: int) -> np.ndarray:
+    idx = np.minimum((np.arange(n) + 0.5) * len(u) / n, len(u) - 1e-9).astype(int)
+    return u[idx]
+
+
+def _hop(case: Case, best: MeshSolution, rng) -> np.ndarray:
+    """A perturbation of the best optimum's u: a time shift of a window, smooth
+    noise, or a new length profile near its r(t) tracked by the phase-locked law."""
+    u, n = best.u.copy(), len(best.u)
+    kind = rng.integers(3)
+    a = int(rng.integers(0, n - 2))
+    b = int(min(n, a + rng.integers(n // 10 + 2, n // 2 + 3)))
+    if kind == 0:
+        u[a:b] = np.roll(u[a:b], int(rng.choice([-3, -2, -1, 1, 2, 3])))
+        return u
+    if kind == 1:
+        noise = np.convolve(rng.normal(0, 1, n), np.ones(5) / 5, mode="same")
+        return np.clip(u + 0.3 * (case.pull + case.let) * noise, -case.pull, case.let)
+    t = np.linspace(0, case.duration, n + 1)
+    r = best.x[:, 2] * np.exp(rng.normal(0, 0.15) * np.sin(np.pi * t / case.duration))
+    r[-1] = best.x[-1, 2]
+    law = _tracking_law(case, t, np.clip(r, case.min_length, case.max_length),
+                        _jitter(rng, case.duration, 0.05),
+                        (0.0, case.duration, 1.0))
+    return rollout(case, n, law)[0]
+
+
+def _polish_best(case: Case, sol: MeshSolution, h: float, rounds: int, log: list):
+    """Switching-time polish of one mesh optimum, round by round; the best verified."""
+    arcs, free = arcs_from_mesh(case, sol.u, h)
+    best = None
+    for rnd in range(rounds):
+        arcs, free = cut_at_turns(case, arcs, free)
+        pol = polish(case, arcs, free)
+        chk = check_arcs(case, pol.u, pol.durations)
+        log.append(f"polish round {rnd}: {len(arcs)} arcs, {pol.status}, NLP {pol.gain:.6f}, "
+                   f"DOP853 {chk.gain:.6f} feasible={chk.feasible} {chk.reason}")
+        if chk.feasible and (best is None or chk.gain > best[0].gain):
+            best = (chk, pol.u, pol.durations)
+        if not pol.success:
+            break
+        arcs, free = merge_arcs(case, pol.u, pol.durations, arcs)
+    return best
+
+
+def _distinct(solutions: list[MeshSolution], count: int) -> list[MeshSolution]:
+    """The best ``count`` successful optima whose gains differ by more than 1e-4 relative."""
+    out = []
+    for s in sorted((s for s in solutions if s.success), key=lambda s: -s.gain):
+        if all(abs(s.gain - o.gain) > 1e-4 * abs(o.gain) for o in out):
+            out.append(s)
+        if len(out) == count:
+            break
+    return out
+
+
+def search(case: Case, settings: Settings = Settings()) -> Outcome:
+    """Run the independent search on one case (seeded by ``case.seed``)."""
+    t0 = time.perf_counter()
+    rng = np.random.default_rng(case.seed)
+    log: list[str] = []
+    nc = _intervals(case, settings.coarse_per_swing, settings.max_intervals)
+    nf = _intervals(case, settings.fine_per_swing, settings.max_intervals)
+    coarse = MeshNLP(case, nc)
+    mesh = []
+    for i in range(settings.starts):
+        u, x = random_start(case, nc, rng, steady=(i == 0))
+        mesh.append(coarse.solve(u, x))
+    ok = [s for s in mesh if s.success]
+    log.append(f"coarse N={nc}: {len(mesh)} starts, best "
+               f"{max((s.gain for s in ok), default=math.nan):.4f}")
+    accepted = 0
+    if ok:
+        best = max(ok, key=lambda s: s.gain)
+        for _ in range(settings.hops):
+            u = _hop(case, best, rng)
+            trial = coarse.solve(u, replay(case, u))
+            mesh.append(trial)
+            if trial.success and trial.gain > best.gain * (1 + 1e-7):
+                best, accepted = trial, accepted + 1
+    log.append(f"coarse hops: {settings.hops}, accepted {accepted}")
+    fine = MeshNLP(case, nf)
+    fines = []
+    for s in _distinct(mesh, settings.carried):
+        u = _resample(s.u, nf)
+        fines.append(fine.solve(u, replay(case, u)))
+    best_fine = max((s.gain for s in fines if s.success), default=math.nan)
+    log.append(f"fine N={nf}: best {best_fine:.4f}")
+    verified = []
+    for s in _distinct(fines, settings.polished):
+        res = _polish_best(case, s, case.duration / nf, settings.rounds, log)
+        if res is not None:
+            verified.append(res)
+        mesh_check = check_arcs(case, s.u, np.full(nf, case.duration / nf))
+        if mesh_check.feasible:
+            verified.append((mesh_check, s.u, np.full(nf, case.duration / nf)))
+    if verified:
+        chk, u, d = max(verified, key=lambda v: v[0].gain)
+    else:
+        chk, u, d = None, np.zeros(0), np.zeros(0)
+    return Outcome(case, chk.gain if chk else math.nan, chk, u, d,
+                   tuple(s.gain for s in mesh), tuple(s.gain for s in fines), accepted,
+                   settings.starts, time.perf_counter() - t0, tuple(log))
