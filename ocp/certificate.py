@@ -36,13 +36,17 @@ from ocp.result import Run
 
 __all__ = ["Certificate", "certify", "certify_control", "adjoint_costates",
            "switching_function",
-           "ACTIVE_TOLERANCE", "SPEED_TOLERANCE"]
+           "ACTIVE_TOLERANCE", "SPEED_TOLERANCE", "CERTIFIED_AGREEMENT"]
 
 ACTIVE_TOLERANCE = 1e-6
 """A path constraint counts as active where it is within this of its bound (its unit)."""
 
 SPEED_TOLERANCE = 1e-3
 """u agrees with the rule when within this fraction of the larger speed bound."""
+
+CERTIFIED_AGREEMENT = 0.99
+"""Agreement with the sign rule below which an optimum is reported as not certified
+(``certified: false`` in summary.json, with the reason)."""
 
 
 @dataclass(frozen=True)
@@ -101,9 +105,27 @@ class Certificate:
         t = np.insert(self.t, k + 1, [at - half, at + half])
         return t, np.insert(u, k + 1, [self.wanted[k], u[k]])
 
+    @property
+    def certified(self) -> bool:
+        """True when the agreement meets :data:`CERTIFIED_AGREEMENT` (False when nan)."""
+        return bool(self.agreement >= CERTIFIED_AGREEMENT)
+
+    @property
+    def reason(self) -> str:
+        """Why the optimum is not certified ('' when it is)."""
+        if self.certified:
+            return ""
+        return (f"u agrees with the sign rule of the switching function on "
+                f"{100 * self.agreement:.2f} % of the checked time "
+                f"({100 * self.checked_fraction:.0f} % of the horizon), below the "
+                f"{100 * CERTIFIED_AGREEMENT:.0f} % required: the first-order conditions "
+                "are not met on the rest, so either a better control lies near this one "
+                "or the costate estimate is poor there")
+
     def summary(self) -> dict:
         """The scalars, as written to summary.json."""
-        return {"certificate_agreement": self.agreement,
+        return {"certified": self.certified, "certified_reason": self.reason,
+                "certificate_agreement": self.agreement,
                 "certificate_max_mismatch": self.max_mismatch,
                 "certificate_checked_fraction": self.checked_fraction,
                 "stroke_multiplier": self.threshold}

@@ -202,6 +202,9 @@ class OCPResult:
         }
         if self.certificate is not None:
             summary.update(self.certificate.summary())
+        else:
+            summary.update({"certified": False,
+                            "certified_reason": "no certificate was computed"})
         summary.update({
             "solve_time_s": self.solve_time_s,
             **{f"{stage}_time_s": wall for stage, wall in self.stage_times.items()},

@@ -131,6 +131,14 @@ def _over_the_top_lines(folder: Path) -> list[str]:
             _table(frame[columns]), ""]
 
 
+
+def _certified_line(summary: dict) -> str:
+    """Whether the certificate met its threshold, and why not when it did not."""
+    if summary.get("certified", False):
+        return "- Certified: yes (the agreement meets the certificate's threshold)."
+    reason = summary.get("certified_reason") or "no certificate was computed"
+    return f"- **Not certified** (`certified: false`): {reason}."
+
 def _solve_section(root: Path) -> list[str]:
     folder = root / "solve"
     summary = _load_json(folder / "summary.json", "solve_timing.json")
@@ -178,6 +186,7 @@ def _solve_section(root: Path) -> list[str]:
         f"({100 * summary.get('certificate_checked_fraction', float('nan')):.0f} % of the "
         f"horizon: arcs with no active path constraint), largest mismatch "
         f"{summary.get('certificate_max_mismatch', float('nan')):.2g} of max |σ|.",
+        _certified_line(summary),
         f"- Optimum phase: pull-in {summary['pull_phase']:.3f}, let-out "
         f"{summary['let_phase']:.3f} (0 = bottom, 1 = extreme); r(t) modulated at "
         f"{summary['modulation_ratio']:.3f} × the swing frequency.",

@@ -81,6 +81,7 @@ def test_the_optimum_obeys_the_sign_rule(optimum):
     cert = certify(sol.transcription, sol.run)
     assert cert.agreement >= 0.99 and cert.max_mismatch < 0.01
     assert cert.checked_fraction > 0.5 and cert.threshold == 0.0
+    assert cert.summary()["certified"] is True and cert.summary()["certified_reason"] == ""
 
 
 def test_the_sign_rule_fails_for_a_control_that_is_not_optimal():
@@ -92,6 +93,8 @@ def test_the_sign_rule_fails_for_a_control_that_is_not_optimal():
     dec = declare(FREE_END)
     wrong = certify_control(dec, t, phase_locked_guess(FREE_END, 100, 0.3))
     assert wrong.agreement < 0.8 and wrong.max_mismatch > 0.1
+    assert wrong.summary()["certified"] is False
+    assert f"{100 * wrong.agreement:.2f} %" in wrong.summary()["certified_reason"]
     _, _, sol = _optimum(FREE_END)
     keep = np.concatenate([[True], np.diff(sol.t) > 0])  # drop zero-length arcs
     right = certify_control(dec, sol.t[keep], sol.u[keep[1:]])
