@@ -1,0 +1,173 @@
+"""Hold ``ocp.solve`` against the calibrated independent search (benchmarks/independent).
+
+    python benchmarks/bench_independent.py search    # the independent search, every case
+    python benchmarks/bench_independent.py reported  # ocp.solve on the same cases
+    python benchmarks/bench_independent.py table     # merge: independent.csv, INDEPENDENT.md
+
+The two runs are separate processes (the search imports neither ocp nor models); each
+appends one row per case to its own CSV as it finishes, so a partial run keeps its rows.
+The project's mesh is 40 intervals per small-angle swing at r(0) (at least 100).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import math
+import sys
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE.parent))
+
+from benchmarks.independent.family import default_case, family  # noqa: E402
+from benchmarks.independent.problem import Case, swing_period  # noqa: E402
+
+SEARCH_CSV = HERE / "independent_search.csv"
+REPORTED_CSV = HERE / "independent_reported.csv"
+TABLE_CSV = HERE / "independent.csv"
+TABLE_MD = HERE / "INDEPENDENT.md"
+CASE_KEYS = ("length", "theta", "duration", "pull", "let", "min_rate", "max_rate",
+             "min_length", "max_length", "stroke")
+
+
+def cases() -> list[Case]:
+    """The default problem and the 12 seeded problems."""
+    return [default_case(), *family(12)]
+
+
+def _append(path: Path, row: dict) -> None:
+    new = not path.exists()
+    with path.open("a", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=list(row))
+        if new:
+            writer.writeheader()
+        writer.writerow(row)
+
+
+def run_search(names: list[str], starts: int, hops: int) -> None:
+    """The independent search on every case (or those named)."""
+    from benchmarks.independent.search import Settings, search
+    settings = Settings(starts=starts, hops=hops, carried=2, polished=2, rounds=2)
+    for case in cases():
+        if names and case.name not in names:
+            continue
+        out = search(case, settings)
+        chk = out.check
+        _append(SEARCH_CSV, {
+            "problem": case.name, "independent": f"{out.gain:.6f}",
+            "feasible": bool(chk and chk.feasible),
+            "min_tension": f"{chk.min_tension:.3g}" if chk else "",
+            "max_angle": f"{chk.max_angle:.4f}" if chk else "",
+            "starts": out.starts, "hops": settings.hops, "hops_accepted": out.hops_accepted,
+            "seed": case.seed, "search_time_s": f"{out.time_s:.1f}",
+            "distinct_mesh_optima": len({round(g, 3) for g in out.mesh_gains}),
+        })
+        print(case.name, f"{out.gain:.5f}", f"{out.time_s:.0f} s", *out.log, sep="\n  ",
+              flush=True)
+
+
+def project_problem(case: Case):
+    """The same case as an ``ocp.Problem`` and the project's mesh."""
+    from ocp import Collocation, Horizon, Limits, Pendulum, Problem
+    problem = Problem(
+        Pendulum(g=case.g, length=case.length, theta=case.theta, omega=case.omega),
+        Limits(pull_speed=case.pull, let_speed=case.let, min_descent_rate=case.min_rate,
+               max_descent_rate=case.max_rate, min_length=case.min_length,
+               max_length=case.max_length, stroke=case.stroke,
+               min_tension=case.min_tension, max_angle=case.max_angle),
+        Horizon(case.duration))
+    swings = case.duration / swing_period(case.length, case.g)
+    return problem, Collocation(intervals=max(100, round(40 * swings)))
+
+
+def run_reported(names: list[str]) -> None:
+    """``ocp.solve`` on every case (or those named)."""
+    from ocp import solve
+    for case in cases():
+        if names and case.name not in names:
+            continue
+        problem, method = project_problem(case)
+        t0 = time.perf_counter()
+        res = solve(problem, method)
+        elapsed = time.perf_counter() - t0
+        cert = res.certificate
+        _append(REPORTED_CSV, {
+            "problem": case.name, "reported": f"{res.resimulated_gain:.6f}",
+            "success": res.success, "verified": res.verified, "status": res.status,
+            "intervals": method.intervals, "solve_time_s": f"{elapsed:.1f}",
+            "certificate": f"{getattr(cert, 'agreement', math.nan):.3f}" if cert else "",
+        })
+        print(case.name, f"{res.resimulated_gain:.5f}", res.status, f"{elapsed:.0f} s",
+              flush=True)
+
+
+def _read(path: Path) -> dict:
+    if not path.exists():
+        return {}
+    with path.open() as fh:
+        return {row["problem"]: row for row in csv.DictReader(fh)}
+
+
+def write_table() -> None:
+    """Merge the two runs into independent.csv and INDEPENDENT.md."""
+    found, reported = _read(SEARCH_CSV), _read(REPORTED_CSV)
+    rows = []
+    for case in cases():
+        s, r = found.get(case.name), reported.get(case.name)
+        if s is None or r is None:
+            continue
+        ind, rep = float(s["independent"]), float(r["reported"])
+        gap = 100 * (rep - ind) / ind if math.isfinite(ind) and ind > 0 else math.nan
+        desc = {k: getattr(case, k) for k in CASE_KEYS
+                if getattr(case, k) != getattr(Case("x"), k)}
+        rows.append({"problem": case.name,
+                     "parameters": " ".join(f"{k}={v:g}" for k, v in desc.items()),
+                     "reported": rep, "independent": ind, "gap_pct": round(gap, 3),
+                     "solve_time_s": r["solve_time_s"], "certificate": r["certificate"],
+                     "verified": r["verified"], "independent_feasible": s["feasible"],
+                     "starts": s["starts"], "hops": s["hops"], "seed": s["seed"],
+                     "search_time_s": s["search_time_s"]})
+    if not rows:
+        return
+    with TABLE_CSV.open("w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    head = list(rows[0])
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    lines += ["| " + " | ".join(str(row[k]) for k in head) + " |" for row in rows]
+    TABLE_MD.write_text(TABLE_MD_HEAD + "\n".join(lines) + "\n")
+
+
+TABLE_MD_HEAD = """# ocp.solve against the calibrated independent search
+
+Made by `python benchmarks/bench_independent.py search`, `... reported` and `... table`
+(see benchmarks/independent/). gap = (reported - independent) / independent: negative
+when the pipeline reports less than the independent search found. Both gains are
+E(T)/E(0) re-simulated by DOP853 (the project's own verification, and the search's own
+check with the cable taut, |theta| <= max_angle and every bound within 1e-6).
+Parameters not listed have the default values (r0 10 m, theta0 0.2, pull 0.4, let 0.8,
+T 60 s, min_length 1, max_length 100, descent >= 0, no budget).
+
+"""
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("mode", choices=("search", "reported", "table"))
+    parser.add_argument("names", nargs="*", help="case names (default: all)")
+    parser.add_argument("--starts", type=int, default=14)
+    parser.add_argument("--hops", type=int, default=6)
+    args = parser.parse_args(argv)
+    if args.mode == "search":
+        run_search(args.names, args.starts, args.hops)
+    elif args.mode == "reported":
+        run_reported(args.names)
+    else:
+        write_table()
+
+
+if __name__ == "__main__":
+    main()
