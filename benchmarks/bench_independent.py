@@ -90,7 +90,16 @@ def run_reported(names: list[str]) -> None:
             continue
         problem, method = project_problem(case)
         t0 = time.perf_counter()
-        res = solve(problem, method)
+        try:
+            res = solve(problem, method)
+        except Exception as exc:  # a crash of the pipeline is a result of the benchmark
+            _append(REPORTED_CSV, {
+                "problem": case.name, "reported": "nan", "success": False,
+                "verified": False, "status": f"{type(exc).__name__}: {exc}",
+                "intervals": method.intervals,
+                "solve_time_s": f"{time.perf_counter() - t0:.1f}", "certificate": ""})
+            print(case.name, "raised", type(exc).__name__, exc, flush=True)
+            continue
         elapsed = time.perf_counter() - t0
         cert = res.certificate
         _append(REPORTED_CSV, {

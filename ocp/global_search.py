@@ -54,6 +54,9 @@ from ocp.problem import Problem
 
 __all__ = ["QuarterSwingProgramme", "Plan", "plan_forcing", "largest_turning_amplitude"]
 
+LARGEST_LOG = math.log(np.finfo(float).max)
+"""Largest ln-value whose exponential is a finite float."""
+
 
 @dataclass(frozen=True)
 class QuarterSwingProgramme:
@@ -318,7 +321,10 @@ def plan_forcing(problem: Problem, programme: QuarterSwingProgramme | None = Non
     if lim.has_stroke_budget and travel > lim.stroke:
         speeds, travel, value, price = _priced(run, lim.stroke, programme.price_steps)
     t = np.minimum(programme.rk4_step * np.arange(speeds.size + 1), T)
-    return Plan(label, t, speeds, float(math.exp(value)), float(travel), price,
+    # at a price the bisection raised without bound, value + price * travel loses its
+    # meaning and may exceed the largest exponent: the estimate is then unknown (nan)
+    predicted = math.exp(value) if value < LARGEST_LOG else math.nan
+    return Plan(label, t, speeds, predicted, float(travel), price,
                 time.perf_counter() - started)
 
 
