@@ -46,10 +46,9 @@ def _append(path: Path, row: dict) -> None:
         writer.writerow(row)
 
 
-def run_search(names: list[str], starts: int, hops: int) -> None:
+def run_search(names: list[str], settings) -> None:
     """The independent search on every case (or those named)."""
-    from benchmarks.independent.search import Settings, search
-    settings = Settings(starts=starts, hops=hops, carried=2, polished=2, rounds=2)
+    from benchmarks.independent.search import search
     for case in cases():
         if names and case.name not in names:
             continue
@@ -62,6 +61,7 @@ def run_search(names: list[str], starts: int, hops: int) -> None:
             "max_angle": f"{chk.max_angle:.4f}" if chk else "",
             "starts": out.starts, "hops": settings.hops, "hops_accepted": out.hops_accepted,
             "seed": case.seed, "search_time_s": f"{out.time_s:.1f}",
+            "search_cpu_s": f"{out.cpu_s:.1f}", "polished": settings.polished,
             "distinct_mesh_optima": len({round(g, 3) for g in out.mesh_gains}),
         })
         print(case.name, f"{out.gain:.5f}", f"{out.time_s:.0f} s", *out.log, sep="\n  ",
@@ -137,7 +137,8 @@ def write_table() -> None:
                      "solve_time_s": r["solve_time_s"], "certificate": r["certificate"],
                      "verified": r["verified"], "independent_feasible": s["feasible"],
                      "starts": s["starts"], "hops": s["hops"], "seed": s["seed"],
-                     "search_time_s": s["search_time_s"]})
+                     "search_time_s": s["search_time_s"],
+                     "search_cpu_s": s.get("search_cpu_s", "")})
     if not rows:
         return
     with TABLE_CSV.open("w", newline="") as fh:
@@ -169,9 +170,14 @@ def main(argv=None) -> None:
     parser.add_argument("names", nargs="*", help="case names (default: all)")
     parser.add_argument("--starts", type=int, default=14)
     parser.add_argument("--hops", type=int, default=6)
+    parser.add_argument("--polished", type=int, default=2)
+    parser.add_argument("--steps-per-swing", type=int, default=80)
     args = parser.parse_args(argv)
     if args.mode == "search":
-        run_search(args.names, args.starts, args.hops)
+        from benchmarks.independent.search import Settings
+        run_search(args.names, Settings(starts=args.starts, hops=args.hops, carried=2,
+                                        polished=args.polished,
+                                        steps_per_swing=args.steps_per_swing))
     elif args.mode == "reported":
         run_reported(args.names)
     else:

@@ -35,7 +35,9 @@ class Settings:
     perturbations of the best coarse optimum.  carried : how many of the best distinct
     coarse optima are solved again on the fine mesh.  polished : how many of the best distinct fine
     optima get the switching-time polish.  coarse_per_swing, fine_per_swing : intervals per
-    small-angle swing at the initial length.  max_intervals : cap on either mesh.
+    small-angle swing at the initial length.  max_intervals : cap on either mesh.  rounds :
+    polish rounds (the structure found again between them).  steps_per_swing : the
+    polish's RK4 steps per small-angle swing at an arc's shortest cable.
     """
 
     starts: int = 30
@@ -45,7 +47,8 @@ class Settings:
     coarse_per_swing: int = 20
     fine_per_swing: int = 40
     max_intervals: int = 800
-    rounds: int = 3
+    rounds: int = 2
+    steps_per_swing: int = 80
 
 
 @dataclass(frozen=True)
@@ -54,7 +57,8 @@ class Outcome:
 
     gain : best DOP853-verified E(T)/E(0) (nan when nothing verified).  check : its Check.
     u, durations : its arcs.  mesh_gains : every coarse optimum's gain (the landscape).
-    hops_accepted : basin hops that improved.  time_s : wall time.  starts : starts solved.
+    hops_accepted : basin hops that improved.  starts : starts solved.  time_s, cpu_s : wall
+    and CPU time of this process (s).
     """
 
     case: Case
@@ -67,6 +71,7 @@ class Outcome:
     hops_accepted: int
     starts: int
     time_s: float
+    cpu_s: float
     log: tuple = field(default=())
 
 
@@ -200,13 +205,13 @@ def _hop(case: Case, best: MeshSolution, rng) -> np.ndarray:
     return rollout(case, n, law)[0]
 
 
-def _polish_best(case: Case, sol: MeshSolution, h: float, rounds: int, log: list):
+def _polish_best(case: Case, sol: MeshSolution, h: float, settings: Settings, log: list):
     """Switching-time polish of one mesh optimum, round by round; the best verified."""
     arcs, free = arcs_from_mesh(case, sol.u, h)
     best = None
-    for rnd in range(rounds):
+    for rnd in range(settings.rounds):
         arcs, free = cut_at_turns(case, arcs, free)
-        pol = polish(case, arcs, free)
+        pol = polish(case, arcs, free, settings.steps_per_swing)
         chk = check_arcs(case, pol.u, pol.durations)
         log.append(f"polish round {rnd}: {len(arcs)} arcs, {pol.status}, NLP {pol.gain:.6f}, "
                    f"DOP853 {chk.gain:.6f} feasible={chk.feasible} {chk.reason}")
@@ -231,7 +236,7 @@ def _distinct(solutions: list[MeshSolution], count: int) -> list[MeshSolution]:
 
 def search(case: Case, settings: Settings = Settings()) -> Outcome:
     """Run the independent search on one case (seeded by ``case.seed``)."""
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     rng = np.random.default_rng(case.seed)
     log: list[str] = []
     nc = _intervals(case, settings.coarse_per_swing, settings.max_intervals)
@@ -263,7 +268,7 @@ def search(case: Case, settings: Settings = Settings()) -> Outcome:
     log.append(f"fine N={nf}: best {best_fine:.4f}")
     verified = []
     for s in _distinct(fines, settings.polished):
-        res = _polish_best(case, s, case.duration / nf, settings.rounds, log)
+        res = _polish_best(case, s, case.duration / nf, settings, log)
         if res is not None:
             verified.append(res)
         mesh_check = check_arcs(case, s.u, np.full(nf, case.duration / nf))
@@ -275,4 +280,5 @@ def search(case: Case, settings: Settings = Settings()) -> Outcome:
         chk, u, d = None, np.zeros(0), np.zeros(0)
     return Outcome(case, chk.gain if chk else math.nan, chk, u, d,
                    tuple(s.gain for s in mesh), tuple(s.gain for s in fines), accepted,
-                   settings.starts, time.perf_counter() - t0, tuple(log))
+                   settings.starts, time.perf_counter() - t0, time.process_time() - c0,
+                   tuple(log))
