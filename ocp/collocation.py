@@ -49,10 +49,20 @@ __all__ = ["collocation_coefficients", "interval_function", "Grid", "Layout",
 
 IPOPT_DEFAULTS = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
                   "ipopt.tol": 1e-9, "ipopt.constr_viol_tol": 1e-9, "ipopt.max_iter": 1000,
-                  "ipopt.mu_init": 1e-3}
+                  "ipopt.mu_init": 1e-3, "ipopt.nlp_scaling_method": "none"}
 """nlpsol options of every transcription (quiet; tight tolerances so that re-simulation
 can verify; mu_init 1e-3, measured to find better optima than IPOPT's 0.1 from
-structured guesses). Callers' options are merged over these."""
+structured guesses). Callers' options are merged over these.
+
+IPOPT's gradient-based scaling is off: the objective is already E(T)/E(0), of order one,
+but its gradient in theta grows as 1/theta(0) (E(0) ~ theta(0)^2), so that IPOPT would
+shrink the objective against its barrier by a factor that depends on the release angle,
+and the NLP it solves would change with theta(0) where the problem does not (small
+angles: the dynamics are linear in theta). Measured (T 20 s, 100 intervals, default
+limits): with the scaling, E(T)/E(0) = 2.6559 at theta(0) = 1e-3 against 2.7687 at 1e-2
+(every start needing 85-110 iterations at 1e-3 against 16-38 at 1e-2); without it
+2.76870, 2.76869, 2.76860 and 2.76870 at 1e-3, 1e-2, 3e-2 and 1e-4; the default problem
+78.63976 either way."""
 
 
 def ipopt_options(extra: dict | None = None) -> dict:
