@@ -133,10 +133,11 @@ def write_table() -> None:
                 if getattr(case, k) != getattr(Case("x"), k)}
         rows.append({"problem": case.name,
                      "parameters": " ".join(f"{k}={v:g}" for k, v in desc.items()),
-                     "reported": rep, "independent": ind, "gap_pct": round(gap, 3),
+                     "reported": rep, "independent": ind, "gap_pct": round(gap, 4),
                      "solve_time_s": r["solve_time_s"], "certificate": r["certificate"],
                      "verified": r["verified"], "independent_feasible": s["feasible"],
-                     "starts": s["starts"], "hops": s["hops"], "seed": s["seed"],
+                     "starts": s["starts"], "hops": s["hops"],
+                     "polished": s.get("polished", ""), "seed": s["seed"],
                      "search_time_s": s["search_time_s"],
                      "search_cpu_s": s.get("search_cpu_s", "")})
     if not rows:
@@ -160,6 +161,19 @@ E(T)/E(0) re-simulated by DOP853 (the project's own verification, and the search
 check with the cable taut, |theta| <= max_angle and every bound within 1e-6).
 Parameters not listed have the default values (r0 10 m, theta0 0.2, pull 0.4, let 0.8,
 T 60 s, min_length 1, max_length 100, descent >= 0, no budget).
+
+The search (benchmarks/independent, no ocp or models code): `starts` structured
+closed-loop starts (length profiles tracked by a phase-locked bang-bang law with random
+switch phases; windowed laws under a budget) solved by its own multiple-shooting NLP on
+20 intervals per small-angle swing at r(0); `hops` basin-hopping perturbations of the best
+(window shifts, smooth noise, a new length profile near its r(t)); the best distinct two
+re-solved on 40 intervals per swing; the best `polished` of these polished by its own
+switching-time NLP
+(arcs cut at their turning points, 80 RK4 steps per swing), two rounds; then checked by
+DOP853 (rtol 1e-11, turning points as events). Calibration: on the default problem it
+reaches 78.639661 (14 starts, 6 hops, seed 0), against the project's 78.639757.
+`search_cpu_s` is the search's CPU time; `search_time_s` its wall time on a machine
+shared by several jobs (load average about 11 on 2 cores).
 
 """
 
