@@ -33,7 +33,8 @@ class Settings:
 
     starts : random structured starts solved on the coarse mesh.  hops : basin-hopping
     perturbations of the best coarse optimum.  carried : how many of the best distinct
-    coarse optima are solved again on the fine mesh.  polished : how many of the best distinct fine
+    coarse optima are solved again on the fine mesh.  The best coarse optimum is polished
+    too.  polished : how many of the best distinct fine
     optima get the switching-time polish.  coarse_per_swing, fine_per_swing : intervals per
     small-angle swing at the initial length.  max_intervals : cap on either mesh.  rounds :
     polish rounds (the structure found again between them).  steps_per_swing : the
@@ -223,10 +224,16 @@ def _polish_best(case: Case, sol: MeshSolution, h: float, settings: Settings, lo
     return best
 
 
+def _usable(s: MeshSolution) -> bool:
+    """Converged, or stopped at IPOPT's iteration limit: the latter's control is still a
+    candidate (only the DOP853 check of what is finally reported decides)."""
+    return (s.success or s.status == "Maximum_Iterations_Exceeded") and np.isfinite(s.gain)
+
+
 def _distinct(solutions: list[MeshSolution], count: int) -> list[MeshSolution]:
-    """The best ``count`` successful optima whose gains differ by more than 1e-4 relative."""
+    """The best ``count`` usable optima whose gains differ by more than 1e-4 relative."""
     out = []
-    for s in sorted((s for s in solutions if s.success), key=lambda s: -s.gain):
+    for s in sorted((s for s in solutions if _usable(s)), key=lambda s: -s.gain):
         if all(abs(s.gain - o.gain) > 1e-4 * abs(o.gain) for o in out):
             out.append(s)
         if len(out) == count:
@@ -246,7 +253,7 @@ def search(case: Case, settings: Settings = Settings()) -> Outcome:
     for i in range(settings.starts):
         u, x = random_start(case, nc, rng, steady=(i == 0))
         mesh.append(coarse.solve(u, x))
-    ok = [s for s in mesh if s.success]
+    ok = [s for s in mesh if _usable(s)]
     log.append(f"coarse N={nc}: {len(mesh)} starts, best "
                f"{max((s.gain for s in ok), default=math.nan):.4f}")
     accepted = 0
@@ -256,7 +263,7 @@ def search(case: Case, settings: Settings = Settings()) -> Outcome:
             u = _hop(case, best, rng)
             trial = coarse.solve(u, replay(case, u))
             mesh.append(trial)
-            if trial.success and trial.gain > best.gain * (1 + 1e-7):
+            if _usable(trial) and trial.gain > best.gain * (1 + 1e-7):
                 best, accepted = trial, accepted + 1
     log.append(f"coarse hops: {settings.hops}, accepted {accepted}")
     fine = MeshNLP(case, nf)
@@ -264,16 +271,19 @@ def search(case: Case, settings: Settings = Settings()) -> Outcome:
     for s in _distinct(mesh, settings.carried):
         u = _resample(s.u, nf)
         fines.append(fine.solve(u, replay(case, u)))
-    best_fine = max((s.gain for s in fines if s.success), default=math.nan)
+    best_fine = max((s.gain for s in fines if _usable(s)), default=math.nan)
     log.append(f"fine N={nf}: best {best_fine:.4f}")
     verified = []
-    for s in _distinct(fines, settings.polished):
-        res = _polish_best(case, s, case.duration / nf, settings, log)
+    # the best fine optima and the best coarse one (a fine re-solve may fall from it)
+    candidates = [(s, nf) for s in _distinct(fines, settings.polished)]
+    candidates += [(s, nc) for s in _distinct(mesh, 1)]
+    for s, n in candidates:
+        res = _polish_best(case, s, case.duration / n, settings, log)
         if res is not None:
             verified.append(res)
-        mesh_check = check_arcs(case, s.u, np.full(nf, case.duration / nf))
+        mesh_check = check_arcs(case, s.u, np.full(n, case.duration / n))
         if mesh_check.feasible:
-            verified.append((mesh_check, s.u, np.full(nf, case.duration / nf)))
+            verified.append((mesh_check, s.u, np.full(n, case.duration / n)))
     if verified:
         chk, u, d = max(verified, key=lambda v: v[0].gain)
     else:
