@@ -55,6 +55,9 @@ from ocp.problem import Problem
 
 __all__ = ["QuarterSwingProgramme", "Plan", "plan_forcing", "largest_turning_amplitude"]
 
+LARGEST_LOG = math.log(np.finfo(float).max)
+"""Largest ln-value whose exponential is a finite float."""
+
 
 @dataclass(frozen=True)
 class QuarterSwingProgramme:
@@ -341,7 +344,10 @@ def plan_forcing(problem: Problem, programme: QuarterSwingProgramme | None = Non
         speeds, travel, value, price = _priced_for_target(
             run, math.log(problem.objective.target), programme.price_steps)
     t = np.minimum(programme.rk4_step * np.arange(speeds.size + 1), T)
-    return Plan(label, t, speeds, float(math.exp(sign * value)), float(travel), price,
+    # at a price the bisection raised without bound, value + price * travel loses its
+    # meaning and may exceed the largest exponent: the estimate is then unknown (nan)
+    predicted = math.exp(sign * value) if sign * value < LARGEST_LOG else math.nan
+    return Plan(label, t, speeds, predicted, float(travel), price,
                 time.perf_counter() - started)
 
 
