@@ -109,27 +109,66 @@ def _check_report(out: Path) -> None:
                          f"it, so move it or choose another --out")
 
 
+def check_folder(out: str) -> None:
+    """The door of a run of several parts into ``out``: a folder (or not yet there) that no
+    other run holds."""
+    if Path(out).exists() and not Path(out).is_dir():
+        raise InputError(f"--out must be a folder, but {out!r} is a file")
+    holder = lock_holder(out)
+    if holder is not None:
+        raise FolderBusy.held_by(out, holder)
+
+
+def check_parts(parts: list[str], values) -> None:
+    """Each part's own checks on the arguments ``values(part)`` gives it, before any part
+    runs (animate's solve folder is not checked yet when solve runs first: solve writes it)."""
+    for part in parts:
+        part_args = part_arguments(part, **values(part))
+        module = importlib.import_module(f"study.commands.{part}")
+        if part == "animate" and "solve" in parts:
+            module.check(part_args, solution_pending=True)
+        else:
+            module.check(part_args)
+
+
+def run_parts(parts: list[str], values, out: Path, scratch: Path,
+              relabel: dict | None = None) -> dict[str, int]:
+    """Run each part with the arguments ``values(part, forcings)`` gives it; the chart part
+    gets the forcings the earlier parts wrote (labels renamed by ``relabel``). A failed
+    part is logged and the run goes on; animate is left out after a failed solve. Returns
+    each part's exit status."""
+    from study.charting import studied_forcings
+
+    codes = {}
+    for part in parts:
+        if part == "animate" and codes.get("solve", 0):
+            log.warning("== animate == skipped: the solve part failed, so its folder "
+                        "holds the previous optimum")
+            continue
+        log.info("== %s ==", part)
+        forcings = None
+        if part == "mathieu":
+            table = studied_forcings(out).replace({"label": relabel or {}})
+            if len(table):
+                forcings = write_csv(scratch / "forcings.csv", table)
+        part_args = part_arguments(part, **values(part, forcings))
+        code = codes[part] = int(part_args.run(part_args) or 0)
+        if code:
+            log.error("part %s exited with status %d; the run goes on", part, code)
+    return codes
+
+
 def check(args: argparse.Namespace) -> list[str]:
     """Every part's checks, before any part runs; returns the parts to run."""
     check_int_range("--grid", args.grid, 2)
     check_int_range("--resolution", args.resolution, 2)
-    if Path(args.out).exists() and not Path(args.out).is_dir():
-        raise InputError(f"--out must be a folder, but {args.out!r} is a file")
-    holder = lock_holder(args.out)
-    if holder is not None:
-        raise FolderBusy.held_by(args.out, holder)
+    check_folder(args.out)
     _check_report(Path(args.out))
     parts = [p for p in PARTS if p not in args.skip]
     missing = [p for p in parts if importlib.util.find_spec(f"study.commands.{p}") is None]
     if missing:
         raise InputError(f"part(s) not available in this version: {', '.join(missing)}")
-    for part in parts:
-        part_args = part_arguments(part, **_part_values(part, args, Path(args.out)))
-        module = importlib.import_module(f"study.commands.{part}")
-        if part == "animate" and "solve" in parts:  # the solve part writes what it reads
-            module.check(part_args, solution_pending=True)
-        else:
-            module.check(part_args)
+    check_parts(parts, lambda part: _part_values(part, args, Path(args.out)))
     return parts
 
 
@@ -139,33 +178,18 @@ def run(args: argparse.Namespace) -> int:
     Returns 0, or the worst status of a part (the study goes on past a failed part)."""
     from models.fastsim import KERNEL_MODULES
     from study.announce import announce_study
-    from study.charting import studied_forcings
     from study.report import build_report
 
     parts = check(args)
     log.info(announce_study(parts, args))
     announce_compile(KERNEL_MODULES)
     out = prepare_out_dir(args.out)
-    started, status, codes = time.perf_counter(), 0, {}
+    started = time.perf_counter()
     with FolderLock(out), tempfile.TemporaryDirectory(prefix="poe-ocp-study-") as scratch:
-        for part in parts:
-            if part == "animate" and codes.get("solve", 0):
-                log.warning("== animate == skipped: the solve part failed, so its folder "
-                            "holds the previous optimum")
-                continue
-            log.info("== %s ==", part)
-            forcings = None
-            if part == "mathieu":
-                table = studied_forcings(out)
-                if len(table):
-                    forcings = write_csv(Path(scratch) / "forcings.csv", table)
-            part_args = part_arguments(part, **_part_values(part, args, out, forcings))
-            code = codes[part] = int(part_args.run(part_args) or 0)
-            if code:
-                log.error("part %s exited with status %d; the study goes on", part, code)
-                status = max(status, code)
+        codes = run_parts(parts, lambda part, forcings: _part_values(part, args, out, forcings),
+                          out, Path(scratch))
         wall = time.perf_counter() - started
         write_text(out / REPORT, build_report(out))
         write_json(out / STUDY_TIMING, {"study_wall_s": wall})  # untracked, as every wall time
     log.info("wrote %s in %.0f s", out / REPORT, wall)
-    return status
+    return max(codes.values(), default=0)

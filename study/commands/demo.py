@@ -18,7 +18,6 @@ them. Every part's checks run before the first part starts, as in ``all``.
 from __future__ import annotations
 
 import argparse
-import importlib
 import json
 import logging
 import tempfile
@@ -29,8 +28,8 @@ import pandas as pd
 
 from study.commands import announce_compile, command_parser
 from study.config import DEMO_CONFIG
-from study.folders import FolderBusy, FolderLock, lock_holder
-from study.io import prepare_out_dir, write_csv, write_text
+from study.folders import FolderLock
+from study.io import prepare_out_dir, write_text
 from study.schema import COMPARISON, SUMMARY
 
 __all__ = ["add_parser", "check", "run", "PARTS", "build_demo_report"]
@@ -79,46 +78,25 @@ def _part_values(part: str, args: argparse.Namespace, out: Path,
 
 def check(args: argparse.Namespace) -> None:
     """Every part's checks (options, configuration, folders) before any part runs."""
-    from models.checks import InputError
-    from study.commands.all import part_arguments
+    from study.commands.all import check_folder, check_parts
 
-    if Path(args.out).exists() and not Path(args.out).is_dir():
-        raise InputError(f"--out must be a folder, but {args.out!r} is a file")
-    holder = lock_holder(args.out)
-    if holder is not None:
-        raise FolderBusy.held_by(args.out, holder)
-    for part in PARTS:
-        part_args = part_arguments(part, **_part_values(part, args, Path(args.out)))
-        module = importlib.import_module(f"study.commands.{part}")
-        if part == "animate":  # the solve part writes what it reads
-            module.check(part_args, solution_pending=True)
-        else:
-            module.check(part_args)
+    check_folder(args.out)
+    check_parts(list(PARTS), lambda part: _part_values(part, args, Path(args.out)))
 
 
 def run(args: argparse.Namespace) -> int:
     """Run the demo's parts into ``--out`` and write DEMO.md; returns the worst status."""
     from models.fastsim import KERNEL_MODULES
-    from study.charting import studied_forcings
-    from study.commands.all import part_arguments
+    from study.commands.all import run_parts
 
     check(args)
     announce_compile(KERNEL_MODULES)
     out = prepare_out_dir(args.out)
-    started, codes = time.perf_counter(), {}
+    started = time.perf_counter()
     with FolderLock(out), tempfile.TemporaryDirectory(prefix="poe-ocp-demo-") as scratch:
-        for part in PARTS:
-            if part == "animate" and codes.get("solve", 0):
-                log.warning("== animate == skipped: the solve part failed")
-                continue
-            log.info("== %s ==", part)
-            forcings = None
-            if part == "mathieu":
-                table = studied_forcings(out).replace({"label": DEMO_LABELS})
-                if len(table):
-                    forcings = write_csv(Path(scratch) / "forcings.csv", table)
-            part_args = part_arguments(part, **_part_values(part, args, out, forcings))
-            codes[part] = int(part_args.run(part_args) or 0)
+        codes = run_parts(list(PARTS), lambda part, forcings: _part_values(part, args, out,
+                                                                           forcings),
+                          out, Path(scratch), relabel=DEMO_LABELS)
         wall = time.perf_counter() - started
         write_text(out / "DEMO.md", build_demo_report(out, wall))
     log.info("wrote %s in %.0f s", out / "DEMO.md", wall)
