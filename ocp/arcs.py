@@ -261,6 +261,11 @@ class SwitchingTimes:
         """These sub-meshes, in the mesh stage's collocation scheme unless one is set."""
         return self if self.scheme is not None else replace(self, scheme=method.scheme)
 
+    def coarsened(self) -> SwitchingTimes:
+        """Sub-meshes half as fine (at least ``min_intervals`` each): the first pass of a
+        solve straight from a start, whose structure is still far from its optimum."""
+        return replace(self, intervals_per_swing=0.5 * self.intervals_per_swing)
+
     def refined(self) -> SwitchingTimes:
         """Every sub-mesh twice as fine."""
         return replace(self, intervals_per_swing=2 * self.intervals_per_swing,

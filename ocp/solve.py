@@ -44,7 +44,13 @@ from tqdm.auto import tqdm
 
 from models.checks import InputError
 from models.dynamics import small_angle_frequency
-from ocp.arcs import SwitchingSolution, SwitchingTimes, drop_short_arcs, solve_switching_times
+from ocp.arcs import (
+    SwitchingSolution,
+    SwitchingTimes,
+    control_pieces,
+    drop_short_arcs,
+    solve_switching_times,
+)
 from ocp.certificate import certify
 from ocp.collocation import Transcription
 from ocp.declaration import declare
@@ -229,35 +235,37 @@ def _to_rescue(first: dict, objective: Objective) -> list[str]:
     return plans + [r.label for r in others[:RESCUES]]
 
 
-def _may_beat(run: Run, plan: Run, objective: Objective) -> bool:
-    """Whether a coarse run is close enough to the plan's final-mesh objective to be
-    carried (:data:`CARRY_FRACTION`, on the gain or, for an objective minimised, on its
-    reciprocal)."""
+def _may_beat(run: Run, reached: float, objective: Objective) -> bool:
+    """Whether a coarse run is close enough to the objective ``reached`` on the final mesh
+    or by the switching times to be carried on (:data:`CARRY_FRACTION`, on the gain or, for
+    an objective minimised, on its reciprocal)."""
     if objective.maximises:
-        return run.objective_value >= CARRY_FRACTION * plan.objective_value
-    return CARRY_FRACTION * run.objective_value <= plan.objective_value
+        return run.objective_value >= CARRY_FRACTION * reached
+    return CARRY_FRACTION * run.objective_value <= reached
 
 
 def _starts(problem: Problem, method: Collocation, guesses, programme):
-    """The global stage's plan (unless ``programme`` is None) and the structured starts, as
-    cable speeds on the final mesh (label -> u, m/s). Under a stroke budget the plan is made
-    twice: with the stroke priced into the budget, and as if there were none (its strokes
-    then cut down to the budget by the NLP)."""
+    """The global stage's plans (unless ``programme`` is None) and the structured starts, as
+    cable speeds on the final mesh (label -> u, m/s), and the plans' own controls (label ->
+    (t, u), the play-out's steps). Under a stroke budget the plan is made twice: with the
+    stroke priced into the budget, and as if there were none (its strokes then cut down to
+    the budget by the NLP)."""
     started = time.perf_counter()
-    starts = {}
+    starts, plans = {}, {}
     if programme is not None:
         mesh = np.linspace(0.0, problem.horizon.duration, method.intervals + 1)
-        plans = {PLAN_LABEL: problem}
+        planned = {PLAN_LABEL: problem}
         if problem.limits.has_stroke_budget:
-            plans[UNPRICED_LABEL] = replace(problem, limits=replace(problem.limits,
-                                                                    stroke=math.inf))
-        for label, planned in plans.items():
-            plan = plan_forcing(planned, programme, label=label)
+            planned[UNPRICED_LABEL] = replace(problem, limits=replace(problem.limits,
+                                                                      stroke=math.inf))
+        for label, planned_problem in planned.items():
+            plan = plan_forcing(planned_problem, programme, label=label)
             starts[label] = grid_average(plan.t, plan.u, mesh)
+            plans[label] = plan.t, plan.u
             log.debug("global stage: %s predicts %.4g in %.2f s", label, plan.predicted_gain,
                       plan.wall_s)
     starts.update({**default_guesses(problem, method.intervals), **(guesses or {})})
-    return starts, time.perf_counter() - started
+    return starts, plans, time.perf_counter() - started
 
 
 def _mesh_stage(problem: Problem, method: Collocation, starts: dict, ipopt_options: dict,
@@ -288,7 +296,7 @@ def _mesh_stage(problem: Problem, method: Collocation, starts: dict, ipopt_optio
         plan = search.run(method, simulated_guess(final, starts[PLAN_LABEL]), PLAN_LABEL)
         finals.append(plan)
         if plan.success and plan.swings:  # carry a structured start only if it may beat it
-            chains = [r for r in chains if _may_beat(r, plan, objective)]
+            chains = [r for r in chains if _may_beat(r, plan.objective_value, objective)]
     for number, run in enumerate(chains[: 1 + FALLBACKS]):
         if len(levels) > 1:
             finals.append(search.carry(run, run.label, number == FALLBACKS))
@@ -309,6 +317,119 @@ def _mesh_stage(problem: Problem, method: Collocation, starts: dict, ipopt_optio
     if ranked and not best.swings:
         strategy += f"; no start kept swinging on {method.intervals}"
     return best, search, strategy
+
+
+@dataclass(frozen=True)
+class _Straight:
+    """A switching-time solution made straight from a start's control: which start, the
+    re-simulation of the start (its gain is reported as ``gain_mesh``), the solution."""
+
+    label: str
+    start_check: object
+    solution: SwitchingSolution | None
+
+
+def _straight_from(problem: Problem, dec, t, u, label: str, reference: float,
+                   polish: SwitchingTimes, ipopt_options: dict) -> _Straight:
+    """The switching times of the control ``u`` on nodes ``t`` (a plan's play-out or a
+    coarse optimum), cut at the turning points of its re-simulation; solved again without
+    the cuts when that answer falls below ``reference`` (the start's merit,
+    :meth:`ocp.problem.Objective.merit`) by more than :data:`SWITCHING_LOSS` or breaks a
+    bound, and the better kept."""
+    pieces = control_pieces(t, u)
+    nodes = np.array([arc.start for arc in pieces] + [problem.horizon.duration])
+    check = verify_control(problem, nodes, np.array([arc.u for arc in pieces]))
+    traj = check.trajectory
+    # u holds each speed on its arc, so r is monotone there and shortest at an arc's end:
+    # the samples of the re-simulation set the sub-meshes as the mesh's nodes would
+    x = np.vstack([np.interp(t, traj.t, row) for row in (traj.theta, traj.omega, traj.r)])
+    cuts = _turning_times(problem, traj)
+    solution = _restructured(problem, dec, (t, u, x), cuts, polish, ipopt_options)
+    if len(cuts) and not _holds(problem, solution, reference):
+        uncut = _restructured(problem, dec, (t, u, x), (), polish, ipopt_options)
+        solution = max((solution, uncut), key=lambda s: _standing(problem, s))
+    if solution is not None:
+        solution = replace(solution, run=replace(solution.run, label=label))
+    return _Straight(label, check, solution)
+
+
+def _polished(problem: Problem, dec, solution: SwitchingSolution, polish: SwitchingTimes,
+              ipopt_options: dict) -> SwitchingSolution:
+    """The first pass's switching times solved again on the full sub-meshes ``polish``,
+    from there and cut at their own turning points (measured on the default problem: from
+    the plan, 110 iterations on the full sub-meshes at once; 41 on half of them and 11 more
+    on the full ones, the same optimum to 1e-9); the first pass if that fails or breaks a
+    bound."""
+    x = solution.transcription.unpack(solution.run.w)["x"]
+    check = solution.verification or verify_control(problem, solution.t, solution.u)
+    polished = solve_switching_times(dec, solution.t, solution.u, x,
+                                     _turning_times(problem, check.trajectory), polish,
+                                     ipopt_options, label=solution.run.label)
+    if not polished.run.success:
+        return solution
+    polished = _resolved(problem, dec, polished, polish, ipopt_options)
+    if polished.verification.max_violation > max(check.max_violation, CONSTRAINT_TOLERANCE):
+        return solution
+    return polished
+
+
+def _straight_stage(problem: Problem, method: Collocation, starts: dict, plans: dict,
+                    ipopt_options: dict, progress: bool, polish: SwitchingTimes):
+    """The plans straight to the switching-time stage; the coarse multi-start of the other
+    starts ranks them, and those that may beat the plans' best go to the switching-time
+    stage straight from their coarse optimum (at most ``1 + FALLBACKS``, until one holds).
+    No NLP on the final mesh: the switching-time NLP grows with the arcs, the mesh NLP with
+    N, and from the same structure both reach the same optimum (measured: the default
+    problem's plan, 78.63975740 both ways; the 40-swing horizon sweep's best coarse optimum
+    on 400 intervals, 3.98241207 straight, as carried through 800 and 1600 intervals).
+
+    Returns the best :class:`_Straight` (None when none converged), the search record, the
+    strategy and the time spent in the switching-time stage, s."""
+    levels = mesh_levels(method, problem)
+    search = _Search(problem, levels, ipopt_options, [], {})
+    coarse = search.transcription(levels[0], final=False)
+    dec, objective = declare(problem), problem.objective
+    first = {}
+    for label, u in tqdm(starts.items(), desc="multi-start", disable=not progress,
+                         leave=False):
+        if label not in plans:
+            first[label] = search.run(levels[0], simulated_guess(
+                coarse, restrict(u, levels[0].intervals)), label, final=False)
+    for label in _to_rescue(first, objective):
+        first[label] = search.rescue(first[label])
+    found, arcs_started = [], time.perf_counter()
+    first_pass = polish.coarsened()
+    for label, (t, u) in plans.items():
+        found.append(_straight_from(problem, dec, t, u, label, -math.inf, first_pass,
+                                    ipopt_options))
+    best = max(found, key=lambda s: _standing(problem, s.solution), default=None)
+    arcs_s = time.perf_counter() - arcs_started
+    chains = _ranked(list(first.values()), objective)
+    if best is not None and _standing(problem, best.solution)[1]:
+        value = best.solution.run.objective_value
+        chains = [r for r in chains if _may_beat(r, value, objective)]
+    for run in chains[: 1 + FALLBACKS]:
+        values, arcs_started = coarse.unpack(run.w), time.perf_counter()
+        found.append(_straight_from(problem, dec, values["t"], values["u"], run.label,
+                                    objective.merit(run.objective_value), first_pass,
+                                    ipopt_options))
+        arcs_s += time.perf_counter() - arcs_started
+        if _standing(problem, found[-1].solution)[1]:
+            break
+    best = max(found, key=lambda s: _standing(problem, s.solution), default=None)
+    if best is not None and best.solution is not None:
+        arcs_started = time.perf_counter()
+        best = replace(best, solution=_polished(problem, dec, best.solution, polish,
+                                                ipopt_options))
+        found.append(best)
+        arcs_s += time.perf_counter() - arcs_started
+    for straight in found:
+        if straight.solution is not None:
+            search.runs.append(straight.solution.run)
+    strategy = (f"best of {len(starts)} starts: {len(first)} on {levels[0].intervals} "
+                f"intervals, the programme's plans and the best coarse optima straight to "
+                f"the switching times ({best.label if best else 'none converged'})")
+    return best, search, strategy, arcs_s
 
 
 def _landscape(search: _Search, reported: str) -> tuple[LandscapeRow, ...]:
@@ -353,7 +474,8 @@ def _switching_stage(problem: Problem, method: Collocation, mesh_run: Run,
     start = values["t"], values["u"], values["x"]
     cuts = _turning_times(problem, check.trajectory)
     solution = _restructured(problem, dec, start, cuts, polish, ipopt_options)
-    if len(cuts) and not _holds(problem, solution, mesh_run):
+    if len(cuts) and not _holds(problem, solution,
+                                problem.objective.merit(mesh_run.objective_value)):
         log.info("switching times from the turning cuts lost to the mesh solution or broke "
                  "a bound; solving them again without the cuts")
         uncut = _restructured(problem, dec, start, (), polish, ipopt_options)
@@ -371,12 +493,12 @@ def _standing(problem: Problem, solution: SwitchingSolution | None) -> tuple:
             problem.objective.merit(solution.run.objective_value))
 
 
-def _holds(problem: Problem, solution: SwitchingSolution | None, mesh_run: Run) -> bool:
-    """Whether the switching-time solution keeps the mesh solution's objective (within
-    :data:`SWITCHING_LOSS`) and re-simulates within the constraint tolerance."""
+def _holds(problem: Problem, solution: SwitchingSolution | None, reference: float) -> bool:
+    """Whether the switching-time solution keeps the ``reference`` merit (the solution it
+    started from, :meth:`ocp.problem.Objective.merit`) within :data:`SWITCHING_LOSS` and
+    re-simulates within the constraint tolerance."""
     converged, feasible, merit = _standing(problem, solution)
-    mesh = problem.objective.merit(mesh_run.objective_value)
-    return converged and feasible and merit >= mesh - SWITCHING_LOSS * abs(mesh)
+    return converged and feasible and merit >= reference - SWITCHING_LOSS * abs(reference)
 
 
 def _restructured(problem: Problem, dec, start, cuts, polish: SwitchingTimes,
@@ -531,7 +653,21 @@ def solve(problem: Problem, method: Collocation | None = None, *,
         return solve_min_time(problem, method, guesses=guesses, ipopt_options=ipopt_options,
                               progress=progress, programme=programme, switching=switching)
     started = time.perf_counter()
-    starts, global_s = _starts(problem, method, guesses, programme)
+    starts, plans, global_s = _starts(problem, method, guesses, programme)
+    mesh_started = time.perf_counter()
+    if switching is not None and plans:
+        straight, search, strategy, arcs_s = _straight_stage(
+            problem, method, starts, plans, ipopt_options, progress,
+            switching.for_mesh(method))
+        if straight is not None and _standing(problem, straight.solution)[1]:
+            stage_times = {"global": global_s,
+                           "mesh": time.perf_counter() - mesh_started - arcs_s,
+                           "switching": arcs_s}
+            return warn_if_failed(_result(
+                problem, method, None, None, straight.start_check, straight.solution,
+                search, strategy, started, stage_times, True, straight.label))
+        log.info("no switching-time solution straight from the starts held; the mesh "
+                 "stage's path instead")
     mesh_started = time.perf_counter()
     best, search, strategy = _mesh_stage(problem, method, starts, ipopt_options, progress)
     # the level the reported run was solved on (a continuation level when every run on
@@ -554,11 +690,16 @@ def solve(problem: Problem, method: Collocation | None = None, *,
 
 
 def _result(problem, method, best, transcription, mesh_check, solution, search, strategy,
-            started, stage_times, switching_asked) -> OCPResult:
+            started, stage_times, switching_asked, reported_label=None) -> OCPResult:
+    """The OCPResult of the reported solve: the switching-time ``solution`` if any, else
+    the mesh run ``best``. ``best`` and ``transcription`` are None when the switching times
+    were solved straight from a start (``reported_label``; ``mesh_check`` then re-simulates
+    that start)."""
     verify_started = time.perf_counter()
     runs = list(search.runs)
     if solution is not None:
-        runs.append(solution.run)
+        if not any(run is solution.run for run in runs):  # the straight stage's are in
+            runs.append(solution.run)
         t, u, x, arcs, check = _without_short_arcs(
             problem, solution.t, solution.u,
             solution.transcription.unpack(solution.run.w)["x"], solution.arcs,
@@ -584,8 +725,10 @@ def _result(problem, method, best, transcription, mesh_check, solution, search, 
         solve_time_s=time.perf_counter() - started,
         iterations=sum(run.iterations for run in runs), strategy=strategy,
         starts=tuple(runs), arcs=tuple(arcs), gain_mesh=mesh_check.gain,
-        certificate=certificate, landscape=_landscape(search, best.label),
-        stage_times=stage_times, verification=check, decision=best.w,
+        certificate=certificate,
+        landscape=_landscape(search, reported_label or best.label),
+        stage_times=stage_times, verification=check,
+        decision=None if best is None else best.w,
         objective_value=reported.objective_value)
 
 
