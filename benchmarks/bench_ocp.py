@@ -361,7 +361,10 @@ def _peer_rows(problem: Problem, tool: str, n: int, count: int | None,
 
 def _mesh_violation(problem: Problem, project) -> float:
     """The largest constraint violation of the project's mesh-stage solution, re-simulated
-    (``OCPResult.decision`` on the uniform mesh)."""
+    (``OCPResult.decision`` on the uniform mesh; NaN when the switching times were solved
+    straight from a start, with no final-mesh NLP)."""
+    if project.decision is None:
+        return math.nan
     transcription = Transcription(declare(problem), project.method)
     values = transcription.unpack(project.decision)
     return verify_control(problem, values["t"], values["u"]).max_violation

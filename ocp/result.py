@@ -79,7 +79,8 @@ class LandscapeRow:
     coarse_gain : float
         E(T)/E(0) of its solve on the coarsest mesh (NaN if it was not solved there).
     final_gain : float
-        E(T)/E(0) on the final mesh (NaN if it was not carried there).
+        E(T)/E(0) on the final mesh, or of its switching times when they were solved
+        straight from this start (NaN if it was not carried on).
     regime : str
         ``"swinging"``, ``"over the top"`` or ``"failed"`` (IPOPT did not converge) on the
         last mesh it reached.
@@ -172,7 +173,9 @@ class OCPResult(SolvedForcing):
     arcs : tuple of ocp.arcs.Arc
         The solution's arcs (u constant on each); empty if the switching-time stage failed.
     gain_mesh : float
-        E(T)/E(0) of the mesh stage's solution (before the switching times), re-simulated.
+        E(T)/E(0) of the solution the switching times started from, re-simulated: the mesh
+        stage's solution, or, when they were solved straight from a start (the
+        programme's play-out or a coarse optimum), that start.
     certificate : ocp.certificate.Certificate or None
         The first-order sign rule checked on the solution (None without the switching-time
         stage).
@@ -181,8 +184,9 @@ class OCPResult(SolvedForcing):
     stage_times : dict of str to float
         Wall time of each stage, s.
     verification : Verification
-    decision : ndarray
-        The mesh stage's decision vector (see :class:`ocp.collocation.Layout`).
+    decision : ndarray or None
+        The mesh stage's decision vector (see :class:`ocp.collocation.Layout`); None when
+        the switching times were solved straight from a start, with no final-mesh NLP.
     objective_value : float
         The reported solve's objective (``problem.objective``) in its own unit: the gain
         E(T)/E(0), the cable travel in m (``min_stroke``) or the horizon found in s

@@ -269,11 +269,14 @@ def _starts(problem: Problem, method: Collocation, guesses, programme):
 
 
 def _mesh_stage(problem: Problem, method: Collocation, starts: dict, ipopt_options: dict,
-                progress: bool):
+                progress: bool, earlier: _Search | None = None, done: dict | None = None):
     """Coarse multi-start, the plan on the final mesh, continuation of the best: returns
-    the best final-mesh run (or the last one tried), the search record and the strategy."""
+    the best final-mesh run (or the last one tried), the search record and the strategy.
+    ``earlier`` and ``done`` are the straight stage's search and coarse runs (label ->
+    Run), kept rather than solved again."""
     levels = mesh_levels(method, problem)
-    search = _Search(problem, levels, ipopt_options, [], {})
+    search = earlier or _Search(problem, levels, ipopt_options, [], {})
+    done = done or {}
     planned = PLAN_LABEL in starts
     # the plan, directly where it is resolved best -- but under a stroke budget, carried up
     # from the coarse mesh like the other starts (measured on the default problem with
@@ -281,15 +284,16 @@ def _mesh_stage(problem: Problem, method: Collocation, starts: dict, ipopt_optio
     # budgeted plan IPOPT takes up to 410 iterations on 400 intervals directly)
     direct = planned and len(levels) > 1 and not declare(problem).has_stroke_budget
     coarse = search.transcription(levels[0], final=False)
-    first = {}
+    first = dict(done)
     for label, u in tqdm(starts.items(), desc="multi-start", disable=not progress,
                          leave=False):
-        if not (direct and label == PLAN_LABEL):
+        if not (direct and label == PLAN_LABEL) and label not in done:
             first[label] = search.run(levels[0], simulated_guess(
                 coarse, restrict(u, levels[0].intervals)), label, final=False)
     objective = problem.objective
     for label in _to_rescue(first, objective):
-        first[label] = search.rescue(first[label])
+        if label not in done:
+            first[label] = search.rescue(first[label])
     finals, chains = [], _ranked(list(first.values()), objective)
     if direct:
         final = search.transcription(method)
@@ -353,6 +357,27 @@ def _straight_from(problem: Problem, dec, t, u, label: str, reference: float,
     return _Straight(label, check, solution)
 
 
+def _goes_straight(problem: Problem) -> bool:
+    """Whether the plans go straight to the switching-time stage: for the largest energy
+    without a stroke budget. Under a budget the plans are carried up from the coarse mesh
+    like the other starts (measured on the default problem at the heuristic's stroke, 200
+    intervals: straight, 1.7631 in 49 s; through the mesh stage, 1.7926 in 25 s, loaded)."""
+    return problem.objective.kind == "max_energy" and not declare(problem).has_stroke_budget
+
+
+def _certified_straight(problem: Problem, straight: _Straight | None) -> bool:
+    """Whether the straight stage's answer is reported as it is: converged, within the
+    constraint tolerance on its re-simulation, and certified by its sign rule
+    (:attr:`ocp.certificate.Certificate.certified`). An uncertified one sends the search
+    down the mesh stage's path too, and the better is kept (measured on a held-out problem
+    with active length bounds: straight from the plan 23.83 at agreement 0.67; by the mesh
+    stage 24.40)."""
+    if straight is None or not _standing(problem, straight.solution)[1]:
+        return False
+    solution = straight.solution
+    return certify(solution.transcription, solution.run, second_opinion=True).certified
+
+
 def _polished(problem: Problem, dec, solution: SwitchingSolution, polish: SwitchingTimes,
               ipopt_options: dict) -> SwitchingSolution:
     """The first pass's switching times solved again on the full sub-meshes ``polish``,
@@ -375,9 +400,12 @@ def _polished(problem: Problem, dec, solution: SwitchingSolution, polish: Switch
 
 def _straight_stage(problem: Problem, method: Collocation, starts: dict, plans: dict,
                     ipopt_options: dict, progress: bool, polish: SwitchingTimes):
-    """The plans straight to the switching-time stage; the coarse multi-start of the other
+    """The plans straight to the switching-time stage (a first pass on sub-meshes half as
+    fine, then :func:`_polished` on the full ones); the coarse multi-start of the other
     starts ranks them, and those that may beat the plans' best go to the switching-time
-    stage straight from their coarse optimum (at most ``1 + FALLBACKS``, until one holds).
+    stage straight from their coarse optimum, on the full sub-meshes (at most
+    ``1 + FALLBACKS``, until one holds; measured on the 40-swing horizon sweep, the best
+    coarse optimum reached 3.98241207 on the full sub-meshes, 3.93740 from half of them).
     No NLP on the final mesh: the switching-time NLP grows with the arcs, the mesh NLP with
     N, and from the same structure both reach the same optimum (measured: the default
     problem's plan, 78.63975740 both ways; the 40-swing horizon sweep's best coarse optimum
@@ -411,13 +439,13 @@ def _straight_stage(problem: Problem, method: Collocation, starts: dict, plans: 
     for run in chains[: 1 + FALLBACKS]:
         values, arcs_started = coarse.unpack(run.w), time.perf_counter()
         found.append(_straight_from(problem, dec, values["t"], values["u"], run.label,
-                                    objective.merit(run.objective_value), first_pass,
+                                    objective.merit(run.objective_value), polish,
                                     ipopt_options))
         arcs_s += time.perf_counter() - arcs_started
         if _standing(problem, found[-1].solution)[1]:
             break
     best = max(found, key=lambda s: _standing(problem, s.solution), default=None)
-    if best is not None and best.solution is not None:
+    if best is not None and best.solution is not None and best.label in plans:
         arcs_started = time.perf_counter()
         best = replace(best, solution=_polished(problem, dec, best.solution, polish,
                                                 ipopt_options))
@@ -429,11 +457,11 @@ def _straight_stage(problem: Problem, method: Collocation, starts: dict, plans: 
     strategy = (f"best of {len(starts)} starts: {len(first)} on {levels[0].intervals} "
                 f"intervals, the programme's plans and the best coarse optima straight to "
                 f"the switching times ({best.label if best else 'none converged'})")
-    return best, search, strategy, arcs_s
+    return best, search, strategy, arcs_s, first
 
 
 def _landscape(search: _Search, reported: str) -> tuple[LandscapeRow, ...]:
-    rows = {}
+    rows, meshed = {}, {run.label for run in search.runs if run.stage == "mesh"}
     for run in search.runs:
         row = rows.setdefault(run.label, {"label": run.label, "coarse_gain": math.nan,
                                           "final_gain": math.nan, "regime": "failed",
@@ -442,7 +470,8 @@ def _landscape(search: _Search, reported: str) -> tuple[LandscapeRow, ...]:
         row["iterations"] += run.iterations
         if run.stage == "multi-start":
             row["coarse_gain"], row["coarse_objective"] = run.gain, run.objective_value
-        if run.stage == "mesh":
+        # the final mesh's solve, or (solved straight, with none) the last switching times
+        if run.stage == "mesh" or (run.stage == "arcs" and run.label not in meshed):
             row["final_gain"], row["final_objective"] = run.gain, run.objective_value
         row["regime"] = ("failed" if not run.success else
                          "swinging" if run.swings else "over the top")
@@ -655,21 +684,22 @@ def solve(problem: Problem, method: Collocation | None = None, *,
     started = time.perf_counter()
     starts, plans, global_s = _starts(problem, method, guesses, programme)
     mesh_started = time.perf_counter()
-    if switching is not None and plans:
-        straight, search, strategy, arcs_s = _straight_stage(
+    straight, earlier, done, arcs_s = None, None, None, 0.0
+    if switching is not None and plans and _goes_straight(problem):
+        straight, earlier, strategy, arcs_s, done = _straight_stage(
             problem, method, starts, plans, ipopt_options, progress,
             switching.for_mesh(method))
-        if straight is not None and _standing(problem, straight.solution)[1]:
+        if _certified_straight(problem, straight):
             stage_times = {"global": global_s,
                            "mesh": time.perf_counter() - mesh_started - arcs_s,
                            "switching": arcs_s}
             return warn_if_failed(_result(
                 problem, method, None, None, straight.start_check, straight.solution,
-                search, strategy, started, stage_times, True, straight.label))
-        log.info("no switching-time solution straight from the starts held; the mesh "
-                 "stage's path instead")
-    mesh_started = time.perf_counter()
-    best, search, strategy = _mesh_stage(problem, method, starts, ipopt_options, progress)
+                earlier, strategy, started, stage_times, True, straight.label))
+        log.info("no certified switching-time solution straight from the starts; the mesh "
+                 "stage's path as well")
+    best, search, strategy = _mesh_stage(problem, method, starts, ipopt_options, progress,
+                                         earlier, done)
     # the level the reported run was solved on (a continuation level when every run on
     # the final mesh failed)
     transcription = search.transcription(
@@ -682,8 +712,14 @@ def solve(problem: Problem, method: Collocation | None = None, *,
         solution = _switching_stage(problem, method, best, transcription, mesh_check,
                                     ipopt_options, switching.for_mesh(method))
     finished = time.perf_counter()
-    stage_times = {"global": global_s, "mesh": switching_started - mesh_started,
-                   "switching": finished - switching_started}
+    stage_times = {"global": global_s, "mesh": switching_started - mesh_started - arcs_s,
+                   "switching": finished - switching_started + arcs_s}
+    if straight is not None and _standing(problem, straight.solution) > \
+            _standing(problem, solution):
+        return warn_if_failed(_result(
+            problem, method, None, None, straight.start_check, straight.solution, search,
+            strategy + f"; the straight switching times ({straight.label}) kept", started,
+            stage_times, True, straight.label))
     result = _result(problem, method, best, transcription, mesh_check, solution, search,
                      strategy, started, stage_times, switching is not None)
     return warn_if_failed(result)
