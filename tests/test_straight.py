@@ -1,0 +1,56 @@
+"""The plans straight to the switching-time stage: when it is taken, and that it reaches the
+optimum the mesh stage's path reaches from the same starts."""
+
+from dataclasses import replace
+
+import pytest
+
+from ocp import Collocation, Horizon, Limits, Pendulum, Problem
+from ocp.problem import Objective
+from ocp.solve import (
+    PLAN_LABEL,
+    PROGRAMME,
+    SWITCHING,
+    _certified_straight,
+    _goes_straight,
+    _mesh_stage,
+    _starts,
+    _switching_stage,
+    solve,
+)
+from ocp.verify import verify_control
+
+SHORT = Problem(Pendulum(theta=0.2), Limits(), Horizon(10.0))
+
+
+def test_only_the_largest_energy_without_a_budget_goes_straight():
+    assert _goes_straight(SHORT)
+    assert not _goes_straight(replace(SHORT, limits=Limits(stroke=2.0)))
+    assert not _goes_straight(replace(SHORT, objective=Objective("min_energy")))
+
+
+def test_no_straight_answer_is_not_certified():
+    assert not _certified_straight(SHORT, None)
+
+
+@pytest.mark.slow
+def test_the_straight_answer_is_the_mesh_paths_optimum():
+    """A 10-s problem on 40 intervals: solve's straight answer against the mesh stage's
+    path (the plan on the final mesh, then its switching times) from the same starts; both
+    are re-simulated by DOP853 here, and the straight one must be certified."""
+    method = Collocation(intervals=40)
+    result = solve(SHORT, method)
+    assert result.success and result.verified, result.message
+    assert "straight" in result.strategy and result.decision is None
+    assert result.certificate.certified
+    starts, _, _ = _starts(SHORT, method, None, PROGRAMME)
+    best, search, _ = _mesh_stage(SHORT, method, starts, {}, False)
+    transcription = search.transcription(method)
+    values = transcription.unpack(best.w)
+    check = verify_control(SHORT, values["t"], values["u"])
+    mesh_path = _switching_stage(SHORT, method, best, transcription, check, {},
+                                 SWITCHING.for_mesh(method))
+    again = verify_control(SHORT, mesh_path.t, mesh_path.u).gain
+    assert result.resimulated_gain >= again * (1 - 1e-6)
+    assert any(run.label == PLAN_LABEL and run.stage == "arcs" for run in result.starts)
+    assert 1.0 < result.gain_mesh < result.resimulated_gain  # the play-out it started from
