@@ -323,6 +323,11 @@ def _mesh_stage(problem: Problem, method: Collocation, starts: dict, ipopt_optio
     return best, search, strategy
 
 
+STRAIGHT_SAMPLES = 400
+"""Samples, at least, of the re-simulation of a start solved straight to the switching
+times (its turning points, the states that set the sub-meshes, its gain)."""
+
+
 @dataclass(frozen=True)
 class _Straight:
     """A switching-time solution made straight from a start's control: which start, the
@@ -342,7 +347,10 @@ def _straight_from(problem: Problem, dec, t, u, label: str, reference: float,
     bound, and the better kept."""
     pieces = control_pieces(t, u)
     nodes = np.array([arc.start for arc in pieces] + [problem.horizon.duration])
-    check = verify_control(problem, nodes, np.array([arc.u for arc in pieces]))
+    # a plan may hold one speed for the whole horizon (theta(0) ~ 1e-6): samples enough for
+    # the verification's spectrum on any number of pieces
+    check = verify_control(problem, nodes, np.array([arc.u for arc in pieces]),
+                           samples_per_interval=max(4, math.ceil(STRAIGHT_SAMPLES / len(pieces))))
     traj = check.trajectory
     # u holds each speed on its arc, so r is monotone there and shortest at an arc's end:
     # the samples of the re-simulation set the sub-meshes as the mesh's nodes would
