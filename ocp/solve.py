@@ -20,6 +20,15 @@
    extreme. This takes the mesh out of the answer. An answer that loses to the mesh
    solution or breaks a bound on its re-simulation is solved again without the cuts, and
    the better kept.
+   **Straight path** (:func:`_straight_stage`; the largest energy without a stroke
+   budget): the programme's plan goes straight to this stage, from its own play-out, and
+   the coarse multi-start only ranks the other starts; those that may beat the plan go
+   to it straight from their coarse optimum. No NLP is solved on the final mesh, whose
+   size grows with N: the switching-time NLP grows with the arcs. An answer not certified
+   by its sign rule sends the search down the mesh stage's path as well (the coarse runs
+   kept), and the better is reported. Measured, loaded (``benchmarks/horizon.csv``): the
+   40-swing horizon sweep's optimum 3.98241207 as before, without the 1600-interval NLP
+   that took 85 of its 89 s.
 4. **Verification and certificate** (:mod:`ocp.verify`, :mod:`ocp.certificate`): the
    exact-switch control is re-simulated by DOP853 and every declared constraint checked
    on the dense trajectory; the costates from the NLP's multipliers give the switching
