@@ -382,6 +382,15 @@ def _goes_straight(problem: Problem) -> bool:
     return problem.objective.kind == "max_energy" and not declare(problem).has_stroke_budget
 
 
+def _landscape_seen(first: dict) -> bool:
+    """Whether at least half of the coarse multi-start converged. When fewer did, the
+    iteration cap hid the landscape, and a certified straight answer is only a local one:
+    the mesh stage's path is taken as well, and the better kept (measured on a held-out
+    short cable released near 45 degrees, every start at the cap: straight from the plan
+    13.211, certified; the plan on the final mesh, then its switching times, 14.233)."""
+    return 2 * sum(run.success for run in first.values()) >= len(first)
+
+
 def _certified_straight(problem: Problem, straight: _Straight | None) -> bool:
     """Whether the straight stage's answer is reported as it is: converged, within the
     constraint tolerance on its re-simulation, and certified by its sign rule
@@ -706,7 +715,7 @@ def solve(problem: Problem, method: Collocation | None = None, *,
         straight, earlier, strategy, arcs_s, done = _straight_stage(
             problem, method, starts, plans, ipopt_options, progress,
             switching.for_mesh(method))
-        if _certified_straight(problem, straight):
+        if _certified_straight(problem, straight) and _landscape_seen(done):
             stage_times = {"global": global_s,
                            "mesh": time.perf_counter() - mesh_started - arcs_s,
                            "switching": arcs_s}

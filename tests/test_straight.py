@@ -7,12 +7,14 @@ import pytest
 
 from ocp import Collocation, Horizon, Limits, Pendulum, Problem
 from ocp.problem import Objective
+from ocp.result import Run
 from ocp.solve import (
     PLAN_LABEL,
     PROGRAMME,
     SWITCHING,
     _certified_straight,
     _goes_straight,
+    _landscape_seen,
     _mesh_stage,
     _starts,
     _switching_stage,
@@ -31,6 +33,15 @@ def test_only_the_largest_energy_without_a_budget_goes_straight():
 
 def test_no_straight_answer_is_not_certified():
     assert not _certified_straight(SHORT, None)
+
+
+def test_a_multi_start_mostly_at_the_cap_has_not_seen_the_landscape():
+    def run(status):
+        return Run("x", "multi-start", 100, 2.0, status, status == "Solve_Succeeded", 150)
+
+    capped, done = run("Maximum_Iterations_Exceeded"), run("Solve_Succeeded")
+    assert not _landscape_seen({"a": capped, "b": capped, "c": done})
+    assert _landscape_seen({"a": capped, "b": done})
 
 
 @pytest.mark.slow
