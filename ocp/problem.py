@@ -369,11 +369,7 @@ class Problem:
             raise InputError(f"limits.stroke = {lim.stroke!r} m with objective.kind = "
                              f"'min_stroke': the cable travel is the objective there, not a "
                              f"budget; leave limits.stroke out")
-        if lim.finite_winch:  # what ocp.winch's stage solves: max_energy, no stroke budget
-            if lim.has_stroke_budget:
-                raise InputError(f"limits.stroke = {lim.stroke!r} m with limits.max_acceleration "
-                                 f"= {lim.max_acceleration!r} m/s^2: a stroke budget with a "
-                                 f"finite winch acceleration is not supported")
+        if lim.finite_winch:  # what ocp.winch's stage solves: max_energy
             if self.objective.kind != "max_energy":
                 raise InputError(f"objective.kind = {self.objective.kind!r} with "
                                  f"limits.max_acceleration = {lim.max_acceleration!r} m/s^2: "

@@ -47,7 +47,7 @@ from models.dynamics import angular_energy, tension, winch_rhs, winch_rhs_scalar
 from models.reference import Trajectory, simulate_piecewise_constant
 from ocp.arcs import Arc
 from ocp.collocation import collocation_coefficients, ipopt_options
-from ocp.declaration import FINAL, PATH, declare
+from ocp.declaration import FINAL, INTEGRAL, PATH, declare
 from ocp.guess import rk4_steps
 from ocp.problem import Collocation, Problem
 from ocp.result import OCPResult, Run
@@ -190,12 +190,8 @@ class WinchResult:
 
 def check_winch_problem(problem: Problem, max_acceleration: float) -> float:
     """a_max checked (finite, > 0), and the problem's parts this stage cannot solve
-    refused, each in one line naming the key: a stroke budget, an objective other than
-    ``max_energy``."""
+    refused, each in one line naming the key: an objective other than ``max_energy``."""
     a_max = check_positive("limits.max_acceleration", max_acceleration)
-    if problem.limits.has_stroke_budget:
-        raise InputError(f"limits.stroke = {problem.limits.stroke!r}: a stroke budget with "
-                         "a finite limits.max_acceleration is not supported")
     if problem.objective.kind != "max_energy":
         raise InputError(f"objective.kind = {problem.objective.kind!r}: with a finite "
                          f"limits.max_acceleration only 'max_energy' is supported")
@@ -225,8 +221,14 @@ def _rk4(x, a, span, pend, substeps):
 
 
 class _WinchNLP:
-    """The collocation NLP: w = [x_0 (4), block_0, ..., block_{N-1}], block_k = [x_k,1..d
-    (4d), a_k, x_{k+1} (4)]."""
+    """The collocation NLP: w = [x_0 (4), block_0, ..., block_{N-1}, p], block_k =
+    [x_k,1..d (4d), a_k, x_{k+1} (4)], and under a stroke budget p (N + 1) >= |u| at the
+    nodes (else empty).
+
+    The stroke budget is ``sum_k h_k (p_k + p_{k+1}) / 2 <= stroke``: u is linear on each
+    interval (r'' = a_k), so |u| is convex there and its trapezoid on the nodes is at least
+    its integral; the cable travel of the solution is at most the budget (equal to the
+    trapezoid except on the intervals where u changes sign)."""
 
     def __init__(self, problem: Problem, method: Collocation, a_max: float, mesh: np.ndarray,
                  exact_tension: bool = True, ipopt_extra: dict | None = None) -> None:
@@ -236,7 +238,9 @@ class _WinchNLP:
         self.n, self.d = mesh.size - 1, method.degree
         self.block = NW * self.d + 1 + NW
         self.h = np.diff(mesh)
-        self.size = NW + self.n * self.block
+        self.budget = problem.limits.has_stroke_budget
+        self.blocks_end = NW + self.n * self.block
+        self.size = self.blocks_end + (self.n + 1 if self.budget else 0)
         self._build()
 
     def _interval(self) -> ca.Function:
@@ -259,7 +263,7 @@ class _WinchNLP:
     def _build(self) -> None:
         n, d, lim = self.n, self.d, self.problem.limits
         w = ca.MX.sym("w", self.size)
-        blocks = ca.reshape(w[NW:], self.block, n)
+        blocks = ca.reshape(w[NW:self.blocks_end], self.block, n)
         xc, a, x_end = blocks[: NW * d, :], blocks[NW * d, :], blocks[NW * d + 1:, :]
         x = ca.horzcat(w[:NW], x_end[:, :-1])
         out = self._interval().map(n)(x, xc, a, ca.DM(self.h).T)
@@ -276,6 +280,8 @@ class _WinchNLP:
         rows.append(ca.vec(out[3]))
         low.append(np.full(CHECKPOINTS * n, lim.min_length + dip))
         high.append(np.full(CHECKPOINTS * n, lim.max_length - dip))
+        if self.budget:
+            self._stroke_rows(w, x_end, rows, low, high)
         pend = self.problem.pendulum
         final = x_end[:, -1]
         gain = angular_energy(final[0], final[1], final[2], pend.g) / pend.initial_energy
@@ -284,6 +290,18 @@ class _WinchNLP:
                                 ipopt_options({**WINCH_IPOPT, **(self.ipopt_extra or {})}))
         self.gain = ca.Function("gain", [w], [gain])
         self.lbg, self.ubg = np.concatenate(low), np.concatenate(high)
+
+    def _stroke_rows(self, w, x_end, rows, low, high) -> None:
+        """p_k -+ u_k >= 0 at the nodes, and the trapezoid of p within the budget (its row
+        in units of the budget)."""
+        p, speed = w[self.blocks_end:], ca.vertcat(w[3], x_end[3, :].T)
+        rows += [p - speed, p + speed]
+        low += [np.zeros(self.n + 1)] * 2
+        high += [np.full(self.n + 1, np.inf)] * 2
+        stroke = self.problem.limits.stroke
+        rows.append(ca.dot(ca.DM(self.h), p[:-1] + p[1:]) / (2.0 * max(stroke, 1e-12)))
+        low.append([-np.inf])
+        high.append([1.0 if stroke > 0 else 0.0])
 
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """Variable bounds: x_0 fixed (u(0) = 0), |a| <= a_max, the state bounds at every
@@ -305,6 +323,10 @@ class _WinchNLP:
                 index = start[-1] + NW * d + 1 + 2
                 lower[index] = max(lower[index], con.low)
                 upper[index] = min(upper[index], con.high)
+        if self.budget:
+            lim = self.problem.limits
+            lower[self.blocks_end:] = 0.0
+            upper[self.blocks_end:] = max(lim.pull_speed, lim.let_speed)
         return lower, upper
 
     def pack(self, x: np.ndarray, a: np.ndarray, h: np.ndarray, substeps: int = 4) -> np.ndarray:
@@ -316,12 +338,14 @@ class _WinchNLP:
             xc = [_rk4(x[:, k], a[k], f * h[k], pend, max(1, round(f * substeps)))
                   for f in fractions]
             parts += [*xc, [a[k]], x[:, k + 1]]
+        if self.budget:
+            parts.append(np.abs(x[3]))
         return np.concatenate([np.ravel(p) for p in parts])
 
     def unpack(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Node states (4, N + 1), accelerations (N,) and interval lengths (N,)."""
         w = np.asarray(w).ravel()
-        blocks = w[NW:].reshape(self.n, self.block).T
+        blocks = w[NW:self.blocks_end].reshape(self.n, self.block).T
         x = np.hstack([w[:NW, None], blocks[NW * self.d + 1:, :]])
         return x, blocks[NW * self.d, :], self.h.copy()
 
@@ -354,7 +378,8 @@ def solve_winch(problem: Problem, max_acceleration: float, method: Collocation |
     method = method or Collocation()
     started = time.perf_counter()
     mesh = winch_mesh(problem, method.intervals, a_max, start)
-    target = np.zeros(mesh.size - 1) if start is None else speed_before(*start, mesh[1:])
+    target = (np.zeros(mesh.size - 1) if start is None
+              else speed_before(*start, mesh[1:] + ramp_lead(problem, method.intervals, a_max)))
     x, a = winch_guess(problem, mesh, target, a_max)
     nlp = _WinchNLP(problem, method, a_max, mesh, exact_tension, ipopt_extra)
     return _solve_nlp(nlp, x, a, np.diff(mesh), started)
@@ -366,6 +391,20 @@ def speed_before(t: np.ndarray, u: np.ndarray, times: np.ndarray) -> np.ndarray:
     holds a ramp of the mesh (:func:`winch_mesh`) is guessed as that ramp."""
     t, u = np.asarray(t, float), np.asarray(u, float)[: len(t) - 1]
     return u[np.clip(np.searchsorted(t, times, side="left") - 1, 0, u.size - 1)]
+
+
+def ramp_lead(problem: Problem, intervals: int, a_max: float) -> float:
+    """How far ahead of the mesh the winch's start aims, s: half the ramp of a full jump
+    ``(pull_speed + let_speed) / a_max`` when that ramp is longer than an interval of the
+    uniform mesh, else 0 (:func:`winch_mesh` then puts the ramp's ends on nodes).
+
+    Why: a winch that starts to ramp at the start's jump reaches the new speed a whole
+    ramp late, and an open-loop pumping schedule is sensitive to the swing's phase; aimed
+    half a ramp ahead, each ramp is centred on the jump it replaces, as the heuristic's
+    trapezoids are."""
+    lim = problem.limits
+    ramp = (lim.pull_speed + lim.let_speed) / a_max
+    return 0.5 * ramp if ramp >= problem.horizon.duration / intervals else 0.0
 
 
 RAMP_JUMP = 0.1
@@ -488,10 +527,12 @@ def winch_verification(problem: Problem, a_max: float, t_mesh: np.ndarray, u: np
               np.concatenate([traj.r, traj.x_turn[2]])]
     exact = tension(*states, np.concatenate([r_ddot, a[turn]]), g=pend.g)
     bounded = exact if exact_tension else tension(*states, g=pend.g)
-    violations = {}
+    violations, travel = {}, winch_travel(t_mesh, u, a)
     for con in declare(problem).constraints:
         if con.name == "tension":
             value = bounded
+        elif con.where == INTEGRAL:  # the stroke budget, on the exact cable travel
+            value = travel
         elif con.where == PATH:
             value = con.value(traj.theta, traj.omega, traj.r, traj.u)
         elif con.where == FINAL:
@@ -506,7 +547,7 @@ def winch_verification(problem: Problem, a_max: float, t_mesh: np.ndarray, u: np
     energy = angular_energy(traj.theta, traj.omega, traj.r, pend.g)
     return Verification(
         traj, energy_gain(problem, traj), violations, float(max(violations.values())),
-        winch_travel(t_mesh, u, a), pull_phase, let_phase, ratio,
+        travel, pull_phase, let_phase, ratio,
         max_amplitude=largest_amplitude(traj, pend.g),
         over_the_top=bool(np.any(energy > 2 * pend.g * traj.r)),
         min_tension=float(np.min(exact)), max_abs_theta=float(np.max(np.abs(states[0]))))

@@ -22,12 +22,9 @@ def test_a_bad_max_acceleration_is_refused_naming_the_key(value):
     assert "\n" not in str(caught.value)
 
 
-@pytest.mark.parametrize("kw", [{"limits": Limits(stroke=5.0, max_acceleration=10.0)},
-                                {"limits": Limits(max_acceleration=10.0),
-                                 "objective": Objective("min_energy")}])
-def test_what_the_winch_stage_cannot_solve_is_refused_at_the_door(kw):
+def test_what_the_winch_stage_cannot_solve_is_refused_at_the_door():
     with pytest.raises(InputError, match="limits.max_acceleration"):
-        Problem(**kw)
+        Problem(limits=Limits(max_acceleration=10.0), objective=Objective("min_energy"))
 
 
 def test_the_default_is_the_ideal_winch_and_the_toml_and_sweep_take_the_key():
@@ -158,3 +155,26 @@ def test_the_report_reads_the_rig_tables_without_recomputing(tmp_path):
     text = build_report(tmp_path)
     assert "| 50 | without_a | 78.4622 | 0.00226 | True |" in text
     assert "| inf | ideal | 78.6398 |" in text
+
+
+def test_a_stroke_budget_bounds_the_exact_cable_travel_of_the_winch():
+    """solve_winch under a stroke budget of half the travel it uses without one: the exact
+    travel of the result (an independent quadrature of |u + a (t - start)|) is within the
+    budget, the budget binds, and the gain is below the free one (a 4-s problem, 24
+    intervals)."""
+    from ocp.winch import solve_winch
+
+    pendulum, horizon = Pendulum(length=3.0, theta=0.3), Horizon(duration=4.0)
+    method = Collocation("radau", 3, 24)
+    free = solve_winch(Problem(pendulum, limits=Limits(max_acceleration=10.0),
+                               horizon=horizon), 10.0, method)
+    budget = 0.5 * free.verification.stroke_used
+    res = solve_winch(Problem(pendulum, limits=Limits(max_acceleration=10.0, stroke=budget),
+                              horizon=horizon), 10.0, method)
+    t, u, a = res.t, res.u, res.a
+    travel = sum(quad(lambda s, k=k: abs(u[k] + a[k] * (s - t[k])), t[k], t[k + 1],
+                      epsabs=1e-13)[0] for k in range(a.size))
+    assert res.success and free.success
+    assert travel <= budget * (1 + 1e-7) and travel >= 0.9 * budget
+    assert res.violations["stroke"] <= 1e-7
+    assert res.resimulated_gain < free.resimulated_gain
