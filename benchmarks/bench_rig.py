@@ -29,7 +29,8 @@ On the default problem (``study/examples/default.toml``), four parts:
 ``rig_winch.md`` and ``rig_winch.png`` from the CSV files alone.
 
 **winch-terms**: the heuristic's trapezoids against the winch's OCP on the heuristic's own
-descent, at ``SAME_TERMS`` (``rig_winch_same_terms.csv``).
+descent and stroke (its cable travel as the OCP's budget), at ``SAME_TERMS``
+(``rig_winch_same_terms.csv``).
 
 **hill**: the optimum on a damped rig placed on the damped small-angle chart
 (``rig_hill.csv``, ``rig_hill.png``).
@@ -329,13 +330,11 @@ def run_winch(out: Path, accelerations=WINCH_ACCELERATIONS) -> list[dict]:
 
 def run_winch_terms(out: Path) -> pd.DataFrame:
     """The heuristic with trapezoidal impulses against the winch's OCP on its terms: for
-    each of :data:`SAME_TERMS`, the OCP (exact tension, the same a_max and damping) with
-    the heuristic's own descent ``r(T) - r(0)`` as its final length; the stroke is not
-    matched (the winch's stage takes no stroke budget), and is written beside."""
-    from ocp.winch import WINCH_DEGREE, solve_winch, start_problem
-
+    each of :data:`SAME_TERMS`, :func:`ocp.solve.solve` (the winch's dispatch: the ideal
+    start, then :mod:`ocp.winch`'s stage, exact tension) on the same rig (a_max and
+    damping) with the heuristic's own descent ``r(T) - r(0)`` as its final length and the
+    heuristic's cable travel ``∫|u| dt`` as its stroke budget."""
     problem, method = load_config(EXAMPLE_CONFIG)
-    ideal = solve(start_problem(problem), method)
     pend, lim, T = problem.pendulum, problem.limits, problem.horizon.duration
     rows = []
     for a_max, damping in SAME_TERMS:
@@ -345,19 +344,24 @@ def run_winch_terms(out: Path) -> pd.DataFrame:
             t_eval=np.linspace(0.0, T, int(round(T / 1e-3)) + 1))
         energy = 0.5 * run.r**2 * run.omega**2 + pend.g * run.r * (1 - np.cos(run.theta))
         rate = float(run.r[-1] - run.r[0]) / T
+        stroke = float(np.trapezoid(np.abs(run.u), run.t))
         rig = replace(_with_damping(problem, damping),
-                      limits=replace(lim, min_descent_rate=rate, max_descent_rate=rate))
+                      limits=replace(lim, min_descent_rate=rate, max_descent_rate=rate,
+                                     stroke=stroke, max_acceleration=a_max))
         log.info("bench_rig: same terms a_max %g, b %g", a_max, damping)
-        res = solve_winch(rig, a_max, replace(method, degree=max(method.degree, WINCH_DEGREE)),
-                          start=(ideal.t, ideal.u))
+        started = time.perf_counter()
+        res = solve(rig, method)
         rows.append({"max_acceleration": a_max, "damping": damping,
                      "heuristic_gain": float(energy[-1] / pend.initial_energy),
                      "heuristic_min_exact_tension": _least_tension(run, pend.g, a_max),
-                     "heuristic_stroke": float(np.trapezoid(np.abs(run.u), run.t)),
-                     "descent_rate": rate, "ocp_gain": res.resimulated_gain,
-                     "ocp_verified": res.verified, "ocp_gain_gap": res.gain_error,
-                     "ocp_min_exact_tension": res.min_tension,
-                     "ocp_stroke": res.verification.stroke_used, "ocp_status": res.status})
+                     "heuristic_stroke": stroke, "descent_rate": rate,
+                     "ocp_gain": res.resimulated_gain, "ocp_verified": res.verified,
+                     "ocp_gain_gap": res.gain_error,
+                     "ocp_min_exact_tension": res.verification.min_tension,
+                     "ocp_stroke": res.verification.stroke_used,
+                     "ocp_final_length": float(res.verification.trajectory.r[-1]),
+                     "heuristic_final_length": float(run.r[-1]),
+                     "ocp_status": res.status, "solve_s": time.perf_counter() - started})
     frame = pd.DataFrame(rows)
     write_csv(out / "rig_winch_same_terms.csv", frame)
     write_winch_tables(out)
@@ -372,7 +376,7 @@ def write_winch_tables(out: Path) -> None:
                "- a)", frame), ("The heuristic with trapezoidal impulses", heuristic)]
     terms = out / "rig_winch_same_terms.csv"
     if terms.is_file():
-        tables.append(("The heuristic against the winch's OCP on its descent",
+        tables.append(("The heuristic against the winch's OCP on its descent and its stroke",
                        pd.read_csv(terms)))
     _plot_winch(frame, heuristic, out / "rig_winch.png")
     write_text(out / "rig_winch.md", _markdown(

@@ -25,8 +25,10 @@ What this module does not do: the switching-time stage (the arcs of the winch ar
 bang arcs a = ±a_max, arcs at a speed bound with a = 0, and arcs riding the tension bound
 with a = g cos theta + r omega^2 - min_tension, whose times it would solve) and the
 certificate (its switching function is ∂H/∂a = lambda_u minus the tension multiplier, not
-the sign rule of :mod:`ocp.certificate`); a stroke budget and objectives other than
-``max_energy`` are refused. So its gains are mesh-stage gains, resolved to the mesh.
+the sign rule of :mod:`ocp.certificate`); objectives other than ``max_energy`` are
+refused. So its gains are mesh-stage gains, resolved to the mesh. A stroke budget
+``limits.stroke`` is kept conservatively: the trapezoid of |u| on the nodes is bounded
+(:class:`_WinchNLP`), and the verification measures the exact travel against it.
 
 Every result is re-simulated by DOP853 on arcs of constant acceleration
 (:func:`models.reference.simulate_piecewise_constant` with ``acceleration``), and its exact

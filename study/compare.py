@@ -116,10 +116,10 @@ def comparison_obstacle(problem: Problem) -> str | None:
     """
     lim, T = problem.limits, problem.horizon.duration
     if lim.finite_winch:
-        return (f"limits.max_acceleration = {lim.max_acceleration!r} m/s^2: the OCP on the "
-                f"heuristic's terms needs a stroke budget, which a finite winch acceleration "
-                f"does not take (python -m benchmarks.bench_rig --part winch compares the "
-                f"heuristic's trapezoidal impulses with the winch's optimum)")
+        return (f"limits.max_acceleration = {lim.max_acceleration!r} m/s^2: this comparison "
+                f"runs the heuristic with speed jumps (python -m benchmarks.bench_rig --part "
+                f"winch-terms compares its trapezoidal impulses with the winch's OCP on the "
+                f"heuristic's descent and stroke)")
     if problem.objective.kind not in COMPARED_KINDS:
         return (f"objective.kind = {problem.objective.kind!r} has no heuristic to compare "
                 f"with (only {' and '.join(COMPARED_KINDS)} do)")

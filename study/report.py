@@ -516,11 +516,14 @@ def _rig_section(root: Path) -> list[str]:
                          ".6g"), ""]
     terms = folder / "rig_winch_same_terms.csv"
     if terms.is_file():
+        frame = pd.read_csv(terms)
+        matched = "ocp_final_length" in frame  # the OCP had the heuristic's stroke as budget
         lines += ["The paper's heuristic with trapezoidal impulses against the winch's OCP "
-                  "on its own descent (its stroke is not matched):", "",
-                  _table(pd.read_csv(terms)[["max_acceleration", "damping", "heuristic_gain",
-                                             "heuristic_min_exact_tension", "ocp_gain",
-                                             "ocp_verified", "ocp_min_exact_tension"]],
+                  + ("on its own descent and with its cable travel as the OCP's stroke budget:"
+                     if matched else "on its own descent (its stroke is not matched):"), "",
+                  _table(frame[["max_acceleration", "damping", "heuristic_gain",
+                                "heuristic_min_exact_tension", "heuristic_stroke", "ocp_gain",
+                                "ocp_verified", "ocp_min_exact_tension", "ocp_stroke"]],
                          ".6g"), ""]
     hill = folder / "rig_hill.csv"
     if hill.is_file():
