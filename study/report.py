@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from ocp.winch import CERTIFICATE_NOTE as WINCH_NOTE
 from study import schema
 from study.schema import COMPARISON, FAILED_SUMMARY, LANDSCAPE, REPORT_TITLE, SUMMARY
 
@@ -513,7 +514,8 @@ def _rig_section(root: Path) -> list[str]:
                   "(`min_tension_without_a`), which the ideal model's bound forbids.", "",
                   _table(frame[["max_acceleration", "tension_form", "gain", "below_ideal",
                                 "verified", "min_tension", "min_tension_without_a"]],
-                         ".6g"), ""]
+                         ".6g"), "", f"The finite a_max rows are not certified: {WINCH_NOTE}.",
+                  ""]
     terms = folder / "rig_winch_same_terms.csv"
     if terms.is_file():
         frame = pd.read_csv(terms)

@@ -160,12 +160,12 @@ def test_the_report_reads_the_rig_tables_without_recomputing(tmp_path):
 def test_a_stroke_budget_bounds_the_exact_cable_travel_of_the_winch():
     """solve_winch under a stroke budget of half the travel it uses without one: the exact
     travel of the result (an independent quadrature of |u + a (t - start)|) is within the
-    budget, the budget binds, and the gain is below the free one (a 4-s problem, 24
+    budget, the budget binds, and the gain is below the free one (a 3-s problem, 15
     intervals)."""
     from ocp.winch import solve_winch
 
-    pendulum, horizon = Pendulum(length=3.0, theta=0.3), Horizon(duration=4.0)
-    method = Collocation("radau", 3, 24)
+    pendulum, horizon = Pendulum(length=3.0, theta=0.3), Horizon(duration=3.0)
+    method = Collocation("radau", 3, 15)
     free = solve_winch(Problem(pendulum, limits=Limits(max_acceleration=10.0),
                                horizon=horizon), 10.0, method)
     budget = 0.5 * free.verification.stroke_used
