@@ -39,11 +39,14 @@ Writes ``rig_damping.csv``, ``rig_winch.csv``, ``rig_heuristic_winch.csv``,
 ``rig_damping.png``, ``rig_winch.png`` and ``rig_damping.md`` / ``rig_winch.md`` into
 ``--out`` (default ``results/bench``) and returns rows for :mod:`benchmarks.run`.
 
+``--part timing`` times the ideal solve and ``ocp.solve`` with a finite a_max back to
+back, wall and CPU (:func:`run_timing`).
+
 ``--part where-taut`` prints, for the winch's optimum at 10 m/s^2, how long it keeps the
 cable taut only because r'' < 0 (:func:`where_taut`).
 
 Usage: ``python -m benchmarks.bench_rig [--part damping|winch|winch-terms|hill|tables|
-where-taut|all] [--accelerations A,B] [--out DIR]``.
+where-taut|timing|all] [--accelerations A,B] [--out DIR]``.
 """
 
 from __future__ import annotations
@@ -65,7 +68,7 @@ from study.compare import HEURISTIC_PHASES, compare_forcings
 from study.config import EXAMPLE_CONFIG, load_config
 from study.io import write_csv, write_text
 
-__all__ = ["run", "run_damping", "run_winch", "run_winch_terms", "run_hill",
+__all__ = ["run", "run_damping", "run_winch", "run_winch_terms", "run_hill", "run_timing",
            "write_winch_tables", "where_taut"]
 
 log = logging.getLogger("benchmarks.bench_rig")
@@ -368,6 +371,37 @@ def run_winch_terms(out: Path) -> pd.DataFrame:
     return frame
 
 
+TIMED_ACCELERATIONS = (10.0, 50.0)
+"""a_max (m/s^2) of ``--part timing``."""
+
+
+def _timed_solve(problem, method) -> tuple:
+    wall, cpu = time.perf_counter(), time.process_time()
+    res = solve(problem, method)
+    return res, time.perf_counter() - wall, time.process_time() - cpu
+
+
+def run_timing(accelerations=TIMED_ACCELERATIONS) -> list[str]:
+    """For each a_max, the ideal solve and :func:`ocp.solve.solve` with that a_max (its
+    ideal start and the winch's stage) back to back, so that both run under the same load:
+    wall and CPU time (``time.process_time``, which the other jobs of a shared machine do
+    not inflate), and their ratios. A short solve first warms the compiled kernels."""
+    problem, method = load_config(EXAMPLE_CONFIG)
+    solve(replace(problem, horizon=replace(problem.horizon, duration=10.0)),
+          replace(method, intervals=60))
+    lines = []
+    for a_max in accelerations:
+        ideal, ideal_wall, ideal_cpu = _timed_solve(problem, method)
+        rig = replace(problem, limits=replace(problem.limits, max_acceleration=a_max))
+        winch, wall, cpu = _timed_solve(rig, method)
+        lines.append(f"a_max {a_max:g}: ideal {ideal.resimulated_gain:.6f} wall {ideal_wall:.1f} s "
+                     f"cpu {ideal_cpu:.1f} s; winch {winch.resimulated_gain:.6f} verified "
+                     f"{winch.verified} wall {wall:.1f} s cpu {cpu:.1f} s; ratio wall "
+                     f"{wall / ideal_wall:.2f} cpu {cpu / ideal_cpu:.2f}")
+        log.info(lines[-1])
+    return lines
+
+
 def write_winch_tables(out: Path) -> None:
     """rig_winch.md and rig_winch.png from the CSV files of the winch part (no physics)."""
     frame = pd.read_csv(out / "rig_winch.csv")
@@ -494,7 +528,7 @@ def main() -> None:
     """Command line: ``--part`` and ``--out``."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--part", choices=("all", "damping", "winch", "winch-terms", "hill",
-                                           "where-taut", "tables"), default="all")
+                                           "where-taut", "tables", "timing"), default="all")
     parser.add_argument("--accelerations", default=None,
                         help="comma-separated a_max (m/s^2, inf allowed) of --part winch")
     parser.add_argument("--out", type=Path, default=None)
@@ -502,6 +536,9 @@ def main() -> None:
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     if args.part == "where-taut":
         print(where_taut())
+        return
+    if args.part == "timing":
+        print("\n".join(run_timing()))
         return
     out = Path(args.out or OUT)
     if args.part == "tables":
