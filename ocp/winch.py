@@ -380,8 +380,7 @@ def solve_winch(problem: Problem, max_acceleration: float, method: Collocation |
     method = method or Collocation()
     started = time.perf_counter()
     mesh = winch_mesh(problem, method.intervals, a_max, start)
-    target = (np.zeros(mesh.size - 1) if start is None
-              else speed_before(*start, mesh[1:] + ramp_lead(problem, method.intervals, a_max)))
+    target = np.zeros(mesh.size - 1) if start is None else speed_before(*start, mesh[1:])
     x, a = winch_guess(problem, mesh, target, a_max)
     nlp = _WinchNLP(problem, method, a_max, mesh, exact_tension, ipopt_extra)
     return _solve_nlp(nlp, x, a, np.diff(mesh), started)
@@ -393,20 +392,6 @@ def speed_before(t: np.ndarray, u: np.ndarray, times: np.ndarray) -> np.ndarray:
     holds a ramp of the mesh (:func:`winch_mesh`) is guessed as that ramp."""
     t, u = np.asarray(t, float), np.asarray(u, float)[: len(t) - 1]
     return u[np.clip(np.searchsorted(t, times, side="left") - 1, 0, u.size - 1)]
-
-
-def ramp_lead(problem: Problem, intervals: int, a_max: float) -> float:
-    """How far ahead of the mesh the winch's start aims, s: half the ramp of a full jump
-    ``(pull_speed + let_speed) / a_max`` when that ramp is longer than an interval of the
-    uniform mesh, else 0 (:func:`winch_mesh` then puts the ramp's ends on nodes).
-
-    Why: a winch that starts to ramp at the start's jump reaches the new speed a whole
-    ramp late, and an open-loop pumping schedule is sensitive to the swing's phase; aimed
-    half a ramp ahead, each ramp is centred on the jump it replaces, as the heuristic's
-    trapezoids are."""
-    lim = problem.limits
-    ramp = (lim.pull_speed + lim.let_speed) / a_max
-    return 0.5 * ramp if ramp >= problem.horizon.duration / intervals else 0.0
 
 
 RAMP_JUMP = 0.1

@@ -179,18 +179,3 @@ def test_a_stroke_budget_bounds_the_exact_cable_travel_of_the_winch():
     assert res.violations["stroke"] <= 1e-7
     assert res.resimulated_gain < free.resimulated_gain
 
-
-def test_a_slow_winch_start_centres_each_ramp_on_the_jump_it_replaces():
-    """At a_max = 2 m/s^2 a jump of 1.2 m/s takes 0.6 s, six intervals: the start aims half
-    a ramp ahead, so that its speed passes the jump's middle at the jump (within a node)."""
-    from ocp.winch import ramp_lead, speed_before, winch_guess, winch_mesh
-
-    problem = Problem(Pendulum(length=3.0, theta=0.3), horizon=Horizon(duration=4.0))
-    t, u = np.array([0.0, 1.5, 4.0]), np.array([-0.4, 0.8])
-    mesh = winch_mesh(problem, 40, 2.0, (t, u))
-    lead = ramp_lead(problem, 40, 2.0)
-    assert lead == pytest.approx(0.3) and ramp_lead(problem, 40, 50.0) == 0.0
-    x, a = winch_guess(problem, mesh, speed_before(t, u, mesh[1:] + lead), 2.0)
-    crossing = mesh[np.argmax(x[3] > 0.2)]
-    assert abs(crossing - 1.5) <= 0.1 + 1e-12
-    assert np.max(np.abs(a)) <= 2.0 and x[3, 0] == 0.0
