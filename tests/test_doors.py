@@ -352,7 +352,7 @@ def test_ctrl_c_during_a_sweep_leaves_no_leaked_semaphore(tmp_path):
     import time
 
     config = tmp_path / "tiny.toml"
-    config.write_text("[horizon]\nduration = 8.0\n[method]\nintervals = 40\n")
+    config.write_text("[horizon]\nduration = 4.0\n[method]\nintervals = 16\n")
     out = tmp_path / "sweep"
     process = subprocess.Popen(
         [sys.executable, "run_ocp.py", "--quiet", "sweep", "--config", str(config), "--vary",

@@ -7,7 +7,7 @@
 - concurrent use: refused, naming the pid of the run that holds the folder;
 - hangs: a refusal in bounded time, and no process outliving the sweep's driver.
 
-Problems are tiny (T = 8 s, 40 intervals; about a second per solve).
+Problems are tiny (T = 4 s, 16 intervals; under a second per solve).
 """
 
 from __future__ import annotations
@@ -35,7 +35,7 @@ pytestmark = pytest.mark.slow  # end to end: solves, subprocesses, whole command
 
 REPO = Path(__file__).resolve().parents[1]
 CLI = str(REPO / "run_ocp.py")
-TINY = "[horizon]\nduration = 8.0\n\n[method]\nintervals = 40\n"
+TINY = "[horizon]\nduration = 4.0\n\n[method]\nintervals = 16\n"
 
 TRIPWIRE = """
 import sys
@@ -257,8 +257,8 @@ def _in_mount_namespace(script: str, cwd: Path) -> subprocess.CompletedProcess:
 @pytest.mark.parametrize("config, note", [
     (TINY.replace("[method]", "[limits]\nlet_speed = 0.0\n\n[method]"),
      "the impulse heuristic needs limits.let_speed > 0, got 0.0"),
-    (TINY.replace("duration = 8.0", "duration = 8.0005"),
-     "horizon.duration = 8.0005 s is not a whole number of steps"),
+    (TINY.replace("duration = 4.0", "duration = 4.0005"),
+     "horizon.duration = 4.0005 s is not a whole number of steps"),
 ], ids=["no-let-out-speed", "horizon-not-whole-steps"])
 def test_a_comparison_that_cannot_run_is_skipped_with_a_note(workdir, config, note):
     from study.report import build_report
@@ -382,7 +382,7 @@ not twelve interpreter starts."""
 def test_sigint_at_random_points_while_writing_leaves_the_old_or_the_new_result(tmp_path):
     # a horizon off the heuristic's 1-ms steps skips the comparison: one solve per run,
     # and the same writes into the staging folder to interrupt
-    quick = TINY.replace("duration = 8.0", "duration = 8.0005")
+    quick = TINY.replace("duration = 4.0", "duration = 4.0005")
     configs = {"a": quick, "b": quick.replace("[method]", "[pendulum]\ntheta = 0.25\n\n[method]")}
     for name, text in configs.items():
         (tmp_path / f"{name}.toml").write_text(text)

@@ -16,7 +16,7 @@ import pytest
 pytestmark = pytest.mark.slow  # end to end: solves, subprocesses, whole commands
 
 REPO = Path(__file__).resolve().parents[1]
-TINY_TOML = "[horizon]\nduration = 8.0\n\n[method]\nintervals = 40\n"
+TINY_TOML = "[horizon]\nduration = 4.0\n\n[method]\nintervals = 16\n"
 TABLES = ("solution.csv", "solution_dense.csv", "solution_arcs.csv", "landscape.csv",
           "certificate.csv",
           "comparison.csv", "comparison_trajectories.csv", "summary.json", "config.toml",

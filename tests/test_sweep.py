@@ -1,6 +1,6 @@
 """The ``sweep`` subcommand and its engine (study.sweep, study.cache, study.figures.sweep).
 
-Every problem here is tiny (T = 8 s, 40 intervals: a fraction of a second per solve).
+Every problem here is tiny (T = 4 s, 16 intervals: a fraction of a second per solve).
 The code version is fixed per test session (see ``version``): other work in the same
 checkout must not turn a cache hit into a miss half-way through a test.
 """
@@ -28,8 +28,8 @@ from study.figures.sweep import tradeoff_figure
 pytestmark = pytest.mark.slow  # end to end: solves, subprocesses, whole commands
 
 REPO = Path(__file__).resolve().parents[1]
-TINY = {"horizon": {"duration": 8.0}, "method": {"intervals": 40}}
-TINY_TOML = "[horizon]\nduration = 8.0\n\n[method]\nintervals = 40\n"
+TINY = {"horizon": {"duration": 4.0}, "method": {"intervals": 16}}
+TINY_TOML = "[horizon]\nduration = 4.0\n\n[method]\nintervals = 16\n"
 STROKES = "limits.stroke=1,2"
 RATES = "limits.min_descent_rate=0,0.01"
 
@@ -113,8 +113,8 @@ def test_expansion_is_the_product_first_key_slowest():
 
 def test_case_key_depends_on_the_full_configuration_and_the_code_only():
     spelled = config_to_dict(*config_from_dict(TINY))
-    implicit = config_to_dict(*config_from_dict({"horizon": {"duration": 8.0},
-                                                 "method": {"intervals": 40, "degree": 3}}))
+    implicit = config_to_dict(*config_from_dict({"horizon": {"duration": 4.0},
+                                                 "method": {"intervals": 16, "degree": 3}}))
     assert case_key(spelled, "v1") == case_key(implicit, "v1")
     assert case_key(spelled, "v1") != case_key(spelled, "v2")
     moved = config_to_dict(*config_from_dict({**TINY, "limits": {"stroke": 3.0}}))
@@ -248,7 +248,7 @@ def test_sweep_writes_the_documented_files(tiny_toml, tmp_path, version, solves)
     assert (timing.solve_time_s > 0).all()
     record = json.loads((out / "sweep_config.json").read_text())
     assert record["vary"] == {"limits.stroke": [1.0, 2.0], "limits.min_descent_rate": [0, 0.01]}
-    assert record["code_version"] == version and record["base_config"]["method"]["intervals"] == 40
+    assert record["code_version"] == version and record["base_config"]["method"]["intervals"] == 16
     assert sorted(p.stem for p in (out / "cases").glob("*.json")) == sorted(results.case_id)
     for key in ("limits.stroke", "limits.min_descent_rate"):
         assert (out / sweep_command.figure_name(key)).stat().st_size > 10_000
