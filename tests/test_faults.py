@@ -375,8 +375,8 @@ for line in sys.stdin:
     print(json.dumps(code), flush=True)
 """
 """``run_ocp.py``'s main() in one long-lived child, run once per line of argv read from
-stdin, with Ctrl-C live only while main() runs: twelve interrupted runs cost twelve solves,
-not twelve interpreter starts."""
+stdin, with Ctrl-C live only while main() runs: eight interrupted runs cost eight solves,
+not eight interpreter starts."""
 
 
 def test_sigint_at_random_points_while_writing_leaves_the_old_or_the_new_result(tmp_path):
@@ -418,11 +418,15 @@ def test_sigint_at_random_points_while_writing_leaves_the_old_or_the_new_result(
             assert code == 0
             references[name], phases = result(out), [*phases, phase]
         assert references["a"] != references["b"]
-        span = 1.6 * max(phases)  # about three in eight interrupts after the writes
+        # eight offsets spread evenly over 1.6 times the writes, in random order: five land
+        # inside the writes and three after them, when the runs take as long as the first
+        span = 1.6 * max(phases)
+        offsets = [span * (k + rng.random()) / 8 for k in range(8)]
+        rng.shuffle(offsets)
         current, outcomes = "b", []
-        for attempt in range(12):
+        for attempt, offset in enumerate(offsets):
             new = "a" if current == "b" else "b"
-            code, _ = run(new, interrupt_after=rng.uniform(0.0, span))
+            code, _ = run(new, interrupt_after=offset)
             assert code in (0, 130)
             folder = result(out)
             assert folder in (references[current], references[new]), \
