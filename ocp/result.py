@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 import pandas as pd
@@ -62,11 +62,8 @@ class Run:
     bound_multipliers: np.ndarray = field(default=None, repr=False, compare=False)
 
     def record(self) -> dict:
-        """The scalars, as written to summary.json."""
-        return {"label": self.label, "stage": self.stage, "intervals": self.intervals,
-                "gain": self.gain, "status": self.status, "success": self.success,
-                "iterations": self.iterations, "swings": self.swings,
-                "objective_value": self.objective_value}
+        """The scalars, as written to summary.json: every field shown in the repr."""
+        return {f.name: getattr(self, f.name) for f in fields(self) if f.repr}
 
 
 @dataclass(frozen=True)
