@@ -58,10 +58,13 @@ _LAW_SCHEDULE, _LAW_PHASE, _LAW_IMPULSE = 0, 1, 2
 # controller state (one float array per run)
 (_SIDE, _PEAK, _T_PEAK, _RISING, _AMP, _KIND, _T_EVENT, _LAST_EVENT, _WINDOW, _SWITCH,
  _TARGET, _PREV_THETA, _PREV_T, _PULL_AT, _LET_AT, _PULL_END, _LET_END, _HIST,
- _QUARTER, _A0, _DECAY) = range(21)
-_STATE = 21
-_GRID_FIXED = 12  # law grid row: 6 axis entries, 4 law scalars, 2 decay scalars, then the
-# decay curve
+ _QUARTER, _A0, _DECAY, _GUARDED) = range(22)
+_STATE = 22
+_GRID_FIXED = 14  # law grid row: 6 axis entries, 4 law scalars, 2 decay scalars, the taut
+# guard and its lead, then the decay curve
+_GUARD_SAMPLES = 16  # samples of the guard's angular-rate fit (80 ms at 5 ms)
+_GUARD_CONFIRM = 2.0  # samples in a row the guard must see a swing too high (10 ms at 5 ms)
+_FORECAST_STEP, _FORECAST_STEPS = 0.01, 300  # the guard's let-out forecast: s, and at most 3 s
 _HISTORY = 8192  # samples kept since the last bottom (41 s at 5 ms)
 # outputs per run
 _OUT_FIELDS = ("theta", "omega", "r", "u", "gain", "min_length", "max_length", "max_speed",
@@ -183,6 +186,17 @@ class PhaseLaw:
         The decay-rate grid, 1/s (with ``decay_curve``).
     decay_until : float
         Last time the decay rate is estimated, s.
+    taut_guard : float
+        Largest turning amplitude the rig lets a swing reach, rad (inf: no guard). On an
+        upswing the rig predicts the turning amplitude of the swing from its sensed state,
+        ``arccos(cos theta - r omega^2 / (2 g))`` (the fixed-length energy; omega the
+        difference of the sensed angle over the last few samples, r the length it knows),
+        and lets the cable out for the rest of the quarter once the prediction reaches
+        ``taut_guard``: letting out while the swing rises slows it (the ``-2 r' theta'``
+        term) and keeps the cable taut.
+    guard_lead : float
+        The guard's forecast keeps pulling in for this long before it lets out, s (the
+        winch's delay and its ramp, which the law does not know).
     """
 
     table: np.ndarray
@@ -196,9 +210,13 @@ class PhaseLaw:
     decay_curve: np.ndarray | None = None
     decay_axis: tuple[float, float] | None = None
     decay_until: float = 0.0
+    taut_guard: float = math.inf
+    guard_lead: float = 0.0
 
     def __post_init__(self) -> None:
         table = np.asarray(self.table, float)
+        check_positive("taut_guard", self.taut_guard, allow_inf=True)
+        check_nonnegative("guard_lead", self.guard_lead)
         if self.decay_curve is not None:
             curve = np.asarray(self.decay_curve, float)
             if curve.shape != (table.shape[1],) or not np.all(np.isfinite(curve)):
@@ -386,11 +404,60 @@ def _sensed_phase(st, theta_s, t, clock):
 
 
 @njit(cache=True)
-def _phase_target(st, event, theta_s, t, r_known, table, grid, pull_speed, let_speed):
+def _forecast_turn(theta, omega, r, g, pull_speed, let_speed, pulling, time_left):
+    """Amplitude of the next turn of a swing at ``(theta, omega)`` (theta > 0; omega < 0 on
+    its way down, > 0 on its way up) if the cable is pulled in for ``pulling`` s more and
+    then let out, rad (its angle at ``time_left`` s if it is still rising then, 0 if it is
+    falling): lossless RK4 steps
+    of at most ``_FORECAST_STEP`` s (losses would only lower it)."""
+    elapsed, omega_before = 0.0, omega
+    for _ in range(_FORECAST_STEPS):
+        if theta * omega <= 0.0 and theta * omega_before > 0.0:
+            return abs(theta)  # omega changed sign while rising: the turn
+        if elapsed >= time_left or abs(theta) >= math.pi:
+            return abs(theta) if theta * omega > 0.0 else 0.0  # rising at the horizon
+        u = -pull_speed if elapsed < pulling else let_speed
+        h = min(_FORECAST_STEP, pulling - elapsed) if elapsed < pulling else _FORECAST_STEP
+        omega_before = omega
+        theta, omega, r, _u = _rk4(theta, omega, r, u, 0.0, h, g, 0.0, 0.0)
+        elapsed += h
+    return 0.0
+
+
+@njit(cache=True)
+def _turns_too_high(hist, n, t, r_known, grid, n_t, pull_speed, let_speed):
+    """Whether the swing's next turn reaches the taut guard (``grid[12]``) before the
+    horizon even if the cable is let out from the next sample on. theta and omega are the
+    mean and the least-squares slope of ``|theta|`` over the last ``_GUARD_SAMPLES`` of the
+    ``n`` samples since the bottom in ``hist`` (their mean time lags ``t``: the forecast
+    pulls in over the lag and the winch's expected response ``grid[13]`` first); the
+    fixed-length energy ``1 - cos A = 1 - cos theta +
+    r omega^2 / (2 g)`` screens out the swings that cannot reach the guard before the
+    forecast is run."""
+    size, m, guard, g = hist.shape[0], _GUARD_SAMPLES, grid[12], grid[7]
+    if n < m or n > size:
+        return False
+    t_mean, a_mean = 0.0, 0.0
+    for j in range(n - m, n):
+        t_mean, a_mean = t_mean + hist[j % size, 0] / m, a_mean + hist[j % size, 1] / m
+    num, den = 0.0, 0.0
+    for j in range(n - m, n):
+        dt = hist[j % size, 0] - t_mean
+        num, den = num + dt * (hist[j % size, 1] - a_mean), den + dt * dt
+    omega = num / den if den > 0.0 else 0.0
+    if omega == 0.0 or math.cos(a_mean) - r_known * omega * omega / (2.0 * g) > math.cos(guard):
+        return False
+    horizon = grid[0] + grid[1] * (n_t - 1)
+    return _forecast_turn(a_mean, omega, r_known, g, pull_speed, let_speed,
+                          t - t_mean + grid[13], horizon - t_mean) >= guard
+
+
+@njit(cache=True)
+def _phase_target(st, event, theta_s, t, r_known, table, grid, pull_speed, let_speed, hist):
     """Target cable speed of :class:`PhaseLaw` after one sample."""
     if event != 0:
         kind = 0 if event == 2 else 1  # a turning point starts a downswing
-        st[_KIND], st[_WINDOW] = kind, 0.0
+        st[_KIND], st[_WINDOW], st[_GUARDED] = kind, 0.0, 0.0
         st[_QUARTER] = st[_T_EVENT] - st[_LAST_EVENT]
         st[_LAST_EVENT] = st[_T_EVENT]
         if event == 2 and grid[10] > 0.0 and 0.0 < st[_T_EVENT] <= grid[11]:
@@ -402,10 +469,17 @@ def _phase_target(st, event, theta_s, t, r_known, table, grid, pull_speed, let_s
     if st[_KIND] == 0.0:  # downswing: let out, then pull in once below s
         if st[_WINDOW] == 0.0 and (phase < s or s >= 1.0):  # s = 1: pull in at once
             st[_WINDOW] = 1.0
-        return let_speed if st[_WINDOW] == 0.0 else -pull_speed
-    if st[_WINDOW] == 0.0 and phase >= s and s < 1.0:  # upswing: pull in, then let out
-        st[_WINDOW] = 1.0
-    return -pull_speed if st[_WINDOW] == 0.0 else let_speed
+        pulls = st[_WINDOW] == 1.0
+    else:  # upswing: pull in, then let out
+        if st[_WINDOW] == 0.0 and phase >= s and s < 1.0:
+            st[_WINDOW] = 1.0
+        pulls = st[_WINDOW] == 0.0
+    if pulls and st[_GUARDED] < _GUARD_CONFIRM and grid[12] < math.pi:
+        # the taut guard: this swing would turn too high, on _GUARD_CONFIRM samples in a row
+        too_high = _turns_too_high(hist, int(st[_HIST]), t, r_known, grid, table.shape[1],
+                                   pull_speed, let_speed)
+        st[_GUARDED] = st[_GUARDED] + 1.0 if too_high else 0.0
+    return -pull_speed if pulls and st[_GUARDED] < _GUARD_CONFIRM else let_speed
 
 
 @njit(cache=True)
@@ -480,7 +554,8 @@ def _controller(law, st, sample, theta_s, t, r_known, rig, table, grid, imp, his
     else:
         event = _sense(st, theta_s, t, noise, hist)
     if law == _LAW_PHASE:
-        target = _phase_target(st, event, theta_s, t, r_known, table, grid, vpull, vlet)
+        target = _phase_target(st, event, theta_s, t, r_known, table, grid, vpull, vlet,
+                               hist)
     else:
         target = _impulse_target(st, event, t, imp, vpull, vlet)
     margin = imp[5] if law == _LAW_IMPULSE else grid[9]
@@ -608,7 +683,7 @@ class ClosedLoopRun:
 
 def _law_arrays(law, horizon: float):
     empty4 = np.zeros((2, 1, 1, 1))
-    grid = np.array([0, 1, 0, 1, 0, 1, 1, 1, 0, 0, 0, 0], float)
+    grid = np.array([0, 1, 0, 1, 0, 1, 1, 1, 0, 0, 0, 0, math.inf, 0], float)
     sched_t = sched_u = np.zeros(0)
     imp = np.array([0.0, 0.0, 0.1, 1.0, 1.0, 0.0])
     if isinstance(law, ScheduleLaw):
@@ -619,7 +694,9 @@ def _law_arrays(law, horizon: float):
         decay = law.decay_curve is not None
         grid = np.concatenate([law.grid_row(), [law.nominal_length, law.nominal_g,
                                                 float(law.clock == "time"), law.length_margin,
-                                                float(decay), law.decay_until],
+                                                float(decay), law.decay_until,
+                                                min(law.taut_guard, math.pi),
+                                                law.guard_lead],
                                np.asarray(law.decay_curve, float) if decay else []])
     elif isinstance(law, ImpulseLaw):
         kind = _LAW_IMPULSE

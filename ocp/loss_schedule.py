@@ -18,11 +18,25 @@ on, and each time of the table takes the switch phases of the design whose own r
 ``decay_until`` is nearest (no blending of two designs' phases: a blend of a quarter one
 design pulls in whole with one the other pumps would be neither).
 
-Damping and drag cannot be told apart from the decay rate of the shortening swing, and
-drag grows with the amplitude: a rig whose losses are mostly linear damping, driven on a
-design with drag, is pumped past the taut limit once the swing is large. The lossy
-designs therefore steer hard below the taut limit (``ceiling_gain``, in switch phase per
-unit of ln amplitude above the ceiling); the first design keeps its own plan.
+Damping and drag cannot be told apart from the shortening swing: drag loses
+``ln A`` at a rate ``(4 / 3 pi) k sqrt(g r) A`` (small angle, fixed length), damping at
+``b / 2``, and while the cable is pulled in the bob's speed amplitude ``sqrt(g r) A``
+varies by only about 20 % (A 0.22 to 0.41 rad while r falls from 8.8 to 3.8 m), so the two
+regressors are nearly collinear. Measured (a least-squares fit of ``b`` and ``k`` to the
+six turning points up to 17.2 s of the pull-in, each loss's sensitivity simulated by
+DOP853): condition number 2.7e4; noise-free it returns (b, k) = (0.005, 0) as (0.0050,
+0.0000) but (0, 0.01) as (0.0082, 0.0051); with 1 mrad of angle noise its b scatters by
+±0.03 1/s over five noise seeds, three times the range drawn. Only the decay rate, one
+combination of the two, is sensed; the law then plays the design of that rate.
+
+A rig whose losses are mostly linear damping, driven on a design with drag, is pumped past
+the taut limit once the swing is large (drag grows with the amplitude). Two things hold it
+back: the lossy designs steer hard below the taut ceiling (``ceiling_gain``, in switch
+phase per unit of ln amplitude above it; the first design keeps its own plan), and the
+rig's taut guard (``taut_guard``, ``guard_lead``; :class:`models.closed_loop.PhaseLaw`)
+lets the cable out on any swing it forecasts to turn above the guard. Their defaults were
+chosen on held-out rigs (seed 7 of the robustness study), never on the rigs the law is
+judged on.
 """
 
 from __future__ import annotations
@@ -52,15 +66,30 @@ from ocp.policy import (
 from ocp.problem import Problem
 
 __all__ = ["policy_from_designs", "decay_curve", "lossy", "CEILING_GAIN", "DECAY_POINTS",
-           "DECAY_MARGIN"]
+           "DECAY_MARGIN", "TAUT_GUARD",
+           "GUARD_LEAD"]
 
-CEILING_GAIN = 10.0
-"""Default ``ceiling_gain`` of :func:`policy_from_designs`. Measured on 14 rigs of the
-robustness study (seed 22, rigs 1-12, 17, 18: the first whose own optima were solved),
-designs b = k = 0, 0.0025, 0.005, 0.0075, gain over the rig's own optimum, median / 10th
-percentile, rigs slack somewhere (least ``g cos θ + r ω²``): 0: 0.931 / 0.797, 11 slack
-(down to -1.3 m/s²); 10: 0.891 / 0.785, 2 (-0.07); 15: 0.884 / 0.778, none; 20: 0.876 /
-0.777, none. The nominal rig: 77.65 (-0.05 m/s²) in every case."""
+CEILING_GAIN = 20.0
+"""Default ``ceiling_gain`` of :func:`policy_from_designs`. Chosen on held-out rigs: the
+robustness study's 200 rigs of seed 7 (never seed 22's, whose re-optimised subset is the
+test), with the taut guard below, median gain over all 200 / rigs slack somewhere / least
+``g cos θ + r ω²`` (m/s²): 0: 35.74 / 49 / -0.245; 5: 35.43 / 19 / -0.157; 10: 35.13 / 6 /
+-0.111; 15: 35.03 / 3 / -0.037; 20: 35.32 / 1 / -0.034; 30: 34.88 / 1 / -0.034; 40:
+34.59 / 1 / -0.034 (``/tmp`` script over :func:`study.robust.draw_rigs` and
+:func:`study.robust.play`; the nominal rig plays the first design, which this leaves alone)."""
+
+TAUT_GUARD = 1.57
+"""Default ``taut_guard`` of :func:`policy_from_designs`, rad. Chosen with ``guard_lead``
+on the same held-out rigs (seed 7) and on the nominal rig under 12 noise seeds (100-111),
+ceiling gain 10, as (guard, lead): slack rigs of 200 / least tension (m/s²) / nominal gain
+least and median: no guard: 33 / -0.360 / 77.5 (one noise seed); (1.56, 0.05): 6 / -0.054
+/ 74.32, 75.00; (1.57, 0.05): 13 / -0.150 / 75.28, 75.82; (1.57, 0.07): 6 / -0.111 /
+74.73, 75.17. The optimum rides the taut limit, so a guard trades the nominal gain
+(at least 0.95 x 78.64 = 74.71 asked) for slack; (1.57, 0.07) is the tightest that keeps
+the nominal rig above it under every noise seed tried."""
+
+GUARD_LEAD = 0.07
+"""Default ``guard_lead`` of :func:`policy_from_designs`, s (see :data:`TAUT_GUARD`)."""
 
 DECAY_POINTS = 41
 """Points of the table's decay-rate axis."""
@@ -114,7 +143,9 @@ def policy_from_designs(problem: Problem, designs, *, time_step: float = 0.02,
                         largest_phase: float = LARGEST_PHASE,
                         ceiling_gain: float = CEILING_GAIN, amplitudes: int = 41,
                         decay_points: int = DECAY_POINTS,
-                        decay_margin: float = DECAY_MARGIN) -> FeedbackPolicy:
+                        decay_margin: float = DECAY_MARGIN,
+                        taut_guard: float = TAUT_GUARD,
+                        guard_lead: float = GUARD_LEAD) -> FeedbackPolicy:
     """Build the loss-scheduled switch-phase law of several optima of one rig.
 
     Parameters
@@ -133,6 +164,11 @@ def policy_from_designs(problem: Problem, designs, *, time_step: float = 0.02,
         Points of the decay-rate axis.
     decay_margin : float
         The rate is sensed up to this long before the first design pumps, s.
+    taut_guard : float
+        The rig lets the cable out on an upswing whose predicted turning amplitude reaches
+        this, rad (:class:`models.closed_loop.PhaseLaw`; inf: no guard).
+    guard_lead : float
+        The guard's forecast pulls in this long before it lets out, s.
 
     Returns
     -------
@@ -171,11 +207,12 @@ def policy_from_designs(problem: Problem, designs, *, time_step: float = 0.02,
                    clock="time", length_margin=length_margin,
                    decay_curve=np.interp(t_grid, *reference),
                    decay_axis=(low, (axis[1] - axis[0]) if axis.size > 1 else 1.0),
-                   decay_until=until)
+                   decay_until=until, taut_guard=taut_guard, guard_lead=guard_lead)
     frame = pd.concat([q.assign(design=index, decay_rate=rates[index])
                        for index, q in enumerate(quarters)], ignore_index=True)
     return FeedbackPolicy(law, frame, T, solved[0][1], amplitude_gain, ceiling, largest_phase,
-                          decay_until=until, ceiling_gain=ceiling_gain)
+                          decay_until=until, ceiling_gain=ceiling_gain,
+                          taut_guard=taut_guard, guard_lead=guard_lead)
 
 
 def _held_table(quarters, t_grid, log_a, ceiling, amplitude_gain, largest_phase,

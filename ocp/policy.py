@@ -55,12 +55,14 @@ __all__ = ["FeedbackPolicy", "policy_from_arcs", "policy_from_result", "quarter_
 
 POLICY_COLUMNS = ("design", "decay_rate", "kind", "t", "time_left", "switch_phase",
                   "amplitude_reference", "amplitude_gain", "largest_phase", "ceiling_gain",
-                  "design_log_amplitude", "decay_until")
+                  "design_log_amplitude", "decay_until", "taut_guard", "guard_lead")
 """Columns of :meth:`FeedbackPolicy.to_frame`: ``design`` the optimum a row was read from
 and ``decay_rate`` its sensed amplitude decay rate (1/s; :mod:`ocp.loss_schedule`);
 ``kind`` is ``"down"`` (a quarter starting at a turning point) or ``"up"`` (starting at the
 bottom); ``t``, ``time_left`` and ``decay_until`` in s; ``amplitude_reference`` in rad;
-``design_log_amplitude`` is ``ln(A / A(0))`` of the first design's swing at ``t``."""
+``design_log_amplitude`` is ``ln(A / A(0))`` of the first design's swing at ``t``;
+``taut_guard`` (rad) and ``guard_lead`` (s) are the guard's
+(:class:`models.closed_loop.PhaseLaw`)."""
 
 _CANDIDATE_PHASES = np.linspace(0.0, 1.0, 201)
 
@@ -119,6 +121,11 @@ class FeedbackPolicy:
     ceiling_gain : float
         Switch phase taken off per unit of ln amplitude above the ceiling (on designs
         after the first).
+    taut_guard : float
+        Predicted turning amplitude at which an upswing lets the cable out, rad
+        (:class:`models.closed_loop.PhaseLaw`; inf: no guard).
+    guard_lead : float
+        s, the guard forecast's pull-in before it lets out.
     """
 
     law: PhaseLaw
@@ -130,6 +137,8 @@ class FeedbackPolicy:
     largest_phase: float = 1.0
     decay_until: float = 0.0
     ceiling_gain: float = 0.0
+    taut_guard: float = math.inf
+    guard_lead: float = 0.0
 
     def to_frame(self) -> pd.DataFrame:
         """The rule a motor controller runs, one row per quarter of the optimum (the table
@@ -145,7 +154,9 @@ class FeedbackPolicy:
         * max(ln(A / C), 0), 0, largest_phase)`` (a design's quarter with switch phase 1
         before ``decay_until`` stays 1); pull in while the phase is below it, let out
         above it (the law's table samples this rule on its time, ln-amplitude and decay
-        grids).
+        grids). While it pulls in, the rig forecasts the swing's next turn if it pulled in
+        ``guard_lead`` s more and then let out, and lets out for the rest of the quarter
+        once that reaches ``taut_guard`` on two samples in a row.
         """
         q = self.quarters
         design = q["design"] if "design" in q else np.zeros(len(q), int)
@@ -162,7 +173,8 @@ class FeedbackPolicy:
             "largest_phase": np.where(q["switch_phase"] >= 1.0, 1.0, self.largest_phase),
             "ceiling_gain": np.where(design == 0, 0.0, self.ceiling_gain),
             "design_log_amplitude": np.interp(q["start"], turns["start"], curve),
-            "decay_until": self.decay_until})
+            "decay_until": self.decay_until, "taut_guard": self.taut_guard,
+            "guard_lead": self.guard_lead})
 
 
 def _quarter_bounds(trajectory, horizon: float, first_quarter: float):
