@@ -19,7 +19,9 @@ Four laws:
   the one place where a rig becomes a problem.
 
 Each rig's own optimum is the reference: every law's gain on a subset rig is divided by
-it. Every realised command is replayed by DOP853 (:func:`models.closed_loop.replay_arcs`)
+it. Every solve (the nominal optimum, the designs, the re-optimised rigs) can be cached
+(:func:`cached_solve`), keyed on the rig's full problem, the method and the code. Every
+realised command is replayed by DOP853 (:func:`models.closed_loop.replay_arcs`)
 and its gain compared with the closed loop's.
 """
 
@@ -41,7 +43,8 @@ from ocp.problem import Problem
 
 log = logging.getLogger(__name__)
 
-__all__ = ["RigFamily", "RobustStudy", "run_study", "draw_rigs", "rig_problem", "schedule_of",
+__all__ = ["RigFamily", "RobustStudy", "Optimum", "cached_solve", "run_study", "draw_rigs",
+           "rig_problem", "schedule_of",
            "design_problems", "DESIGN_LOSSES",
            "laws_of", "laws_of_arcs", "play", "replay_frame", "summary_of", "LAWS",
            "REPLAY_TOLERANCE"]
@@ -142,6 +145,67 @@ def design_problems(problem: Problem, losses=DESIGN_LOSSES) -> list[Problem]:
     from ocp.loss_schedule import lossy
 
     return [problem, *(lossy(problem, b, k) for b, k in losses)]
+
+
+@dataclass(frozen=True)
+class Arc:
+    """One arc of an optimum: ``start``, ``duration`` (s), cable speed ``u`` (m/s)."""
+
+    start: float
+    duration: float
+    u: float
+
+
+@dataclass(frozen=True)
+class Optimum:
+    """What the study keeps of a solve: the problem, the solver's status, the re-simulated
+    gain and the exact-switch arcs (:class:`Arc`)."""
+
+    problem: Problem
+    success: bool
+    status: str
+    message: str
+    resimulated_gain: float
+    arcs: tuple
+
+    def record(self) -> dict:
+        """The JSON form stored in the cache (the problem is its key)."""
+        return {"success": self.success, "status": self.status, "message": self.message,
+                "resimulated_gain": self.resimulated_gain,
+                "arcs": [[a.start, a.duration, a.u] for a in self.arcs]}
+
+
+def _stored_optimum(record: dict) -> str | None:
+    """Why a cached record is not an :class:`Optimum` (None if it is)."""
+    missing = [k for k in ("success", "status", "message", "resimulated_gain", "arcs")
+               if k not in record]
+    return f"it lacks {', '.join(missing)}" if missing else None
+
+
+def cached_solve(problem: Problem, method, folder=None, version: str = "") -> Optimum:
+    """``ocp.solve(problem, method)`` as an :class:`Optimum`, looked up first in
+    ``folder`` (:mod:`study.cache`, keyed on the full configuration and ``version``, the
+    code version) and stored there when it succeeded; no cache when ``folder`` is None."""
+    from ocp import solve
+    from ocp.problem import config_to_dict
+    from study.cache import case_key, load_case, store_case
+
+    config = config_to_dict(problem, method) if folder is not None else {}
+    key = case_key(config, version) if folder is not None else ""
+    stored = (load_case(folder, key, config, version, _stored_optimum)
+              if folder is not None else None)
+    if stored is not None:
+        arcs = tuple(Arc(*map(float, arc)) for arc in stored["arcs"])
+        return Optimum(problem, bool(stored["success"]), str(stored["status"]),
+                       str(stored["message"]), float(stored["resimulated_gain"]), arcs)
+    result = solve(problem, method)
+    optimum = Optimum(problem, bool(result.success), str(result.status), str(result.message),
+                      float(result.resimulated_gain),
+                      tuple(Arc(float(a.start), float(a.duration), float(a.u))
+                            for a in result.arcs))
+    if folder is not None and optimum.success:
+        store_case(folder, key, config, version, optimum.record())
+    return optimum
 
 
 def schedule_of(result) -> ScheduleLaw:
@@ -263,17 +327,18 @@ def _rows(rigs, law: str, runs, reference: dict) -> list[dict]:
     return rows
 
 
-def _reoptimise(problem: Problem, method, rigs, subset: int, optimum, seed: int, progress):
-    """Rig 0's optimum is the nominal one; rigs 1..subset are solved on their own."""
+def _reoptimise(problem: Problem, method, rigs, subset: int, optimum, seed: int, progress,
+                cache):
+    """Rig 0's optimum is the nominal one; rigs 1..subset are solved on their own
+    (``cache``: the arguments of :func:`cached_solve` after the method)."""
     from tqdm.auto import tqdm
-
-    from ocp import solve
 
     runs, reference, statuses = [None] * len(rigs), {}, {}
     started = time.perf_counter()
     for index in tqdm(range(subset + 1), desc="re-optimised rigs", disable=not progress):
         rig = rigs[index]
-        result = optimum if index == 0 else solve(rig_problem(problem, rig), method)
+        result = optimum if index == 0 else cached_solve(rig_problem(problem, rig), method,
+                                                         *cache)
         statuses[index] = {"status": result.status, "success": bool(result.success),
                            "gain": result.resimulated_gain}
         reference[index] = (result.resimulated_gain if result.success else math.nan,
@@ -285,23 +350,28 @@ def _reoptimise(problem: Problem, method, rigs, subset: int, optimum, seed: int,
 
 
 def run_study(problem: Problem, method, count: int, seed: int, subset: int, *,
-              progress: bool = False) -> RobustStudy:
-    """Solve the nominal optimum, build the feedback law, and play every law on the rigs."""
+              progress: bool = False, cache=None) -> RobustStudy:
+    """Solve the nominal optimum, build the feedback law, and play every law on the rigs.
+
+    ``cache``: a folder where every solve is looked up first and stored
+    (:func:`cached_solve`), or None."""
     from tqdm.auto import tqdm
 
-    from ocp import solve
     from ocp.loss_schedule import policy_from_designs
+    from study.cache import code_version
 
+    solving = (cache, code_version() if cache is not None else "")
     timings = {}
     started = time.perf_counter()
-    optimum = solve(problem, method)
+    optimum = cached_solve(problem, method, *solving)
     timings["nominal_solve_time_s"] = time.perf_counter() - started
     if not optimum.success:
         raise InputError(f"the nominal optimum failed ({optimum.status}: {optimum.message}); "
                          f"no law can be built from it")
     family = RigFamily()
     started = time.perf_counter()
-    designs = [optimum, *(solve(p, method) for p in design_problems(problem)[1:])]
+    designs = [optimum, *(cached_solve(p, method, *solving)
+                          for p in design_problems(problem)[1:])]
     timings["design_solve_time_s"] = time.perf_counter() - started
     for design in designs[1:]:
         if not (design.success and design.arcs):
@@ -318,7 +388,7 @@ def run_study(problem: Problem, method, count: int, seed: int, subset: int, *,
     for law, command in laws_of(problem, optimum, policy, family.length_spread).items():
         runs[law], timings[f"closed_loop_{law}_time_s"] = play(rigs, command, T, seed)
     runs["reoptimised"], reference, statuses, timings["reoptimised_time_s"] = _reoptimise(
-        problem, method, rigs, subset, optimum, seed, progress)
+        problem, method, rigs, subset, optimum, seed, progress, solving)
     rows, arcs = [], []
     started = time.perf_counter()
     for law in LAWS:

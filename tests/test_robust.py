@@ -1,8 +1,9 @@
-"""The robustness study: rigs drawn as the issue says, the refusals at the door, and (slow)
-the command end to end on a small problem, every gain re-simulated from robust_arcs.csv."""
+"""The robustness study: rigs drawn as the issue says, the refusals at the door, the cache of
+its solves, and (slow) the command end to end on a small problem, every gain re-simulated from robust_arcs.csv."""
 
 import json
 import math
+from collections import namedtuple
 
 import numpy as np
 import pandas as pd
@@ -13,6 +14,9 @@ from models.closed_loop import Rig, replay_arcs
 from study.cli import main
 from study.config import EXAMPLE_CONFIG, load_config
 from study.robust import draw_rigs, rig_problem
+
+Arc = namedtuple("Arc", "start duration u")
+Result = namedtuple("Result", "success status message resimulated_gain arcs")
 
 SMALL = """[pendulum]
 length = 2.0
@@ -87,3 +91,28 @@ def test_the_study_end_to_end_re_simulates_every_gain(tmp_path):
     nominal = frame[(frame.rig == 0) & (frame.law == "open_loop")].gain.iloc[0]
     assert summary["nominal_optimum"] == pytest.approx(nominal, rel=1e-6)
     assert (out / "robust.png").stat().st_size > 0 and (out / "policy.csv").is_file()
+
+
+def test_a_rigs_solve_is_cached_on_its_problem_and_the_code(tmp_path, monkeypatch):
+    import ocp
+    from study.robust import cached_solve
+
+    problem, method = load_config(EXAMPLE_CONFIG)
+    calls = []
+
+    def fake_solve(p, m):
+        calls.append(p.pendulum.damping)
+        arcs = [Arc(0.0, 1.5, -0.4), Arc(1.5, 58.5, 0.8)]
+        return Result(p.pendulum.damping < 0.009, "Solve_Succeeded", "ok",
+                      10.0 + p.pendulum.damping, arcs)
+
+    monkeypatch.setattr(ocp, "solve", fake_solve)
+    first = cached_solve(rig_problem(problem, Rig(damping=0.004)), method, tmp_path, "v1")
+    again = cached_solve(rig_problem(problem, Rig(damping=0.004)), method, tmp_path, "v1")
+    assert calls == [0.004] and again == first and again.arcs[1].u == 0.8
+    cached_solve(rig_problem(problem, Rig(damping=0.005)), method, tmp_path, "v1")
+    cached_solve(rig_problem(problem, Rig(damping=0.004)), method, tmp_path, "v2")
+    failed = [cached_solve(rig_problem(problem, Rig(damping=0.0095)), method, tmp_path, "v1")
+              for _ in range(2)]
+    assert calls == [0.004, 0.005, 0.004, 0.0095, 0.0095]  # a failure is never cached
+    assert not failed[0].success and len(list(tmp_path.glob("*.json"))) == 3

@@ -20,7 +20,10 @@ Writes into ``--out`` (default ``results/robust``):
 - ``robust_summary.json``: per law, median and 10th percentile of gain / the rig's own
   optimum on the subset, the nominal gain, counts of verified and slack runs;
 - ``policy.csv``: the feedback law's table (:meth:`ocp.policy.FeedbackPolicy.to_frame`);
-- ``robust.png``; ``robust_timing.json`` (wall times, untracked).
+- ``robust.png``; ``robust_timing.json`` (wall times, untracked);
+- ``cases/<key>.json``: every solve (nominal, designs, re-optimised rigs), keyed on the
+  rig's full problem, the method and the code version (:mod:`study.cache`), so that a
+  rerun on unchanged code solves nothing again (``--force``: solve all, cache unused).
 
 Exit 0, or 1 if a solve failed or a gain did not re-simulate to 1e-6 within the speed and
 acceleration bounds.
@@ -47,6 +50,10 @@ log = logging.getLogger(__name__)
 
 SIGNATURE = (schema.ROBUST_SUMMARY,)
 
+CACHE = "cases"
+"""Subfolder of ``--out`` holding every solve of the study, keyed on the rig's problem, the
+method and the code (:func:`study.robust.cached_solve`), carried from run to run."""
+
 MIN_SUBSET = 20
 """The issue's smallest re-optimised subset; fewer are refused unless ``--subset`` says so."""
 
@@ -64,6 +71,9 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     parser.add_argument("--seed", type=int, default=2013, help="seed of the rigs and noise")
     parser.add_argument("--subset", type=int, default=24,
                         help="rigs 1..SUBSET get their own optimum solved (losses included)")
+    parser.add_argument("--force", action="store_true",
+                        help="solve every optimum again, ignoring (and not filling) the "
+                             "cache in OUT/cases/")
     return parser
 
 
@@ -91,10 +101,11 @@ def run(args: argparse.Namespace) -> int:
     started = time.perf_counter()
     problem, method = check(args)
     announce_compile(("models.closed_loop",))
-    with ResultFolder(args.out, "robust", signature=SIGNATURE) as folder:
+    with ResultFolder(args.out, "robust", signature=SIGNATURE, carry=(CACHE,)) as folder:
         out = folder.path
         study = run_study(problem, method, args.rigs, args.seed, args.subset,
-                          progress=not args.quiet)
+                          progress=not args.quiet,
+                          cache=None if args.force else folder.target / CACHE)
         write_csv(out / schema.ROBUST, study.frame)
         write_csv(out / schema.ROBUST_ARCS, study.arcs)
         write_csv(out / schema.ROBUST_POLICY, study.policy.to_frame())
