@@ -1,7 +1,8 @@
 """The loss-scheduled law (ocp.loss_schedule): a design's decay rate is the physics of its
 swing, a rig senses the rate of its own losses, its taut guard keeps the cable taut (its
-forecast checked by DOP853), and designs that are not the problem's rig are refused. The designs here are the default optimum's arcs (results/solve) replayed on
-the nominal rig with and without damping, so that no solve is needed."""
+forecast checked by DOP853), and designs that are not the problem's rig are refused. The
+designs here are the default optimum's arcs (results/solve) replayed on the nominal rig
+with and without damping, so that no solve is needed."""
 
 import dataclasses
 import math

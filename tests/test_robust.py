@@ -1,5 +1,6 @@
 """The robustness study: rigs drawn as the issue says, the refusals at the door, the cache of
-its solves, and (slow) the command end to end on a small problem, every gain re-simulated from robust_arcs.csv."""
+its solves, and (slow) the command end to end on a small problem, every gain re-simulated
+from robust_arcs.csv."""
 
 import json
 import math
