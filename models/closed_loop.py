@@ -58,8 +58,8 @@ _LAW_SCHEDULE, _LAW_PHASE, _LAW_IMPULSE = 0, 1, 2
 # controller state (one float array per run)
 (_SIDE, _PEAK, _T_PEAK, _RISING, _AMP, _KIND, _T_EVENT, _LAST_EVENT, _WINDOW, _SWITCH,
  _TARGET, _PREV_THETA, _PREV_T, _PULL_AT, _LET_AT, _PULL_END, _LET_END, _HIST,
- _QUARTER, _A0, _DECAY, _GUARDED) = range(22)
-_STATE = 22
+ _QUARTER, _A0, _DECAY, _GUARDED, _T_COMMAND, _RESPONSE) = range(24)
+_STATE = 24
 _GRID_FIXED = 14  # law grid row: 6 axis entries, 4 law scalars, 2 decay scalars, the taut
 # guard and its lead, then the decay curve
 _GUARD_SAMPLES = 16  # samples of the guard's angular-rate fit (80 ms at 5 ms)
@@ -195,8 +195,10 @@ class PhaseLaw:
         ``taut_guard``: letting out while the swing rises slows it (the ``-2 r' theta'``
         term) and keeps the cable taut.
     guard_lead : float
-        The guard's forecast keeps pulling in for this long before it lets out, s (the
-        winch's delay and its ramp, which the law does not know).
+        The guard's forecast keeps pulling in for the winch's response and this long more
+        before it lets out, s. The response is sensed: the longest time, so far, from a
+        command to the cable moving at the commanded speed (the winch's encoder), which
+        holds the rig's delay and its acceleration ramps, unknown to the law.
     """
 
     table: np.ndarray
@@ -425,12 +427,13 @@ def _forecast_turn(theta, omega, r, g, pull_speed, let_speed, pulling, time_left
 
 
 @njit(cache=True)
-def _turns_too_high(hist, n, t, r_known, grid, n_t, pull_speed, let_speed):
+def _turns_too_high(hist, n, t, r_known, grid, n_t, pull_speed, let_speed, response):
     """Whether the swing's next turn reaches the taut guard (``grid[12]``) before the
     horizon even if the cable is let out from the next sample on. theta and omega are the
     mean and the least-squares slope of ``|theta|`` over the last ``_GUARD_SAMPLES`` of the
     ``n`` samples since the bottom in ``hist`` (their mean time lags ``t``: the forecast
-    pulls in over the lag and the winch's expected response ``grid[13]`` first); the
+    pulls in over the lag, the winch's longest response sensed so far, ``response`` s,
+    and the margin ``grid[13]`` first); the
     fixed-length energy ``1 - cos A = 1 - cos theta +
     r omega^2 / (2 g)`` screens out the swings that cannot reach the guard before the
     forecast is run."""
@@ -449,7 +452,7 @@ def _turns_too_high(hist, n, t, r_known, grid, n_t, pull_speed, let_speed):
         return False
     horizon = grid[0] + grid[1] * (n_t - 1)
     return _forecast_turn(a_mean, omega, r_known, g, pull_speed, let_speed,
-                          t - t_mean + grid[13], horizon - t_mean) >= guard
+                          t - t_mean + response + grid[13], horizon - t_mean) >= guard
 
 
 @njit(cache=True)
@@ -477,7 +480,7 @@ def _phase_target(st, event, theta_s, t, r_known, table, grid, pull_speed, let_s
     if pulls and st[_GUARDED] < _GUARD_CONFIRM and grid[12] < math.pi:
         # the taut guard: this swing would turn too high, on _GUARD_CONFIRM samples in a row
         too_high = _turns_too_high(hist, int(st[_HIST]), t, r_known, grid, table.shape[1],
-                                   pull_speed, let_speed)
+                                   pull_speed, let_speed, st[_RESPONSE])
         st[_GUARDED] = st[_GUARDED] + 1.0 if too_high else 0.0
     return -pull_speed if pulls and st[_GUARDED] < _GUARD_CONFIRM else let_speed
 
@@ -531,6 +534,7 @@ def _init_state(law, rig, table, grid, imp, nominal_length):
     theta0 = rig[0]
     st[_SIDE] = 1.0 if theta0 > 0 else -1.0
     st[_PULL_AT], st[_LET_AT], st[_PULL_END], st[_LET_END] = _NEVER, _NEVER, -1.0, -1.0
+    st[_T_COMMAND] = -1.0
     st[_AMP] = st[_PEAK] = st[_A0] = abs(theta0)  # released at rest: the first sample is
     # the extreme
     if law == _LAW_PHASE:  # a downswing first, predicted at the small-angle quarter
@@ -587,6 +591,10 @@ def _run(rig, law, sched_t, sched_u, table, grid, imp, horizon, max_step, normal
     while True:
         if law != _LAW_SCHEDULE and sample * ts <= t + 1e-12 and tail < cap:
             theta_s = theta + noise * normals[min(sample, normals.size - 1)]
+            if st[_T_COMMAND] >= 0.0 and v == st[_TARGET]:  # the encoder: the winch has
+                # reached the last command; the longest such response is the winch's
+                st[_RESPONSE] = max(st[_RESPONSE], t - st[_T_COMMAND])
+                st[_T_COMMAND] = -1.0
             target, event = _controller(law, st, sample, theta_s, t,
                                         nominal_length + r - rig[1], rig, table, grid, imp,
                                         hist)
@@ -594,7 +602,7 @@ def _run(rig, law, sched_t, sched_u, table, grid, imp, horizon, max_step, normal
             if target != st[_TARGET]:
                 q_t[tail], q_u[tail] = t + delay, target
                 tail += 1
-                st[_TARGET] = target
+                st[_TARGET], st[_T_COMMAND] = target, t
             sample += 1
         new_arc = False
         while head < tail and q_t[head] <= t + 1e-12:

@@ -30,13 +30,13 @@ DOP853): condition number 2.7e4; noise-free it returns (b, k) = (0.005, 0) as (0
 combination of the two, is sensed; the law then plays the design of that rate.
 
 A rig whose losses are mostly linear damping, driven on a design with drag, is pumped past
-the taut limit once the swing is large (drag grows with the amplitude). Two things hold it
-back: the lossy designs steer hard below the taut ceiling (``ceiling_gain``, in switch
-phase per unit of ln amplitude above it; the first design keeps its own plan), and the
-rig's taut guard (``taut_guard``, ``guard_lead``; :class:`models.closed_loop.PhaseLaw`)
-lets the cable out on any swing it forecasts to turn above the guard. Their defaults were
-chosen on held-out rigs (seed 7 of the robustness study), never on the rigs the law is
-judged on.
+the taut limit once the swing is large (drag grows with the amplitude). The rig's taut
+guard (``taut_guard``, ``guard_lead``; :class:`models.closed_loop.PhaseLaw`) holds it
+back: it lets the cable out on any swing it forecasts to turn above the guard. The lossy
+designs can also steer below the taut ceiling (``ceiling_gain``, in switch phase per unit
+of ln amplitude above it; the first design keeps its own plan), which the guard makes
+unneeded (default 0). The defaults were chosen on held-out rigs (seed 7 of the
+robustness study), never on the rigs the law is judged on.
 """
 
 from __future__ import annotations
@@ -69,27 +69,31 @@ __all__ = ["policy_from_designs", "decay_curve", "lossy", "CEILING_GAIN", "DECAY
            "DECAY_MARGIN", "TAUT_GUARD",
            "GUARD_LEAD"]
 
-CEILING_GAIN = 20.0
-"""Default ``ceiling_gain`` of :func:`policy_from_designs`. Chosen on held-out rigs: the
-robustness study's 200 rigs of seed 7 (never seed 22's, whose re-optimised subset is the
-test), with the taut guard below, median gain over all 200 / rigs slack somewhere / least
-``g cos θ + r ω²`` (m/s²): 0: 35.74 / 49 / -0.245; 5: 35.43 / 19 / -0.157; 10: 35.13 / 6 /
--0.111; 15: 35.03 / 3 / -0.037; 20: 35.32 / 1 / -0.034; 30: 34.88 / 1 / -0.034; 40:
-34.59 / 1 / -0.034 (``/tmp`` script over :func:`study.robust.draw_rigs` and
-:func:`study.robust.play`; the nominal rig plays the first design, which this leaves alone)."""
+CEILING_GAIN = 0.0
+"""Default ``ceiling_gain`` of :func:`policy_from_designs`: with the taut guard
+(:data:`TAUT_GUARD`) holding the cable taut, the ceiling feedback only costs gain. Chosen
+on held-out rigs: the robustness study's 200 rigs of seed 7 (never seed 22's, whose
+re-optimised subset is the test), guard 1.57 rad, lead 0.03 s; median gain over the 200 /
+rigs slack somewhere / least ``g cos θ + r ω²`` (m/s²): 0: 35.68 / 0 / +0.003; 5: 35.58 /
+0 / +0.067; with lead 0.02 s: 0: 35.89 / 2 / -0.009; 2: 35.55 / 0 / +0.001; 5: 35.24 / 0
+/ +0.001; 10: 35.11 / 0 / +0.017; 20: 35.32 / 0 / +0.017. Without the guard (lead 0.07 s
+of fixed lead, no sensed response): 0: 35.74 / 49 / -0.245; 10: 35.13 / 6 / -0.111; 20:
+35.32 / 1 / -0.034. The nominal rig plays the first design, which this leaves alone."""
 
 TAUT_GUARD = 1.57
 """Default ``taut_guard`` of :func:`policy_from_designs`, rad. Chosen with ``guard_lead``
-on the same held-out rigs (seed 7) and on the nominal rig under 12 noise seeds (100-111),
-ceiling gain 10, as (guard, lead): slack rigs of 200 / least tension (m/s²) / nominal gain
-least and median: no guard: 33 / -0.360 / 77.5 (one noise seed); (1.56, 0.05): 6 / -0.054
-/ 74.32, 75.00; (1.57, 0.05): 13 / -0.150 / 75.28, 75.82; (1.57, 0.07): 6 / -0.111 /
-74.73, 75.17. The optimum rides the taut limit, so a guard trades the nominal gain
-(at least 0.95 x 78.64 = 74.71 asked) for slack; (1.57, 0.07) is the tightest that keeps
-the nominal rig above it under every noise seed tried."""
+on the same held-out rigs (seed 7, criterion: the largest median gain with no rig slack)
+and on the nominal rig under 12 noise seeds (100-111, asked: at least 0.95 x 78.64 =
+74.71), ceiling gain 0, as (guard, lead): rigs slack of 200 / least tension (m/s²) /
+median gain / nominal least and median: (1.57, 0.025): 2 / -0.009 / 35.69 / 76.32, 76.68;
+(1.57, 0.03): 0 / +0.003 / 35.68 / 76.01, 76.27; (1.57, 0.04): 0 / +0.054 / 35.60 /
+75.30, 75.91; (1.565, 0.03): 0 / +0.083 / 35.46 / 75.31, 75.98. Without a guard: 49
+slack, to -0.245 m/s², and the nominal rig at 77.5. The optimum rides the taut limit, so
+the guard trades some nominal gain for a taut cable on every rig."""
 
-GUARD_LEAD = 0.07
-"""Default ``guard_lead`` of :func:`policy_from_designs`, s (see :data:`TAUT_GUARD`)."""
+GUARD_LEAD = 0.03
+"""Default ``guard_lead`` of :func:`policy_from_designs`, s (see :data:`TAUT_GUARD`): the
+margin over the winch response the rig senses."""
 
 DECAY_POINTS = 41
 """Points of the table's decay-rate axis."""
