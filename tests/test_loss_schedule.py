@@ -90,17 +90,20 @@ def _least_tension(arcs, rig) -> float:
     return least
 
 
-def test_the_taut_guard_keeps_an_overpumped_swing_taut(problem, policy):
-    # theta(0) 5 % off either way: the law steers onto the optimum's 90-degree turns and,
-    # without its guard, overshoots them
-    rigs = [Rig(noise=1e-3, theta0=0.21), Rig(noise=1e-3, theta0=0.19)]
+@pytest.mark.parametrize("rig, seed", [
+    (Rig(noise=1e-3, theta0=0.21), 1), (Rig(noise=1e-3, theta0=0.19), 2),
+    (Rig(noise=1e-3, theta0=0.21, delay=0.02, max_acceleration=5.0), 1),
+    (Rig(noise=1e-3, theta0=0.19, delay=0.015, max_acceleration=8.0), 4)])
+def test_the_taut_guard_keeps_an_overpumped_swing_taut(policy, rig, seed):
+    # theta(0) 5 % off either way, with an ideal or a slow, delayed winch (which the law is
+    # not told): the law steers onto the optimum's 90-degree turns and, without its guard,
+    # overshoots them
     unguarded = dataclasses.replace(policy.law, taut_guard=math.inf)
-    for rig, seed in zip(rigs, (1, 2), strict=True):
-        loose = simulate_closed_loop([rig], unguarded, 60.0, seeds=[seed])[0]
-        held = simulate_closed_loop([rig], policy.law, 60.0, seeds=[seed])[0]
-        assert _least_tension(loose.arcs, rig) < 0.0
-        assert _least_tension(held.arcs, rig) >= 0.0
-        assert held.gain >= 0.9 * loose.gain
+    loose = simulate_closed_loop([rig], unguarded, 60.0, seeds=[seed])[0]
+    held = simulate_closed_loop([rig], policy.law, 60.0, seeds=[seed])[0]
+    assert _least_tension(loose.arcs, rig) < 0.0
+    assert _least_tension(held.arcs, rig) >= 0.0
+    assert held.gain >= 0.9 * loose.gain
 
 
 @pytest.mark.parametrize("theta, omega", [(0.9, 1.2), (0.3, -1.6)])
