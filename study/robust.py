@@ -412,6 +412,8 @@ def run_study(problem: Problem, method, count: int, seed: int, subset: int, *,
                "policy": {"amplitude_gain": AMPLITUDE_GAIN, "taut_margin": TAUT_MARGIN,
                           "clock": policy.law.clock, "ceiling_gain": policy.ceiling_gain,
                           "decay_until": policy.decay_until,
+                          "taut_guard": policy.law.taut_guard,
+                          "guard_lead": policy.law.guard_lead,
                           "designs": [{"damping": d.problem.pendulum.damping,
                                        "drag": d.problem.pendulum.drag,
                                        "gain": d.resimulated_gain} for d in designs]}}
