@@ -66,9 +66,19 @@ REACH_STEP = 0.05
 """The first shortening of the horizon below the settled passes, as a fraction (doubled,
 up to a half, while the target is still reached)."""
 
-REACH_BRACKET = 0.05
+REACH_BRACKET = 0.02
 """The search stops when the bracket is this fraction of its upper end; the min-time NLP
-does the rest (on the 8- to 12-s duality problems it finds T from a start 5 % long)."""
+does the rest (on the 8- to 12-s duality problems it finds T from a start 5 % long). On
+the default problem (target 10 within 60 s) a bracket of 5 % ended at 39.14 s, from which
+the min-time NLP stops at a local optimum of 37.6227 s; the optimum at 38.16 s reaches
+11.04, and from there it finds 37.4715 s."""
+
+
+FASTEST_STARTS = 3
+"""The min-time NLP is started from this many of the soonest passes that reached the target
+(and converged), and the least T kept: the soonest is not always the best start. Measured
+on the default problem (target 10 within 60 s, bracket 2 %): from the pass at 37.67 s it
+stops at 37.6439 s, from the pass at 38.16 s it finds 37.4715 s."""
 
 
 def reach_objective(problem: Problem) -> Objective:
@@ -121,6 +131,9 @@ def _bisected(reached, crossing: float) -> list:
             break
         trial = high * (1 - step) if low == 0.0 else 0.5 * (low + high)
         result, t, _, sooner = reached(trial)
+        log.info("min_time: the optimum at horizon %.6g s %s", trial,
+                 "does not reach the target" if sooner is None
+                 else f"reaches it at {sooner:.6g} s")
         if sooner is None:
             low = trial
         else:
@@ -139,6 +152,27 @@ def _fastest_mesh(problem: Problem, method: Collocation, reach: OCPResult, cross
     run = transcription.solve(simulated_guess(transcription, u0, durations=[crossing]),
                               label=label, stage="mesh")
     return transcription, run
+
+
+def _fastest_of(problem: Problem, method: Collocation, passes: list, search,
+                ipopt_options: dict | None):
+    """The min-time NLP from each of the :data:`FASTEST_STARTS` soonest passes that
+    converge (the soonest first; the others only until that many have converged): the
+    least T is kept. Returns its transcription, run, pass horizon and crossing (s)."""
+    best, converged = None, 0
+    for reach, horizon, crossing in reversed(passes):
+        transcription, run = _fastest_mesh(problem, method, reach, crossing, ipopt_options,
+                                           f"{REACH_LABEL} at {horizon:.6g} s")
+        search.runs.append(run)
+        log.info("min_time: from the optimum at horizon %.6g s, T = %.6g s (%s)", horizon,
+                 run.objective_value, run.status)
+        if best is None or (run.success and (not best[1].success
+                                             or run.objective_value < best[1].objective_value)):
+            best = (transcription, run, horizon, crossing)
+        converged += run.success
+        if converged >= FASTEST_STARTS:
+            break
+    return best
 
 
 def solve_min_time(problem: Problem, method: Collocation, *, guesses=None,
@@ -181,12 +215,8 @@ def solve_min_time(problem: Problem, method: Collocation, *, guesses=None,
     passes += _bisected(reached, crossing)
     reached_s = time.perf_counter()
     search = _Search(problem, [method], dict(ipopt_options or {}), [], {})
-    for reach, horizon, crossing in reversed(passes):  # the soonest first, then the others
-        transcription, run = _fastest_mesh(problem, method, reach, crossing, ipopt_options,
-                                           f"{REACH_LABEL} at {horizon:.6g} s")
-        search.runs.append(run)
-        if run.success:
-            break
+    transcription, run, horizon, crossing = _fastest_of(problem, method, passes, search,
+                                                        ipopt_options)
     values = transcription.unpack(run.w)
     mesh_check = verify_control(problem, values["t"], values["u"])
     switching_started = time.perf_counter()
