@@ -14,6 +14,9 @@ On the default pendulum damped (``study/examples/damping.toml``, 60 s):
   (:func:`ocp.certificate.certify_control`), and a DOP853 finite difference of
   E(T)/E(0) in that interval's speed (``dJ/du_k = -h_k sigma_k`` for the least energy).
 
+- the switch sensitivities: DOP853 central differences of E(T)/E(0) in each switch time
+  (``--arcs FILE`` gives them alone for a saved solution_arcs.csv, without a solve).
+
 Then shallower damping problems (``OTHERS``, 30 s, 200 intervals): verified, agreement,
 undetermined fraction.
 
@@ -130,13 +133,47 @@ def report_solve(name: str, result: OCPResult, wall: float) -> None:
               f"{cert.certified}")
 
 
+SWITCH_STEP = 1e-5
+"""Central-difference step in a switch time, s."""
+
+
+def switch_sensitivities(problem: Problem, t: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """dE(T)/E(0) / dt_k at every switch t_k of the control (u jumps there), 1/s, by
+    central differences of DOP853 runs (rtol :data:`FINE_RTOL`): at a stationary point of
+    the switching times these vanish, except as far as a bound active at T (the final
+    length) holds them."""
+    t, u = np.asarray(t, float), np.asarray(u, float)
+    slopes = []
+    for k in np.flatnonzero(np.abs(np.diff(u)) > 1e-9) + 1:
+        later, sooner = t.copy(), t.copy()
+        later[k] += SWITCH_STEP
+        sooner[k] -= SWITCH_STEP
+        slopes.append((_final_ratio(problem, later, u)[0] - _final_ratio(problem, sooner, u)[0])
+                      / (2 * SWITCH_STEP))
+    return np.array(slopes)
+
+
+def report_arcs(problem: Problem, path: str) -> None:
+    """The switch sensitivities of a solution_arcs.csv (no solve), printed."""
+    arcs = np.genfromtxt(path, delimiter=",", names=True)
+    t = np.append(arcs["start"], arcs["start"][-1] + arcs["duration"][-1])
+    slopes = switch_sensitivities(problem, t, arcs["u"])
+    print(f"{path}: E(T)/E(0) {_final_ratio(problem, t, arcs['u'])[0]:.6g}; largest "
+          f"|dE(T)/E(0) / dt_k| over its {slopes.size} switches {np.max(np.abs(slopes)):.3g} 1/s")
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--skip-others", action="store_true",
                         help="only the default pendulum damped over 60 s")
+    parser.add_argument("--arcs", help="only the switch sensitivities of this "
+                        "solution_arcs.csv of the damping problem (no solve)")
     args = parser.parse_args(argv)
     warnings.simplefilter("ignore")  # a failed solve is printed, not warned about
     problem, method = load_config(DAMPING_CONFIG)
+    if args.arcs:
+        report_arcs(problem, args.arcs)
+        return 0
     started = time.perf_counter()
     result = solve(problem, method)
     report_solve("default pendulum damped, 60 s", result, time.perf_counter() - started)
@@ -145,6 +182,8 @@ def main(argv: list[str] | None = None) -> int:
           f"to {max(gains):.10g} (spread {max(gains) - min(gains):.1e})")
     print(f"  singular values of d(theta, omega)(T)/d(theta, omega)(0): "
           f"{', '.join(f'{s:.4g}' for s in conditioning(result))}")
+    print(f"  largest |dE(T)/E(0) / dt_k| over the switches (DOP853 differences): "
+          f"{np.max(np.abs(switch_sensitivities(problem, result.t, result.u))):.3g} 1/s")
     sigma = switching_three_ways(result)
     print(f"  sigma at t = {sigma['t']:.3f} s: NLP multipliers {sigma['nlp']:.3e}, fixed-control "
           f"adjoint {sigma['adjoint']:.3e}, DOP853 finite difference {sigma['dop853']:.3e}; "

@@ -40,16 +40,14 @@ bound. Where the two estimates ask for different speeds (their sigmas on differe
 a threshold), the solution does not determine the sign (:func:`sign_determined`), and the
 interval is left out of the check;
 more than :data:`MAX_UNDETERMINED` of the horizon left out is a certificate refused, with
-that reason. This is the case of a damping optimum that cancels the swing: on the default
-pendulum damped (``min_energy``, 60 s; ``python -m benchmarks.bench_damping``) the
-linearised map from the swing at t = 0 to the swing at T has singular values 346 and 1/346,
-so the costates grow some 300-fold backwards from T and the sign of sigma early on hangs on
-the final state at the level of the collocation error. Measured there: sigma at t = 2.0 s
-is -4.9e-6 from the NLP's multipliers, -0.761 from the fixed-control adjoint, and -0.736
-from DOP853 finite differences of E(T)/E(0) in u (rtol 1e-13). The pipeline's optimum
-(E(T)/E(0) = 2.2395e-5, 62 arcs) obeys the rule on 96.3 % of the time where the two
-estimates ask for the same speed; they differ on 16 % of the horizon, so it is reported
-not certified, with that reason.
+that reason. This is the case of a damping schedule that cancels the swing without being
+stationary: its costates grow backwards from T, and where the NLP's turning-point
+constraints carry multipliers its costates jump there. On the default pendulum damped
+(``min_energy`` over 60 s) the switching-time solution cut at the turning points,
+E(T)/E(0) = 2.2395e-5, has a linearised map from the swing at t = 0 to the swing at T with
+singular values 346 and 1/346 (``python -m benchmarks.bench_damping``), and its two
+estimates differ on 16 % of the horizon; after the damping polish of :mod:`ocp.solve`
+(E(T)/E(0) = 8.7382e-6) the NLP's costates alone certify it, agreement 99.39 %.
 """
 
 from __future__ import annotations

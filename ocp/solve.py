@@ -358,7 +358,41 @@ def _switching_stage(problem: Problem, method: Collocation, mesh_run: Run,
                  "a bound; solving them again without the cuts")
         uncut = _restructured(problem, dec, start, (), polish, ipopt_options)
         solution = max((solution, uncut), key=lambda s: _standing(problem, s))
+    if problem.objective.kind == "min_energy" and solution is not None:
+        solution = _warm_polished(problem, dec, solution, polish, ipopt_options)
     return solution
+
+
+WARM_POLISH = {"mu_init": 1e-9, "warm_start_init_point": "yes", "bound_push": 1e-9,
+               "bound_frac": 1e-9}
+"""IPOPT options of the damping optimum's last polish (:func:`_warm_polished`): a barrier
+started where it would end, so that IPOPT stays by the start instead of first pushing the
+short arcs away from their bounds."""
+
+
+def _warm_polished(problem: Problem, dec, solution: SwitchingSolution, polish: SwitchingTimes,
+                   ipopt_options: dict) -> SwitchingSolution:
+    """A damping optimum's switching times solved once more from themselves, without the
+    turning cuts and with IPOPT's barrier started small (:data:`WARM_POLISH`); kept when it
+    ranks higher (:func:`_standing`: converged, within the bounds on its re-simulation,
+    lower E(T)/E(0)).
+
+    Why: a swing cancelled to a small E(T) is a rugged landscape, and the solve cut at the
+    turning points stops where those constraints carry multipliers, its switch times not
+    stationary for the exact dynamics. Measured on the default pendulum damped over 60 s
+    (``python run_ocp.py solve --config study/examples/damping.toml``, and ``python -m
+    benchmarks.bench_damping --arcs`` on its solution_arcs.csv for the DOP853 differences
+    of E(T)/E(0) in each switch time): before the polish E(T)/E(0) = 2.2395e-5, the largest
+    difference quotient 0.367 1/s, the certificate refused (the sign undetermined on 16 %
+    of the horizon); after it 8.7382e-6, 0.0027 1/s, certified with agreement 0.9939."""
+    x = solution.transcription.unpack(solution.run.w)["x"]
+    warm = solve_switching_times(dec, solution.t, solution.u, x, (), polish,
+                                 {**ipopt_options, **WARM_POLISH},
+                                 label="switching times, warm polish")
+    if not warm.run.success:
+        return solution
+    warm = _resolved(problem, dec, warm, polish, ipopt_options)
+    return max((solution, warm), key=lambda s: _standing(problem, s))
 
 
 def _standing(problem: Problem, solution: SwitchingSolution | None) -> tuple:
