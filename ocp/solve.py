@@ -372,7 +372,8 @@ short arcs away from their bounds."""
 
 def _warm_polished(problem: Problem, dec, solution: SwitchingSolution, polish: SwitchingTimes,
                    ipopt_options: dict) -> SwitchingSolution:
-    """A damping optimum's switching times solved once more from themselves, without the
+    """A damping optimum's switching times, unless they obey the sign rule on
+    :data:`CERTIFIED` of the time already, solved once more from themselves, without the
     turning cuts and with IPOPT's barrier started small (:data:`WARM_POLISH`); kept when it
     ranks higher (:func:`_standing`: converged, within the bounds on its re-simulation,
     lower E(T)/E(0)).
@@ -385,6 +386,8 @@ def _warm_polished(problem: Problem, dec, solution: SwitchingSolution, polish: S
     of E(T)/E(0) in each switch time): before the polish E(T)/E(0) = 2.2395e-5, the largest
     difference quotient 0.367 1/s, the certificate refused (the sign undetermined on 16 %
     of the horizon); after it 8.7382e-6, 0.0027 1/s, certified with agreement 0.9939."""
+    if certify(solution.transcription, solution.run).agreement >= CERTIFIED:
+        return solution  # the rule holds already: nothing for the polish to find
     x = solution.transcription.unpack(solution.run.w)["x"]
     warm = solve_switching_times(dec, solution.t, solution.u, x, (), polish,
                                  {**ipopt_options, **WARM_POLISH},
