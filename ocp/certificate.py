@@ -46,8 +46,12 @@ constraints carry multipliers its costates jump there. On the default pendulum d
 (``min_energy`` over 60 s) the switching-time solution cut at the turning points,
 E(T)/E(0) = 2.2395e-5, has a linearised map from the swing at t = 0 to the swing at T with
 singular values 346 and 1/346 (``python -m benchmarks.bench_damping``), and its two
-estimates differ on 16 % of the horizon; after the damping polish of :mod:`ocp.solve`
-(E(T)/E(0) = 8.7382e-6) the NLP's costates alone certify it, agreement 99.39 %.
+estimates differ on 16 % of the horizon. The damping polish of :mod:`ocp.solve` passes
+through 8.7382e-6, which the NLP's costates alone would certify (agreement 99.39 %) while
+the fixed-control adjoint obeys the rule on 81.5 % of the time, and ends at 8.0999e-6,
+where the two estimates differ on 12 % of the horizon: refused. The second opinion is
+asked only below :data:`CERTIFIED_AGREEMENT`, so a certificate of a damping optimum that
+cancels the swing rests on the NLP's multipliers.
 """
 
 from __future__ import annotations

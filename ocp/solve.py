@@ -373,10 +373,11 @@ short arcs away from their bounds."""
 def _warm_polished(problem: Problem, dec, solution: SwitchingSolution, polish: SwitchingTimes,
                    ipopt_options: dict) -> SwitchingSolution:
     """A damping optimum's switching times, unless they obey the sign rule on
-    :data:`CERTIFIED` of the time already, solved once more from themselves, without the
-    turning cuts and with IPOPT's barrier started small (:data:`WARM_POLISH`); kept when it
-    ranks higher (:func:`_standing`: converged, within the bounds on its re-simulation,
-    lower E(T)/E(0)).
+    :data:`CERTIFIED` of the time already, solved again from themselves, without the
+    turning cuts and with IPOPT's barrier started small (:data:`WARM_POLISH`), each answer
+    kept when it ranks higher (:func:`_standing`: converged, within the bounds on its
+    re-simulation, lower E(T)/E(0)), until E(T)/E(0) settles (:data:`WARM_SETTLED`, at
+    most :data:`WARM_POLISHES` times).
 
     Why: a swing cancelled to a small E(T) is a rugged landscape, and the solve cut at the
     turning points stops where those constraints carry multipliers, its switch times not
@@ -385,17 +386,37 @@ def _warm_polished(problem: Problem, dec, solution: SwitchingSolution, polish: S
     benchmarks.bench_damping --arcs`` on its solution_arcs.csv for the DOP853 differences
     of E(T)/E(0) in each switch time): before the polish E(T)/E(0) = 2.2395e-5, the largest
     difference quotient 0.367 1/s, the certificate refused (the sign undetermined on 16 %
-    of the horizon); after it 8.7382e-6, 0.0027 1/s, certified with agreement 0.9939."""
+    of the horizon); after one polish 8.7382e-6 (0.0027 1/s), after two 8.0999e-6 (0.0033
+    1/s; refused, the sign undetermined on 12 %), where it settles.
+
+    Each polish starts from the states of the last answer's re-simulation: from the NLP's
+    own states the second polish stays at 8.7382e-6."""
     if certify(solution.transcription, solution.run).agreement >= CERTIFIED:
         return solution  # the rule holds already: nothing for the polish to find
-    x = solution.transcription.unpack(solution.run.w)["x"]
-    warm = solve_switching_times(dec, solution.t, solution.u, x, (), polish,
-                                 {**ipopt_options, **WARM_POLISH},
-                                 label="switching times, warm polish")
-    if not warm.run.success:
-        return solution
-    warm = _resolved(problem, dec, warm, polish, ipopt_options)
-    return max((solution, warm), key=lambda s: _standing(problem, s))
+    for _ in range(WARM_POLISHES):
+        # the states of its re-simulation, not the NLP's own: a start the NLP did not solve
+        traj = (solution.verification or verify_control(problem, solution.t,
+                                                         solution.u)).trajectory
+        x = np.vstack([np.interp(solution.t, traj.t, row)
+                       for row in (traj.theta, traj.omega, traj.r)])
+        warm = solve_switching_times(dec, solution.t, solution.u, x, (), polish,
+                                     {**ipopt_options, **WARM_POLISH},
+                                     label="switching times, warm polish")
+        if not warm.run.success:
+            break
+        warm = _resolved(problem, dec, warm, polish, ipopt_options)
+        before = solution.run.objective_value
+        solution = max((solution, warm), key=lambda s: _standing(problem, s))
+        if solution.run.objective_value > before * (1 - WARM_SETTLED):
+            break  # settled (or the polish lost)
+    return solution
+
+
+WARM_POLISHES = 4
+"""Warm polishes at most, each from the last (:func:`_warm_polished`)."""
+
+WARM_SETTLED = 1e-4
+"""The polishes stop when E(T)/E(0) falls by less than this fraction."""
 
 
 def _standing(problem: Problem, solution: SwitchingSolution | None) -> tuple:
