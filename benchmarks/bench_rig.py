@@ -29,7 +29,8 @@ On the default problem (``study/examples/default.toml``), four parts:
 ``rig_winch.md`` and ``rig_winch.png`` from the CSV files alone.
 
 **winch-terms**: the heuristic's trapezoids against the winch's OCP on the heuristic's own
-descent, at ``SAME_TERMS`` (``rig_winch_same_terms.csv``).
+descent and stroke (its cable travel as the OCP's budget), at ``SAME_TERMS``
+(``rig_winch_same_terms.csv``).
 
 **hill**: the optimum on a damped rig placed on the damped small-angle chart
 (``rig_hill.csv``, ``rig_hill.png``).
@@ -38,11 +39,14 @@ Writes ``rig_damping.csv``, ``rig_winch.csv``, ``rig_heuristic_winch.csv``,
 ``rig_damping.png``, ``rig_winch.png`` and ``rig_damping.md`` / ``rig_winch.md`` into
 ``--out`` (default ``results/bench``) and returns rows for :mod:`benchmarks.run`.
 
+``--part timing`` times the ideal solve and ``ocp.solve`` with a finite a_max back to
+back, wall and CPU (:func:`run_timing`).
+
 ``--part where-taut`` prints, for the winch's optimum at 10 m/s^2, how long it keeps the
 cable taut only because r'' < 0 (:func:`where_taut`).
 
 Usage: ``python -m benchmarks.bench_rig [--part damping|winch|winch-terms|hill|tables|
-where-taut|all] [--accelerations A,B] [--out DIR]``.
+where-taut|timing|all] [--accelerations A,B] [--out DIR]``.
 """
 
 from __future__ import annotations
@@ -64,7 +68,7 @@ from study.compare import HEURISTIC_PHASES, compare_forcings
 from study.config import EXAMPLE_CONFIG, load_config
 from study.io import write_csv, write_text
 
-__all__ = ["run", "run_damping", "run_winch", "run_winch_terms", "run_hill",
+__all__ = ["run", "run_damping", "run_winch", "run_winch_terms", "run_hill", "run_timing",
            "write_winch_tables", "where_taut"]
 
 log = logging.getLogger("benchmarks.bench_rig")
@@ -329,13 +333,11 @@ def run_winch(out: Path, accelerations=WINCH_ACCELERATIONS) -> list[dict]:
 
 def run_winch_terms(out: Path) -> pd.DataFrame:
     """The heuristic with trapezoidal impulses against the winch's OCP on its terms: for
-    each of :data:`SAME_TERMS`, the OCP (exact tension, the same a_max and damping) with
-    the heuristic's own descent ``r(T) - r(0)`` as its final length; the stroke is not
-    matched (the winch's stage takes no stroke budget), and is written beside."""
-    from ocp.winch import WINCH_DEGREE, solve_winch, start_problem
-
+    each of :data:`SAME_TERMS`, :func:`ocp.solve.solve` (the winch's dispatch: the ideal
+    start, then :mod:`ocp.winch`'s stage, exact tension) on the same rig (a_max and
+    damping) with the heuristic's own descent ``r(T) - r(0)`` as its final length and the
+    heuristic's cable travel ``∫|u| dt`` as its stroke budget."""
     problem, method = load_config(EXAMPLE_CONFIG)
-    ideal = solve(start_problem(problem), method)
     pend, lim, T = problem.pendulum, problem.limits, problem.horizon.duration
     rows = []
     for a_max, damping in SAME_TERMS:
@@ -345,23 +347,59 @@ def run_winch_terms(out: Path) -> pd.DataFrame:
             t_eval=np.linspace(0.0, T, int(round(T / 1e-3)) + 1))
         energy = 0.5 * run.r**2 * run.omega**2 + pend.g * run.r * (1 - np.cos(run.theta))
         rate = float(run.r[-1] - run.r[0]) / T
+        stroke = float(np.trapezoid(np.abs(run.u), run.t))
         rig = replace(_with_damping(problem, damping),
-                      limits=replace(lim, min_descent_rate=rate, max_descent_rate=rate))
+                      limits=replace(lim, min_descent_rate=rate, max_descent_rate=rate,
+                                     stroke=stroke, max_acceleration=a_max))
         log.info("bench_rig: same terms a_max %g, b %g", a_max, damping)
-        res = solve_winch(rig, a_max, replace(method, degree=max(method.degree, WINCH_DEGREE)),
-                          start=(ideal.t, ideal.u))
+        started = time.perf_counter()
+        res = solve(rig, method)
         rows.append({"max_acceleration": a_max, "damping": damping,
                      "heuristic_gain": float(energy[-1] / pend.initial_energy),
                      "heuristic_min_exact_tension": _least_tension(run, pend.g, a_max),
-                     "heuristic_stroke": float(np.trapezoid(np.abs(run.u), run.t)),
-                     "descent_rate": rate, "ocp_gain": res.resimulated_gain,
-                     "ocp_verified": res.verified, "ocp_gain_gap": res.gain_error,
-                     "ocp_min_exact_tension": res.min_tension,
-                     "ocp_stroke": res.verification.stroke_used, "ocp_status": res.status})
+                     "heuristic_stroke": stroke, "descent_rate": rate,
+                     "ocp_gain": res.resimulated_gain, "ocp_verified": res.verified,
+                     "ocp_gain_gap": res.gain_error,
+                     "ocp_min_exact_tension": res.verification.min_tension,
+                     "ocp_stroke": res.verification.stroke_used,
+                     "ocp_final_length": float(res.verification.trajectory.r[-1]),
+                     "heuristic_final_length": float(run.r[-1]),
+                     "ocp_status": res.status, "solve_s": time.perf_counter() - started})
     frame = pd.DataFrame(rows)
     write_csv(out / "rig_winch_same_terms.csv", frame)
     write_winch_tables(out)
     return frame
+
+
+TIMED_ACCELERATIONS = (10.0, 50.0)
+"""a_max (m/s^2) of ``--part timing``."""
+
+
+def _timed_solve(problem, method) -> tuple:
+    wall, cpu = time.perf_counter(), time.process_time()
+    res = solve(problem, method)
+    return res, time.perf_counter() - wall, time.process_time() - cpu
+
+
+def run_timing(accelerations=TIMED_ACCELERATIONS) -> list[str]:
+    """For each a_max, the ideal solve and :func:`ocp.solve.solve` with that a_max (its
+    ideal start and the winch's stage) back to back, so that both run under the same load:
+    wall and CPU time (``time.process_time``, which the other jobs of a shared machine do
+    not inflate), and their ratios. A short solve first warms the compiled kernels."""
+    problem, method = load_config(EXAMPLE_CONFIG)
+    solve(replace(problem, horizon=replace(problem.horizon, duration=10.0)),
+          replace(method, intervals=60))
+    lines = []
+    for a_max in accelerations:
+        ideal, ideal_wall, ideal_cpu = _timed_solve(problem, method)
+        rig = replace(problem, limits=replace(problem.limits, max_acceleration=a_max))
+        winch, wall, cpu = _timed_solve(rig, method)
+        lines.append(f"a_max {a_max:g}: ideal {ideal.resimulated_gain:.6f} wall {ideal_wall:.1f} s "
+                     f"cpu {ideal_cpu:.1f} s; winch {winch.resimulated_gain:.6f} verified "
+                     f"{winch.verified} wall {wall:.1f} s cpu {cpu:.1f} s; ratio wall "
+                     f"{wall / ideal_wall:.2f} cpu {cpu / ideal_cpu:.2f}")
+        log.info(lines[-1])
+    return lines
 
 
 def write_winch_tables(out: Path) -> None:
@@ -372,7 +410,7 @@ def write_winch_tables(out: Path) -> None:
                "- a)", frame), ("The heuristic with trapezoidal impulses", heuristic)]
     terms = out / "rig_winch_same_terms.csv"
     if terms.is_file():
-        tables.append(("The heuristic against the winch's OCP on its descent",
+        tables.append(("The heuristic against the winch's OCP on its descent and its stroke",
                        pd.read_csv(terms)))
     _plot_winch(frame, heuristic, out / "rig_winch.png")
     write_text(out / "rig_winch.md", _markdown(
@@ -490,7 +528,7 @@ def main() -> None:
     """Command line: ``--part`` and ``--out``."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--part", choices=("all", "damping", "winch", "winch-terms", "hill",
-                                           "where-taut", "tables"), default="all")
+                                           "where-taut", "tables", "timing"), default="all")
     parser.add_argument("--accelerations", default=None,
                         help="comma-separated a_max (m/s^2, inf allowed) of --part winch")
     parser.add_argument("--out", type=Path, default=None)
@@ -498,6 +536,9 @@ def main() -> None:
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     if args.part == "where-taut":
         print(where_taut())
+        return
+    if args.part == "timing":
+        print("\n".join(run_timing()))
         return
     out = Path(args.out or OUT)
     if args.part == "tables":

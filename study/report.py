@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from ocp.winch import CERTIFICATE_NOTE as WINCH_NOTE
 from study import schema
 from study.schema import COMPARISON, FAILED_SUMMARY, LANDSCAPE, REPORT_TITLE, SUMMARY
 
@@ -513,14 +514,18 @@ def _rig_section(root: Path) -> list[str]:
                   "(`min_tension_without_a`), which the ideal model's bound forbids.", "",
                   _table(frame[["max_acceleration", "tension_form", "gain", "below_ideal",
                                 "verified", "min_tension", "min_tension_without_a"]],
-                         ".6g"), ""]
+                         ".6g"), "", f"The finite a_max rows are not certified: {WINCH_NOTE}.",
+                  ""]
     terms = folder / "rig_winch_same_terms.csv"
     if terms.is_file():
+        frame = pd.read_csv(terms)
+        matched = "ocp_final_length" in frame  # the OCP had the heuristic's stroke as budget
         lines += ["The paper's heuristic with trapezoidal impulses against the winch's OCP "
-                  "on its own descent (its stroke is not matched):", "",
-                  _table(pd.read_csv(terms)[["max_acceleration", "damping", "heuristic_gain",
-                                             "heuristic_min_exact_tension", "ocp_gain",
-                                             "ocp_verified", "ocp_min_exact_tension"]],
+                  + ("on its own descent and with its cable travel as the OCP's stroke budget:"
+                     if matched else "on its own descent (its stroke is not matched):"), "",
+                  _table(frame[["max_acceleration", "damping", "heuristic_gain",
+                                "heuristic_min_exact_tension", "heuristic_stroke", "ocp_gain",
+                                "ocp_verified", "ocp_min_exact_tension", "ocp_stroke"]],
                          ".6g"), ""]
     hill = folder / "rig_hill.csv"
     if hill.is_file():
