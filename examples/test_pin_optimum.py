@@ -20,10 +20,10 @@ PROBLEM = ocp.Problem(ocp.Pendulum(length=10.0, theta=0.2),   # r(0) = 10 m, θ(
                       ocp.Horizon(duration=8.0))              # T = 8 s
 METHOD = ocp.Collocation(intervals=40)
 
-PINNED = {"resimulated_gain": 1.3135139, "pull_phase": 0.1887, "let_phase": 0.9221,
+PINNED = {"resimulated_gain": 1.3135139, "pull_phase": 0.1675, "let_phase": 0.9096,
           "modulation_ratio": 1.818}
 """The optimum as first solved and checked: E(T)/E(0) re-simulated by DOP853, the
-|u|-weighted mean phases of the pull-in and let-out arcs, the cycles of r per swing."""
+mean phases of the pull-in and let-out arcs (weighted by |u| dt), the cycles of r per swing."""
 GAIN_RTOL = 1e-5
 """Relative change of the gain that fails the test (the verification itself holds the NLP
 and the re-simulation to 1e-6)."""

@@ -41,15 +41,38 @@ def quarter_phase(t: np.ndarray, theta: np.ndarray, t_bottom: np.ndarray) -> np.
     return (2 / np.pi) * np.arcsin(np.clip(ratio, 0.0, 1.0))
 
 
-def arc_phases(phase: np.ndarray, u: np.ndarray) -> tuple[float, float]:
-    """|u|-weighted mean phase of the pull-in (u < 0) and let-out (u > 0) arcs.
+def arc_phases(t: np.ndarray, phase: np.ndarray, u: np.ndarray) -> tuple[float, float]:
+    """Mean quarter phase of the pull-in (u < 0) and let-out (u > 0) arcs, weighted by
+    |u| dt: ``∫ |u| phase dt / ∫ |u| dt`` over each, by the trapezoidal rule on the samples.
 
-    Returns NaN for an arc type that never occurs.
+    Weighting by time, not by sample, matters for unevenly sampled trajectories: a
+    switching-time solution is sampled as often on an arc of 1e-7 s as on one of 2 s, and
+    counted by sample such an arc would move the mean phase by a few hundredths.
+
+    Parameters
+    ----------
+    t : ndarray, shape (n,)
+        Sample times, s, non-decreasing.
+    phase, u : ndarray, shape (n,)
+        Quarter phase (:func:`quarter_phase`) and cable speed (m/s) at the samples.
+
+    Returns
+    -------
+    pull_phase, let_phase : float
+        NaN for an arc type that never occurs.
     """
+    t = np.asarray(t, dtype=float)
     phase = np.asarray(phase, dtype=float)
     u = np.asarray(u, dtype=float)
-    pull = np.where(u < 0, -u, 0.0)
-    let = np.where(u > 0, u, 0.0)
-    mean = [float(np.sum(w * phase) / np.sum(w)) if np.sum(w) > 0 else float("nan")
-            for w in (pull, let)]
-    return mean[0], mean[1]
+    if not t.shape == phase.shape == u.shape:
+        raise InputError(f"t, phase and u must have the same shape, got {t.shape}, "
+                         f"{phase.shape}, {u.shape}")
+    means = []
+    for weight in (np.where(u < 0, -u, 0.0), np.where(u > 0, u, 0.0)):
+        total = _trapezoid(weight, t)
+        means.append(_trapezoid(weight * phase, t) / total if total > 0 else float("nan"))
+    return means[0], means[1]
+
+
+def _trapezoid(y: np.ndarray, t: np.ndarray) -> float:
+    return float(0.5 * np.sum((y[1:] + y[:-1]) * np.diff(t)))

@@ -233,7 +233,7 @@ class PeriodicResult(SolvedForcing):
         Arcs: half-width at the speed bound and centre relative to the bottom (pull) or the
         extreme (let), fractions of the quarter T/4 (averaged over the swing's two arcs).
     pull_phase, let_phase : float
-        |u|-weighted mean quarter phase (docs/MODEL.md §3) on the re-simulated trajectory.
+        Mean quarter phase (weighted by |u| dt) (docs/MODEL.md §3) on the re-simulated trajectory.
     iterations : int
     solve_time_s : float
     """
@@ -361,8 +361,8 @@ def solve_periodic(problem: PeriodicProblem, method: Collocation = PERIODIC_METH
     verdict = judge(final.success and traj.success, final.status, final.gain, resimulated,
                     constraint_violations(tr.declaration, traj, mesh, u),
                     SWING_GAIN_TOLERANCE, SWING_CONSTRAINT_TOLERANCE)
-    pull_phase, let_phase = arc_phases(quarter_phase(traj.t, traj.theta, traj.t_bottom),
-                                       traj.u)
+    pull_phase, let_phase = arc_phases(traj.t, quarter_phase(traj.t, traj.theta,
+                                                             traj.t_bottom), traj.u)
     theta, omega, r = x
     return PeriodicResult(
         success=verdict.success, status=final.status,

@@ -215,13 +215,13 @@ class OCPResult(SolvedForcing):
 
     @property
     def pull_phase(self) -> float:
-        """|u|-weighted mean quarter phase of the pull-in arcs on the re-simulated swing
+        """Mean quarter phase (weighted by |u| dt) of the pull-in arcs on the re-simulated swing
         (0 at the bottom, 1 at an extreme; NaN without a pull-in or a verification)."""
         return self._verified_value("pull_phase")
 
     @property
     def let_phase(self) -> float:
-        """|u|-weighted mean quarter phase of the let-out arcs on the re-simulated swing."""
+        """Mean quarter phase (weighted by |u| dt) of the let-out arcs on the re-simulated swing."""
         return self._verified_value("let_phase")
 
     @property

@@ -49,7 +49,7 @@ class Verification:
     stroke_used : float
         ``∫|u| dt``, m.
     pull_phase, let_phase : float
-        |u|-weighted mean quarter phase of the pull-in and let-out arcs.
+        Mean quarter phase (weighted by |u| dt) of the pull-in and let-out arcs.
     modulation_ratio : float
         Dominant frequency of the detrended r, in cycles per swing cycle (see
         :func:`forcing_statistics`).
@@ -240,7 +240,7 @@ def forcing_statistics(trajectory: Trajectory) -> tuple[float, float, float]:
     Returns
     -------
     pull_phase, let_phase : float
-        |u|-weighted mean quarter phase of the pull-in and let-out arcs (NaN if absent).
+        Mean quarter phase (weighted by |u| dt) of the pull-in and let-out arcs (NaN if absent).
     modulation_ratio : float
         Dominant frequency of the linearly detrended r, in cycles per swing cycle (NaN with
         fewer than three bottom crossings, or for a constant cable speed).
@@ -254,7 +254,7 @@ def forcing_statistics(trajectory: Trajectory) -> tuple[float, float, float]:
     """
     traj = trajectory
     phase = quarter_phase(traj.t, traj.theta, traj.t_bottom)
-    pull_phase, let_phase = arc_phases(phase, traj.u)
+    pull_phase, let_phase = arc_phases(traj.t, phase, traj.u)
     return pull_phase, let_phase, _cycles_per_swing(traj)
 
 

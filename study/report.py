@@ -188,8 +188,8 @@ def _solve_section(root: Path) -> list[str]:
         "times (docs/MODEL.md §3):", "",
         f"- E(T)/E(0) = **{summary['resimulated_gain']:.6g}** re-simulated by DOP853 at the "
         f"exact switches (NLP: {summary['gain']:.8g}; relative gap "
-        f"{summary['gain_relative_error']:.1e}; verified: {summary['verified']}); the mesh "
-        f"stage alone: {summary['gain_mesh']:.6g} "
+        f"{summary['gain_relative_error']:.1e}; verified: {summary['verified']}); the "
+        f"solution the switching times started from: {summary['gain_mesh']:.6g} "
         f"({summary['resimulated_gain'] / summary['gain_mesh'] - 1:+.2%} from the exact "
         "switches).",
         f"- {len(arcs)} arcs (`solve/solution_arcs.csv`): "
