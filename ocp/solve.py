@@ -374,12 +374,28 @@ def _straight_from(problem: Problem, dec, t, u, label: str, reference: float,
     return _Straight(label, check, solution)
 
 
-def _goes_straight(problem: Problem) -> bool:
+STRAIGHT_ABOVE = 800
+"""Final meshes of more intervals than this send the plans straight to the switching-time
+stage (:func:`_goes_straight`); smaller ones take the mesh stage's path.
+
+The switching-time NLP keeps the arcs of the play-out it starts from, while the mesh NLP
+can change them, so the straight path is taken only where the final mesh's NLP is what
+costs (measured: on 40 swings, 1600 intervals, the mesh stage took 85 s of 89 s; straight,
+21.5 s to the same gain to 8 digits). On 400 intervals it loses on some problems: on the
+robust study's damped rigs (seed 22), straight from the plan 40.46 against 44.54 by the
+mesh stage's path, and 53.51 / 56.48, 35.82 / 37.41, 55.62 / 57.59 on three others."""
+
+
+def _goes_straight(problem: Problem, method: Collocation,
+                   above: int | None = None) -> bool:
     """Whether the plans go straight to the switching-time stage: for the largest energy
-    without a stroke budget. Under a budget the plans are carried up from the coarse mesh
+    without a stroke budget, on a final mesh of more than ``above`` intervals (default
+    :data:`STRAIGHT_ABOVE`). Under a budget the plans are carried up from the coarse mesh
     like the other starts (measured on the default problem at the heuristic's stroke, 200
     intervals: straight, 1.7631 in 49 s; through the mesh stage, 1.7926 in 25 s, loaded)."""
-    return problem.objective.kind == "max_energy" and not declare(problem).has_stroke_budget
+    above = STRAIGHT_ABOVE if above is None else above
+    return (problem.objective.kind == "max_energy" and method.intervals > above
+            and not declare(problem).has_stroke_budget)
 
 
 def _landscape_seen(first: dict) -> bool:
@@ -457,6 +473,14 @@ def _straight_stage(problem: Problem, method: Collocation, starts: dict, plans: 
         found.append(_straight_from(problem, dec, t, u, label, -math.inf, first_pass,
                                     ipopt_options))
     best = max(found, key=lambda s: _standing(problem, s.solution), default=None)
+    if best is not None and best.solution is not None:
+        # polished before the coarse optima are ranked against it: a first pass that
+        # breaks a bound on the half sub-meshes may hold on the full ones (measured on a
+        # damped rig: the plan 65.48 once polished, against 26.44 from the coarse optimum
+        # that stood when the first pass did not)
+        best = replace(best, solution=_polished(problem, dec, best.solution, polish,
+                                                ipopt_options))
+        found.append(best)
     arcs_s = time.perf_counter() - arcs_started
     chains = _ranked(list(first.values()), objective)
     if best is not None and _standing(problem, best.solution)[1]:
@@ -471,12 +495,6 @@ def _straight_stage(problem: Problem, method: Collocation, starts: dict, plans: 
         if _standing(problem, found[-1].solution)[1]:
             break
     best = max(found, key=lambda s: _standing(problem, s.solution), default=None)
-    if best is not None and best.solution is not None and best.label in plans:
-        arcs_started = time.perf_counter()
-        best = replace(best, solution=_polished(problem, dec, best.solution, polish,
-                                                ipopt_options))
-        found.append(best)
-        arcs_s += time.perf_counter() - arcs_started
     for straight in found:
         if straight.solution is not None:
             search.runs.append(straight.solution.run)
@@ -769,7 +787,7 @@ def solve(problem: Problem, method: Collocation | None = None, *,
     starts, plans, global_s = _starts(problem, method, guesses, programme)
     mesh_started = time.perf_counter()
     straight, earlier, done, arcs_s = None, None, None, 0.0
-    if switching is not None and plans and _goes_straight(problem):
+    if switching is not None and plans and _goes_straight(problem, method):
         straight, earlier, strategy, arcs_s, done = _straight_stage(
             problem, method, starts, plans, ipopt_options, progress,
             switching.for_mesh(method))

@@ -1,6 +1,7 @@
 """The plans straight to the switching-time stage: when it is taken, and that it reaches the
 optimum the mesh stage's path reaches from the same starts."""
 
+import importlib
 from dataclasses import replace
 
 import pytest
@@ -22,13 +23,18 @@ from ocp.solve import (
 )
 from ocp.verify import verify_control
 
+solve_module = importlib.import_module("ocp.solve")  # the module (ocp.solve is the function)
+
 SHORT = Problem(Pendulum(theta=0.2), Limits(), Horizon(10.0))
 
 
-def test_only_the_largest_energy_without_a_budget_goes_straight():
-    assert _goes_straight(SHORT)
-    assert not _goes_straight(replace(SHORT, limits=Limits(stroke=2.0)))
-    assert not _goes_straight(replace(SHORT, objective=Objective("min_energy")))
+def test_only_the_largest_energy_without_a_budget_on_a_fine_mesh_goes_straight():
+    fine, coarse = Collocation(intervals=1600), Collocation(intervals=400)
+    assert _goes_straight(SHORT, fine)
+    assert not _goes_straight(SHORT, coarse)
+    assert _goes_straight(SHORT, coarse, above=100)
+    assert not _goes_straight(replace(SHORT, limits=Limits(stroke=2.0)), fine)
+    assert not _goes_straight(replace(SHORT, objective=Objective("min_energy")), fine)
 
 
 def test_no_straight_answer_is_not_certified():
@@ -45,10 +51,12 @@ def test_a_multi_start_mostly_at_the_cap_has_not_seen_the_landscape():
 
 
 @pytest.mark.slow
-def test_the_straight_answer_is_the_mesh_paths_optimum():
-    """A 10-s problem on 40 intervals: solve's straight answer against the mesh stage's
-    path (the plan on the final mesh, then its switching times) from the same starts; both
-    are re-simulated by DOP853 here, and the straight one must be certified."""
+def test_the_straight_answer_is_the_mesh_paths_optimum(monkeypatch):
+    """A 10-s problem on 40 intervals, sent straight: solve's straight answer against the
+    mesh stage's path (the plan on the final mesh, then its switching times) from the same
+    starts; both are re-simulated by DOP853 here, and the straight one must be
+    certified."""
+    monkeypatch.setattr(solve_module, "STRAIGHT_ABOVE", 0)
     method = Collocation(intervals=40)
     result = solve(SHORT, method)
     assert result.success and result.verified, result.message
