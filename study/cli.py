@@ -184,6 +184,15 @@ def guarded(call) -> int:
         return _fail("terminated", 143)
     except KeyboardInterrupt:
         return _fail("interrupted", 130)
+    except ImportError as exc:
+        if not isinstance(exc.__cause__ or exc.__context__, KeyboardInterrupt):
+            raise
+        # Ctrl-C inside an extension module's initialisation (matplotlib's ft2font) leaves
+        # a half-made module whose clean-up at interpreter exit aborts the process: the
+        # command line says what happened and leaves without that clean-up
+        _fail("interrupted", 130)
+        sys.stderr.flush()
+        os._exit(130)
     except MemoryError:
         return _fail("error: out of memory (the run was larger than this machine can hold)", 1)
     except OSError as exc:  # the system refused something the checks could not foresee

@@ -235,6 +235,22 @@ def test_sigint_soon_after_start_is_one_line_and_130(tmp_path):
     assert process.returncode == 130 and "Traceback" not in err, err
 
 
+
+def test_ctrl_c_inside_an_extension_import_is_interrupted_not_an_abort():
+    """Ctrl-C while an extension module initialises surfaces as ImportError ("initialization
+    failed", from a KeyboardInterrupt): one line and 130, and no abort at exit."""
+    code = ("from study.cli import guarded\n"
+            "def interrupted_import():\n"
+            "    try:\n"
+            "        raise KeyboardInterrupt\n"
+            "    except KeyboardInterrupt as error:\n"
+            "        raise ImportError('initialization failed') from error\n"
+            "guarded(interrupted_import)\n"
+            "print('still running')\n")
+    done = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True,
+                          text=True, env={**os.environ, "PYTHONPATH": str(ROOT)}, timeout=60)
+    assert (done.returncode, done.stderr, done.stdout) == (130, "interrupted\n", "")
+
 # --- animate's inputs ---------------------------------------------------------------------
 SOLUTION = "t,theta,omega,r,u\n0,0.2,0,10,0.8\n1,0.1,-0.1,10.8,-0.4\n2,0.0,-0.2,10.4,\n"
 

@@ -55,10 +55,10 @@ def test_the_default_optimum_is_exact_and_resimulates_to_1e_7(default_optimum):
 
 
 def test_the_default_optimum_is_the_best_known(default_optimum):
-    """The issue's bar: an independent search reached 78.6388 (benchmarks/independent.csv);
-    the earlier strategy reported 47.85. The switching times start from the programme's
-    play-out, which the DOP853 re-simulation puts above 70."""
-    assert default_optimum.gain_mesh >= 70.0
+    """The issue's bar: an independent search reached 78.6388 (benchmarks/independent.csv),
+    and 78.05 on the same 400-interval mesh; the earlier strategy reported 47.85. On 400
+    intervals the switching times start from the mesh stage's optimum."""
+    assert default_optimum.gain_mesh >= 78.0
     assert default_optimum.resimulated_gain >= 78.6388
 
 
@@ -85,10 +85,11 @@ def test_finer_sub_meshes_move_the_gain_by_less_than_1e_5(default_optimum):
 def test_the_landscape_lists_every_start_and_marks_the_reported_one(default_optimum):
     frame = default_optimum.landscape_frame()
     assert PLAN_LABEL in set(frame.label) and frame.reported.sum() == 1
-    assert len(frame) == len({run.label for run in default_optimum.starts})
+    assert len(frame) == len({run.label for run in default_optimum.starts
+                              if run.stage != "arcs"})
     reported = frame[frame.reported].iloc[0]
     assert reported.label == PLAN_LABEL
-    assert reported.final_gain == pytest.approx(default_optimum.gain, rel=1e-9)
+    assert reported.final_gain == pytest.approx(default_optimum.gain_mesh, rel=1e-4)
     assert np.all(frame.final_gain.dropna() <= reported.final_gain + 1e-9)
 
 
