@@ -21,14 +21,15 @@
    solution or breaks a bound on its re-simulation is solved again without the cuts, and
    the better kept.
    **Straight path** (:func:`_straight_stage`; the largest energy without a stroke
-   budget): the programme's plan goes straight to this stage, from its own play-out, and
-   the coarse multi-start only ranks the other starts; those that may beat the plan go
-   to it straight from their coarse optimum. No NLP is solved on the final mesh, whose
-   size grows with N: the switching-time NLP grows with the arcs. An answer not certified
-   by its sign rule sends the search down the mesh stage's path as well (the coarse runs
-   kept), and the better is reported. Measured, loaded (``benchmarks/horizon.csv``): the
-   40-swing horizon sweep's optimum 3.98241207 as before, without the 1600-interval NLP
-   that took 85 of its 89 s.
+   budget, on final meshes of more than :data:`STRAIGHT_ABOVE` intervals, where the mesh
+   NLP is what costs): the programme's plan goes straight to this stage, from its own
+   play-out, and the coarse multi-start only ranks the other starts; those that may beat
+   the plan go to it straight from their coarse optimum. No NLP is solved on the final
+   mesh, whose size grows with N: the switching-time NLP grows with the arcs. An answer
+   not certified by its sign rule sends the search down the mesh stage's path as well
+   (the coarse runs kept), and the better is reported. Measured, loaded
+   (``benchmarks/horizon.csv``): the 40-swing horizon sweep's optimum 3.98241207 as
+   before, without the 1600-interval NLP that took 85 of its 89 s.
 4. **Verification and certificate** (:mod:`ocp.verify`, :mod:`ocp.certificate`): the
    exact-switch control is re-simulated by DOP853 and every declared constraint checked
    on the dense trajectory; the costates from the NLP's multipliers give the switching
@@ -332,6 +333,13 @@ def _mesh_stage(problem: Problem, method: Collocation, starts: dict, ipopt_optio
     return best, search, strategy
 
 
+def _states_at(t: np.ndarray, trajectory) -> np.ndarray:
+    """A re-simulation's states ``[theta, omega, r]`` at the nodes ``t``, shape (3, len(t)),
+    interpolated linearly between its samples."""
+    return np.vstack([np.interp(t, trajectory.t, row)
+                      for row in (trajectory.theta, trajectory.omega, trajectory.r)])
+
+
 STRAIGHT_SAMPLES = 400
 """Samples, at least, of the re-simulation of a start solved straight to the switching
 times (its turning points, the states that set the sub-meshes, its gain)."""
@@ -363,7 +371,7 @@ def _straight_from(problem: Problem, dec, t, u, label: str, reference: float,
     traj = check.trajectory
     # u holds each speed on its arc, so r is monotone there and shortest at an arc's end:
     # the samples of the re-simulation set the sub-meshes as the mesh's nodes would
-    x = np.vstack([np.interp(t, traj.t, row) for row in (traj.theta, traj.omega, traj.r)])
+    x = _states_at(t, traj)
     cuts = _turning_times(problem, traj)
     solution = _restructured(problem, dec, (t, u, x), cuts, polish, ipopt_options)
     if len(cuts) and not _holds(problem, solution, reference):
@@ -592,8 +600,7 @@ def _warm_polished(problem: Problem, dec, solution: SwitchingSolution, polish: S
         # the states of its re-simulation, not the NLP's own: a start the NLP did not solve
         traj = (solution.verification or verify_control(problem, solution.t,
                                                          solution.u)).trajectory
-        x = np.vstack([np.interp(solution.t, traj.t, row)
-                       for row in (traj.theta, traj.omega, traj.r)])
+        x = _states_at(solution.t, traj)
         warm = solve_switching_times(dec, solution.t, solution.u, x, (), polish,
                                      {**ipopt_options, **WARM_POLISH},
                                      label="switching times, warm polish")
