@@ -35,9 +35,16 @@ def _part_json(root: Path, part: str, name: str) -> tuple[Path, dict | None]:
     return folder, _load_json(folder / name)
 
 
-def _not_run(heading: str) -> list[str]:
+def _part_section(root: Path, part: str, name: str, title: str, body) -> list[str]:
+    """A part's section: its title, then ``body(folder, summary, root)`` (lines) from the
+    part's folder and tracked summary ``name``, or "Not run." when there is none."""
+    folder, summary = _part_json(root, part, name)
+    return _not_run(title) if summary is None else [title, "", *body(folder, summary, root)]
+
+
+def _not_run(title: str) -> list[str]:
     """The section of a part that did not run."""
-    return [heading, "", "Not run.", ""]
+    return [title, "", "Not run.", ""]
 
 
 def _numbers(value):
@@ -98,13 +105,12 @@ def _cell(value, floatfmt: str) -> str:
     return str(value)
 
 
-def _paper_section(root: Path) -> list[str]:
-    folder, config = _part_json(root, "paper", "paper_config.json")
-    if config is None:
-        return _not_run("## 1. The paper's scenarios")
+PAPER_TITLE = "## 1. The paper's scenarios (McMillan, Blasing & Whitney 2013, figs. 2–8)"
+
+
+def _paper_lines(folder: Path, config: dict, root: Path) -> list[str]:
     setup = config["setup"]
-    lines = ["## 1. The paper's scenarios (McMillan, Blasing & Whitney 2013, figs. 2–8)", "",
-             f"Fixed-step RK4, dt = {setup['dt'] * 1e3:g} ms; θ(0) = {setup['theta0']:g} rad, "
+    lines = [f"Fixed-step RK4, dt = {setup['dt'] * 1e3:g} ms; θ(0) = {setup['theta0']:g} rad, "
              f"ω(0) = {setup['omega0']:g} rad/s, r(0) = {setup['r0']:g} m. Uniform lengthening "
              f"r = r(0) + {setup['uniform_speed']:g} t m over {setup['uniform_duration']:g} s; "
              f"energy map E({setup['map_horizon']:g} s)/E(0) on a {setup['grid']} × "
@@ -161,9 +167,10 @@ def _sureness_line(summary: dict) -> str:
 def _solve_section(root: Path) -> list[str]:
     folder, summary = _part_json(root, "solve", SUMMARY)
     failed = _load_json(folder / FAILED_SUMMARY)
+    title = "## 2. Optimal forcing (direct collocation, CasADi + IPOPT)"
     if summary is None and failed is None:
-        return _not_run("## 2. Optimal forcing")
-    lines = ["## 2. Optimal forcing (direct collocation, CasADi + IPOPT)", ""]
+        return _not_run(title)
+    lines = [title, ""]
     if failed is not None:
         lines += [f"**The last solve failed** (`summary.failed.json`): status "
                   f"`{failed['status']}`: {failed['message']}"
@@ -300,12 +307,11 @@ def _damping_section(root: Path) -> list[str]:
     return lines + [""] + _figures(folder, root, SOLVE_FIGURES) + [""]
 
 
-def _charts_section(root: Path) -> list[str]:
-    folder, config = _part_json(root, "mathieu", "mathieu_config.json")
-    if config is None:
-        return _not_run("## 4. Stability charts")
-    lines = ["## 4. Stability charts (Mathieu and Hill, Floquet multipliers; finite amplitude)", "",
-             f"Resolution {config.get('resolution')} per axis; largest tongue-boundary error "
+CHARTS_TITLE = "## 4. Stability charts (Mathieu and Hill, Floquet multipliers; finite amplitude)"
+
+
+def _charts_lines(folder: Path, config: dict, root: Path) -> list[str]:
+    lines = [f"Resolution {config.get('resolution')} per axis; largest tongue-boundary error "
              f"against scipy's characteristic values: "
              f"{config.get('max_boundary_error_vs_scipy', 'n/a')}.", ""]
     placed = folder / "forcings_placed.csv"
@@ -380,27 +386,29 @@ def _landscape_lines(folder: Path) -> list[str]:
             _table(frame.sort_values("coarse_gain", ascending=False))]
 
 
+SWEEP_TITLE = "## 3. Trade-offs: stroke budget and descent rate (`sweep`)"
+
+
 def _sweep_section(root: Path) -> list[str]:
     folder = root / "sweep"
     table = folder / "sweep.csv"
     if not table.is_file():
-        return _not_run("## 3. Trade-offs")
+        return _not_run(SWEEP_TITLE)
     frame = pd.read_csv(table)
     varied = [c for c in frame.columns if "." in c]
     columns = [*varied, "success", "resimulated_gain", "verified", "pull_phase", "let_phase",
                "max_amplitude"]
-    return ["## 3. Trade-offs: stroke budget and descent rate (`sweep`)", "",
+    return [SWEEP_TITLE, "",
             "The default problem solved for every combination; E(T)/E(0) re-simulated.", "",
             _table(frame[columns]), ""] + _figures(folder, root) + [""]
 
 
-def _poe_section(root: Path) -> list[str]:
-    folder, summary = _part_json(root, "poe", "poe_summary.json")
-    if summary is None:
-        return _not_run("## 5. Poe's scythe at full scale")
+POE_TITLE = "## 5. Poe's scythe at full scale (`poe`)"
+
+
+def _poe_lines(folder: Path, summary: dict, root: Path) -> list[str]:
     scenario = summary["scenario"]
-    lines = ["## 5. Poe's scythe at full scale (`poe`)", "",
-             f"The cable lengthens from {scenario['start_length']:g} m to "
+    lines = [f"The cable lengthens from {scenario['start_length']:g} m to "
              f"{scenario['end_length']:g} m over {scenario['days']:g} days from a swing released "
              f"at θ(0) = {scenario['theta0']:g} rad; RK4 at dt = {scenario['dt'] * 1e3:g} ms "
              "for the whole descent, against the slow-flow prediction. Amplitudes in rad, "
@@ -554,7 +562,11 @@ def build_report(root: str | Path) -> str:
               "See [bench/BENCH.md](bench/BENCH.md) (`python benchmarks/run.py`)."
               if bench.is_file() else "Not run (`python benchmarks/run.py`).", ""]
     # the paper's figures 2-8 first, then the optimal control, the charts and Poe
-    parts = [header, _paper_section(root), _solve_section(root), _damping_section(root),
-             _sweep_section(root), _charts_section(root), _poe_section(root),
+    parts = [header,
+             _part_section(root, "paper", "paper_config.json", PAPER_TITLE, _paper_lines),
+             _solve_section(root), _damping_section(root), _sweep_section(root),
+             _part_section(root, "mathieu", "mathieu_config.json", CHARTS_TITLE,
+                           _charts_lines),
+             _part_section(root, "poe", "poe_summary.json", POE_TITLE, _poe_lines),
              _robust_section(root), _rig_section(root), footer]
     return "\n".join(line for part in parts for line in part)

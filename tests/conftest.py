@@ -66,3 +66,15 @@ def _warm_poe() -> None:
 
     simulate_poe(PoeScenario(start_length=1.0, end_length=1.01, days=1e-3, theta0=0.05),
                  ("uniform", "heuristic"))
+
+
+@pytest.fixture
+def refused_at_door(capsys):
+    """A check that a command refused its input before any work: exit status 2 and one
+    line on stderr that names the fault, with no traceback. Returns that line."""
+    def check(status: int, named: str) -> str:
+        err = capsys.readouterr().err
+        assert status == 2, err
+        assert err.count("\n") == 1 and named in err and "Traceback" not in err, err
+        return err
+    return check

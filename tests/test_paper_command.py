@@ -21,11 +21,8 @@ pytestmark = pytest.mark.slow  # end to end: solves, subprocesses, whole command
     (["--theta0", "4"], "theta0 must lie in (-pi, pi] rad, got 4.0"),
     (["--theta0", "nan"], "theta0 must be a finite number"),
 ])
-def test_bad_input_is_one_line_and_exit_2(argv, named, tmp_path, capsys):
-    status = main(["paper", "--quiet", "--out", str(tmp_path / "out"), *argv])
-    err = capsys.readouterr().err
-    assert status == 2
-    assert err.count("\n") == 1 and named in err and "Traceback" not in err
+def test_bad_input_is_one_line_and_exit_2(argv, named, tmp_path, refused_at_door):
+    refused_at_door(main(["paper", "--quiet", "--out", str(tmp_path / "out"), *argv]), named)
     assert not (tmp_path / "out").exists()  # refused before any work
 
 

@@ -87,11 +87,8 @@ def test_over_the_top_is_recorded_and_stops_the_run():
     (["--days", "0"], "--days must be positive, got 0.0"),
     (["--dt", "0.5"], "--dt must be at most"),
 ])
-def test_bad_input_is_one_line_and_exit_2(argv, named, tmp_path, capsys):
-    status = main(["poe", "--quiet", "--out", str(tmp_path / "out"), *argv])
-    err = capsys.readouterr().err
-    assert status == 2
-    assert err.count("\n") == 1 and named in err and "Traceback" not in err
+def test_bad_input_is_one_line_and_exit_2(argv, named, tmp_path, refused_at_door):
+    refused_at_door(main(["poe", "--quiet", "--out", str(tmp_path / "out"), *argv]), named)
     assert not (tmp_path / "out").exists()  # refused before any work
 
 

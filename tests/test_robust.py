@@ -58,11 +58,8 @@ def test_a_lossy_rig_is_refused_by_a_problem_without_losses():
 @pytest.mark.parametrize(("argv", "named"), [
     (["--rigs", "1"], "--rigs"), (["--rigs", "5", "--subset", "5"], "--subset"),
     (["--seed", "-1"], "--seed")])
-def test_bad_input_is_one_line_and_exit_2(argv, named, tmp_path, capsys):
-    status = main(["robust", "--quiet", "--out", str(tmp_path / "out"), *argv])
-    err = capsys.readouterr().err
-    assert status == 2
-    assert err.count("\n") == 1 and named in err and "Traceback" not in err
+def test_bad_input_is_one_line_and_exit_2(argv, named, tmp_path, refused_at_door):
+    refused_at_door(main(["robust", "--quiet", "--out", str(tmp_path / "out"), *argv]), named)
     assert not (tmp_path / "out").exists()
 
 

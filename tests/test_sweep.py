@@ -182,17 +182,15 @@ BAD_INPUT = [
 
 
 @pytest.mark.parametrize("argv, named", BAD_INPUT)
-def test_bad_input_is_one_line_exit_2_and_leaves_the_output_unchanged(argv, named, tiny_toml,
-                                                                      tmp_path, capsys):
+def test_bad_input_is_one_line_exit_2_and_leaves_the_output_unchanged(
+        argv, named, tiny_toml, tmp_path, refused_at_door):
     out = tmp_path / "out"
     (out / "cases").mkdir(parents=True)
     (out / "sweep.csv").write_text("an earlier sweep\n")
     (out / "cases" / "abc.json").write_text("{}\n")
     before = _snapshot(out)
-    status = main(["sweep", "--quiet", "--config", str(tiny_toml), "--out", str(out), *argv])
-    err = capsys.readouterr().err
-    assert status == 2
-    assert err.count("\n") == 1 and named in err and "Traceback" not in err
+    refused_at_door(main(["sweep", "--quiet", "--config", str(tiny_toml), "--out", str(out),
+                          *argv]), named)
     assert _snapshot(out) == before
 
 
