@@ -7,7 +7,11 @@ command) would be built once on each worker. The group names the module; tests t
 module-scoped fixture are still dealt one by one.
 """
 
+import os
+import subprocess
+import sys
 import warnings
+from pathlib import Path
 
 import pytest
 
@@ -30,14 +34,29 @@ def pytest_sessionstart(session: pytest.Session) -> None:
     On a fresh clone the kernels' cache is empty: each worker, and each command a test
     runs in a subprocess before some process has written the cache, would otherwise
     compile the same kernels again (measured: the quick tier took 58 s with an empty cache
-    against 33 s with a warm one)."""
+    against 33 s with a warm one). The compiles take about 40 s of CPU, so they run on two
+    cores: the solver's and the heuristic's here, the rest in a second process (numba
+    writes each cache file to a temporary name and renames it, so the two may overlap)."""
     if hasattr(session.config, "workerinput"):
         return
-    for warm in (_warm_solve_and_heuristic, _warm_energy_map, _warm_closed_loop, _warm_poe):
+    others = subprocess.Popen(
+        [sys.executable, "-c", "import conftest; conftest.warm(conftest.SECOND_CORE)"],
+        cwd=Path(__file__).parent, env={**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)},
+        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    warm((_warm_solve_and_heuristic,))
+    _, err = others.communicate()
+    if others.returncode != 0:
+        warnings.warn(f"kernel warm-up in a second process failed: {err[-500:]}",
+                      stacklevel=1)
+
+
+def warm(warm_ups) -> None:
+    """Run each warm-up; one that fails only costs its compile time later, so it warns."""
+    for warm_up in warm_ups:
         try:
-            warm()
-        except Exception as error:  # a warm-up that fails only costs its compile time
-            warnings.warn(f"kernel warm-up {warm.__name__} failed: {error}", stacklevel=1)
+            warm_up()
+        except Exception as error:
+            warnings.warn(f"kernel warm-up {warm_up.__name__} failed: {error}", stacklevel=1)
 
 
 def _warm_solve_and_heuristic() -> None:
@@ -66,6 +85,10 @@ def _warm_poe() -> None:
 
     simulate_poe(PoeScenario(start_length=1.0, end_length=1.01, days=1e-3, theta0=0.05),
                  ("uniform", "heuristic"))
+
+
+SECOND_CORE = (_warm_energy_map, _warm_closed_loop, _warm_poe)
+"""The warm-ups of the second process (about as long as the solver's and the heuristic's)."""
 
 
 @pytest.fixture
