@@ -33,25 +33,31 @@ Transcription.costates`) of the switching-time stage, at every sub-mesh node. Fo
 other control (to show the check fails on one that is not optimal), they solve the same
 collocation adjoint equations with the control held fixed (:func:`adjoint_costates`).
 
-Where the rule fails on the NLP's costates, :func:`certify` can ask for a second, independent
-estimate (``second_opinion``): the adjoint of the control held fixed on its own RK4
-trajectory (:func:`certify_control`), with the NLP's multiplier of an active final-length
-bound. Where the two estimates ask for different speeds (their sigmas on different sides of
-a threshold), the solution does not determine the sign (:func:`sign_determined`), and the
-interval is left out of the check;
-more than :data:`MAX_UNDETERMINED` of the horizon left out is a certificate refused, with
-that reason. This is the case of a damping schedule that cancels the swing without being
-stationary: its costates grow backwards from T, and where the NLP's turning-point
-constraints carry multipliers its costates jump there. On the default pendulum damped
-(``min_energy`` over 60 s) the switching-time solution cut at the turning points,
-E(T)/E(0) = 2.2395e-5, has a linearised map from the swing at t = 0 to the swing at T with
-singular values 346 and 1/346 (``python -m benchmarks.bench_damping``), and its two
-estimates differ on 16 % of the horizon. The damping polish of :mod:`ocp.solve` passes
-through 8.7382e-6, which the NLP's costates alone would certify (agreement 99.39 %) while
-the fixed-control adjoint obeys the rule on 81.5 % of the time, and ends at 8.0999e-6,
-where the two estimates differ on 12 % of the horizon: refused. The second opinion is
-asked only below :data:`CERTIFIED_AGREEMENT`, so a certificate of a damping optimum that
-cancels the swing rests on the NLP's multipliers.
+Where the rule fails on the NLP's costates, and always under ``min_energy``, :func:`certify`
+can ask for a second, independent estimate (``second_opinion``): the costates of the
+solution's control held fixed on its DOP853 trajectory (:mod:`ocp.adjoint`: DOP853's
+state-transition matrices, lambda(T) from the gradients at DOP853's final state, the jumps of
+the NLP's constraint multipliers). Where the two estimates ask for different speeds (their
+sigmas on different sides of a threshold), the solution does not determine the sign
+(:func:`sign_determined`), and the interval is left out of the check; more than
+:data:`MAX_UNDETERMINED` of the horizon left out is a certificate refused, with that reason.
+
+Why always under ``min_energy``: a swing damped to a small E(T) has ill-conditioned costates.
+The map from the swing at t = 0 to the swing at T contracts one direction by hundreds, so
+the costates grow by as much backwards from T, and with them any error of the NLP's (its
+dual tolerance, its barrier, the collocation's phase error at T). On the default pendulum
+damped over 60 s, at the solution E(T)/E(0) = 8.0999e-6 of a polish with the objective
+unscaled, the propagated sigma matches DOP853 central differences of E(T)/E(0) in one
+interval's speed (-1.832e-3 against -1.833e-3 at t = 2.2 s, -4.12e-5 against -4.02e-5 at
+30 s; :mod:`ocp.adjoint`) while the NLP's multipliers give -2.4e-6 and +2.7e-6: that
+solution lets the cable out where the exact dynamics ask to pull it in, and is refused
+(agreement 95.09 %). The optimum the pipeline reports (:func:`ocp.solve.solve`, 5.4744e-6)
+is confirmed: the two estimates ask for different speeds on 0.48 % of the horizon, and u
+obeys the rule on 99.9999 % of the checked time (74 % of the horizon; the rest touches
+the 1-m length bound).
+A threshold for "undetermined" scaled with the local swing energy would not separate these
+cases: the estimates disagree where the swing is large (the first 35 s), not at the end,
+where the swing is 1e-3 rad and the two agree to 0.1 % (at 8.6694e-6).
 """
 
 from __future__ import annotations
@@ -63,6 +69,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.linalg import spsolve
 
+from ocp.adjoint import constraint_jumps, propagated_costates, terminal_costate, transition_matrices
 from ocp.collocation import Grid, Transcription
 from ocp.declaration import PATH, Declaration
 from ocp.guess import simulated_guess
@@ -187,10 +194,10 @@ class Certificate:
         if self.undetermined_fraction > MAX_UNDETERMINED:
             return (f"the sign of the switching function is not determined on "
                     f"{100 * self.undetermined_fraction:.0f} % of the horizon (more than "
-                    f"{100 * MAX_UNDETERMINED:.0f} %): the NLP's costates and the adjoint of "
-                    "the control held fixed ask for different speeds there, so the costates "
-                    "are ill-conditioned (a swing cancelled to a small E(T) makes "
-                    "them grow backwards from T)" + (
+                    f"{100 * MAX_UNDETERMINED:.0f} %): the NLP's costates and those of "
+                    "the control held fixed on its DOP853 trajectory ask for different "
+                    "speeds there, so the costates are ill-conditioned (a swing cancelled "
+                    "to a small E(T) makes them grow backwards from T)" + (
                         f"; u agrees with the rule on {100 * self.agreement:.2f} % of the "
                         f"{100 * self.checked_fraction:.0f} % of the horizon where it is "
                         "determined" if self.checked_fraction > 0 else ""))
@@ -299,10 +306,10 @@ def certify(transcription: Transcription, run: Run, costates: np.ndarray | None 
         lambda(0); default: from the multipliers of the fixed initial state.
     second_opinion : bool
         Where u breaks the rule on more than ``1 - CERTIFIED_AGREEMENT`` of the checked
-        time, estimate the costates again, independently (:func:`certify_control` on the
-        solution's control, with the run's multipliers of the final state's bounds), and
-        leave out the intervals where the two estimates ask for different speeds
-        (:func:`sign_determined`).
+        time, and always under ``min_energy``, estimate the costates again, independently
+        (the control held fixed on its DOP853 trajectory, :mod:`ocp.adjoint`, with the run's
+        constraint multipliers), and leave out the intervals where the two estimates ask
+        for different speeds (:func:`sign_determined`).
     """
     tr, dec = transcription, transcription.declaration
     values = tr.unpack(run.w)
@@ -321,7 +328,8 @@ def certify(transcription: Transcription, run: Run, costates: np.ndarray | None 
     checked = _checked_intervals(tr, values) & (h > 0)
     agree = np.abs(u - wanted) <= SPEED_TOLERANCE * scale
     undetermined = np.zeros_like(checked)
-    if second_opinion and _agreement(h, checked, agree) < CERTIFIED_AGREEMENT:
+    if second_opinion and (dec.objective == "min_energy"
+                           or _agreement(h, checked, agree) < CERTIFIED_AGREEMENT):
         undetermined = checked & ~sign_determined(wanted, _second_wanted(tr, run, values, mu))
         checked = checked & ~undetermined
     near = np.where(np.abs(u - high) <= SPEED_TOLERANCE * scale, high,
@@ -339,17 +347,16 @@ def certify(transcription: Transcription, run: Run, costates: np.ndarray | None 
 
 
 def _second_wanted(tr: Transcription, run: Run, values: dict, mu: float) -> np.ndarray:
-    """The speeds the rule asks for with the costates of the run's control held fixed
-    (:func:`certify_control`, the run's final-state bound multipliers at T); collapsed
-    intervals (h = 0, never checked) keep the first estimate's."""
-    dec, h = tr.declaration, values["h"]
-    final = run.bound_multipliers[[tr.layout.final_index(name) for name in STATE_NAMES]]
-    kept = h > 0
-    other = certify_control(dec, values["t"][np.concatenate([[True], kept])],
-                            values["u"][kept], final_multipliers=final)
-    second = np.zeros(h.size)
-    second[kept] = _wanted(0.5 * (other.sigma[:-1] + other.sigma[1:]), mu, dec.speed_bounds)
-    return second
+    """The speeds the rule asks for with the costates of the run's control held fixed on
+    its DOP853 trajectory (:mod:`ocp.adjoint`): propagated from lambda(T) of the NLP's
+    stationarity with the gradients at DOP853's final state, with the jumps of the NLP's
+    constraint multipliers."""
+    transitions, final_state = transition_matrices(tr.declaration, values["t"], values["u"])
+    lam = propagated_costates(transitions, terminal_costate(tr, run, final_state),
+                              constraint_jumps(tr, run))
+    _, omega, r = values["x"]
+    sigma = switching_function(lam, omega, r)
+    return _wanted(0.5 * (sigma[:-1] + sigma[1:]), mu, tr.declaration.speed_bounds)
 
 
 def sign_determined(wanted: np.ndarray, second: np.ndarray) -> np.ndarray:

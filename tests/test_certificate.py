@@ -12,7 +12,7 @@ from ocp.collocation import Grid, Transcription
 from ocp.declaration import declare
 from ocp.guess import phase_locked_guess, simulated_guess
 from ocp.layout import STATE_NAMES
-from ocp.problem import Collocation, Horizon, Limits, Pendulum, Problem
+from ocp.problem import Collocation, Horizon, Limits, Objective, Pendulum, Problem
 from ocp.result import Run
 
 SHORT = Problem(Pendulum(length=3.0, theta=0.2), Limits(max_length=20.0),
@@ -179,3 +179,46 @@ def test_a_second_opinion_does_not_rescue_a_wrong_schedule():
     assert wrong.undetermined_fraction < 0.05
     assert wrong.agreement < 0.8 and wrong.certified is False
     assert "not determined" not in wrong.reason
+
+
+DAMPED = Problem(SHORT.pendulum, SHORT.limits, SHORT.horizon, Objective("min_energy"))
+"""SHORT damped: the least E(T)/E(0) over 10 s."""
+
+
+@pytest.fixture(scope="module")
+def least_energy():
+    dec = declare(DAMPED)
+    tr = Transcription(dec, Collocation(intervals=100))
+    run = tr.solve(simulated_guess(tr, phase_locked_guess(DAMPED, 100, 0.25)))
+    values = tr.unpack(run.w)
+    return dec, solve_switching_times(dec, values["t"], values["u"], values["x"])
+
+
+def test_the_least_energy_optimum_is_certified_by_both_estimates(least_energy):
+    """Under min_energy the second opinion (the costates of the control held fixed on its
+    DOP853 trajectory) is always asked; at the optimum both ask for the same speeds."""
+    _, sol = least_energy
+    assert sol.run.success and sol.run.gain < 0.5
+    cert = certify(sol.transcription, sol.run, second_opinion=True)
+    assert cert.certified, cert.reason
+    assert cert.undetermined_fraction == 0.0 and cert.checked_fraction > 0.5
+
+
+def test_the_least_energy_certificate_refuses_what_is_not_the_optimum(least_energy):
+    """The same checks fail away from the optimum: one switch of the optimum moved by 0.2 s
+    breaks the rule (its own costates, the control held fixed), and costates of the wrong
+    sign are contradicted by the DOP853 estimate nearly everywhere."""
+    dec, sol = least_energy
+    keep = np.concatenate([[True], np.diff(sol.t) > 0])
+    t, u = sol.t[keep], sol.u[keep[1:]]
+    assert certify_control(dec, t, u).agreement >= 0.99
+    moved = t.copy()
+    switches = np.flatnonzero(np.abs(np.diff(u)) > 0) + 1
+    moved[switches[switches.size // 2]] += 0.2
+    late = certify_control(dec, moved, u)
+    assert late.agreement < 0.95 and not late.certified
+    lam = sol.transcription.costates(sol.run)
+    flipped = certify(sol.transcription, sol.run, costates=-lam,
+                      initial_costate=-sol.run.bound_multipliers[:3] / dec.objective_scale,
+                      second_opinion=True)
+    assert flipped.undetermined_fraction > 0.5 and not flipped.certified
