@@ -576,46 +576,71 @@ short arcs away from their bounds."""
 def _warm_polished(problem: Problem, dec, solution: SwitchingSolution, polish: SwitchingTimes,
                    ipopt_options: dict) -> SwitchingSolution:
     """A damping optimum's switching times, unless they obey the sign rule on
-    :data:`CERTIFIED` of the time already, solved again from themselves, without the
-    turning cuts and with IPOPT's barrier started small (:data:`WARM_POLISH`), each answer
-    kept when it ranks higher (:func:`_standing`: converged, within the bounds on its
-    re-simulation, lower E(T)/E(0)), until E(T)/E(0) settles (:data:`WARM_SETTLED`, at
-    most :data:`WARM_POLISHES` times).
+    :data:`CERTIFIED` of the time already, solved again twice per pass, each without the
+    turning cuts, with the objective scaled to 1 (:func:`_unit_objective`) and IPOPT's
+    barrier started small (:data:`WARM_POLISH`): from themselves, and from a needle where
+    they break the certificate's sign rule worst (:meth:`ocp.certificate.Certificate.
+    needle`, the costates confirmed by the second opinion); the best of the three kept
+    (:func:`_standing`: converged, within the bounds on its re-simulation, lower E(T)/E(0)),
+    until E(T)/E(0) settles (:data:`WARM_SETTLED`, at most :data:`WARM_POLISHES` passes).
 
     Why: a swing cancelled to a small E(T) is a rugged landscape, and the solve cut at the
     turning points stops where those constraints carry multipliers, its switch times not
     stationary for the exact dynamics. Measured on the default pendulum damped over 60 s
-    (``python run_ocp.py solve --config study/examples/damping.toml``, and ``python -m
-    benchmarks.bench_damping --arcs`` on its solution_arcs.csv for the DOP853 differences
-    of E(T)/E(0) in each switch time): before the polish E(T)/E(0) = 2.2395e-5, the largest
-    difference quotient 0.367 1/s, the certificate refused (the sign undetermined on 16 %
-    of the horizon); after one polish 8.7382e-6 (0.0027 1/s), after two 8.0999e-6 (0.0033
-    1/s; refused, the sign undetermined on 12 %), where it settles.
+    (``python run_ocp.py solve --config study/examples/damping.toml``): the cut solve ends at
+    E(T)/E(0) = 2.2395e-5 (agreement 0.969); the first pass's polish reaches 8.6694e-6 and
+    its needle 8.6610e-6, the second pass's needle 5.4744e-6 (the polish from itself
+    2.1661e-5), where it settles, certified (agreement 0.99999947, the sign undetermined on
+    4.5e-7 of the horizon). Without the scaling the polishes stop at 8.0999e-6, with the
+    cable held 1.4 mm off its 1-m bound by the barrier and the rule broken on 4.9 % of the
+    time.
 
     Each polish starts from the states of the last answer's re-simulation: from the NLP's
-    own states the second polish stays at 8.7382e-6."""
+    own states the second polish stays where it is."""
     if certify(solution.transcription, solution.run).agreement >= CERTIFIED:
         return solution  # the rule holds already: nothing for the polish to find
     for _ in range(WARM_POLISHES):
-        # the states of its re-simulation, not the NLP's own: a start the NLP did not solve
+        before = solution.run.objective_value
+        scaled = _unit_objective(dec, before)
         traj = (solution.verification or verify_control(problem, solution.t,
                                                          solution.u)).trajectory
-        x = _states_at(solution.t, traj)
-        warm = solve_switching_times(dec, solution.t, solution.u, x, (), polish,
-                                     {**ipopt_options, **WARM_POLISH},
-                                     label="switching times, warm polish")
-        if not warm.run.success:
-            break
-        warm = _resolved(problem, dec, warm, polish, ipopt_options)
-        before = solution.run.objective_value
-        solution = max((solution, warm), key=lambda s: _standing(problem, s))
+        tried = [_warm_solve(problem, scaled, solution.t, solution.u,
+                             _states_at(solution.t, traj), polish, ipopt_options)]
+        t, u = certify(solution.transcription, solution.run,
+                       second_opinion=True).needle(solution.u)
+        x = np.vstack([np.interp(t, solution.t, row)
+                       for row in solution.transcription.unpack(solution.run.w)["x"]])
+        tried.append(_warm_solve(problem, scaled, t, u, x, polish, ipopt_options))
+        solution = max([solution, *(s for s in tried if s is not None)],
+                       key=lambda s: _standing(problem, s))
         if solution.run.objective_value > before * (1 - WARM_SETTLED):
             break  # settled (or the polish lost)
     return solution
 
 
+def _warm_solve(problem: Problem, dec, t, u, x, polish: SwitchingTimes,
+                ipopt_options: dict) -> SwitchingSolution | None:
+    """The switching times of the control (t, u) from the states x (3, M + 1), no turning
+    cuts, IPOPT's barrier started small (:data:`WARM_POLISH`), sub-meshes resolved; None
+    when IPOPT does not converge."""
+    warm = solve_switching_times(dec, t, u, x, (), polish, {**ipopt_options, **WARM_POLISH},
+                                 label="switching times, warm polish")
+    return _resolved(problem, dec, warm, polish, ipopt_options) if warm.run.success else None
+
+
+def _unit_objective(dec, value: float):
+    """The declaration with its objective scaled to 1 at ``value`` (E(T)/E(0) of the
+    solution polished): IPOPT's tolerances and barrier are absolute, and at E(T)/E(0) ~ 1e-5
+    the switching function is ~ 1e-6, below the switching-time NLP's tolerance (1e-7) and
+    level with the multiplier mu / (r - r_min) that a barrier mu = 1e-9 puts on a length
+    bound 1 mm away. Measured on the default pendulum damped: unscaled, the polish keeps
+    r >= 1.0014 m at the cable's shortest, where the bound's barrier multipliers are 7e-7;
+    scaled, r touches 1 m and E(T)/E(0) falls lower (docs/MODEL.md §3.4)."""
+    return replace(dec, objective_scale=dec.objective_scale / max(abs(value), 1e-300))
+
+
 WARM_POLISHES = 4
-"""Warm polishes at most, each from the last (:func:`_warm_polished`)."""
+"""Warm passes at most, each from the last's best (:func:`_warm_polished`)."""
 
 WARM_SETTLED = 1e-4
 """The polishes stop when E(T)/E(0) falls by less than this fraction."""
