@@ -57,7 +57,7 @@ obeys the rule on 99.9999 % of the checked time (74 % of the horizon; the rest t
 the 1-m length bound).
 A threshold for "undetermined" scaled with the local swing energy would not separate these
 cases: the estimates disagree where the swing is large (the first 35 s), not at the end,
-where the swing is 1e-3 rad and the two agree to 0.1 % (at 8.6694e-6).
+where the swing is 1e-3 rad and the two agree within 2 % (at 8.6694e-6).
 """
 
 from __future__ import annotations
