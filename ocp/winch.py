@@ -21,14 +21,13 @@ start has at its end (it moves towards it at a_max), rolled out by RK4.
 ``limits.max_acceleration``: this stage from the ideal optimum, as an
 :class:`~ocp.result.OCPResult`.
 
-What this module does not do: the switching-time stage (the arcs of the winch are
-bang arcs a = ±a_max, arcs at a speed bound with a = 0, and arcs riding the tension bound
-with a = g cos theta + r omega^2 - min_tension, whose times it would solve) and the
-certificate (its switching function is ∂H/∂a = lambda_u minus the tension multiplier, not
-the sign rule of :mod:`ocp.certificate`); objectives other than ``max_energy`` are
-refused. So its gains are mesh-stage gains, resolved to the mesh. A stroke budget
-``limits.stroke`` is kept conservatively: the trapezoid of |u| on the nodes is bounded
-(:class:`_WinchNLP`), and the verification measures the exact travel against it.
+After it, :func:`winch_optimum` runs the switching-time stage
+(:mod:`ocp.winch_arcs`: the mesh solution's arcs of a = +a_max, -a_max and 0 with their
+durations free, the other intervals' a free) and certifies its answer
+(:mod:`ocp.winch_certificate`: ``a = a_max sign(lambda_u)`` where no bound is active).
+Objectives other than ``max_energy`` are refused. A stroke budget ``limits.stroke`` is kept
+conservatively: the trapezoid of |u| on the nodes is bounded (:class:`_WinchNLP`), and the
+verification measures the exact travel against it (the switching-time stage is skipped).
 
 Every result is re-simulated by DOP853 on arcs of constant acceleration
 (:func:`models.reference.simulate_piecewise_constant` with ``acceleration``), and its exact
@@ -566,19 +565,22 @@ def start_problem(problem: Problem) -> Problem:
     return replace(problem, limits=ideal)
 
 
-CERTIFICATE_NOTE = ("the certificate does not apply with a finite limits.max_acceleration: "
-                    "the control is r'' and its switching function is dH/da = lambda_u minus "
-                    "the tension multiplier, not the sign rule of ocp.certificate; none was "
-                    "computed")
-"""Why a winch optimum carries no certificate (written to summary.json)."""
+CERTIFICATE_NOTE = ("no certificate with a finite limits.max_acceleration for the mesh "
+                    "stage's answer: the sign rule a = a_max sign(lambda_u) is checked on the "
+                    "switching-time stage's arcs (ocp.winch_certificate) only")
+"""Why a winch optimum that is the mesh stage's carries no certificate (summary.json)."""
 
 
 def winch_optimum(problem: Problem, method: Collocation, ideal: OCPResult,
-                  ipopt_extra: dict | None = None) -> OCPResult:
+                  ipopt_extra: dict | None = None, switching: bool = True) -> OCPResult:
     """The optimum with the winch of ``problem.limits.max_acceleration``, as an OCPResult.
 
     The mesh stage (:func:`solve_winch`, the exact tension) starts from ``ideal``, the
-    optimum of the same problem with an ideal winch, played by the rate-limited winch.
+    optimum of the same problem with an ideal winch, played by the rate-limited winch;
+    the switching-time stage (:func:`ocp.winch_arcs.solve_winch_switching`) then solves
+    for its arcs' durations, and its answer is kept when it verifies and its re-simulated
+    gain is at least the mesh stage's; the kept answer is certified by the sign rule of
+    a (:func:`ocp.winch_certificate.certify_winch`) when it is the switching-time stage's.
 
     Parameters
     ----------
@@ -591,7 +593,9 @@ def winch_optimum(problem: Problem, method: Collocation, ideal: OCPResult,
         The optimum of :func:`start_problem`: the start; its search and time are part of
         this one's.
     ipopt_extra : dict, optional
-        IPOPT options of the winch NLP.
+        IPOPT options of the winch's NLPs.
+    switching : bool
+        Run the switching-time stage (False: the mesh stage's answer, no certificate).
 
     Returns
     -------
@@ -599,33 +603,66 @@ def winch_optimum(problem: Problem, method: Collocation, ideal: OCPResult,
         ``u`` is the speed at each node (continuous), ``acceleration`` r'' per interval;
         one arc per interval; ``verification.min_tension`` the exact tension on the dense
         re-simulation; ``success`` only if IPOPT converged and the re-simulation verifies
-        the gain and every bound; no certificate (``certificate_note`` says why).
+        the gain and every bound.
     """
     method = replace(method, degree=max(method.degree, WINCH_DEGREE))
-    stage = solve_winch(problem, problem.limits.max_acceleration, method,
-                        start=(ideal.t, ideal.u), ipopt_extra=ipopt_extra)
-    verdict = judge(stage.success and stage.trajectory.success, stage.status, stage.gain,
-                    stage.resimulated_gain, stage.violations)
+    mesh = solve_winch(problem, problem.limits.max_acceleration, method,
+                       start=(ideal.t, ideal.u), ipopt_extra=ipopt_extra)
     strategy = (f"winch of {problem.limits.max_acceleration:g} m/s^2: mesh stage on "
-                f"(theta, omega, r, u) with r'' the control, {stage.a.size} intervals "
+                f"(theta, omega, r, u) with r'' the control, {mesh.a.size} intervals "
                 f"({method.intervals} equal ones and the ideal jumps' ramps), degree "
                 f"{method.degree}, from the ideal winch's optimum ({ideal.resimulated_gain:.6g}, "
                 f"tension >= {ideal.problem.limits.min_tension:g}) "
                 f"played by the rate-limited winch")
-    run = Run(label="winch", stage="mesh", intervals=method.intervals, gain=stage.gain,
-              status=stage.status, success=stage.success, iterations=stage.iterations,
-              objective_value=stage.gain)
+    runs = [Run(label="winch", stage="mesh", intervals=method.intervals, gain=mesh.gain,
+                status=mesh.status, success=mesh.success, iterations=mesh.iterations,
+                objective_value=mesh.gain)]
+    times = {"ideal": ideal.solve_time_s, "winch": mesh.solve_time_s}
+    stage, certificate, note = mesh, None, CERTIFICATE_NOTE
+    if switching:
+        from ocp.winch_arcs import solve_winch_switching
+        from ocp.winch_certificate import certify_winch
+
+        arcs = solve_winch_switching(problem, problem.limits.max_acceleration, mesh.t, mesh.a,
+                                     mesh.x, ipopt_extra)
+        if arcs is not None:
+            found = arcs.result
+            times["winch switching"] = found.solve_time_s
+            runs.append(Run(label="winch switching times", stage="arcs",
+                            intervals=found.a.size, gain=found.gain, status=found.status,
+                            success=found.success, iterations=found.iterations,
+                            objective_value=found.gain))
+            if found.verified and found.resimulated_gain >= mesh.resimulated_gain:
+                stage = found
+                m = arcs.multipliers
+                certificate = certify_winch(problem, found.t, found.u, found.a, m["final"],
+                                            m["times"], m["jumps"], m["rows"])
+                strategy += f"; then its {found.a.size} arcs' switching times"
+            else:
+                note = (f"{CERTIFICATE_NOTE}; the switching-time stage's answer was not kept "
+                        f"(verified {found.verified}, re-simulated gain "
+                        f"{found.resimulated_gain:.8g} against the mesh stage's "
+                        f"{mesh.resimulated_gain:.8g})")
+    return _winch_result(problem, method, ideal, stage, strategy, runs, times, certificate,
+                         note, mesh.resimulated_gain)
+
+
+def _winch_result(problem, method, ideal, stage: WinchResult, strategy: str, runs, times,
+                  certificate, note: str, mesh_gain: float) -> OCPResult:
+    """The kept stage's answer as an OCPResult (one arc per interval)."""
+    verdict = judge(stage.success and stage.trajectory.success, stage.status, stage.gain,
+                    stage.resimulated_gain, stage.violations)
     x = stage.x
     return OCPResult(
         success=verdict.success, status=stage.status, message=verdict.message(strategy),
         problem=problem, method=method, t=stage.t, theta=x[0], omega=x[1], r=x[2],
         u=stage.u[:-1], gain=stage.gain, resimulated_gain=stage.resimulated_gain,
-        verified=verdict.verified, solve_time_s=ideal.solve_time_s + stage.solve_time_s,
-        iterations=ideal.iterations + stage.iterations, strategy=strategy,
-        starts=(*ideal.starts, run),
+        verified=verdict.verified, solve_time_s=sum(times.values()),
+        iterations=ideal.iterations + sum(run.iterations for run in runs), strategy=strategy,
+        starts=(*ideal.starts, *runs),
         arcs=tuple(Arc(float(t0), float(t1 - t0), float(u0), float(a0)) for t0, t1, u0, a0
                    in zip(stage.t[:-1], stage.t[1:], stage.u[:-1], stage.a, strict=True)),
-        gain_mesh=stage.resimulated_gain, landscape=ideal.landscape,
-        stage_times={"ideal": ideal.solve_time_s, "winch": stage.solve_time_s},
+        gain_mesh=mesh_gain, landscape=ideal.landscape, stage_times=times,
         verification=stage.verification, objective_value=stage.gain,
-        acceleration=stage.a, certificate_note=CERTIFICATE_NOTE)
+        acceleration=stage.a, certificate=certificate,
+        certificate_note=note if certificate is None else "")
