@@ -18,7 +18,9 @@ Where the rule does not apply, the interval is *undetermined* (left out of the c
   is set to 0 through the plateau (the speed bound's multiplier enters only the row of
   lambda_u, whose value no other costate equation reads);
 - where the exact tension bound is active the rule is ``dH/da = lambda_u - nu``, nu the
-  tension's multiplier.
+  tension's multiplier;
+- on an arc of constant a inside its bounds (a free piece of the switching-time stage,
+  :attr:`WinchCertificate.free_fraction`).
 
 The costates are the adjoint of the control held fixed, integrated backwards by DOP853
 along the DOP853 re-simulation, from ``lambda(T) = dE/dx / E(0)`` plus the final-length
@@ -48,9 +50,16 @@ SAMPLES_PER_ARC = 16
 """Points of each arc at which lambda_u is checked (the midpoints of equal parts)."""
 
 ZERO_SWITCHING = 1e-3
-"""|lambda_u| at most this fraction of its largest value counts as zero: there the sign is
-not determined (a ramp starts and ends at lambda_u = 0, where it leaves and enters a
-plateau)."""
+"""|lambda_u| at most this fraction of its largest value on the arcs the rule applies to
+counts as zero: there the sign is not determined (a ramp starts and ends at lambda_u = 0,
+where it leaves and enters a plateau)."""
+
+MIN_CHECKED = 0.01
+"""Least fraction of the horizon on which the rule must be checked for a certificate: a
+rule read on less certifies nothing, whatever it says there."""
+
+LEVEL = 1e-6
+"""An arc's a is at a_max (or 0) within this fraction of a_max."""
 
 SPEED_TOLERANCE = 1e-3
 """u sits at a speed bound within this fraction of ``pull_speed + let_speed``."""
@@ -78,6 +87,12 @@ class WinchCertificate:
     plateau_agreement : float
         Fraction of the time at a speed bound on which sigma has the multiplier's sign
         (>= 0 at let_speed, <= 0 at -pull_speed; NaN without plateaus).
+    free_fraction : float
+        Fraction of the horizon on arcs whose a is inside its bounds and not 0 (the
+        switching-time stage's free pieces: where the optimum rides the tension bound
+        between the NLP's nodes, or leaves a speed bound), left out (undetermined): the
+        rule asks a bang there, and a constant a inside the bounds is first-order
+        optimal only through the multipliers of the constraints it touches.
     """
 
     t: np.ndarray
@@ -87,24 +102,29 @@ class WinchCertificate:
     checked_fraction: float
     undetermined_fraction: float
     plateau_agreement: float
+    free_fraction: float = 0.0
 
     @property
     def certified(self) -> bool:
-        """The agreement meets :data:`ocp.certificate.CERTIFIED_AGREEMENT` on some checked
-        time, and so does the plateaus' sign of sigma."""
+        """The agreement meets :data:`ocp.certificate.CERTIFIED_AGREEMENT` on at least
+        :data:`MIN_CHECKED` of the horizon, and so does the plateaus' sign of sigma."""
         plateau = math.isnan(self.plateau_agreement) or \
             self.plateau_agreement >= CERTIFIED_AGREEMENT
-        return bool(self.checked_fraction > 0 and self.agreement >= CERTIFIED_AGREEMENT
-                    and plateau)
+        return bool(self.checked_fraction >= MIN_CHECKED
+                    and self.agreement >= CERTIFIED_AGREEMENT and plateau)
 
     @property
     def reason(self) -> str:
         """Why it is not certified ('' when it is)."""
         if self.certified:
             return ""
-        if not self.checked_fraction > 0:
-            return ("the sign rule a = a_max sign(lambda_u) applies nowhere: the speed or "
-                    "tension bound is active on the whole horizon")
+        if self.checked_fraction < MIN_CHECKED:
+            return (f"the sign rule a = a_max sign(lambda_u) is checked on "
+                    f"{100 * self.checked_fraction:.2f} % of the horizon only (less than "
+                    f"{100 * MIN_CHECKED:.0f} %): elsewhere a speed bound or the tension bound "
+                    f"is active, or a is a free piece inside its bounds "
+                    f"({100 * self.free_fraction:.1f} %); sigma has the speed bound's sign on "
+                    f"{100 * self.plateau_agreement:.2f} % of the plateaus")
         plateaus = "" if math.isnan(self.plateau_agreement) else (
             f", sigma has the speed bound's sign on {100 * self.plateau_agreement:.2f} % of "
             "the plateaus")
@@ -119,6 +139,7 @@ class WinchCertificate:
                 "certificate_checked_fraction": self.checked_fraction,
                 "certificate_undetermined_fraction": self.undetermined_fraction,
                 "certificate_plateau_agreement": self.plateau_agreement,
+                "certificate_free_fraction": self.free_fraction,
                 "stroke_multiplier": 0.0}
 
 
@@ -202,9 +223,11 @@ def certify_winch(problem: Problem, t: np.ndarray, u: np.ndarray, a: np.ndarray,
 
     ``rows`` names each jump's constraint (default: all ``"tension"``). An arc is checked
     unless it sits at a speed bound (then sigma's sign is checked instead,
-    ``plateau_agreement``) or holds an active tension row before T (there the rule is
-    ``lambda_u - nu``); the length and angle rows' jumps only carry their multipliers into
-    the costates."""
+    ``plateau_agreement``), holds an active tension row before T (there the rule is
+    ``lambda_u - nu``) or has a constant a inside its bounds (``free_fraction``); the
+    length and angle rows' jumps only carry their multipliers into the costates. A bang
+    arc agrees where ``sign(lambda_u) = sign(a)``, a coast (a = 0, u inside its bounds)
+    only where lambda_u is zero (:data:`ZERO_SWITCHING`, left out)."""
     lim = problem.limits
     t, u, a = (np.asarray(v, float) for v in (t, u, a))
     scale = SPEED_TOLERANCE * (lim.pull_speed + lim.let_speed)
@@ -220,11 +243,14 @@ def certify_winch(problem: Problem, t: np.ndarray, u: np.ndarray, a: np.ndarray,
                         for k in range(a.size)], bool)
     weight = np.repeat((np.diff(t) / times.shape[1])[:, None], times.shape[1], axis=1)
     lam_u = lam[3]
-    zero = ZERO_SWITCHING * max(float(np.max(np.abs(lam_u))), np.finfo(float).tiny)
-    checked = (~plateau & ~touched)[:, None] & (np.abs(lam_u) > zero)
     a_max = lim.max_acceleration
-    agree = np.sign(a)[:, None] * np.sign(lam_u) > 0
-    agree &= np.abs(np.abs(a) - a_max)[:, None] <= 1e-6 * a_max
+    bang = np.abs(np.abs(a) - a_max) <= LEVEL * a_max
+    free = ~bang & (np.abs(a) > LEVEL * a_max)  # a inside its bounds, not 0
+    eligible = (~plateau & ~touched & ~free)[:, None] & np.ones(lam_u.shape, bool)
+    zero = ZERO_SWITCHING * max(float(np.max(np.abs(lam_u[eligible]), initial=0.0)),
+                                np.finfo(float).tiny)
+    checked = eligible & (np.abs(lam_u) > zero)
+    agree = bang[:, None] & (np.sign(a)[:, None] * np.sign(lam_u) > 0)
     sigma = lam[2] - 2.0 * states[1] * lam[1] / states[2]
     on_plateau = plateau[:, None] & ~touched[:, None] & np.ones_like(checked)
     right = np.where(at_high[:, None], sigma >= 0, sigma <= 0)
@@ -234,6 +260,7 @@ def certify_winch(problem: Problem, t: np.ndarray, u: np.ndarray, a: np.ndarray,
         agreement=_fraction(weight, checked, agree),
         checked_fraction=float(np.sum(weight[checked]) / total),
         undetermined_fraction=float(1.0 - np.sum(weight[checked]) / total),
+        free_fraction=float(np.sum(np.diff(t)[free]) / (t[-1] - t[0])),
         plateau_agreement=_fraction(weight, on_plateau, right))
 
 
