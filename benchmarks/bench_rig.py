@@ -39,6 +39,10 @@ Writes ``rig_damping.csv``, ``rig_winch.csv``, ``rig_heuristic_winch.csv``,
 ``rig_damping.png``, ``rig_winch.png`` and ``rig_damping.md`` / ``rig_winch.md`` into
 ``--out`` (default ``results/bench``) and returns rows for :mod:`benchmarks.run`.
 
+``--part winch-switching`` runs the winch's switching-time stage from its mesh stage at
+:data:`SWITCHING_ACCELERATIONS`, with its certificate (``rig_winch_switching.csv``,
+:func:`run_winch_switching`).
+
 ``--part timing`` times the ideal solve and ``ocp.solve`` with a finite a_max back to
 back, wall and CPU (:func:`run_timing`).
 
@@ -46,7 +50,7 @@ back, wall and CPU (:func:`run_timing`).
 cable taut only because r'' < 0 (:func:`where_taut`).
 
 Usage: ``python -m benchmarks.bench_rig [--part damping|winch|winch-terms|hill|tables|
-where-taut|timing|all] [--accelerations A,B] [--out DIR]``.
+where-taut|timing|winch-switching|all] [--accelerations A,B] [--out DIR]``.
 """
 
 from __future__ import annotations
@@ -69,6 +73,7 @@ from study.config import EXAMPLE_CONFIG, load_config
 from study.io import write_csv, write_text
 
 __all__ = ["run", "run_damping", "run_winch", "run_winch_terms", "run_hill", "run_timing",
+           "run_winch_switching",
            "write_winch_tables", "where_taut"]
 
 log = logging.getLogger("benchmarks.bench_rig")
@@ -375,6 +380,46 @@ TIMED_ACCELERATIONS = (10.0, 50.0)
 """a_max (m/s^2) of ``--part timing``."""
 
 
+SWITCHING_ACCELERATIONS = (5.0, 10.0, 50.0)
+"""a_max (m/s^2) of ``--part winch-switching``."""
+
+
+def run_winch_switching(out: Path, accelerations=SWITCHING_ACCELERATIONS) -> pd.DataFrame:
+    """The winch's switching-time stage against its mesh stage on the default problem: for
+    each a_max, the mesh stage as :func:`ocp.winch.winch_optimum` runs it (from
+    :func:`ocp.winch.start_problem`'s optimum), then :func:`ocp.winch_arcs.
+    solve_winch_switching` from it and its certificate; both gains the DOP853
+    re-simulation's, the stage's CPU time (``time.process_time``); writes
+    rig_winch_switching.csv."""
+    from ocp.winch import WINCH_DEGREE, solve_winch, start_problem
+    from ocp.winch_arcs import solve_winch_switching
+    from ocp.winch_certificate import certify_winch
+
+    problem, method = load_config(EXAMPLE_CONFIG)
+    winch_method = replace(method, degree=max(method.degree, WINCH_DEGREE))
+    rows = []
+    for a_max in accelerations:
+        rig = replace(problem, limits=replace(problem.limits, max_acceleration=a_max))
+        ideal = solve(start_problem(rig), method)
+        mesh = solve_winch(rig, a_max, winch_method, start=(ideal.t, ideal.u))
+        cpu = time.process_time()
+        stage = solve_winch_switching(rig, a_max, mesh.t, mesh.a, mesh.x)
+        cpu = time.process_time() - cpu
+        found, m = stage.result, stage.multipliers
+        cert = certify_winch(rig, found.t, found.u, found.a, m["final"], m["times"],
+                             m["jumps"], m["rows"])
+        rows.append({"max_acceleration": a_max, "mesh_gain": mesh.resimulated_gain,
+                     "mesh_verified": mesh.verified, "stage_gain": found.resimulated_gain,
+                     "stage_nlp_gain": found.gain, "stage_verified": found.verified,
+                     "kept": found.verified and found.resimulated_gain >= mesh.resimulated_gain,
+                     "arcs": found.a.size, "iterations": found.iterations, "stage_cpu_s": cpu,
+                     "min_tension": found.min_tension, **cert.summary()})
+        log.info("bench_rig: winch switching a_max %g: %s", a_max, rows[-1])
+    frame = pd.DataFrame(rows)
+    write_csv(out / "rig_winch_switching.csv", frame)
+    return frame
+
+
 def _timed_solve(problem, method) -> tuple:
     wall, cpu = time.perf_counter(), time.process_time()
     res = solve(problem, method)
@@ -528,7 +573,8 @@ def main() -> None:
     """Command line: ``--part`` and ``--out``."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--part", choices=("all", "damping", "winch", "winch-terms", "hill",
-                                           "where-taut", "tables", "timing"), default="all")
+                                           "where-taut", "tables", "timing",
+                                           "winch-switching"), default="all")
     parser.add_argument("--accelerations", default=None,
                         help="comma-separated a_max (m/s^2, inf allowed) of --part winch")
     parser.add_argument("--out", type=Path, default=None)
@@ -549,6 +595,10 @@ def main() -> None:
         return
     if args.part == "hill":
         print(run_hill(out).to_string())
+        return
+    if args.part == "winch-switching":
+        out.mkdir(parents=True, exist_ok=True)
+        print(run_winch_switching(out).to_string())
         return
     if args.part == "winch" and args.accelerations:
         out.mkdir(parents=True, exist_ok=True)

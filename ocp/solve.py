@@ -764,7 +764,8 @@ def solve(problem: Problem, method: Collocation | None = None, *,
         alone).
     switching : SwitchingTimes or None
         The switching-time stage's sub-meshes (its scheme None: the mesh stage's); None
-        leaves the stage out and reports the mesh solution.
+        leaves the stage out and reports the mesh solution (with a finite
+        ``limits.max_acceleration``, the winch's switching-time stage too).
 
     Returns
     -------
@@ -773,7 +774,8 @@ def solve(problem: Problem, method: Collocation | None = None, *,
         or its re-simulation does not verify it; the arrays then hold what was reached,
         re-simulated all the same. With a finite ``limits.max_acceleration`` this pipeline
         solves the ideal winch's problem, and :func:`ocp.winch.winch_optimum` starts from
-        its optimum (u continuous, ``acceleration`` per interval, no certificate).
+        its optimum (u continuous, ``acceleration`` per interval, the certificate of
+        :mod:`ocp.winch_certificate` when its switching-time stage's answer is kept).
     """
     method, ipopt_options = check_solve_arguments(problem, method, guesses, ipopt_options,
                                                   progress, programme, switching)
@@ -784,7 +786,8 @@ def solve(problem: Problem, method: Collocation | None = None, *,
         ideal = solve(start_problem(problem), method, guesses=guesses,
                       ipopt_options=ipopt_options, progress=progress, programme=programme,
                       switching=switching)
-        return warn_if_failed(winch_optimum(problem, method, ideal, ipopt_options))
+        return warn_if_failed(winch_optimum(problem, method, ideal, ipopt_options,
+                                            switching=switching is not None))
     if problem.objective.kind == "min_time":  # T free: reach the target, then the fastest
         from ocp.fastest import solve_min_time
 

@@ -96,7 +96,8 @@ def _replay(problem, arcs, samples_per_arc=20):
 def test_solve_with_a_finite_winch_returns_a_verified_continuous_result():
     """ocp.solve on an 8-s problem at a_max = 20 m/s^2: r'' within its bound, u continuous
     from rest, the NLP's gain equal to an independent DOP853 replay of the written arcs, the
-    exact tension >= 0 on that replay, and a summary that says there is no certificate."""
+    exact tension >= 0 on that replay, and a summary with the winch's certificate (the
+    switching-time stage's answer kept) or the reason there is none."""
     from ocp.solve import refine, solve
 
     a_max = 20.0
@@ -115,9 +116,14 @@ def test_solve_with_a_finite_winch_returns_a_verified_continuous_result():
     assert res.verification.min_tension >= -1e-6 and least >= -1e-6
     assert res.resimulated_gain > 1.5
     summary = res.summary()
-    assert summary["certified"] is False and "max_acceleration" in summary["certified_reason"]
+    if res.certificate is None:
+        assert summary["certified"] is False and "max_acceleration" in summary["certified_reason"]
+    else:
+        assert "certificate_plateau_agreement" in summary
+        assert summary["certified"] or "a_max sign(lambda_u)" in summary["certified_reason"]
     assert summary["config"]["limits"]["max_acceleration"] == a_max
-    assert summary["degree"] >= 5 and summary["starts"][-1]["label"] == "winch"
+    labels = [start["label"] for start in summary["starts"]]
+    assert summary["degree"] >= 5 and "winch" in labels
     dense = res.sample(0.05)
     assert np.max(np.abs(np.diff(dense.u))) <= a_max * 0.05 * (1 + 1e-9)
     with pytest.raises(InputError, match="max_acceleration"):
