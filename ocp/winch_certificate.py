@@ -98,11 +98,23 @@ class WinchCertificate:
     t: np.ndarray
     sigma: np.ndarray
     threshold: float
+    """0 always: no stroke budget reaches this stage (the ideal certificate's mu)."""
     agreement: float
     checked_fraction: float
     undetermined_fraction: float
+    """Includes ``free_fraction`` and the plateaus."""
     plateau_agreement: float
     free_fraction: float = 0.0
+
+    def summary(self) -> dict:
+        """The scalars, as written to summary.json."""
+        measured = {"agreement": self.agreement, "checked_fraction": self.checked_fraction,
+                    "undetermined_fraction": self.undetermined_fraction,
+                    "plateau_agreement": self.plateau_agreement,
+                    "free_fraction": self.free_fraction}
+        return {"certified": self.certified, "certified_reason": self.reason,
+                **{f"certificate_{name}": value for name, value in measured.items()},
+                "stroke_multiplier": self.threshold}
 
     @property
     def certified(self) -> bool:
@@ -131,16 +143,6 @@ class WinchCertificate:
         return (f"a agrees with a_max sign(lambda_u) on {100 * self.agreement:.2f} % of the "
                 f"checked time ({100 * self.checked_fraction:.1f} % of the horizon){plateaus}; "
                 f"{100 * CERTIFIED_AGREEMENT:.0f} % of each is required")
-
-    def summary(self) -> dict:
-        """The scalars, as written to summary.json."""
-        return {"certified": self.certified, "certified_reason": self.reason,
-                "certificate_agreement": self.agreement,
-                "certificate_checked_fraction": self.checked_fraction,
-                "certificate_undetermined_fraction": self.undetermined_fraction,
-                "certificate_plateau_agreement": self.plateau_agreement,
-                "certificate_free_fraction": self.free_fraction,
-                "stroke_multiplier": 0.0}
 
 
 def _costate_rate(x: np.ndarray, lam: np.ndarray, g: float, damping: float,
