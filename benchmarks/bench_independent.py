@@ -38,13 +38,22 @@ def cases() -> list[Case]:
 
 
 def append_row(path: Path, row: dict) -> None:
-    """Append ``row`` to the CSV at ``path`` (its header first when the file is new)."""
-    new = not path.exists()
-    with path.open("a", newline="") as fh:
-        writer = csv.DictWriter(fh, fieldnames=list(row))
-        if new:
-            writer.writeheader()
-        writer.writerow(row)
+    """Append ``row`` to the CSV at ``path`` (its header first when the file is new).
+
+    A row with columns the file lacks rewrites the file with the wider header, the older
+    rows' new cells empty, so the history stays in one file.
+    """
+    rows, fields = [], list(row)
+    if path.exists():
+        with path.open() as fh:
+            reader = csv.DictReader(fh)
+            rows = list(reader)
+            fields = list(reader.fieldnames or []) + [k for k in row
+                                                       if k not in (reader.fieldnames or [])]
+    with path.open("w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=fields, restval="")
+        writer.writeheader()
+        writer.writerows([*rows, row])
 
 
 def run_search(names: list[str], settings) -> None:
@@ -83,6 +92,23 @@ def project_problem(case: Case):
     return problem, Collocation(intervals=max(100, round(40 * swings)))
 
 
+def provenance() -> dict:
+    """Where a row comes from: the commit of the code, the load average, the UTC date."""
+    import datetime
+    import os
+    import subprocess
+    try:
+        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=HERE,
+                                capture_output=True, text=True, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--", "ocp", "models"],
+                               cwd=HERE.parent, capture_output=True, text=True).stdout
+        commit += "+dirty" if dirty.strip() else ""
+    except (OSError, subprocess.CalledProcessError):
+        commit = "unknown"
+    return {"commit": commit, "load": f"{os.getloadavg()[0]:.1f}",
+            "date": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M")}
+
+
 def run_reported(names: list[str]) -> None:
     """``ocp.solve`` on every case (or those named)."""
     from ocp import solve
@@ -90,7 +116,7 @@ def run_reported(names: list[str]) -> None:
         if names and case.name not in names:
             continue
         problem, method = project_problem(case)
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         try:
             res = solve(problem, method)
         except Exception as exc:  # a crash of the pipeline is a result of the benchmark
@@ -98,17 +124,20 @@ def run_reported(names: list[str]) -> None:
                 "problem": case.name, "reported": "nan", "success": False,
                 "verified": False, "status": f"{type(exc).__name__}: {exc}",
                 "intervals": method.intervals,
-                "solve_time_s": f"{time.perf_counter() - t0:.1f}", "certificate": ""})
+                "solve_time_s": f"{time.perf_counter() - t0:.1f}",
+                "solve_cpu_s": f"{time.process_time() - c0:.1f}", "certificate": "",
+                **provenance()})
             print(case.name, "raised", type(exc).__name__, exc, flush=True)
             continue
-        elapsed = time.perf_counter() - t0
+        elapsed, cpu = time.perf_counter() - t0, time.process_time() - c0
         cert = res.certificate
         append_row(REPORTED_CSV, {
             "problem": case.name, "reported": f"{res.resimulated_gain:.6f}",
             "success": res.success, "verified": res.verified, "status": res.status,
             "intervals": method.intervals, "solve_time_s": f"{elapsed:.1f}",
+            "solve_cpu_s": f"{cpu:.1f}",
             "certificate": f"{getattr(cert, 'agreement', math.nan):.3f}" if cert else "",
-        })
+            **provenance()})
         print(case.name, f"{res.resimulated_gain:.5f}", res.status, f"{elapsed:.0f} s",
               flush=True)
 
