@@ -139,7 +139,15 @@ def run_reported(names: list[str]) -> None:
             "certificate": f"{getattr(cert, 'agreement', math.nan):.3f}" if cert else "",
             **provenance()})
         print(case.name, f"{res.resimulated_gain:.5f}", res.status, f"{elapsed:.0f} s",
-              flush=True)
+              f"{cpu:.0f} s CPU", res.strategy, *print_runs(res), sep="\n  ", flush=True)
+
+
+def print_runs(res) -> list[str]:
+    """The stage times and every IPOPT run of a solve, one line each (for the log)."""
+    lines = [" ".join(f"{k} {v:.1f} s" for k, v in res.stage_times.items())]
+    lines += [f"{run.stage:12s} {run.intervals:5d} {run.status:28s} {run.iterations:5d} it "
+              f"gain {run.gain:.6g} swings {run.swings}  {run.label}" for run in res.starts]
+    return lines
 
 
 def _read(path: Path) -> dict:
