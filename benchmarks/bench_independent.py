@@ -37,6 +37,26 @@ def cases() -> list[Case]:
     return [default_case(), *family(12)]
 
 
+HELD_OUT = 2
+"""Family members after the 12 (p13, p14), run only when named: problems nobody tuned the
+pipeline on."""
+
+
+def held_out_cases() -> list[Case]:
+    """The family's next :data:`HELD_OUT` members."""
+    return family(12 + HELD_OUT)[12:]
+
+
+def named_cases(names: list[str]) -> list[Case]:
+    """The cases named (every one of :func:`cases` when none is); an unknown name is
+    refused."""
+    known = {case.name: case for case in [*cases(), *held_out_cases()]}
+    unknown = [n for n in names if n not in known]
+    if unknown:
+        raise SystemExit(f"unknown case(s) {', '.join(unknown)}; known: {', '.join(known)}")
+    return [known[n] for n in names] if names else cases()
+
+
 def append_row(path: Path, row: dict) -> None:
     """Append ``row`` to the CSV at ``path`` (its header first when the file is new).
 
@@ -59,9 +79,7 @@ def append_row(path: Path, row: dict) -> None:
 def run_search(names: list[str], settings) -> None:
     """The independent search on every case (or those named)."""
     from benchmarks.independent.search import search
-    for case in cases():
-        if names and case.name not in names:
-            continue
+    for case in named_cases(names):
         out = search(case, settings)
         chk = out.check
         append_row(SEARCH_CSV, {
@@ -73,7 +91,7 @@ def run_search(names: list[str], settings) -> None:
             "seed": case.seed, "search_time_s": f"{out.time_s:.1f}",
             "search_cpu_s": f"{out.cpu_s:.1f}", "polished": settings.polished,
             "distinct_mesh_optima": len({round(g, 3) for g in out.mesh_gains}),
-        })
+            **provenance()})
         print(case.name, f"{out.gain:.5f}", f"{out.time_s:.0f} s", *out.log, sep="\n  ",
               flush=True)
 
@@ -112,9 +130,7 @@ def provenance() -> dict:
 def run_reported(names: list[str]) -> None:
     """``ocp.solve`` on every case (or those named)."""
     from ocp import solve
-    for case in cases():
-        if names and case.name not in names:
-            continue
+    for case in named_cases(names):
         problem, method = project_problem(case)
         t0, c0 = time.perf_counter(), time.process_time()
         try:
@@ -150,21 +166,50 @@ def print_runs(res) -> list[str]:
     return lines
 
 
-def _read(path: Path) -> dict:
+def _rows(path: Path) -> dict[str, list[dict]]:
+    """Every row of a run's CSV, by problem, in the order they were made."""
     if not path.exists():
         return {}
+    by_problem: dict[str, list[dict]] = {}
     with path.open() as fh:
-        return {row["problem"]: row for row in csv.DictReader(fh)}
+        for row in csv.DictReader(fh):
+            by_problem.setdefault(row["problem"], []).append(row)
+    return by_problem
+
+
+def _best_search(rows: list[dict]) -> dict:
+    """The search row with the best feasible gain (each search is a lower bound on the
+    optimum, so the best of them is the reference); the last row when none is feasible."""
+    feasible = [r for r in rows if r["feasible"] == "True" and math.isfinite(
+        float(r["independent"]))]
+    return max(feasible, key=lambda r: float(r["independent"])) if feasible else rows[-1]
+
+
+SEARCH_MISSED = 0.5
+"""Gap, %, above which the table says the search missed: the pipeline's verified answer
+then lies above the independent search's, which is no reference for that problem."""
+
+
+def _note(gap: float, reported_row: dict) -> str:
+    """A word on a row whose comparison says something beyond its gap."""
+    if reported_row["verified"] != "True":
+        return "the pipeline's answer is not verified"
+    if gap < -SEARCH_MISSED:
+        return "the pipeline misses the independent optimum"
+    if gap > SEARCH_MISSED:
+        return "the search missed (no reference here)"
+    return ""
 
 
 def write_table() -> None:
-    """Merge the two runs into independent.csv and INDEPENDENT.md."""
-    found, reported = _read(SEARCH_CSV), _read(REPORTED_CSV)
+    """Merge the two runs into independent.csv and INDEPENDENT.md: for each problem the
+    last ``reported`` row (today's code) and the best feasible ``search`` row."""
+    found, reported = _rows(SEARCH_CSV), _rows(REPORTED_CSV)
     rows = []
-    for case in cases():
-        s, r = found.get(case.name), reported.get(case.name)
-        if s is None or r is None:
+    for case in [*cases(), *held_out_cases()]:
+        if case.name not in found or case.name not in reported:
             continue
+        s, r = _best_search(found[case.name]), reported[case.name][-1]
         ind, rep = float(s["independent"]), float(r["reported"])
         gap = 100 * (rep - ind) / ind if math.isfinite(ind) and ind > 0 else math.nan
         desc = {k: getattr(case, k) for k in CASE_KEYS
@@ -172,13 +217,17 @@ def write_table() -> None:
         rows.append({"problem": case.name,
                      "parameters": " ".join(f"{k}={v:g}" for k, v in desc.items()),
                      "reported": rep, "independent": ind, "gap_pct": round(gap, 4),
-                     "solve_time_s": r["solve_time_s"], "certificate": r["certificate"],
-                     "verified": r["verified"], "status": r["status"],
+                     "solve_time_s": r["solve_time_s"], "solve_cpu_s": r.get("solve_cpu_s", ""),
+                     "certificate": r["certificate"], "verified": r["verified"],
+                     "status": r["status"], "note": _note(gap, r),
+                     "reported_commit": r.get("commit", ""),
+                     "reported_date": r.get("date", ""), "reported_load": r.get("load", ""),
                      "independent_feasible": s["feasible"],
                      "starts": s["starts"], "hops": s["hops"],
                      "polished": s.get("polished", ""), "seed": s["seed"],
                      "search_time_s": s["search_time_s"],
-                     "search_cpu_s": s.get("search_cpu_s", "")})
+                     "search_cpu_s": s.get("search_cpu_s", ""),
+                     "search_date": s.get("date", "")})
     if not rows:
         return
     with TABLE_CSV.open("w", newline="") as fh:
@@ -188,7 +237,34 @@ def write_table() -> None:
     head = list(rows[0])
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     lines += ["| " + " | ".join(str(row[k]) for k in head) + " |" for row in rows]
-    TABLE_MD.write_text(TABLE_MD_HEAD + "\n".join(lines) + "\n")
+    TABLE_MD.write_text(TABLE_MD_HEAD + _provenance_text(rows) + "\n".join(lines) + "\n")
+
+
+def _provenance_text(rows: list[dict]) -> str:
+    """Where the rows come from, said from the rows themselves."""
+    commits = sorted({r["reported_commit"] or "before provenance was kept" for r in rows})
+    dates = sorted(r["reported_date"] for r in rows if r["reported_date"])
+    loads = [float(r["reported_load"]) for r in rows if r["reported_load"]]
+    text = (f"`reported`: the last `... reported` row of each problem in "
+            f"independent_reported.csv (its history in that file and in git), made by the "
+            f"code at commit {', '.join(commits)}")
+    if dates:
+        text += f", {dates[0]} to {dates[-1]} UTC"
+    if loads:
+        text += (f", one case at a time under `nice -n 10` on 2 cores shared with other "
+                 f"jobs (1-minute load average {min(loads):.1f}-{max(loads):.1f} at the end "
+                 f"of each solve: `solve_time_s` is wall time, `solve_cpu_s` this process's "
+                 f"CPU time)")
+    missed = [r["problem"] for r in rows if r["note"].startswith("the search missed")]
+    text += (". `independent`: the best feasible `... search` row of each problem in "
+             "independent_search.csv (rows without a `search_date` were made before the "
+             "date was kept, by the search code of 915c012-c932fbe, 2026-12-18 04:00-07:30 "
+             "UTC).")
+    if missed:
+        text += (f" On {', '.join(missed)} the pipeline's verified answer lies more than "
+                 f"{SEARCH_MISSED} % above the search's: the search missed there, and those "
+                 f"rows check nothing.")
+    return text + "\n\n"
 
 
 TABLE_MD_HEAD = """# ocp.solve against the calibrated independent search
@@ -199,7 +275,8 @@ when the pipeline reports less than the independent search found. Both gains are
 E(T)/E(0) re-simulated by DOP853 (the project's own verification, and the search's own
 check with the cable taut, |theta| <= max_angle and every bound within 1e-6).
 Parameters not listed have the default values (r0 10 m, theta0 0.2, pull 0.4, let 0.8,
-T 60 s, min_length 1, max_length 100, descent >= 0, no budget).
+T 60 s, min_length 1, max_length 100, descent >= 0, no budget). The project's mesh is 40
+intervals per small-angle swing at r(0), at least 100.
 
 The search (benchmarks/independent, no ocp or models code): `starts` structured
 closed-loop starts (length profiles tracked by a phase-locked bang-bang law with random
@@ -212,12 +289,8 @@ switching-time NLP
 DOP853 (rtol 1e-11, turning points as events). Calibration: on the default problem it
 reaches 78.639661 (14 starts, 6 hops, seed 0), against the project's 78.639757.
 `search_cpu_s` is the search's CPU time; `search_time_s` its wall time on a machine
-shared by several jobs (load average about 11 on 2 cores).
-
-`reported` is the last `... reported` row of each problem in independent_reported.csv: the
-rows of default, p05, p09, p12, p10 and p11 come from the pipeline with capped starts
-continued and the uncut switching-time fallback (branch search2, load average 12-17 on 2
-cores, hence the times); the others from the pipeline before it (see that file's history).
+shared by several jobs (load average about 11 on 2 cores for the rows made before
+`search_date` was kept).
 
 """
 
