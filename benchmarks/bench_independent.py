@@ -18,6 +18,8 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
+
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))
 
@@ -146,16 +148,25 @@ def run_reported(names: list[str]) -> None:
             print(case.name, "raised", type(exc).__name__, exc, flush=True)
             continue
         elapsed, cpu = time.perf_counter() - t0, time.process_time() - c0
-        cert = res.certificate
+        cert, cross = res.certificate, cross_check(case, res)
         append_row(REPORTED_CSV, {
             "problem": case.name, "reported": f"{res.resimulated_gain:.6f}",
             "success": res.success, "verified": res.verified, "status": res.status,
             "intervals": method.intervals, "solve_time_s": f"{elapsed:.1f}",
             "solve_cpu_s": f"{cpu:.1f}",
             "certificate": f"{getattr(cert, 'agreement', math.nan):.3f}" if cert else "",
-            **provenance()})
+            "search_check_gain": f"{cross.gain:.6f}", "search_check_feasible": cross.feasible,
+            "search_check_reason": cross.reason, **provenance()})
         print(case.name, f"{res.resimulated_gain:.5f}", res.status, f"{elapsed:.0f} s",
               f"{cpu:.0f} s CPU", res.strategy, *print_runs(res), sep="\n  ", flush=True)
+
+
+def cross_check(case: Case, res):
+    """The reported control re-simulated by the search's own DOP853 check
+    (:func:`benchmarks.independent.check.check_arcs`, no ocp or models code): a second
+    verification of the pipeline's answer, by the checker of the independent side."""
+    from benchmarks.independent.check import check_arcs
+    return check_arcs(case, np.asarray(res.u, float), np.diff(np.asarray(res.t, float)))
 
 
 def print_runs(res) -> list[str]:

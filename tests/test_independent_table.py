@@ -48,3 +48,14 @@ def test_held_out_cases_are_new_family_members_and_unknown_names_are_refused():
     assert {c.name for c in bench.cases()}.isdisjoint(c.name for c in bench.held_out_cases())
     with pytest.raises(SystemExit, match="unknown case"):
         bench.named_cases(["p99"])
+
+
+def test_cross_check_of_a_held_cable_conserves_the_energy():
+    from types import SimpleNamespace
+
+    case = bench.cases()[0]
+    held = SimpleNamespace(t=[0.0, 20.0, case.duration], u=[0.0, 0.0])
+    check = bench.cross_check(case, held)
+    assert check.feasible and check.gain == pytest.approx(1.0, abs=1e-8)
+    let_fast = SimpleNamespace(t=[0.0, 1.0, case.duration], u=[0.9, 0.0])  # let 0.8 m/s
+    assert "speed" in bench.cross_check(case, let_fast).reason
