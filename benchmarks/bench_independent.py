@@ -208,8 +208,19 @@ def _note(gap: float, reported_row: dict) -> str:
     if gap < -SEARCH_MISSED:
         return "the pipeline misses the independent optimum"
     if gap > SEARCH_MISSED:
-        return "the search missed (no reference here)"
+        return "above the search's best: the search missed"
     return ""
+
+
+def _search_check(reported_row: dict) -> str:
+    """The search's own DOP853 check of the reported control: its gain and 'feasible', or
+    the bounds it breaks ('' for rows made before the check)."""
+    gain = reported_row.get("search_check_gain", "")
+    if not gain:
+        return ""
+    verdict = ("feasible" if reported_row["search_check_feasible"] == "True"
+               else reported_row["search_check_reason"])
+    return f"{float(gain):.6f} {verdict}"
 
 
 def write_table() -> None:
@@ -230,7 +241,9 @@ def write_table() -> None:
                      "reported": rep, "independent": ind, "gap_pct": round(gap, 4),
                      "solve_time_s": r["solve_time_s"], "solve_cpu_s": r.get("solve_cpu_s", ""),
                      "certificate": r["certificate"], "verified": r["verified"],
-                     "status": r["status"], "note": _note(gap, r),
+                     "status": r["status"],
+                     "search_check": _search_check(r),
+                     "note": _note(gap, r),
                      "reported_commit": r.get("commit", ""),
                      "reported_date": r.get("date", ""), "reported_load": r.get("load", ""),
                      "independent_feasible": s["feasible"],
@@ -266,15 +279,16 @@ def _provenance_text(rows: list[dict]) -> str:
                  f"jobs (1-minute load average {min(loads):.1f}-{max(loads):.1f} at the end "
                  f"of each solve: `solve_time_s` is wall time, `solve_cpu_s` this process's "
                  f"CPU time)")
-    missed = [r["problem"] for r in rows if r["note"].startswith("the search missed")]
+    missed = [r["problem"] for r in rows if r["note"].endswith("the search missed")]
     text += (". `independent`: the best feasible `... search` row of each problem in "
              "independent_search.csv (rows without a `search_date` were made before the "
              "date was kept, by the search code of 915c012-c932fbe, 2026-12-18 04:00-07:30 "
              "UTC).")
     if missed:
         text += (f" On {', '.join(missed)} the pipeline's verified answer lies more than "
-                 f"{SEARCH_MISSED} % above the search's: the search missed there, and those "
-                 f"rows check nothing.")
+                 f"{SEARCH_MISSED} % above the search's best: the search missed the optimum "
+                 f"there, so those rows meet the issue's bar (within 0.5 % or above) without "
+                 f"testing whether the pipeline finds the best.")
     return text + "\n\n"
 
 
