@@ -264,6 +264,21 @@ def write_table() -> None:
     TABLE_MD.write_text(TABLE_MD_HEAD + _provenance_text(rows) + "\n".join(lines) + "\n")
 
 
+def _engine_of(commits: list[str]) -> str:
+    """', whose ocp/ and models/ are those of <commit>': the last commit that changed the
+    engine, named for the commits given ('' when git cannot say)."""
+    import subprocess
+    engines = set()
+    for commit in commits:
+        out = subprocess.run(["git", "log", "-1", "--format=%h", commit.split("+")[0], "--",
+                              "ocp", "models"], cwd=HERE.parent, capture_output=True,
+                             text=True)
+        if out.returncode or not out.stdout.strip():
+            return ""
+        engines.add(out.stdout.strip() + ("+dirty" if "+dirty" in commit else ""))
+    return f" (ocp/ and models/ as at {', '.join(sorted(engines))})"
+
+
 def _provenance_text(rows: list[dict]) -> str:
     """Where the rows come from, said from the rows themselves."""
     commits = sorted({r["reported_commit"] or "before provenance was kept" for r in rows})
@@ -271,7 +286,7 @@ def _provenance_text(rows: list[dict]) -> str:
     loads = [float(r["reported_load"]) for r in rows if r["reported_load"]]
     text = (f"`reported`: the last `... reported` row of each problem in "
             f"independent_reported.csv (its history in that file and in git), made by the "
-            f"code at commit {', '.join(commits)}")
+            f"code at commit {', '.join(commits)}{_engine_of(commits)}")
     if dates:
         text += f", {dates[0]} to {dates[-1]} UTC"
     if loads:
