@@ -15,6 +15,7 @@ import argparse
 import csv
 import math
 import sys
+import textwrap
 import time
 from pathlib import Path
 
@@ -304,7 +305,7 @@ def _provenance_text(rows: list[dict]) -> str:
                  f"{SEARCH_MISSED} % above the search's best: the search missed the optimum "
                  f"there, so those rows meet the issue's bar (within 0.5 % or above) without "
                  f"testing whether the pipeline finds the best.")
-    return text + "\n\n"
+    return textwrap.fill(text, width=90, break_on_hyphens=False) + "\n\n"
 
 
 TABLE_MD_HEAD = """# ocp.solve against the calibrated independent search
