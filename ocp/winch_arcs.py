@@ -47,8 +47,11 @@ __all__ = ["winch_pieces", "solve_winch_switching", "WinchSwitching", "RK4_STEP"
 
 RK4_STEP = 0.005
 """Target RK4 step, s. Measured on the default problem at a_max = 10 m/s^2 (60 s, about
-12 000 steps): the NLP's gain and its DOP853 re-simulation agree to 1e-8 relative, inside
-the verification's 1e-6."""
+12 000 steps): the NLP's gain and its DOP853 re-simulation agree to 2.3e-9 relative
+(inside the verification's 1e-6), the exact tension stays >= 0.0198 m/s^2 between the
+nodes, and the stage takes 71 s of CPU. At 0.01 s the same stage took 40 s for 80.954088
+(against 80.953245, both verified), but on the 4-s test problem of tests/test_winch_arcs.py
+(cable down to 0.58 m) its answer re-simulated 1e-4 lower than at 0.005 s."""
 
 SEGMENT_STEPS = 8
 """RK4 steps between two shooting nodes (the states there are decision variables)."""
