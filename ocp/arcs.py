@@ -250,12 +250,20 @@ class SwitchingTimes:
     re-simulation to 1.4e-8, halving every sub-interval moves it by 1.3e-9, Legendre gives
     the same gain to 1e-9, and IPOPT takes about 30 iterations. Degree 3 needs about four
     times as many sub-intervals for the same accuracy, and IPOPT twice as many iterations.
+
+    ``winch`` (with a finite ``limits.max_acceleration``) also runs the winch's own
+    switching-time stage (:mod:`ocp.winch_arcs`) after its mesh stage, and its certificate
+    (:mod:`ocp.winch_certificate`). It is off by default for its cost: 69-92 s of CPU on
+    the default problem at N = 400 and a_max 5-50 m/s^2, where the rest of the solve
+    takes about 10 s, for gains 0.3-1.2 % above the mesh stage's
+    (``python -m benchmarks.bench_rig --part winch-switching``).
     """
 
     scheme: str | None = None
     degree: int = 5
     intervals_per_swing: float = 10.0
     min_intervals: int = 2
+    winch: bool = False
 
     def for_mesh(self, method: Collocation) -> SwitchingTimes:
         """These sub-meshes, in the mesh stage's collocation scheme unless one is set."""

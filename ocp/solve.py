@@ -789,8 +789,9 @@ def solve(problem: Problem, method: Collocation | None = None, *,
         alone).
     switching : SwitchingTimes or None
         The switching-time stage's sub-meshes (its scheme None: the mesh stage's); None
-        leaves the stage out and reports the mesh solution (with a finite
-        ``limits.max_acceleration``, the winch's switching-time stage too).
+        leaves the stage out and reports the mesh solution. With a finite
+        ``limits.max_acceleration`` the winch's own switching-time stage runs only when
+        ``switching.winch`` is True (see :class:`ocp.arcs.SwitchingTimes`).
 
     Returns
     -------
@@ -812,7 +813,7 @@ def solve(problem: Problem, method: Collocation | None = None, *,
                       ipopt_options=ipopt_options, progress=progress, programme=programme,
                       switching=switching)
         return warn_if_failed(winch_optimum(problem, method, ideal, ipopt_options,
-                                            switching=switching is not None))
+                                            switching=switching is not None and switching.winch))
     if problem.objective.kind == "min_time":  # T free: reach the target, then the fastest
         from ocp.fastest import solve_min_time
 

@@ -98,12 +98,14 @@ def test_solve_with_a_finite_winch_returns_a_verified_continuous_result():
     from rest, the NLP's gain equal to an independent DOP853 replay of the written arcs, the
     exact tension >= 0 on that replay, and a summary with the winch's certificate (the
     switching-time stage's answer kept) or the reason there is none."""
+    from ocp.arcs import SwitchingTimes
     from ocp.solve import refine, solve
 
     a_max = 20.0
     problem = Problem(Pendulum(length=3.0, theta=0.3, damping=0.01),
                       limits=Limits(max_acceleration=a_max), horizon=Horizon(duration=8.0))
-    res = solve(problem, Collocation("radau", 3, 40), programme=None)
+    res = solve(problem, Collocation("radau", 3, 40), programme=None,
+                switching=SwitchingTimes(winch=True))
     arcs = res.arcs_frame()
     assert list(arcs.columns) == ["start", "duration", "u", "a"]
     assert res.acceleration is not None and arcs.u.iloc[0] == 0.0
