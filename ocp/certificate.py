@@ -34,13 +34,16 @@ other control (to show the check fails on one that is not optimal), they solve t
 collocation adjoint equations with the control held fixed (:func:`adjoint_costates`).
 
 Where the rule fails on the NLP's costates, and always under ``min_energy``, :func:`certify`
-can ask for a second, independent estimate (``second_opinion``): the costates of the
-solution's control held fixed on its DOP853 trajectory (:mod:`ocp.adjoint`: DOP853's
-state-transition matrices, lambda(T) from the gradients at DOP853's final state, the jumps of
-the NLP's constraint multipliers). Where the two estimates ask for different speeds (their
-sigmas on different sides of a threshold), the solution does not determine the sign
-(:func:`sign_determined`), and the interval is left out of the check; more than
-:data:`MAX_UNDETERMINED` of the horizon left out is a certificate refused, with that reason.
+can ask for a second, independent estimate (``second_opinion``): under ``min_energy`` the
+costates of the solution's control held fixed on its DOP853 trajectory (:mod:`ocp.adjoint`:
+DOP853's state-transition matrices, lambda(T) from the gradients at DOP853's final state,
+the jumps of the NLP's constraint multipliers); under the other objectives the adjoint of
+the control held fixed on its own RK4 trajectory (:func:`certify_control`, with the NLP's
+multipliers of the final state's bounds), on which the pumping studies' verdicts rest.
+Where the two estimates ask for different speeds (their sigmas on different sides of a
+threshold), the solution does not determine the sign (:func:`sign_determined`), and the
+interval is left out of the check; more than :data:`MAX_UNDETERMINED` of the horizon left
+out is a certificate refused, with that reason.
 
 Why always under ``min_energy``: a swing damped to a small E(T) has ill-conditioned costates.
 The map from the swing at t = 0 to the swing at T contracts one direction by hundreds, so
@@ -195,9 +198,9 @@ class Certificate:
             return (f"the sign of the switching function is not determined on "
                     f"{100 * self.undetermined_fraction:.0f} % of the horizon (more than "
                     f"{100 * MAX_UNDETERMINED:.0f} %): the NLP's costates and those of "
-                    "the control held fixed on its DOP853 trajectory ask for different "
-                    "speeds there, so the costates are ill-conditioned (a swing cancelled "
-                    "to a small E(T) makes them grow backwards from T)" + (
+                    "the control held fixed ask for different speeds there, so the "
+                    "costates are ill-conditioned (a swing cancelled to a small E(T) "
+                    "makes them grow backwards from T)" + (
                         f"; u agrees with the rule on {100 * self.agreement:.2f} % of the "
                         f"{100 * self.checked_fraction:.0f} % of the horizon where it is "
                         "determined" if self.checked_fraction > 0 else ""))
@@ -307,9 +310,10 @@ def certify(transcription: Transcription, run: Run, costates: np.ndarray | None 
     second_opinion : bool
         Where u breaks the rule on more than ``1 - CERTIFIED_AGREEMENT`` of the checked
         time, and always under ``min_energy``, estimate the costates again, independently
-        (the control held fixed on its DOP853 trajectory, :mod:`ocp.adjoint`, with the run's
-        constraint multipliers), and leave out the intervals where the two estimates ask
-        for different speeds (:func:`sign_determined`).
+        (the control held fixed: on its DOP853 trajectory under ``min_energy``,
+        :mod:`ocp.adjoint`, else on its RK4 trajectory, :func:`certify_control`), and leave
+        out the intervals where the two estimates ask for different speeds
+        (:func:`sign_determined`).
     """
     tr, dec = transcription, transcription.declaration
     values = tr.unpack(run.w)
@@ -347,6 +351,17 @@ def certify(transcription: Transcription, run: Run, costates: np.ndarray | None 
 
 
 def _second_wanted(tr: Transcription, run: Run, values: dict, mu: float) -> np.ndarray:
+    """The speeds the rule asks for with a second, independent estimate of the costates:
+    under ``min_energy`` the run's control held fixed on its DOP853 trajectory
+    (:func:`_propagated_wanted`), under the other objectives on its RK4 trajectory
+    (:func:`_fixed_control_wanted`), on which the verdicts of the pumping studies rest (the
+    robust study's rigs, the straight path's acceptance in :mod:`ocp.solve`)."""
+    if tr.declaration.objective == "min_energy":
+        return _propagated_wanted(tr, run, values, mu)
+    return _fixed_control_wanted(tr, run, values, mu)
+
+
+def _propagated_wanted(tr: Transcription, run: Run, values: dict, mu: float) -> np.ndarray:
     """The speeds the rule asks for with the costates of the run's control held fixed on
     its DOP853 trajectory (:mod:`ocp.adjoint`): propagated from lambda(T) of the NLP's
     stationarity with the gradients at DOP853's final state, with the jumps of the NLP's
@@ -357,6 +372,21 @@ def _second_wanted(tr: Transcription, run: Run, values: dict, mu: float) -> np.n
     _, omega, r = values["x"]
     sigma = switching_function(lam, omega, r)
     return _wanted(0.5 * (sigma[:-1] + sigma[1:]), mu, tr.declaration.speed_bounds)
+
+
+def _fixed_control_wanted(tr: Transcription, run: Run, values: dict,
+                          mu: float) -> np.ndarray:
+    """The speeds the rule asks for with the costates of the run's control held fixed
+    (:func:`certify_control`, the run's final-state bound multipliers at T); collapsed
+    intervals (h = 0, never checked) ask for 0."""
+    dec, h = tr.declaration, values["h"]
+    final = run.bound_multipliers[[tr.layout.final_index(name) for name in STATE_NAMES]]
+    kept = h > 0
+    other = certify_control(dec, values["t"][np.concatenate([[True], kept])],
+                            values["u"][kept], final_multipliers=final)
+    second = np.zeros(h.size)
+    second[kept] = _wanted(0.5 * (other.sigma[:-1] + other.sigma[1:]), mu, dec.speed_bounds)
+    return second
 
 
 def sign_determined(wanted: np.ndarray, second: np.ndarray) -> np.ndarray:
