@@ -15,7 +15,11 @@ On the default pendulum damped (``study/examples/damping.toml``, 60 s):
   E(T)/E(0) in that interval's speed (``dJ/du_k = -h_k sigma_k`` for the least energy).
 
 - the switch sensitivities: DOP853 central differences of E(T)/E(0) in each switch time
-  (``--arcs FILE`` gives them alone for a saved solution_arcs.csv, without a solve).
+  (``--arcs FILE`` gives them alone for a saved solution_arcs.csv, without a solve);
+- the costates propagated along DOP853 (:mod:`ocp.adjoint`, the certificate's second
+  opinion under ``min_energy``, here without the constraints' jumps and with lambda(T) =
+  -dE/dx / E(0) at DOP853's final state: the control's own gradient) against DOP853
+  central differences of E(T)/E(0) in one interval's speed, at ``PROPAGATION_PROBES``.
 
 Then shallower damping problems (``OTHERS``, 30 s, 200 intervals): verified, agreement,
 undetermined fraction.
@@ -35,7 +39,8 @@ import numpy as np
 
 from models.dynamics import angular_energy
 from models.reference import simulate_piecewise_constant
-from ocp.certificate import certify_control
+from ocp.adjoint import propagated_costates, transition_matrices
+from ocp.certificate import certify_control, switching_function
 from ocp.declaration import declare
 from ocp.problem import Collocation, Horizon, Pendulum, Problem
 from ocp.result import OCPResult
@@ -60,6 +65,9 @@ in it: at 1e-5 m/s the quadratic term already dominates)."""
 
 PROBE_TIME = 2.0
 """The switching function is compared on the first checked interval after this time, s."""
+
+PROPAGATION_PROBES = (2.2, 22.3, 30.0, 45.0)
+"""Times (s) at whose intervals the propagated switching function is compared."""
 
 OTHERS = {
     "default pendulum, 30 s": Pendulum(),
@@ -117,6 +125,34 @@ def switching_three_ways(result: OCPResult) -> dict:
             "adjoint": float(0.5 * (fixed.sigma[k_fixed] + fixed.sigma[k_fixed + 1])),
             "dop853": float(-(ratios[0] - ratios[1]) / (2 * SPEED_STEP) / h),
             "adjoint_agreement": fixed.agreement}
+
+
+def propagated_against_differences(result: OCPResult) -> list[tuple[float, float, float]]:
+    """(t_k, the interval mean of the propagated sigma, -dE(T)/E(0)/du_k / h_k by DOP853
+    central differences) on the interval holding each of ``PROPAGATION_PROBES``."""
+    problem = result.problem
+    pend = problem.pendulum
+    keep = np.concatenate([[True], np.diff(result.t) > 0])
+    t, u = result.t[keep], result.u[keep[1:]]
+    transitions, (theta, omega, r) = transition_matrices(declare(problem), t, u, rtol=1e-12)
+    terminal = -np.array([pend.g * r * np.sin(theta), r**2 * omega,
+                          2 * pend.g * np.sin(theta / 2) ** 2 + r * omega**2]) \
+        / pend.initial_energy
+    lam = propagated_costates(transitions, terminal)
+    states = simulate_piecewise_constant(t, u, pend.initial_state, g=pend.g, rtol=FINE_RTOL,
+                                         damping=pend.damping, drag=pend.drag)
+    sigma = switching_function(lam, states.omega, states.r)
+    rows = []
+    for probe in PROPAGATION_PROBES:
+        k = int(np.searchsorted(t, probe, side="right")) - 1
+        ratios = []
+        for sign in (1, -1):
+            moved = u.copy()
+            moved[k] += sign * SPEED_STEP
+            ratios.append(_final_ratio(problem, t, moved)[0])
+        rows.append((float(t[k]), float(0.5 * (sigma[k] + sigma[k + 1])),
+                     float(-(ratios[0] - ratios[1]) / (2 * SPEED_STEP) / (t[k + 1] - t[k]))))
+    return rows
 
 
 def report_solve(name: str, result: OCPResult, wall: float) -> None:
@@ -188,6 +224,9 @@ def main(argv: list[str] | None = None) -> int:
     print(f"  sigma at t = {sigma['t']:.3f} s: NLP multipliers {sigma['nlp']:.3e}, fixed-control "
           f"adjoint {sigma['adjoint']:.3e}, DOP853 finite difference {sigma['dop853']:.3e}; "
           f"the fixed-control adjoint's own agreement {sigma['adjoint_agreement']:.3f}")
+    for at, propagated, difference in propagated_against_differences(result):
+        print(f"  sigma at t = {at:.3f} s: propagated along DOP853 {propagated:.4e}, DOP853 "
+              f"difference {difference:.4e}")
     if not args.skip_others:
         for name, pendulum in OTHERS.items():
             other = replace(problem, pendulum=pendulum, horizon=Horizon(30.0))

@@ -15,21 +15,27 @@ horizon, so its costates grow by as much backwards from T, and an error anywhere
 NLP's stationarity (its dual tolerance) grows with them; the exact propagation does not
 carry that error.
 
-Measured on the default pendulum damped (``study/examples/damping.toml``, at the solution
-E(T)/E(0) = 8.0999e-6 of a polish with the objective unscaled, lambda(T) = -dE/dx / E(0) at
-DOP853's final state, no jumps): the interval mean of the propagated sigma against DOP853
-central differences of E(T)/E(0) in that interval's speed (rtol 1e-13, step 1e-8 m/s) is
--1.8322e-3 against -1.833e-3 at t = 2.168 s, -6.288e-4 against -6.262e-4 at 22.30 s,
--2.962e-4 against -2.951e-4 at 24.52 s, -4.12e-5 against -4.02e-5 at 29.96 s; rtol 1e-10
-instead of 1e-12 moves sigma by at most 5.6e-6 (0.3 %). After 38 s, where an interval spans
-a third of a swing at the 1-m cable, the two-point mean of sigma is itself a poor quadrature
-(10-60 % off the difference quotient). The NLP's multipliers give -2.4e-6, +1.1e-6, +2.6e-6
-and +2.7e-6 at the same four intervals; the fixed-control collocation adjoint on its RK4
-trajectory (:func:`ocp.certificate.certify_control`) -7.9e-2 at t = 0 (-1.92e-3 here), its
-RK4 E(T) being the swing's rounding error amplified by the contraction. Which final state
-the gradient is taken at matters as much: the NLP's (theta, omega)(T) differs from
-DOP853's by 6e-8 rad (1.6e-4 of the final swing) at 8.6694e-6, and propagated from the
-NLP's lambda(T) sigma(0) is -3.8e-6, from DOP853's -1.9e-3.
+Measured on the default pendulum damped (``study/examples/damping.toml``), with lambda(T) =
+-dE/dx / E(0) at DOP853's final state and no jumps (the control's own gradient), the interval
+mean of the propagated sigma against DOP853 central differences of E(T)/E(0) in that
+interval's speed (rtol 1e-13, step 1e-8 m/s):
+
+- on the reported arcs of the optimum (``python -m benchmarks.bench_damping --skip-others``):
+  2.6702e-1 against 2.6691e-1 at t = 1.97 s, 9.1163e-2 against 9.0534e-2 at 22.27 s,
+  3.8587e-3 against 3.8619e-3 at 29.87 s, 3.32e-6 against 4.11e-6 at 44.88 s, where an
+  interval spans a third of a swing at the 1-m cable and the two-point mean of sigma is a
+  poor quadrature;
+- on the solution E(T)/E(0) = 8.0999e-6 of the damping polish with the objective unscaled
+  (the code of f88fc34): -1.8322e-3 against -1.833e-3 at 2.168 s, -6.288e-4 against
+  -6.262e-4 at 22.30 s, -4.12e-5 against -4.02e-5 at 29.96 s, while the NLP's multipliers
+  give -2.4e-6, +1.1e-6 and +2.7e-6 there, and the fixed-control collocation adjoint on its
+  RK4 trajectory (:func:`ocp.certificate.certify_control`) -7.9e-2 at t = 0 (-1.92e-3
+  here), its RK4 E(T) being the swing's rounding error amplified by the contraction;
+  rtol 1e-10 instead of 1e-12 moves the propagated sigma by at most 5.6e-6 (0.3 %).
+
+Which final state the gradient is taken at matters as much: at 8.6694e-6 the NLP's
+(theta, omega)(T) differs from DOP853's by 6e-8 rad (1.6e-4 of the final swing), and
+propagated from the NLP's lambda(T) sigma(0) is -3.8e-6, from DOP853's -1.9e-3.
 """
 
 from __future__ import annotations
