@@ -590,13 +590,14 @@ def _warm_polished(problem: Problem, dec, solution: SwitchingSolution, polish: S
     (``python run_ocp.py solve --config study/examples/damping.toml``): the cut solve ends at
     E(T)/E(0) = 2.2395e-5 (agreement 0.969); the first pass's polish reaches 8.6694e-6 and
     its needle 8.6610e-6, the second pass's needle 5.4744e-6 (the polish from itself
-    2.1661e-5), where it settles, certified (agreement 0.99999947, the sign undetermined on
-    4.5e-7 of the horizon). Without the scaling the polishes stop at 8.0999e-6, with the
+    2.1661e-5), where it settles, certified (agreement 0.9999991, the sign undetermined on
+    0.48 % of the horizon). Without the scaling the polishes stop at 8.0999e-6, with the
     cable held 1.4 mm off its 1-m bound by the barrier and the rule broken on 4.9 % of the
     time.
 
-    Each polish starts from the states of the last answer's re-simulation: from the NLP's
-    own states the second polish stays where it is."""
+    Each polish starts from the states of the last answer's re-simulation (measured with the
+    objective unscaled: from the NLP's own states the second polish ends at 8.7382e-6, where
+    the first did)."""
     if certify(solution.transcription, solution.run).agreement >= CERTIFIED:
         return solution  # the rule holds already: nothing for the polish to find
     for _ in range(WARM_POLISHES):
