@@ -912,8 +912,14 @@ def _without_short_arcs(problem: Problem, t, u, x, arcs, check=None):
     (:func:`ocp.arcs.drop_short_arcs`), and its verification; the solution as solved when
     the merge would break a constraint by more than the tolerance (short arcs on an active
     final-length bound add up: merging ten of them can cost more than 1e-6 m). ``check`` is
-    the solution's verification when it was already made."""
+    the solution's verification when it was already made.
+
+    Under ``min_energy`` nothing is merged: the swing's map contracts E(T) some 600-fold,
+    so that merging arcs of 1e-6 s moved the default damping optimum's E(T)/E(0) by 3.7e-4
+    of itself, and the reported control would no longer be the certified one."""
     check = check or verify_control(problem, t, u)
+    if problem.objective.kind == "min_energy":
+        return t, u, x, tuple(arcs), check
     merged = drop_short_arcs(t, u, x, arcs)
     if len(merged[3]) == len(arcs):
         return t, u, x, tuple(arcs), check
