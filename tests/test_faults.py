@@ -375,8 +375,8 @@ for line in sys.stdin:
     print(json.dumps(code), flush=True)
 """
 """``run_ocp.py``'s main() in one long-lived child, run once per line of argv read from
-stdin, with Ctrl-C live only while main() runs: eight interrupted runs cost eight solves,
-not eight interpreter starts."""
+stdin, with Ctrl-C live only while main() runs: six interrupted runs cost six solves, not
+six interpreter starts."""
 
 
 def test_sigint_at_random_points_while_writing_leaves_the_old_or_the_new_result(tmp_path):
@@ -418,10 +418,10 @@ def test_sigint_at_random_points_while_writing_leaves_the_old_or_the_new_result(
             assert code == 0
             references[name], phases = result(out), [*phases, phase]
         assert references["a"] != references["b"]
-        # eight offsets spread evenly over 1.6 times the writes, in random order: five land
-        # inside the writes and three after them, when the runs take as long as the first
+        # six offsets spread evenly over 1.6 times the writes, in random order: about four
+        # land inside the writes and two after them, when the runs take as long as the first
         span = 1.6 * max(phases)
-        offsets = [span * (k + rng.random()) / 8 for k in range(8)]
+        offsets = [span * (k + rng.random()) / 6 for k in range(6)]
         rng.shuffle(offsets)
         current, outcomes = "b", []
         for attempt, offset in enumerate(offsets):

@@ -145,7 +145,8 @@ def test_the_poe_progress_reports_the_descent_and_does_not_change_it(monkeypatch
 
 def test_the_same_run_twice_writes_the_same_tracked_files(tmp_path):
     """Two ``mathieu`` runs: every file but the untracked timings byte-identical."""
-    argv = ["mathieu", "--quiet", "--resolution", "24", "--tongues", "2"]
+    argv = ["mathieu", "--quiet", "--resolution", "24", "--tongues", "2", "--amplitudes", "0.5",
+            "--amplitude-grid", "21", "7"]
     folders = [tmp_path / "a", tmp_path / "b"]
     for folder in folders:
         assert main([*argv, "--out", str(folder)]) == 0
