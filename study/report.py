@@ -503,8 +503,8 @@ def _rig_section(root: Path) -> list[str]:
     if not (damping.is_file() or winch.is_file()):
         return [title, "", "Not run (`python -m benchmarks.bench_rig`).", ""]
     lines = [title, "", "Written by `python -m benchmarks.bench_rig` (`--part damping`, "
-             "`--part winch`, `--part winch-terms`, `--part hill`) on the default problem; "
-             "every gain is the DOP853 re-simulation's.", ""]
+             "`--part winch`, `--part winch-terms`, `--part winch-switching`, `--part hill`) "
+             "on the default problem; every gain is the DOP853 re-simulation's.", ""]
     if damping.is_file():
         frame = pd.read_csv(damping)
         lines += ["Linear damping b (1/s): the optimum for the rig (verified, certified by "
@@ -535,6 +535,15 @@ def _rig_section(root: Path) -> list[str]:
                                 "heuristic_min_exact_tension", "heuristic_stroke", "ocp_gain",
                                 "ocp_verified", "ocp_min_exact_tension", "ocp_stroke"]],
                          ".6g"), ""]
+    stage = folder / "rig_winch_switching.csv"
+    if stage.is_file():
+        lines += ["The winch's switching-time stage (asked for: `SwitchingTimes(winch=True)`) "
+                  "from the mesh stage's answer, and its certificate, the sign rule "
+                  "a = a_max sign(λ_u) on the time it applies to (`checked`):", "",
+                  _table(pd.read_csv(stage)[[
+                      "max_acceleration", "mesh_gain", "stage_gain", "stage_verified", "kept",
+                      "arcs", "min_tension", "certified", "certificate_agreement",
+                      "certificate_checked_fraction"]], ".6g"), ""]
     hill = folder / "rig_hill.csv"
     if hill.is_file():
         lines += ["The damped optimum's forcing on the damped chart (ζ = b / (2 ω0)):", "",
