@@ -317,7 +317,11 @@ E(T)/E(0) re-simulated by DOP853 (the project's own verification, and the search
 check with the cable taut, |theta| <= max_angle and every bound within 1e-6).
 Parameters not listed have the default values (r0 10 m, theta0 0.2, pull 0.4, let 0.8,
 T 60 s, min_length 1, max_length 100, descent >= 0, no budget). The project's mesh is 40
-intervals per small-angle swing at r(0), at least 100.
+intervals per small-angle swing at r(0), at least 100. p13 and p14 are the family's next
+two members (`family(14)`, drawn by the same seeded rule), held out: no one tuned the
+pipeline or the search on them. `search_check` is the reported control re-simulated by
+the search's own DOP853 check (benchmarks/independent/check.py), a second verification by
+the independent side's code (empty for rows made before it was kept).
 
 The search (benchmarks/independent, no ocp or models code): `starts` structured
 closed-loop starts (length profiles tracked by a phase-locked bang-bang law with random
