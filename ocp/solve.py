@@ -154,18 +154,41 @@ continuing every capped one raised the iterations from 1460 to 1718 for the same
 
 
 def mesh_levels(method: Collocation, problem: Problem | None = None) -> list[Collocation]:
-    """The meshes of the continuation, coarsest first: N, N/2, N/4, ... halved while the
-    number of intervals stays even and at least ``MIN_COARSE_INTERVALS`` and (given the
-    problem) ``COARSE_INTERVALS_PER_SWING`` per small-angle swing period of the horizon."""
+    """The meshes of the continuation, coarsest first: N, N/2, N/4, ... (an odd number of
+    intervals halved rounding up) while at least ``MIN_COARSE_INTERVALS`` and (given the
+    problem) ``COARSE_INTERVALS_PER_SWING`` per small-angle swing period of the horizon.
+
+    An odd level is not refined exactly by the next (:func:`_carried`); without it an odd
+    N had no coarse level, and its multi-start ran on the final mesh (measured on the
+    benchmark's p01, N = 905: 155 s of CPU, against 74.5 s at N = 904)."""
     least = MIN_COARSE_INTERVALS
     if problem is not None:
         period = 2 * np.pi / small_angle_frequency(problem.pendulum.length, problem.pendulum.g)
         least = max(least, math.ceil(COARSE_INTERVALS_PER_SWING
                                      * problem.horizon.duration / period))
     levels = [method]
-    while levels[0].intervals % 2 == 0 and levels[0].intervals >= 2 * least:
-        levels.insert(0, replace(method, intervals=levels[0].intervals // 2))
+    while levels[0].intervals >= 2 * least:
+        levels.insert(0, replace(method, intervals=-(-levels[0].intervals // 2)))
     return levels
+
+
+def _carried(w: np.ndarray, coarse: Transcription, fine: Transcription) -> np.ndarray:
+    """A coarse level's solution as a start on the next: exactly (:func:`prolong`) when the
+    fine mesh refines the coarse one by a whole factor, else its cable speeds averaged onto
+    the fine mesh and simulated."""
+    if fine.layout.intervals % coarse.layout.intervals == 0:
+        return prolong(w, coarse, fine)
+    values = coarse.unpack(w)
+    return simulated_guess(fine, grid_average(values["t"], values["u"], fine.grid.nodes()))
+
+
+def _on_level(u: np.ndarray, level: Collocation, duration: float) -> np.ndarray:
+    """Cable speeds of the final mesh averaged onto ``level`` (a whole factor coarser, or
+    not), m/s."""
+    if u.size % level.intervals == 0:
+        return restrict(u, level.intervals)
+    return grid_average(np.linspace(0.0, duration, u.size + 1), u,
+                        np.linspace(0.0, duration, level.intervals + 1))
 
 
 @dataclass
@@ -216,7 +239,7 @@ class _Search:
         """Carry a coarsest-level run through the finer levels; stop at the first level
         where it does not converge or (unless ``to_the_end``) goes over the top."""
         for coarse, fine in zip(self.levels[:-1], self.levels[1:], strict=True):
-            w0 = prolong(run.w, self.transcription(coarse), self.transcription(fine))
+            w0 = _carried(run.w, self.transcription(coarse), self.transcription(fine))
             run = self.run(fine, w0, label)
             if not run.success or not (run.swings or to_the_end):
                 break
@@ -299,7 +322,8 @@ def _mesh_stage(problem: Problem, method: Collocation, starts: dict, ipopt_optio
                          leave=False):
         if not (direct and label == PLAN_LABEL) and label not in done:
             first[label] = search.run(levels[0], simulated_guess(
-                coarse, restrict(u, levels[0].intervals)), label, final=False)
+                coarse, _on_level(u, levels[0], problem.horizon.duration)), label,
+                final=False)
     objective = problem.objective
     for label in _to_rescue(first, objective):
         if label not in done:
@@ -472,7 +496,8 @@ def _straight_stage(problem: Problem, method: Collocation, starts: dict, plans: 
                          leave=False):
         if label not in plans:
             first[label] = search.run(levels[0], simulated_guess(
-                coarse, restrict(u, levels[0].intervals)), label, final=False)
+                coarse, _on_level(u, levels[0], problem.horizon.duration)), label,
+                final=False)
     for label in _to_rescue(first, objective):
         first[label] = search.rescue(first[label])
     found, arcs_started = [], time.perf_counter()
