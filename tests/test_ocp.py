@@ -173,6 +173,30 @@ def test_mesh_levels_halve_down_to_about_a_hundred_intervals():
     assert [m.intervals for m in mesh_levels(Collocation(intervals=90))] == [90]
 
 
+def test_an_odd_mesh_is_halved_rounding_up_and_carried_by_simulation():
+    """401 intervals get the coarse levels 201 and 101; a start carried from 101 onto 201
+    keeps the cable's travel between the fine nodes and is the trajectory that control
+    makes (DOP853, an independent integrator, to the RK4 guess's accuracy)."""
+    from models.reference import simulate_piecewise_constant
+    from ocp.collocation import Transcription
+    from ocp.declaration import declare
+    from ocp.guess import grid_average, simulated_guess
+    from ocp.solve import _carried
+
+    assert [m.intervals for m in mesh_levels(Collocation(intervals=401))] == [101, 201, 401]
+    problem = Problem(horizon=Horizon(duration=20.0))
+    coarse, fine = (Transcription(declare(problem), Collocation(intervals=n)) for n in (101, 201))
+    t_coarse = np.linspace(0.0, 20.0, 102)
+    u_coarse = 0.3 * np.sign(np.sin(2 * np.pi * t_coarse[:-1] / 3.2))
+    w = _carried(simulated_guess(coarse, u_coarse), coarse, fine)
+    values = fine.unpack(w)
+    assert values["u"] == pytest.approx(grid_average(t_coarse, u_coarse, values["t"]))
+    replay = simulate_piecewise_constant(values["t"], values["u"],
+                                         problem.pendulum.initial_state, rtol=1e-10)
+    end = np.array([replay.theta[-1], replay.omega[-1], replay.r[-1]])
+    assert values["x"][:, -1] == pytest.approx(end, abs=1e-4)
+
+
 def test_coarse_mesh_keeps_ten_intervals_per_swing():
     """60 s is 9.5 small-angle periods of a 10-m pendulum: 100 intervals suffice; 40
     periods need at least 400."""
