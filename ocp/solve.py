@@ -314,8 +314,13 @@ def _mesh_stage(problem: Problem, method: Collocation, starts: dict, ipopt_optio
     # the plan, directly where it is resolved best -- but under a stroke budget, carried up
     # from the coarse mesh like the other starts (measured on the default problem with
     # budgets 2, 8 and 16 m: the same optima, 7.6-9.8 s instead of 8.8-15.6 s; from the
-    # budgeted plan IPOPT takes up to 410 iterations on 400 intervals directly)
-    direct = planned and len(levels) > 1 and not declare(problem).has_stroke_budget
+    # budgeted plan IPOPT takes up to 410 iterations on 400 intervals directly); directly
+    # also when a level is odd, where the carry is a re-simulated start, not a continuation
+    # (benchmark p02, N = 537 from 269: carried 15.685447, directly 16.092367)
+    nested = all(fine.intervals % coarse.intervals == 0
+                 for coarse, fine in zip(levels[:-1], levels[1:], strict=True))
+    direct = planned and len(levels) > 1 and not (declare(problem).has_stroke_budget
+                                                  and nested)
     coarse = search.transcription(levels[0], final=False)
     first = dict(done)
     for label, u in tqdm(starts.items(), desc="multi-start", disable=not progress,
