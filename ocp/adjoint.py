@@ -44,6 +44,7 @@ import casadi as ca
 import numpy as np
 from scipy.integrate import solve_ivp
 
+from models.dynamics import rhs_scalar
 from ocp.collocation import Transcription
 from ocp.declaration import PATH, Declaration
 from ocp.layout import NX, STATE_NAMES
@@ -73,11 +74,8 @@ def swing_jacobian(x: np.ndarray, u: float, g: float, damping: float = 0.0,
 def _variational(u: float, g: float, damping: float, drag: float):
     """The swing with its state-transition matrix, ``y = (x, vec Phi)`` (column-major)."""
     def rhs(_, y):
-        theta, omega, r = y[:NX]
-        alpha = (-2.0 * u * omega - g * np.sin(theta)) / r - damping * omega \
-            - drag * r * omega * abs(omega)
         phi = y[NX:].reshape(NX, NX, order="F")
-        return np.concatenate([[omega, alpha, u],
+        return np.concatenate([rhs_scalar(y[:NX], u, g, False, damping, drag),
                                (swing_jacobian(y[:NX], u, g, damping, drag) @ phi)
                                .ravel(order="F")])
     return rhs
