@@ -172,11 +172,16 @@ def mesh_levels(method: Collocation, problem: Problem | None = None) -> list[Col
     return levels
 
 
+def _refines(coarse: int, fine: int) -> bool:
+    """Whether a mesh of ``fine`` intervals refines one of ``coarse`` by a whole factor."""
+    return fine % coarse == 0
+
+
 def _carried(w: np.ndarray, coarse: Transcription, fine: Transcription) -> np.ndarray:
     """A coarse level's solution as a start on the next: exactly (:func:`prolong`) when the
     fine mesh refines the coarse one by a whole factor, else its cable speeds averaged onto
     the fine mesh and simulated."""
-    if fine.layout.intervals % coarse.layout.intervals == 0:
+    if _refines(coarse.layout.intervals, fine.layout.intervals):
         return prolong(w, coarse, fine)
     values = coarse.unpack(w)
     return simulated_guess(fine, grid_average(values["t"], values["u"], fine.grid.nodes()))
@@ -185,7 +190,7 @@ def _carried(w: np.ndarray, coarse: Transcription, fine: Transcription) -> np.nd
 def _on_level(u: np.ndarray, level: Collocation, duration: float) -> np.ndarray:
     """Cable speeds of the final mesh averaged onto ``level`` (a whole factor coarser, or
     not), m/s."""
-    if u.size % level.intervals == 0:
+    if _refines(level.intervals, u.size):
         return restrict(u, level.intervals)
     return grid_average(np.linspace(0.0, duration, u.size + 1), u,
                         np.linspace(0.0, duration, level.intervals + 1))
@@ -317,7 +322,7 @@ def _mesh_stage(problem: Problem, method: Collocation, starts: dict, ipopt_optio
     # budgeted plan IPOPT takes up to 410 iterations on 400 intervals directly); directly
     # also when a level is odd, where the carry is a re-simulated start, not a continuation
     # (benchmark p02, N = 537 from 269: carried 15.685447, directly 16.092367)
-    nested = all(fine.intervals % coarse.intervals == 0
+    nested = all(_refines(coarse.intervals, fine.intervals)
                  for coarse, fine in zip(levels[:-1], levels[1:], strict=True))
     direct = planned and len(levels) > 1 and not (declare(problem).has_stroke_budget
                                                   and nested)
