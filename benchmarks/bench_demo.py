@@ -23,6 +23,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from study.schema import SUMMARY
+
 __all__ = ["run", "timed_run", "TARGET_S"]
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -49,7 +51,7 @@ def _demo(out: Path, cache: str) -> dict:
     env = {**os.environ, "NUMBA_CACHE_DIR": cache, "OMP_NUM_THREADS": "1",
            "PYTHONPATH": str(ROOT)}
     timing = timed_run(["run_ocp.py", "demo", "--out", str(out), "--quiet"], ROOT, env)
-    gain = json.loads((out / "solve" / "summary.json").read_text())["resimulated_gain"]
+    gain = json.loads((out / "solve" / SUMMARY).read_text())["resimulated_gain"]
     return {**timing, "gain": float(gain)}
 
 

@@ -58,6 +58,7 @@ from ocp.result import OCPResult, SolveWarning
 from ocp.solve import solve
 from study.config import EXAMPLE_CONFIG, load_config
 from study.io import write_csv
+from study.schema import SOLUTION
 
 __all__ = ["run", "held_out_problems", "describe", "distinct_optima", "HELD_OUT_SEED",
            "SEARCH_SEED", "PROBLEMS", "QUICK_PROBLEMS", "STARTS", "QUICK_STARTS", "TOLERANCE",
@@ -176,7 +177,7 @@ def _rows(case: str, label: str, problem: Problem, method: Collocation,
 
 def _csv_bytes(result: OCPResult) -> bytes:
     with tempfile.TemporaryDirectory() as folder:
-        path = write_csv(Path(folder) / "solution.csv", result.solution_frame())
+        path = write_csv(Path(folder) / SOLUTION, result.solution_frame())
         return path.read_bytes()
 
 
@@ -184,7 +185,7 @@ def _reproducible_row(result: OCPResult) -> dict:
     """This process's solution.csv of the default problem against a fresh process's."""
     here = _csv_bytes(result)
     with tempfile.TemporaryDirectory() as folder:
-        target = Path(folder) / "solution.csv"
+        target = Path(folder) / SOLUTION
         done = subprocess.run([sys.executable, "-m", "benchmarks.bench_global",
                                "--solution-csv", str(target)],
                               cwd=Path(__file__).resolve().parent.parent,

@@ -99,6 +99,15 @@ def check_angle(name: str, value: float) -> float:
     return number
 
 
+def check_phase(name: str, value: float) -> float:
+    """Return ``value`` if it is a phase of the swing in [0, 1] (a fraction of a quarter
+    swing after the bottom, the heuristic's convention); raise otherwise."""
+    number = check_finite(name, value)
+    if not 0.0 <= number <= 1.0:
+        raise InputError(f"{name} must lie in [0, 1], got {value!r}")
+    return number
+
+
 def check_choice(name: str, value: str, choices: Iterable[str]) -> str:
     """Return ``value`` if it is one of ``choices``; raise otherwise."""
     options = tuple(choices)

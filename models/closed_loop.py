@@ -46,7 +46,7 @@ import pandas as pd
 from numba import njit
 from scipy.integrate import solve_ivp
 
-from models.checks import InputError, check_finite, check_nonnegative, check_positive
+from models.checks import InputError, check_finite, check_nonnegative, check_phase, check_positive
 
 __all__ = ["Rig", "ScheduleLaw", "PhaseLaw", "ImpulseLaw", "ClosedLoopRun",
            "simulate_closed_loop", "replay_arcs", "ARC_COLUMNS", "RIG_COLUMNS"]
@@ -258,10 +258,8 @@ class ImpulseLaw:
     length_margin: float = 0.0
 
     def __post_init__(self) -> None:
-        for name in ("p_pull", "p_let"):
-            value = check_finite(name, getattr(self, name))
-            if not 0 <= value <= 1:
-                raise InputError(f"{name} must lie in [0, 1], got {value!r}")
+        check_phase("p_pull", self.p_pull)
+        check_phase("p_let", self.p_let)
         for name in ("duration", "nominal_length", "nominal_g"):
             check_positive(name, getattr(self, name))
         check_nonnegative("length_margin", self.length_margin)

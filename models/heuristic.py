@@ -56,7 +56,14 @@ import numpy as np
 import pandas as pd
 from scipy.integrate import solve_ivp
 
-from models.checks import InputError, check_angle, check_finite, check_positive, whole_steps
+from models.checks import (
+    InputError,
+    check_angle,
+    check_finite,
+    check_phase,
+    check_positive,
+    whole_steps,
+)
 from models.dynamics import G, angular_energy, check_losses, rhs_scalar
 from models.fastmap import final_states
 from models.fastsim import LAW_IMPULSE, simulate_batch
@@ -68,13 +75,6 @@ __all__ = [
     "simulate_heuristic_reference",
     "impulse_law_row",
 ]
-
-
-def _check_phase(name: str, value: float) -> float:
-    number = check_finite(name, value)
-    if not 0.0 <= number <= 1.0:
-        raise InputError(f"{name} must lie in [0, 1], got {value!r}")
-    return number
 
 
 def impulse_law_row(
@@ -93,7 +93,7 @@ def impulse_law_row(
     ndarray, shape (5,)
         ``[p_pull, p_let, pull_speed (m/s), let_speed (m/s), impulse steps]``.
     """
-    row = [_check_phase("p_pull", p_pull), _check_phase("p_let", p_let),
+    row = [check_phase("p_pull", p_pull), check_phase("p_let", p_let),
            check_positive("pull_speed", pull_speed), check_positive("let_speed", let_speed)]
     duration = check_positive("impulse_duration", impulse_duration)
     dt = check_positive("dt", dt)
@@ -118,26 +118,17 @@ def simulate_heuristic(
 ) -> Trajectory:
     """Run the impulse heuristic with the fast RK4 simulator.
 
+    The pendulum's arguments ``x0``, ``duration``, ``g``, ``dt``, ``record_every``,
+    ``damping`` and ``drag`` are those of :func:`models.fastsim.simulate_constant_speed`.
+
     Parameters
     ----------
-    x0 : array_like, shape (3,)
-        Initial ``[theta (rad), omega (rad/s), r (m)]``.
-    duration : float
-        Horizon, s (a multiple of ``dt``).
     p_pull, p_let : float
         Phases in [0, 1] at which the pull-in and the let-out impulses start.
-    g : float
-        Gravity, m/s^2.
     pull_speed, let_speed : float
         Cable speeds of the impulses, m/s (pull-in at ``-pull_speed``).
     impulse_duration : float
         Duration of each impulse, s (a multiple of ``dt``).
-    dt : float
-        RK4 step, s.
-    record_every : int
-        Record every this many steps (>= 1).
-    damping, drag : float
-        The rig's linear damping b (1/s) and quadratic drag k (1/m), >= 0.
 
     Returns
     -------

@@ -72,7 +72,7 @@ from numba import njit, prange
 from numpy.typing import ArrayLike
 from scipy.special import ellipk
 
-from models.checks import InputError, check_angle, check_positive
+from models.checks import InputError, check_angle, check_phase, check_positive
 from models.dynamics import G
 from models.fastsim import _crossed, _hermite, _hermite_root, _rk4_step, rhs_numba
 
@@ -157,9 +157,8 @@ class PoeScenario:
             raise InputError(f"theta0 must not be 0 or pi (no swing), got {self.theta0!r}")
         check_positive("g", self.g)
         check_positive("dt", self.dt)
-        for name in ("p_pull", "p_let"):
-            if not 0.0 <= getattr(self, name) <= 1.0:
-                raise InputError(f"{name} must lie in [0, 1], got {getattr(self, name)!r}")
+        check_phase("p_pull", self.p_pull)
+        check_phase("p_let", self.p_let)
         if not 0.0 < self.impulse_fraction < 1.0:
             raise InputError(f"impulse_fraction must lie in (0, 1), "
                              f"got {self.impulse_fraction!r}")

@@ -161,6 +161,13 @@ class Pendulum:
         return float(angular_energy(self.theta, self.omega, self.length, self.g))
 
 
+def _finite(name: str, meaning: str) -> property:
+    """A read-only flag of :class:`Limits`: True when the limit ``name`` is finite, which
+    is when the constraint it bounds is in the programme."""
+    return property(lambda self: math.isfinite(getattr(self, name)),
+                    doc=f"True when {meaning} (``{name}`` finite).")
+
+
 @dataclass(frozen=True)
 class Limits:
     """Bounds on the cable.
@@ -238,25 +245,10 @@ class Limits:
             raise InputError(f"{reason}: the cable cannot move, so E(T)/E(0) = 1 for every "
                              f"forcing and there is nothing to optimise")
 
-    @property
-    def has_stroke_budget(self) -> bool:
-        """True when ``stroke`` is finite."""
-        return math.isfinite(self.stroke)
-
-    @property
-    def finite_winch(self) -> bool:
-        """True when the winch's acceleration is bounded (``max_acceleration`` finite)."""
-        return math.isfinite(self.max_acceleration)
-
-    @property
-    def taut(self) -> bool:
-        """True when the cable tension is bounded below (``min_tension`` finite)."""
-        return math.isfinite(self.min_tension)
-
-    @property
-    def bounds_angle(self) -> bool:
-        """True when ``|θ|`` is bounded (``max_angle`` finite)."""
-        return math.isfinite(self.max_angle)
+    has_stroke_budget = _finite("stroke", "the cable travel is budgeted")
+    finite_winch = _finite("max_acceleration", "the winch's acceleration is bounded")
+    taut = _finite("min_tension", "the cable tension is bounded below")
+    bounds_angle = _finite("max_angle", "``|θ|`` is bounded")
 
 
 @dataclass(frozen=True)

@@ -117,6 +117,37 @@ def test_solve_refuses_bad_numbers_in_the_toml(tmp_path, capsys, toml, match):
     assert not (tmp_path / "out").exists()
 
 
+OPTION_REFUSALS = [
+    ("paper", ["--grid", "1"], "grid must be an integer >= 2, got 1"),
+    ("paper", ["--r0", "-1"], "r0 must be positive, got -1.0"),
+    ("paper", ["--r0", "0"], "r0 must be positive, got 0.0"),
+    ("paper", ["--theta0", "4"], "theta0 must lie in (-pi, pi] rad, got 4.0"),
+    ("paper", ["--theta0", "nan"], "theta0 must be a finite number"),
+    ("poe", ["--start-length", "-1"], "--start-length must be positive, got -1.0"),
+    ("poe", ["--end-length", "1"], "--end-length must exceed --start-length = 1.0 m, got 1.0"),
+    ("poe", ["--end-length", "0.5"],
+     "--end-length must exceed --start-length = 1.0 m, got 0.5"),
+    ("poe", ["--theta", "4"], "--theta must lie in (-pi, pi] rad, got 4.0"),
+    ("poe", ["--theta", "-3.1416"], "--theta must lie in (-pi, pi] rad, got -3.1416"),
+    ("poe", ["--theta", "nan"], "--theta must be a finite number, got nan"),
+    ("poe", ["--theta", "0"], "--theta must not be 0"),
+    ("poe", ["--days", "nan"], "--days must be a number, got nan"),
+    ("poe", ["--days", "0"], "--days must be positive, got 0.0"),
+    ("poe", ["--dt", "0.5"], "--dt must be at most"),
+    ("robust", ["--rigs", "1"], "--rigs"),
+    ("robust", ["--rigs", "5", "--subset", "5"], "--subset"),
+    ("robust", ["--seed", "-1"], "--seed"),
+]
+"""A command's option out of its range: (command, options, what the one line names)."""
+
+
+@pytest.mark.parametrize(("command", "argv", "named"), OPTION_REFUSALS)
+def test_a_bad_option_is_one_line_exit_2_and_nothing_written(command, argv, named, tmp_path,
+                                                              refused_at_door):
+    refused_at_door(main([command, "--quiet", "--out", str(tmp_path / "out"), *argv]), named)
+    assert not (tmp_path / "out").exists()  # refused before any work
+
+
 # --- paths --------------------------------------------------------------------------------
 def _fifo(tmp: Path) -> str:
     path = tmp / "pipe.toml"

@@ -14,18 +14,6 @@ from study.cli import main
 pytestmark = pytest.mark.slow  # end to end: solves, subprocesses, whole commands
 
 
-@pytest.mark.parametrize("argv, named", [
-    (["--grid", "1"], "grid must be an integer >= 2, got 1"),
-    (["--r0", "-1"], "r0 must be positive, got -1.0"),
-    (["--r0", "0"], "r0 must be positive, got 0.0"),
-    (["--theta0", "4"], "theta0 must lie in (-pi, pi] rad, got 4.0"),
-    (["--theta0", "nan"], "theta0 must be a finite number"),
-])
-def test_bad_input_is_one_line_and_exit_2(argv, named, tmp_path, refused_at_door):
-    refused_at_door(main(["paper", "--quiet", "--out", str(tmp_path / "out"), *argv]), named)
-    assert not (tmp_path / "out").exists()  # refused before any work
-
-
 def test_unknown_option_exits_non_zero_with_one_line(capsys):
     try:  # argparse's SystemExit, or main's return value if it catches that
         status = main(["paper", "--no-such-option", "3"])

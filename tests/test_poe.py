@@ -75,23 +75,6 @@ def test_over_the_top_is_recorded_and_stops_the_run():
     assert flows["heuristic"].r_over == pytest.approx(over.r_over, rel=0.02)
 
 
-@pytest.mark.parametrize("argv, named", [
-    (["--start-length", "-1"], "--start-length must be positive, got -1.0"),
-    (["--end-length", "1"], "--end-length must exceed --start-length = 1.0 m, got 1.0"),
-    (["--end-length", "0.5"], "--end-length must exceed --start-length = 1.0 m, got 0.5"),
-    (["--theta", "4"], "--theta must lie in (-pi, pi] rad, got 4.0"),
-    (["--theta", "-3.1416"], "--theta must lie in (-pi, pi] rad, got -3.1416"),
-    (["--theta", "nan"], "--theta must be a finite number, got nan"),
-    (["--theta", "0"], "--theta must not be 0"),
-    (["--days", "nan"], "--days must be a number, got nan"),
-    (["--days", "0"], "--days must be positive, got 0.0"),
-    (["--dt", "0.5"], "--dt must be at most"),
-])
-def test_bad_input_is_one_line_and_exit_2(argv, named, tmp_path, refused_at_door):
-    refused_at_door(main(["poe", "--quiet", "--out", str(tmp_path / "out"), *argv]), named)
-    assert not (tmp_path / "out").exists()  # refused before any work
-
-
 def test_scenario_refuses_bad_values():
     with pytest.raises(InputError, match="end_length must exceed start_length"):
         PoeScenario(start_length=2.0, end_length=2.0)

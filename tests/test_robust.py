@@ -55,14 +55,6 @@ def test_a_lossy_rig_is_refused_by_a_problem_without_losses():
             rig_problem(problem, Rig(damping=0.004))
 
 
-@pytest.mark.parametrize(("argv", "named"), [
-    (["--rigs", "1"], "--rigs"), (["--rigs", "5", "--subset", "5"], "--subset"),
-    (["--seed", "-1"], "--seed")])
-def test_bad_input_is_one_line_and_exit_2(argv, named, tmp_path, refused_at_door):
-    refused_at_door(main(["robust", "--quiet", "--out", str(tmp_path / "out"), *argv]), named)
-    assert not (tmp_path / "out").exists()
-
-
 @pytest.mark.slow
 def test_the_study_end_to_end_re_simulates_every_gain(tmp_path):
     config = tmp_path / "small.toml"
