@@ -664,6 +664,7 @@ class ClosedLoopRun:
     Attributes
     ----------
     rig : Rig
+        The rig it ran on.
     gain : float
         E(T)/E(0) of the angular energy (the rig's own g).
     final : ndarray, shape (4,)

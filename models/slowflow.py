@@ -169,6 +169,7 @@ class GainTable:
     gain : ndarray, shape (nA, nD)
         ``E(T)/E(0)`` over one swing.
     label : str
+        The forcing, as the tables and legends name it.
     """
 
     amplitudes: np.ndarray
@@ -239,6 +240,7 @@ class SlowFlow:
     Attributes
     ----------
     label : str
+        The forcing it predicts, as the tables and legends name it.
     t, r, amplitude : ndarray
         Time (s), length (m) and amplitude (rad) at the output lengths.
     t_over, r_over : float
@@ -289,6 +291,7 @@ def slow_flow(kappa, start_length: float, end_length: float, rate: float,
     samples : int
         Output lengths, evenly spaced in r.
     label : str
+        The forcing, as the tables and legends name it.
     rtol : float
         Relative tolerance of the integration (RK45).
     amplitude_range : (float, float), optional

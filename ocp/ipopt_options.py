@@ -49,6 +49,7 @@ class IpoptOption:
     Attributes
     ----------
     name : str
+        IPOPT's name of the option.
     kind : str
         ``"real"``, ``"integer"`` or ``"string"``.
     lower, upper : float

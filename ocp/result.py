@@ -73,6 +73,7 @@ class LandscapeRow:
     Attributes
     ----------
     label : str
+        The start's name (as :attr:`Run.label`).
     coarse_gain : float
         E(T)/E(0) of its solve on the coarsest mesh (NaN if it was not solved there).
     final_gain : float

@@ -22,6 +22,7 @@ class Case:
     Parameters
     ----------
     name : str
+        The case's row in the table (``default``, ``p01``, ...).
     length, theta, omega : float
         Initial cable length (m), angle (rad) and angular speed (rad/s).
     pull, let : float
