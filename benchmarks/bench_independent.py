@@ -40,8 +40,8 @@ def cases() -> list[Case]:
     return [default_case(), *family(12)]
 
 
-HELD_OUT = 2
-"""Family members after the 12 (p13, p14), run only when named: problems nobody tuned the
+HELD_OUT = 6
+"""Family members after the 12 (p13 to p18), run only when named: problems nobody tuned the
 pipeline on."""
 
 
