@@ -88,6 +88,19 @@ leave the swing's turning points between them: measured on the default problem a
 a_max = 50 m/s^2, N = 400, the re-simulated tension went 0.036 m/s^2 below its bound)."""
 
 
+def _assembly(rows: np.ndarray, cols: np.ndarray, shape: tuple[int, int]):
+    """The sparsity of the matrix of ``shape`` whose entry (i, j) is the sum of the values
+    given at ``(rows, cols) == (i, j)``, and the 0/1 matrix (its nonzeros by the values)
+    that sums the values, in that order, into its nonzeros."""
+    key = np.asarray(cols) * shape[0] + np.asarray(rows)  # column-major: CasADi's order
+    unique, slot = np.unique(key, return_inverse=True)
+    pattern = ca.Sparsity.triplet(shape[0], shape[1], (unique % shape[0]).tolist(),
+                                  (unique // shape[0]).tolist())
+    scatter = ca.DM(ca.Sparsity.triplet(unique.size, key.size, slot.tolist(),
+                                        list(range(key.size))), 1.0)
+    return pattern, scatter
+
+
 def _basis(tau: np.ndarray, count: int) -> np.ndarray:
     """Lagrange basis polynomials on the nodes ``tau`` at ``count`` equally spaced fractions
     from 0 to 1, shape (len(tau), count): ``points @ basis`` is the polynomial there."""
@@ -200,9 +213,15 @@ def check_winch_problem(problem: Problem, max_acceleration: float) -> float:
 
 
 def winch_guess(problem: Problem, t_mesh: np.ndarray, u_target: np.ndarray,
-                a_max: float, substeps: int = 4) -> tuple[np.ndarray, np.ndarray]:
+                a_max: float, substeps: int = 4,
+                tension_floor: float | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Node states (4, N + 1) and accelerations (N,) of a winch that follows the speed
-    ``u_target[k]`` on each interval as fast as ``a_max`` lets it, from rest."""
+    ``u_target[k]`` on each interval as fast as ``a_max`` lets it, from rest.
+
+    With ``tension_floor`` (m/s^2) the winch also keeps the exact tension
+    ``g cos theta + r omega^2 - a`` at least that at both ends of each interval (it lets
+    out more slowly where the cable is nearly slack), so that the start is feasible
+    for the tension rows, which a start that ramps at a_max through a low tension is not."""
     low, high = -problem.limits.pull_speed, problem.limits.let_speed
     h = np.diff(t_mesh)
     pend = problem.pendulum
@@ -213,7 +232,23 @@ def winch_guess(problem: Problem, t_mesh: np.ndarray, u_target: np.ndarray,
         target = float(np.clip(u_target[k], low, high))
         a[k] = float(np.clip((target - x[3, k]) / step, -a_max, a_max))
         x[:, k + 1] = _rk4(x[:, k], a[k], step, pend, substeps)
+        if tension_floor is not None:
+            a[k], x[:, k + 1] = _within_tension(x[:, k], a[k], step, pend, substeps,
+                                                tension_floor, a_max, (low, high))
     return x, a
+
+
+def _within_tension(x, a, step, pend, substeps, floor, a_max, speeds):
+    """The acceleration ``a`` lowered so that the tension at both ends of the step, with
+    the end state of a step at ``a`` itself, is at least ``floor`` (within the speed
+    bounds and -a_max), and the step's end state."""
+    ends = (x, _rk4(x, a, step, pend, substeps))
+    room = min(float(tension(*end[:3], g=pend.g)) for end in ends) - floor
+    if a <= room:
+        return a, ends[1]
+    least = max(-a_max, (speeds[0] - x[3]) / step)
+    lowered = float(np.clip(room, least, a))
+    return lowered, _rk4(x, lowered, step, pend, substeps)
 
 
 def _rk4(x, a, span, pend, substeps):
@@ -244,53 +279,108 @@ class _WinchNLP:
         self.size = self.blocks_end + (self.n + 1 if self.budget else 0)
         self._build()
 
-    def _interval(self) -> ca.Function:
+    def _interval(self) -> tuple[ca.Function, ca.Function, ca.Function]:
+        """One interval's rows as SX functions of ``z = [x_k (4), block_k]`` (contiguous in
+        w) and h: the rows (collocation residuals, continuity, and under a taut cable the
+        tension at the CHECKPOINTS), their Jacobian in z, and the upper triangle of the
+        Hessian of ``lam' rows`` in z."""
         pend, d = self.problem.pendulum, self.d
         tau, C, D = collocation_coefficients(d, self.method.scheme)
         f = winch_rhs(pend.g, damping=pend.damping, drag=pend.drag)
-        x0, xc, a = ca.SX.sym("x0", NW), ca.SX.sym("xc", NW * d), ca.SX.sym("a")
-        h = ca.SX.sym("h")
+        z, h = ca.SX.sym("z", NW + self.block), ca.SX.sym("h")
+        x0, xc, a = z[:NW], z[NW:NW + NW * d], z[NW + NW * d]
         points = ca.horzcat(x0, ca.reshape(xc, NW, d))
         rates = ca.horzcat(*[f(points[:, j + 1], a) for j in range(d)])
-        residual = ca.vec(points @ C - h * rates)
-        # the state polynomial at CHECKPOINTS per interval, both ends included (a node is
-        # bounded with the acceleration of each of its two intervals)
-        checked = points @ _basis(tau, CHECKPOINTS)
-        r_ddot = a if self.exact_tension else 0.0  # the ideal form leaves r'' out
-        exact = tension(checked[0, :], checked[1, :], checked[2, :], r_ddot, g=pend.g)
-        return ca.Function("winch_interval", [x0, xc, a, h],
-                           [residual, points @ D, exact, checked[2, :]])
+        rows = [ca.vec(points @ C - h * rates), z[NW + NW * d + 1:] - points @ D]
+        if self.problem.limits.taut:
+            # the state polynomial at CHECKPOINTS per interval, both ends included (a node
+            # is bounded with the acceleration of each of its two intervals)
+            checked = points @ _basis(tau, CHECKPOINTS)
+            r_ddot = a if self.exact_tension else 0.0  # the ideal form leaves r'' out
+            rows.append(tension(checked[0, :], checked[1, :], checked[2, :], r_ddot,
+                                g=pend.g).T)
+        rows = ca.vertcat(*rows)
+        lam = ca.SX.sym("lam", rows.numel())
+        hessian = ca.triu(ca.hessian(ca.dot(lam, rows), z)[0])
+        return (ca.Function("winch_rows", [z, h], [rows]),
+                ca.Function("winch_rows_jacobian", [z, h], [ca.jacobian(rows, z)]),
+                ca.Function("winch_rows_hessian", [z, h, lam], [hessian]))
 
     def _build(self) -> None:
-        n, d, lim = self.n, self.d, self.problem.limits
+        """The NLP, with its constraint Jacobian and Lagrangian Hessian assembled from the
+        intervals' own SX derivatives (:meth:`_derivatives`)."""
+        n, lim, pend = self.n, self.problem.limits, self.problem.pendulum
+        functions = self._interval()
         w = ca.MX.sym("w", self.size)
         blocks = ca.reshape(w[NW:self.blocks_end], self.block, n)
-        xc, a, x_end = blocks[: NW * d, :], blocks[NW * d, :], blocks[NW * d + 1:, :]
-        x = ca.horzcat(w[:NW], x_end[:, :-1])
-        out = self._interval().map(n)(x, xc, a, ca.DM(self.h).T)
-        rows = [ca.vec(out[0]), ca.vec(x_end - out[1])]
-        low = [np.zeros(NW * d * n), np.zeros(NW * n)]
-        high = [np.zeros(NW * d * n), np.zeros(NW * n)]
-        if lim.taut:
-            rows.append(ca.vec(out[2]))
-            low.append(np.full(CHECKPOINTS * n, lim.min_tension + TENSION_MARGIN))
-            high.append(np.full(CHECKPOINTS * n, np.inf))
-        # r'' = a: between two checkpoints r is a parabola, at most a_max delta^2 / 8 past
-        # the nearer of them, so the length bounds hold between the nodes too
-        dip = self.a_max * (float(np.max(self.h)) / (CHECKPOINTS - 1)) ** 2 / 8.0
-        rows.append(ca.vec(out[3]))
-        low.append(np.full(CHECKPOINTS * n, lim.min_length + dip))
-        high.append(np.full(CHECKPOINTS * n, lim.max_length - dip))
+        x_end = blocks[NW * self.d + 1:, :]
+        z = ca.vertcat(ca.horzcat(w[:NW], x_end[:, :-1]), blocks)
+        h = ca.DM(self.h).T
+        per_interval = functions[0].size1_out(0)
+        equal = np.zeros(NW * self.d + NW)  # collocation and continuity
+        row_low = np.concatenate([equal, np.full(per_interval - equal.size,
+                                                  lim.min_tension + TENSION_MARGIN)])
+        row_high = np.concatenate([equal, np.full(per_interval - equal.size, np.inf)])
+        rows, low, high = [ca.vec(functions[0].map(n)(z, h))], [np.tile(row_low, n)], \
+            [np.tile(row_high, n)]
         if self.budget:
             self._stroke_rows(w, x_end, rows, low, high)
-        pend = self.problem.pendulum
         final = x_end[:, -1]
         gain = angular_energy(final[0], final[1], final[2], pend.g) / pend.initial_energy
-        self.solver = ca.nlpsol("winch_ocp", "ipopt", {"x": w, "f": -gain,
-                                                       "g": ca.vertcat(*rows)},
-                                ipopt_options({**WINCH_IPOPT, **(self.ipopt_extra or {})}))
+        g = ca.vertcat(*rows)
+        derivatives = self._derivatives(w, z, h, g, functions, per_interval)
+        options = ipopt_options({**WINCH_IPOPT, **(self.ipopt_extra or {})})
+        self.solver = ca.nlpsol("winch_ocp", "ipopt", {"x": w, "f": -gain, "g": g},
+                                {**options, **derivatives})
         self.gain = ca.Function("gain", [w], [gain])
         self.lbg, self.ubg = np.concatenate(low), np.concatenate(high)
+
+    def _derivatives(self, w, z, h, g, functions, per_interval: int) -> dict:
+        """nlpsol's ``jac_g`` and ``hess_lag``: each interval's Jacobian and Hessian
+        blocks (SX, exact) mapped over the intervals and scattered into the NLP's sparse
+        matrices, so that IPOPT's derivatives cost about what the rows cost (CasADi's own
+        MX derivatives of the mapped rows seed every interval with the block's full width:
+        measured on the default problem at a_max = 10 m/s^2, N = 400, degree 5, they were
+        half of the solve's time). The stroke budget's rows are linear: their Jacobian is a
+        constant and they add nothing to the Hessian."""
+        n = self.n
+        main = per_interval * n
+        jac = functions[1].map(n)(z, h)
+        sp = functions[1].sparsity_out(0)
+        rows, cols = (np.asarray(v) for v in sp.get_triplet())
+        steps = np.arange(n)[:, None]
+        shape = (g.numel(), self.size)
+        pattern, scatter = _assembly((rows + per_interval * steps).ravel(),
+                                     (cols + self.block * steps).ravel(), (main, self.size))
+        jacobian = ca.MX(pattern, ca.mtimes(scatter, jac.nz[:]))
+        if shape[0] > main:  # the stroke budget's linear rows
+            linear = ca.Function("stroke_jacobian", [w], [ca.jacobian(g[main:], w)])
+            jacobian = ca.vertcat(jacobian, linear(np.zeros(self.size)))
+        lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", shape[0])
+        p = ca.MX.sym("p", 0)
+        blocks = functions[2].map(n)(z, h, ca.reshape(lam_g[:main], per_interval, n))
+        rows, cols = (np.asarray(v) for v in functions[2].sparsity_out(0).get_triplet())
+        objective = self._objective_hessian()
+        f_rows, f_cols = (np.asarray(v) for v in objective.sparsity_out(0).get_triplet())
+        last = self.blocks_end - NW
+        pattern, scatter = _assembly(
+            np.concatenate([(rows + self.block * steps).ravel(), f_rows + last]),
+            np.concatenate([(cols + self.block * steps).ravel(), f_cols + last]),
+            (self.size, self.size))
+        local = ca.vertcat(blocks.nz[:], objective(w[last:self.blocks_end], lam_f).nz[:])
+        hessian = ca.MX(pattern, ca.mtimes(scatter, local))
+        return {"jac_g": ca.Function("nlp_jac_g", [w, p], [g, jacobian], ["x", "p"],
+                                     ["g", "jac_g_x"]),
+                "hess_lag": ca.Function("nlp_hess_l", [w, p, lam_f, lam_g], [hessian],
+                                        ["x", "p", "lam_f", "lam_g"], ["hess_gamma_x_x"])}
+
+    def _objective_hessian(self) -> ca.Function:
+        """The upper triangle of the Hessian of ``lam_f * (-gain)`` in the final state."""
+        pend = self.problem.pendulum
+        final, lam_f = ca.SX.sym("final", NW), ca.SX.sym("lam_f")
+        gain = angular_energy(final[0], final[1], final[2], pend.g) / pend.initial_energy
+        hessian = ca.triu(ca.hessian(-lam_f * gain, final)[0])
+        return ca.Function("objective_hessian", [final, lam_f], [hessian])
 
     def _stroke_rows(self, w, x_end, rows, low, high) -> None:
         """p_k -+ u_k >= 0 at the nodes, and the trapezoid of p within the budget (its row
@@ -317,6 +407,8 @@ class _WinchNLP:
             if name is None:
                 continue
             low, high = dec.bound(name)
+            if name == "r":
+                low, high = low + self._length_dip(), high - self._length_dip()
             for index in stored:
                 lower[index + row], upper[index + row] = low, high
         for con in dec.of_kind(FINAL):
@@ -329,6 +421,18 @@ class _WinchNLP:
             lower[self.blocks_end:] = 0.0
             upper[self.blocks_end:] = max(lim.pull_speed, lim.let_speed)
         return lower, upper
+
+    def _length_dip(self) -> float:
+        """How far r may pass a bound between two of an interval's stored states, m.
+
+        u' = a is constant on an interval and r' = u, so the collocation polynomial of r
+        (degree >= 2, exact for these) is a parabola of curvature ``|a| <= a_max``: between
+        two stored states ``delta`` s apart it lies at most ``a_max delta^2 / 8`` past the
+        nearer of them, so that the length bounds, raised by this much at the stored
+        states, hold between them too."""
+        tau = collocation_coefficients(self.d, self.method.scheme)[0]
+        gap = float(np.max(np.diff(np.append(tau, 1.0))))
+        return self.a_max * (gap * float(np.max(self.h))) ** 2 / 8.0
 
     def pack(self, x: np.ndarray, a: np.ndarray, h: np.ndarray, substeps: int = 4) -> np.ndarray:
         """w from node states (4, N + 1), accelerations and interval lengths (N,), the
@@ -380,7 +484,9 @@ def solve_winch(problem: Problem, max_acceleration: float, method: Collocation |
     started = time.perf_counter()
     mesh = winch_mesh(problem, method.intervals, a_max, start)
     target = np.zeros(mesh.size - 1) if start is None else speed_before(*start, mesh[1:])
-    x, a = winch_guess(problem, mesh, target, a_max)
+    floor = problem.limits.min_tension + TENSION_MARGIN + START_CUSHION \
+        if problem.limits.taut and exact_tension and FEASIBLE_START else None
+    x, a = winch_guess(problem, mesh, target, a_max, tension_floor=floor)
     nlp = _WinchNLP(problem, method, a_max, mesh, exact_tension, ipopt_extra)
     return _solve_nlp(nlp, x, a, np.diff(mesh), started)
 
@@ -392,6 +498,9 @@ def speed_before(t: np.ndarray, u: np.ndarray, times: np.ndarray) -> np.ndarray:
     t, u = np.asarray(t, float), np.asarray(u, float)[: len(t) - 1]
     return u[np.clip(np.searchsorted(t, times, side="left") - 1, 0, u.size - 1)]
 
+
+START_CUSHION = 0.0
+FEASIBLE_START = True
 
 RAMP_JUMP = 0.1
 """Jumps of the start's speed of at least this fraction of ``pull_speed + let_speed`` get
