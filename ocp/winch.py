@@ -13,7 +13,11 @@ bounds the ideal model's form ``g cos theta + r omega^2`` instead, for compariso
 ideal optimum. The transcription is direct collocation of the scheme and degree of
 :mod:`ocp.collocation` (its coefficients), a piecewise constant on the intervals of
 :func:`winch_mesh` (N equal ones, and the two ends of the ramp of each big jump of the
-start), end states stored apart with continuity rows. The start is a speed (the ideal
+start); with Radau points the last collocation state is the next node's, with others the
+end states are stored apart with continuity rows. The length bounds are bounds of the
+stored states, raised by how far the parabola r may pass them in between. IPOPT gets the
+constraint Jacobian and the Lagrangian Hessian assembled from each interval's SX blocks
+(:meth:`_WinchNLP._derivatives`). The start is a speed (the ideal
 optimum's) played by a rate-limited winch that aims, on each interval, at the speed the
 start has at its end (it moves towards it at a_max), rolled out by RK4.
 
@@ -74,13 +78,18 @@ must pass the verification's gain tolerance (1e-6 relative). Measured on the def
 problem at a_max = 50 m/s^2, N = 400 (the tension without ``- a``): the NLP's gain and
 the DOP853 re-simulation's differ by 2.3e-5 at degree 3 and by 5.4e-11 at degree 5."""
 
-WINCH_IPOPT = {"mu_init": 1e-4}
+WINCH_IPOPT = {"mu_init": 1e-4, "mumps_pivot_order": 0}
 """IPOPT options of the winch's NLP over :data:`ocp.collocation.IPOPT_DEFAULTS` (a caller's
 override them): its start is already near an optimum (:func:`start_problem`'s, played by
 the winch on :func:`winch_mesh`), which a larger initial barrier leaves. Measured on the
 default problem at a_max = 50 m/s^2, N = 400, degree 5, the tension without ``- a``: from
 a start that re-simulates to 78.14, mu_init 1e-3 ends at 78.013, 1e-4 at
-78.462 (41 iterations; 1e-6 with bound_push 1e-9 too)."""
+78.462 (41 iterations; 1e-6 with bound_push 1e-9 too); with the exact tension, 1e-3 ends
+at 80.2498 against 1e-4's 80.7438, and 1e-6 with ``warm_start_init_point`` takes 381
+iterations against 131 for the same optimum. MUMPS's AMD ordering (``mumps_pivot_order``
+0, against its automatic choice) factors the KKT matrix of these banded blocks faster:
+measured on the same problem, the same optimum and iterations, CPU 7.5 s against 8.4 s
+at 50 m/s^2 and 7.7 s against 8.3 s at 5 m/s^2."""
 
 CHECKPOINTS = 9
 """Points per interval where the exact tension is bounded (the collocation points alone
@@ -213,15 +222,9 @@ def check_winch_problem(problem: Problem, max_acceleration: float) -> float:
 
 
 def winch_guess(problem: Problem, t_mesh: np.ndarray, u_target: np.ndarray,
-                a_max: float, substeps: int = 4,
-                tension_floor: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+                a_max: float, substeps: int = 4) -> tuple[np.ndarray, np.ndarray]:
     """Node states (4, N + 1) and accelerations (N,) of a winch that follows the speed
-    ``u_target[k]`` on each interval as fast as ``a_max`` lets it, from rest.
-
-    With ``tension_floor`` (m/s^2) the winch also keeps the exact tension
-    ``g cos theta + r omega^2 - a`` at least that at both ends of each interval (it lets
-    out more slowly where the cable is nearly slack), so that the start is feasible
-    for the tension rows, which a start that ramps at a_max through a low tension is not."""
+    ``u_target[k]`` on each interval as fast as ``a_max`` lets it, from rest."""
     low, high = -problem.limits.pull_speed, problem.limits.let_speed
     h = np.diff(t_mesh)
     pend = problem.pendulum
@@ -232,23 +235,7 @@ def winch_guess(problem: Problem, t_mesh: np.ndarray, u_target: np.ndarray,
         target = float(np.clip(u_target[k], low, high))
         a[k] = float(np.clip((target - x[3, k]) / step, -a_max, a_max))
         x[:, k + 1] = _rk4(x[:, k], a[k], step, pend, substeps)
-        if tension_floor is not None:
-            a[k], x[:, k + 1] = _within_tension(x[:, k], a[k], step, pend, substeps,
-                                                tension_floor, a_max, (low, high))
     return x, a
-
-
-def _within_tension(x, a, step, pend, substeps, floor, a_max, speeds):
-    """The acceleration ``a`` lowered so that the tension at both ends of the step, with
-    the end state of a step at ``a`` itself, is at least ``floor`` (within the speed
-    bounds and -a_max), and the step's end state."""
-    ends = (x, _rk4(x, a, step, pend, substeps))
-    room = min(float(tension(*end[:3], g=pend.g)) for end in ends) - floor
-    if a <= room:
-        return a, ends[1]
-    least = max(-a_max, (speeds[0] - x[3]) / step)
-    lowered = float(np.clip(room, least, a))
-    return lowered, _rk4(x, lowered, step, pend, substeps)
 
 
 def _rk4(x, a, span, pend, substeps):
@@ -258,8 +245,10 @@ def _rk4(x, a, span, pend, substeps):
 
 class _WinchNLP:
     """The collocation NLP: w = [x_0 (4), block_0, ..., block_{N-1}, p], block_k =
-    [x_k,1..d (4d), a_k, x_{k+1} (4)], and under a stroke budget p (N + 1) >= |u| at the
-    nodes (else empty).
+    [a_k, x_k,1..d (4d)] with Radau points, whose last is x_{k+1}, and
+    [a_k, x_k,1..d (4d), x_{k+1} (4)] with a continuity row otherwise; under a stroke
+    budget p (N + 1) >= |u| at the nodes (else empty). Each interval's variables
+    ``[x_k, block_k]`` are contiguous in w.
 
     The stroke budget is ``sum_k h_k (p_k + p_{k+1}) / 2 <= stroke``: u is linear on each
     interval (r'' = a_k), so |u| is convex there and its trapezoid on the nodes is at least
@@ -272,7 +261,10 @@ class _WinchNLP:
         self.ipopt_extra = ipopt_extra
         self.exact_tension = exact_tension
         self.n, self.d = mesh.size - 1, method.degree
-        self.block = NW * self.d + 1 + NW
+        # Radau's last collocation point is the interval's end: its state is the next
+        # node's (no end state stored apart, no continuity rows)
+        self.stored_end = method.scheme != "radau"
+        self.block = 1 + NW * self.d + (NW if self.stored_end else 0)
         self.h = np.diff(mesh)
         self.budget = problem.limits.has_stroke_budget
         self.blocks_end = NW + self.n * self.block
@@ -288,10 +280,12 @@ class _WinchNLP:
         tau, C, D = collocation_coefficients(d, self.method.scheme)
         f = winch_rhs(pend.g, damping=pend.damping, drag=pend.drag)
         z, h = ca.SX.sym("z", NW + self.block), ca.SX.sym("h")
-        x0, xc, a = z[:NW], z[NW:NW + NW * d], z[NW + NW * d]
+        x0, a, xc = z[:NW], z[NW], z[NW + 1:NW + 1 + NW * d]
         points = ca.horzcat(x0, ca.reshape(xc, NW, d))
         rates = ca.horzcat(*[f(points[:, j + 1], a) for j in range(d)])
-        rows = [ca.vec(points @ C - h * rates), z[NW + NW * d + 1:] - points @ D]
+        rows = [ca.vec(points @ C - h * rates)]
+        if self.stored_end:
+            rows.append(z[NW + 1 + NW * d:] - points @ D)
         if self.problem.limits.taut:
             # the state polynomial at CHECKPOINTS per interval, both ends included (a node
             # is bounded with the acceleration of each of its two intervals)
@@ -313,11 +307,12 @@ class _WinchNLP:
         functions = self._interval()
         w = ca.MX.sym("w", self.size)
         blocks = ca.reshape(w[NW:self.blocks_end], self.block, n)
-        x_end = blocks[NW * self.d + 1:, :]
+        x_end = blocks[-NW:, :]  # each interval's end state, the next one's start
         z = ca.vertcat(ca.horzcat(w[:NW], x_end[:, :-1]), blocks)
         h = ca.DM(self.h).T
         per_interval = functions[0].size1_out(0)
-        equal = np.zeros(NW * self.d + NW)  # collocation and continuity
+        equal = np.zeros(NW * self.d + (NW if self.stored_end else 0))  # collocation,
+        # continuity
         row_low = np.concatenate([equal, np.full(per_interval - equal.size,
                                                   lim.min_tension + TENSION_MARGIN)])
         row_high = np.concatenate([equal, np.full(per_interval - equal.size, np.inf)])
@@ -328,51 +323,63 @@ class _WinchNLP:
         final = x_end[:, -1]
         gain = angular_energy(final[0], final[1], final[2], pend.g) / pend.initial_energy
         g = ca.vertcat(*rows)
-        derivatives = self._derivatives(w, z, h, g, functions, per_interval)
+        derivatives = self._derivatives(w, z, h, g, functions, ca.vertcat(*rows[1:]))
         options = ipopt_options({**WINCH_IPOPT, **(self.ipopt_extra or {})})
         self.solver = ca.nlpsol("winch_ocp", "ipopt", {"x": w, "f": -gain, "g": g},
                                 {**options, **derivatives})
         self.gain = ca.Function("gain", [w], [gain])
         self.lbg, self.ubg = np.concatenate(low), np.concatenate(high)
 
-    def _derivatives(self, w, z, h, g, functions, per_interval: int) -> dict:
+    def _derivatives(self, w, z, h, g, functions, linear) -> dict:
         """nlpsol's ``jac_g`` and ``hess_lag``: each interval's Jacobian and Hessian
         blocks (SX, exact) mapped over the intervals and scattered into the NLP's sparse
         matrices, so that IPOPT's derivatives cost about what the rows cost (CasADi's own
         MX derivatives of the mapped rows seed every interval with the block's full width:
         measured on the default problem at a_max = 10 m/s^2, N = 400, degree 5, they were
-        half of the solve's time). The stroke budget's rows are linear: their Jacobian is a
-        constant and they add nothing to the Hessian."""
-        n = self.n
-        main = per_interval * n
-        jac = functions[1].map(n)(z, h)
-        sp = functions[1].sparsity_out(0)
-        rows, cols = (np.asarray(v) for v in sp.get_triplet())
-        steps = np.arange(n)[:, None]
-        shape = (g.numel(), self.size)
-        pattern, scatter = _assembly((rows + per_interval * steps).ravel(),
-                                     (cols + self.block * steps).ravel(), (main, self.size))
-        jacobian = ca.MX(pattern, ca.mtimes(scatter, jac.nz[:]))
-        if shape[0] > main:  # the stroke budget's linear rows
-            linear = ca.Function("stroke_jacobian", [w], [ca.jacobian(g[main:], w)])
-            jacobian = ca.vertcat(jacobian, linear(np.zeros(self.size)))
-        lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", shape[0])
+        half of the solve's time). The stroke budget's rows (``linear``, after the
+        intervals') are linear: their Jacobian is a constant and they add nothing to the
+        Hessian."""
         p = ca.MX.sym("p", 0)
-        blocks = functions[2].map(n)(z, h, ca.reshape(lam_g[:main], per_interval, n))
-        rows, cols = (np.asarray(v) for v in functions[2].sparsity_out(0).get_triplet())
-        objective = self._objective_hessian()
-        f_rows, f_cols = (np.asarray(v) for v in objective.sparsity_out(0).get_triplet())
-        last = self.blocks_end - NW
-        pattern, scatter = _assembly(
-            np.concatenate([(rows + self.block * steps).ravel(), f_rows + last]),
-            np.concatenate([(cols + self.block * steps).ravel(), f_cols + last]),
-            (self.size, self.size))
-        local = ca.vertcat(blocks.nz[:], objective(w[last:self.blocks_end], lam_f).nz[:])
-        hessian = ca.MX(pattern, ca.mtimes(scatter, local))
+        lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", g.numel())
+        jacobian = self._jacobian(w, z, h, functions[1], linear)
+        hessian = self._hessian(w, z, h, functions[2], lam_f, lam_g)
         return {"jac_g": ca.Function("nlp_jac_g", [w, p], [g, jacobian], ["x", "p"],
                                      ["g", "jac_g_x"]),
                 "hess_lag": ca.Function("nlp_hess_l", [w, p, lam_f, lam_g], [hessian],
                                         ["x", "p", "lam_f", "lam_g"], ["hess_gamma_x_x"])}
+
+    def _copies(self, sparsity: ca.Sparsity, row_step: int) -> tuple[np.ndarray, np.ndarray]:
+        """Rows and columns of one interval's block in the NLP, for each interval (its
+        variables start ``block`` further on, its rows ``row_step``)."""
+        rows, cols = (np.asarray(v) for v in sparsity.get_triplet())
+        steps = np.arange(self.n)[:, None]
+        return (rows + row_step * steps).ravel(), (cols + self.block * steps).ravel()
+
+    def _jacobian(self, w, z, h, block_jacobian: ca.Function, linear) -> ca.MX:
+        per_interval = block_jacobian.size1_out(0)
+        rows, cols = self._copies(block_jacobian.sparsity_out(0), per_interval)
+        pattern, scatter = _assembly(rows, cols, (per_interval * self.n, self.size))
+        values = block_jacobian.map(self.n)(z, h).nz[:]
+        jacobian = ca.MX(pattern, ca.mtimes(scatter, values))
+        if linear.numel() == 0:
+            return jacobian
+        constant = ca.Function("stroke_jacobian", [w], [ca.jacobian(linear, w)])
+        return ca.vertcat(jacobian, constant(np.zeros(self.size)))
+
+    def _hessian(self, w, z, h, block_hessian: ca.Function, lam_f, lam_g) -> ca.MX:
+        """The upper triangle: the intervals' blocks (summed where two share a node) and the
+        objective's on the final state."""
+        per_interval = block_hessian.size1_in(2)
+        rows, cols = self._copies(block_hessian.sparsity_out(0), self.block)
+        objective, last = self._objective_hessian(), self.blocks_end - NW
+        f_rows, f_cols = (np.asarray(v) + last
+                          for v in objective.sparsity_out(0).get_triplet())
+        pattern, scatter = _assembly(np.concatenate([rows, f_rows]),
+                                     np.concatenate([cols, f_cols]), (self.size, self.size))
+        multipliers = ca.reshape(lam_g[:per_interval * self.n], per_interval, self.n)
+        values = ca.vertcat(block_hessian.map(self.n)(z, h, multipliers).nz[:],
+                            objective(w[last:self.blocks_end], lam_f).nz[:])
+        return ca.MX(pattern, ca.mtimes(scatter, values))
 
     def _objective_hessian(self) -> ca.Function:
         """The upper triangle of the Hessian of ``lam_f * (-gain)`` in the final state."""
@@ -401,8 +408,10 @@ class _WinchNLP:
         lower, upper = np.full(self.size, -np.inf), np.full(self.size, np.inf)
         lower[:NW] = upper[:NW] = [*self.problem.pendulum.initial_state, 0.0]
         start = NW + np.arange(n) * self.block
-        lower[start + NW * d], upper[start + NW * d] = -self.a_max, self.a_max
-        stored = [start[:, None] + NW * np.arange(d)[None, :], start[:, None] + NW * d + 1]
+        lower[start], upper[start] = -self.a_max, self.a_max
+        stored = [start[:, None] + 1 + NW * np.arange(d)[None, :]]
+        if self.stored_end:
+            stored.append(start[:, None] + 1 + NW * d)
         for row, name in enumerate(("theta", None, "r", "u")):
             if name is None:
                 continue
@@ -413,7 +422,7 @@ class _WinchNLP:
                 lower[index + row], upper[index + row] = low, high
         for con in dec.of_kind(FINAL):
             if con.variable == "r":
-                index = start[-1] + NW * d + 1 + 2
+                index = self.blocks_end - NW + 2
                 lower[index] = max(lower[index], con.low)
                 upper[index] = min(upper[index], con.high)
         if self.budget:
@@ -442,7 +451,7 @@ class _WinchNLP:
         for k in range(self.n):
             xc = [_rk4(x[:, k], a[k], f * h[k], pend, max(1, round(f * substeps)))
                   for f in fractions]
-            parts += [*xc, [a[k]], x[:, k + 1]]
+            parts += [[a[k]], *xc] + ([x[:, k + 1]] if self.stored_end else [])
         if self.budget:
             parts.append(np.abs(x[3]))
         return np.concatenate([np.ravel(p) for p in parts])
@@ -451,8 +460,8 @@ class _WinchNLP:
         """Node states (4, N + 1), accelerations (N,) and interval lengths (N,)."""
         w = np.asarray(w).ravel()
         blocks = w[NW:self.blocks_end].reshape(self.n, self.block).T
-        x = np.hstack([w[:NW, None], blocks[NW * self.d + 1:, :]])
-        return x, blocks[NW * self.d, :], self.h.copy()
+        x = np.hstack([w[:NW, None], blocks[-NW:, :]])
+        return x, blocks[0, :], self.h.copy()
 
 
 def solve_winch(problem: Problem, max_acceleration: float, method: Collocation | None = None,
@@ -484,9 +493,7 @@ def solve_winch(problem: Problem, max_acceleration: float, method: Collocation |
     started = time.perf_counter()
     mesh = winch_mesh(problem, method.intervals, a_max, start)
     target = np.zeros(mesh.size - 1) if start is None else speed_before(*start, mesh[1:])
-    floor = problem.limits.min_tension + TENSION_MARGIN + START_CUSHION \
-        if problem.limits.taut and exact_tension and FEASIBLE_START else None
-    x, a = winch_guess(problem, mesh, target, a_max, tension_floor=floor)
+    x, a = winch_guess(problem, mesh, target, a_max)
     nlp = _WinchNLP(problem, method, a_max, mesh, exact_tension, ipopt_extra)
     return _solve_nlp(nlp, x, a, np.diff(mesh), started)
 
@@ -498,9 +505,6 @@ def speed_before(t: np.ndarray, u: np.ndarray, times: np.ndarray) -> np.ndarray:
     t, u = np.asarray(t, float), np.asarray(u, float)[: len(t) - 1]
     return u[np.clip(np.searchsorted(t, times, side="left") - 1, 0, u.size - 1)]
 
-
-START_CUSHION = 0.0
-FEASIBLE_START = True
 
 RAMP_JUMP = 0.1
 """Jumps of the start's speed of at least this fraction of ``pull_speed + let_speed`` get

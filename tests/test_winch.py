@@ -187,3 +187,35 @@ def test_a_stroke_budget_bounds_the_exact_cable_travel_of_the_winch():
     assert res.violations["stroke"] <= 1e-7
     assert res.resimulated_gain < free.resimulated_gain
 
+
+
+@pytest.mark.parametrize("scheme", ["radau", "legendre"])
+@pytest.mark.parametrize("stroke", [math.inf, 2.0])
+def test_the_scattered_derivatives_are_casadis_own(scheme, stroke):
+    """The winch NLP's Jacobian and Lagrangian Hessian, assembled from each interval's SX
+    blocks, against CasADi's automatic MX derivatives of the same rows and objective at a
+    random point and random multipliers (Radau's shared end states and Legendre's stored
+    ones; with and without the stroke budget's rows)."""
+    import casadi as ca
+
+    from ocp.winch import _WinchNLP, winch_guess
+
+    problem = Problem(Pendulum(length=3.0, theta=0.3), horizon=Horizon(duration=2.0),
+                      limits=Limits(max_acceleration=10.0, stroke=stroke))
+    nlp = _WinchNLP(problem, Collocation(scheme, 3, 8), 10.0, np.linspace(0.0, 2.0, 9))
+    jac_g, hess = nlp.solver.get_function("nlp_jac_g"), nlp.solver.get_function("nlp_hess_l")
+    w = ca.MX.sym("w", nlp.size)
+    rows = jac_g(w, [])[0]
+    rng = np.random.default_rng(7)
+    mesh = np.linspace(0.0, 2.0, 9)
+    x, a = winch_guess(problem, mesh, rng.uniform(-0.4, 0.8, 8), 10.0)
+    point = nlp.pack(x, a, np.diff(mesh)) + rng.normal(scale=0.05, size=nlp.size)
+    lam_g, lam_f = rng.normal(size=rows.numel()), 0.7
+    lagrangian = -lam_f * nlp.gain(w) + ca.dot(ca.DM(lam_g), rows)
+    expected_jac = ca.Function("j", [w], [ca.jacobian(rows, w)])(point)
+    expected_hess = ca.Function("h", [w], [ca.triu(ca.hessian(lagrangian, w)[0])])(point)
+    got_jac, got_hess = jac_g(point, [])[1], hess(point, [], lam_f, lam_g)
+    assert got_jac.sparsity() == expected_jac.sparsity()
+    assert got_hess.sparsity() == expected_hess.sparsity()
+    assert np.allclose(got_jac.full(), expected_jac.full(), rtol=1e-12, atol=1e-12)
+    assert np.allclose(got_hess.full(), expected_hess.full(), rtol=1e-12, atol=1e-11)
