@@ -376,7 +376,7 @@ def run_winch_terms(out: Path) -> pd.DataFrame:
     return frame
 
 
-TIMED_ACCELERATIONS = (10.0, 50.0)
+TIMED_ACCELERATIONS = (5.0, 10.0, 20.0, 50.0)
 """a_max (m/s^2) of ``--part timing``."""
 
 
