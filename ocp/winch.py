@@ -13,8 +13,7 @@ bounds the ideal model's form ``g cos theta + r omega^2`` instead, for compariso
 ideal optimum. The transcription is direct collocation of the scheme and degree of
 :mod:`ocp.collocation` (its coefficients), a piecewise constant on the intervals of
 :func:`winch_mesh` (N equal ones, and the two ends of the ramp of each big jump of the
-start); with Radau points the last collocation state is the next node's, with others the
-end states are stored apart with continuity rows. The length bounds are bounds of the
+start), end states stored apart with continuity rows. The length bounds are bounds of the
 stored states, raised by how far the parabola r may pass them in between. IPOPT gets the
 constraint Jacobian and the Lagrangian Hessian assembled from each interval's SX blocks
 (:meth:`_WinchNLP._derivatives`). The start is a speed (the ideal
@@ -245,10 +244,14 @@ def _rk4(x, a, span, pend, substeps):
 
 class _WinchNLP:
     """The collocation NLP: w = [x_0 (4), block_0, ..., block_{N-1}, p], block_k =
-    [a_k, x_k,1..d (4d)] with Radau points, whose last is x_{k+1}, and
-    [a_k, x_k,1..d (4d), x_{k+1} (4)] with a continuity row otherwise; under a stroke
-    budget p (N + 1) >= |u| at the nodes (else empty). Each interval's variables
-    ``[x_k, block_k]`` are contiguous in w.
+    [a_k, x_k,1..d (4d), x_{k+1} (4)] (the end state stored apart, with continuity rows),
+    and under a stroke budget p (N + 1) >= |u| at the nodes (else empty). Each interval's
+    variables ``[x_k, block_k]`` are contiguous in w.
+
+    With Radau points the last collocation state could be the next node's (no end states
+    stored apart): measured on the default problem, N = 400, it ends at the same optima
+    with the exact tension, but with the tension without ``- a`` at 74.6318 against
+    74.6915 at a_max = 5 m/s^2 and 77.8920 against 77.9715 at 10, so the end states stay.
 
     The stroke budget is ``sum_k h_k (p_k + p_{k+1}) / 2 <= stroke``: u is linear on each
     interval (r'' = a_k), so |u| is convex there and its trapezoid on the nodes is at least
@@ -261,10 +264,7 @@ class _WinchNLP:
         self.ipopt_extra = ipopt_extra
         self.exact_tension = exact_tension
         self.n, self.d = mesh.size - 1, method.degree
-        # Radau's last collocation point is the interval's end: its state is the next
-        # node's (no end state stored apart, no continuity rows)
-        self.stored_end = method.scheme != "radau"
-        self.block = 1 + NW * self.d + (NW if self.stored_end else 0)
+        self.block = 1 + NW * self.d + NW
         self.h = np.diff(mesh)
         self.budget = problem.limits.has_stroke_budget
         self.blocks_end = NW + self.n * self.block
@@ -283,9 +283,7 @@ class _WinchNLP:
         x0, a, xc = z[:NW], z[NW], z[NW + 1:NW + 1 + NW * d]
         points = ca.horzcat(x0, ca.reshape(xc, NW, d))
         rates = ca.horzcat(*[f(points[:, j + 1], a) for j in range(d)])
-        rows = [ca.vec(points @ C - h * rates)]
-        if self.stored_end:
-            rows.append(z[NW + 1 + NW * d:] - points @ D)
+        rows = [ca.vec(points @ C - h * rates), z[NW + 1 + NW * d:] - points @ D]
         if self.problem.limits.taut:
             # the state polynomial at CHECKPOINTS per interval, both ends included (a node
             # is bounded with the acceleration of each of its two intervals)
@@ -311,8 +309,7 @@ class _WinchNLP:
         z = ca.vertcat(ca.horzcat(w[:NW], x_end[:, :-1]), blocks)
         h = ca.DM(self.h).T
         per_interval = functions[0].size1_out(0)
-        equal = np.zeros(NW * self.d + (NW if self.stored_end else 0))  # collocation,
-        # continuity
+        equal = np.zeros(NW * self.d + NW)  # collocation and continuity
         row_low = np.concatenate([equal, np.full(per_interval - equal.size,
                                                   lim.min_tension + TENSION_MARGIN)])
         row_high = np.concatenate([equal, np.full(per_interval - equal.size, np.inf)])
@@ -409,9 +406,7 @@ class _WinchNLP:
         lower[:NW] = upper[:NW] = [*self.problem.pendulum.initial_state, 0.0]
         start = NW + np.arange(n) * self.block
         lower[start], upper[start] = -self.a_max, self.a_max
-        stored = [start[:, None] + 1 + NW * np.arange(d)[None, :]]
-        if self.stored_end:
-            stored.append(start[:, None] + 1 + NW * d)
+        stored = [start[:, None] + 1 + NW * np.arange(d)[None, :], start[:, None] + 1 + NW * d]
         for row, name in enumerate(("theta", None, "r", "u")):
             if name is None:
                 continue
@@ -451,7 +446,7 @@ class _WinchNLP:
         for k in range(self.n):
             xc = [_rk4(x[:, k], a[k], f * h[k], pend, max(1, round(f * substeps)))
                   for f in fractions]
-            parts += [[a[k]], *xc] + ([x[:, k + 1]] if self.stored_end else [])
+            parts += [[a[k]], *xc, x[:, k + 1]]
         if self.budget:
             parts.append(np.abs(x[3]))
         return np.concatenate([np.ravel(p) for p in parts])
