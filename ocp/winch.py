@@ -87,8 +87,9 @@ a start that re-simulates to 78.14, mu_init 1e-3 ends at 78.013, 1e-4 at
 at 80.2498 against 1e-4's 80.7438, and 1e-6 with ``warm_start_init_point`` takes 381
 iterations against 131 for the same optimum. MUMPS's AMD ordering (``mumps_pivot_order``
 0, against its automatic choice) factors the KKT matrix of these banded blocks faster:
-measured on the same problem, the same optimum and iterations, CPU 7.5 s against 8.4 s
-at 50 m/s^2 and 7.7 s against 8.3 s at 5 m/s^2."""
+measured on the same problem with the exact tension, the same optima, CPU 6.9 s (130
+iterations) against 8.1 s (134) at 50 m/s^2 and 7.6 s against 8.8 s (156 each) at
+5 m/s^2."""
 
 CHECKPOINTS = 9
 """Points per interval where the exact tension is bounded (the collocation points alone
