@@ -13,7 +13,10 @@ bounds the ideal model's form ``g cos theta + r omega^2`` instead, for compariso
 ideal optimum. The transcription is direct collocation of the scheme and degree of
 :mod:`ocp.collocation` (its coefficients), a piecewise constant on the intervals of
 :func:`winch_mesh` (N equal ones, and the two ends of the ramp of each big jump of the
-start), end states stored apart with continuity rows. The start is a speed (the ideal
+start), end states stored apart with continuity rows. The length bounds are bounds of the
+stored states, raised by how far the parabola r may pass them in between. IPOPT gets the
+constraint Jacobian and the Lagrangian Hessian assembled from each interval's SX blocks
+(:meth:`_WinchNLP._derivatives`). The start is a speed (the ideal
 optimum's) played by a rate-limited winch that aims, on each interval, at the speed the
 start has at its end (it moves towards it at a_max), rolled out by RK4.
 
@@ -74,18 +77,37 @@ must pass the verification's gain tolerance (1e-6 relative). Measured on the def
 problem at a_max = 50 m/s^2, N = 400 (the tension without ``- a``): the NLP's gain and
 the DOP853 re-simulation's differ by 2.3e-5 at degree 3 and by 5.4e-11 at degree 5."""
 
-WINCH_IPOPT = {"mu_init": 1e-4}
+WINCH_IPOPT = {"mu_init": 1e-4, "mumps_pivot_order": 0}
 """IPOPT options of the winch's NLP over :data:`ocp.collocation.IPOPT_DEFAULTS` (a caller's
 override them): its start is already near an optimum (:func:`start_problem`'s, played by
 the winch on :func:`winch_mesh`), which a larger initial barrier leaves. Measured on the
 default problem at a_max = 50 m/s^2, N = 400, degree 5, the tension without ``- a``: from
 a start that re-simulates to 78.14, mu_init 1e-3 ends at 78.013, 1e-4 at
-78.462 (41 iterations; 1e-6 with bound_push 1e-9 too)."""
+78.462 (41 iterations; 1e-6 with bound_push 1e-9 too); with the exact tension, 1e-3 ends
+at 80.2498 against 1e-4's 80.7438, and 1e-6 with ``warm_start_init_point`` takes 381
+iterations against 131 for the same optimum. MUMPS's AMD ordering (``mumps_pivot_order``
+0, against its automatic choice) factors the KKT matrix of these banded blocks faster:
+measured on the same problem with the exact tension, the same optima, CPU 6.9 s (130
+iterations) against 8.1 s (134) at 50 m/s^2 and 7.6 s against 8.8 s (156 each) at
+5 m/s^2."""
 
 CHECKPOINTS = 9
 """Points per interval where the exact tension is bounded (the collocation points alone
 leave the swing's turning points between them: measured on the default problem at
 a_max = 50 m/s^2, N = 400, the re-simulated tension went 0.036 m/s^2 below its bound)."""
+
+
+def _assembly(rows: np.ndarray, cols: np.ndarray, shape: tuple[int, int]):
+    """The sparsity of the matrix of ``shape`` whose entry (i, j) is the sum of the values
+    given at ``(rows, cols) == (i, j)``, and the 0/1 matrix (its nonzeros by the values)
+    that sums the values, in that order, into its nonzeros."""
+    key = np.asarray(cols) * shape[0] + np.asarray(rows)  # column-major: CasADi's order
+    unique, slot = np.unique(key, return_inverse=True)
+    pattern = ca.Sparsity.triplet(shape[0], shape[1], (unique % shape[0]).tolist(),
+                                  (unique // shape[0]).tolist())
+    scatter = ca.DM(ca.Sparsity.triplet(unique.size, key.size, slot.tolist(),
+                                        list(range(key.size))), 1.0)
+    return pattern, scatter
 
 
 def _basis(tau: np.ndarray, count: int) -> np.ndarray:
@@ -223,8 +245,14 @@ def _rk4(x, a, span, pend, substeps):
 
 class _WinchNLP:
     """The collocation NLP: w = [x_0 (4), block_0, ..., block_{N-1}, p], block_k =
-    [x_k,1..d (4d), a_k, x_{k+1} (4)], and under a stroke budget p (N + 1) >= |u| at the
-    nodes (else empty).
+    [a_k, x_k,1..d (4d), x_{k+1} (4)] (the end state stored apart, with continuity rows),
+    and under a stroke budget p (N + 1) >= |u| at the nodes (else empty). Each interval's
+    variables ``[x_k, block_k]`` are contiguous in w.
+
+    With Radau points the last collocation state could be the next node's (no end states
+    stored apart): measured on the default problem, N = 400, it ends at the same optima
+    with the exact tension, but with the tension without ``- a`` at 74.6318 against
+    74.6915 at a_max = 5 m/s^2 and 77.8920 against 77.9715 at 10, so the end states stay.
 
     The stroke budget is ``sum_k h_k (p_k + p_{k+1}) / 2 <= stroke``: u is linear on each
     interval (r'' = a_k), so |u| is convex there and its trapezoid on the nodes is at least
@@ -237,60 +265,127 @@ class _WinchNLP:
         self.ipopt_extra = ipopt_extra
         self.exact_tension = exact_tension
         self.n, self.d = mesh.size - 1, method.degree
-        self.block = NW * self.d + 1 + NW
+        self.block = 1 + NW * self.d + NW
         self.h = np.diff(mesh)
         self.budget = problem.limits.has_stroke_budget
         self.blocks_end = NW + self.n * self.block
         self.size = self.blocks_end + (self.n + 1 if self.budget else 0)
         self._build()
 
-    def _interval(self) -> ca.Function:
+    def _interval(self) -> tuple[ca.Function, ca.Function, ca.Function]:
+        """One interval's rows as SX functions of ``z = [x_k (4), block_k]`` (contiguous in
+        w) and h: the rows (collocation residuals, continuity, and under a taut cable the
+        tension at the CHECKPOINTS), their Jacobian in z, and the upper triangle of the
+        Hessian of ``lam' rows`` in z."""
         pend, d = self.problem.pendulum, self.d
         tau, C, D = collocation_coefficients(d, self.method.scheme)
         f = winch_rhs(pend.g, damping=pend.damping, drag=pend.drag)
-        x0, xc, a = ca.SX.sym("x0", NW), ca.SX.sym("xc", NW * d), ca.SX.sym("a")
-        h = ca.SX.sym("h")
+        z, h = ca.SX.sym("z", NW + self.block), ca.SX.sym("h")
+        x0, a, xc = z[:NW], z[NW], z[NW + 1:NW + 1 + NW * d]
         points = ca.horzcat(x0, ca.reshape(xc, NW, d))
         rates = ca.horzcat(*[f(points[:, j + 1], a) for j in range(d)])
-        residual = ca.vec(points @ C - h * rates)
-        # the state polynomial at CHECKPOINTS per interval, both ends included (a node is
-        # bounded with the acceleration of each of its two intervals)
-        checked = points @ _basis(tau, CHECKPOINTS)
-        r_ddot = a if self.exact_tension else 0.0  # the ideal form leaves r'' out
-        exact = tension(checked[0, :], checked[1, :], checked[2, :], r_ddot, g=pend.g)
-        return ca.Function("winch_interval", [x0, xc, a, h],
-                           [residual, points @ D, exact, checked[2, :]])
+        rows = [ca.vec(points @ C - h * rates), z[NW + 1 + NW * d:] - points @ D]
+        if self.problem.limits.taut:
+            # the state polynomial at CHECKPOINTS per interval, both ends included (a node
+            # is bounded with the acceleration of each of its two intervals)
+            checked = points @ _basis(tau, CHECKPOINTS)
+            r_ddot = a if self.exact_tension else 0.0  # the ideal form leaves r'' out
+            rows.append(tension(checked[0, :], checked[1, :], checked[2, :], r_ddot,
+                                g=pend.g).T)
+        rows = ca.vertcat(*rows)
+        lam = ca.SX.sym("lam", rows.numel())
+        hessian = ca.triu(ca.hessian(ca.dot(lam, rows), z)[0])
+        return (ca.Function("winch_rows", [z, h], [rows]),
+                ca.Function("winch_rows_jacobian", [z, h], [ca.jacobian(rows, z)]),
+                ca.Function("winch_rows_hessian", [z, h, lam], [hessian]))
 
     def _build(self) -> None:
-        n, d, lim = self.n, self.d, self.problem.limits
+        """The NLP, with its constraint Jacobian and Lagrangian Hessian assembled from the
+        intervals' own SX derivatives (:meth:`_derivatives`)."""
+        n, lim, pend = self.n, self.problem.limits, self.problem.pendulum
+        functions = self._interval()
         w = ca.MX.sym("w", self.size)
         blocks = ca.reshape(w[NW:self.blocks_end], self.block, n)
-        xc, a, x_end = blocks[: NW * d, :], blocks[NW * d, :], blocks[NW * d + 1:, :]
-        x = ca.horzcat(w[:NW], x_end[:, :-1])
-        out = self._interval().map(n)(x, xc, a, ca.DM(self.h).T)
-        rows = [ca.vec(out[0]), ca.vec(x_end - out[1])]
-        low = [np.zeros(NW * d * n), np.zeros(NW * n)]
-        high = [np.zeros(NW * d * n), np.zeros(NW * n)]
-        if lim.taut:
-            rows.append(ca.vec(out[2]))
-            low.append(np.full(CHECKPOINTS * n, lim.min_tension + TENSION_MARGIN))
-            high.append(np.full(CHECKPOINTS * n, np.inf))
-        # r'' = a: between two checkpoints r is a parabola, at most a_max delta^2 / 8 past
-        # the nearer of them, so the length bounds hold between the nodes too
-        dip = self.a_max * (float(np.max(self.h)) / (CHECKPOINTS - 1)) ** 2 / 8.0
-        rows.append(ca.vec(out[3]))
-        low.append(np.full(CHECKPOINTS * n, lim.min_length + dip))
-        high.append(np.full(CHECKPOINTS * n, lim.max_length - dip))
+        x_end = blocks[-NW:, :]  # each interval's end state, the next one's start
+        z = ca.vertcat(ca.horzcat(w[:NW], x_end[:, :-1]), blocks)
+        h = ca.DM(self.h).T
+        per_interval = functions[0].size1_out(0)
+        equal = np.zeros(NW * self.d + NW)  # collocation and continuity
+        row_low = np.concatenate([equal, np.full(per_interval - equal.size,
+                                                  lim.min_tension + TENSION_MARGIN)])
+        row_high = np.concatenate([equal, np.full(per_interval - equal.size, np.inf)])
+        rows, low, high = [ca.vec(functions[0].map(n)(z, h))], [np.tile(row_low, n)], \
+            [np.tile(row_high, n)]
         if self.budget:
             self._stroke_rows(w, x_end, rows, low, high)
-        pend = self.problem.pendulum
         final = x_end[:, -1]
         gain = angular_energy(final[0], final[1], final[2], pend.g) / pend.initial_energy
-        self.solver = ca.nlpsol("winch_ocp", "ipopt", {"x": w, "f": -gain,
-                                                       "g": ca.vertcat(*rows)},
-                                ipopt_options({**WINCH_IPOPT, **(self.ipopt_extra or {})}))
+        g = ca.vertcat(*rows)
+        derivatives = self._derivatives(w, z, h, g, functions, ca.vertcat(*rows[1:]))
+        options = ipopt_options({**WINCH_IPOPT, **(self.ipopt_extra or {})})
+        self.solver = ca.nlpsol("winch_ocp", "ipopt", {"x": w, "f": -gain, "g": g},
+                                {**options, **derivatives})
         self.gain = ca.Function("gain", [w], [gain])
         self.lbg, self.ubg = np.concatenate(low), np.concatenate(high)
+
+    def _derivatives(self, w, z, h, g, functions, linear) -> dict:
+        """nlpsol's ``jac_g`` and ``hess_lag``: each interval's Jacobian and Hessian
+        blocks (SX, exact) mapped over the intervals and scattered into the NLP's sparse
+        matrices, so that IPOPT's derivatives cost about what the rows cost (CasADi's own
+        MX derivatives of the mapped rows seed every interval with the block's full width:
+        measured on the default problem at a_max = 10 m/s^2, N = 400, degree 5, they were
+        half of the solve's time). The stroke budget's rows (``linear``, after the
+        intervals') are linear: their Jacobian is a constant and they add nothing to the
+        Hessian."""
+        p = ca.MX.sym("p", 0)
+        lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", g.numel())
+        jacobian = self._jacobian(w, z, h, functions[1], linear)
+        hessian = self._hessian(w, z, h, functions[2], lam_f, lam_g)
+        return {"jac_g": ca.Function("nlp_jac_g", [w, p], [g, jacobian], ["x", "p"],
+                                     ["g", "jac_g_x"]),
+                "hess_lag": ca.Function("nlp_hess_l", [w, p, lam_f, lam_g], [hessian],
+                                        ["x", "p", "lam_f", "lam_g"], ["hess_gamma_x_x"])}
+
+    def _copies(self, sparsity: ca.Sparsity, row_step: int) -> tuple[np.ndarray, np.ndarray]:
+        """Rows and columns of one interval's block in the NLP, for each interval (its
+        variables start ``block`` further on, its rows ``row_step``)."""
+        rows, cols = (np.asarray(v) for v in sparsity.get_triplet())
+        steps = np.arange(self.n)[:, None]
+        return (rows + row_step * steps).ravel(), (cols + self.block * steps).ravel()
+
+    def _jacobian(self, w, z, h, block_jacobian: ca.Function, linear) -> ca.MX:
+        per_interval = block_jacobian.size1_out(0)
+        rows, cols = self._copies(block_jacobian.sparsity_out(0), per_interval)
+        pattern, scatter = _assembly(rows, cols, (per_interval * self.n, self.size))
+        values = block_jacobian.map(self.n)(z, h).nz[:]
+        jacobian = ca.MX(pattern, ca.mtimes(scatter, values))
+        if linear.numel() == 0:
+            return jacobian
+        constant = ca.Function("stroke_jacobian", [w], [ca.jacobian(linear, w)])
+        return ca.vertcat(jacobian, constant(np.zeros(self.size)))
+
+    def _hessian(self, w, z, h, block_hessian: ca.Function, lam_f, lam_g) -> ca.MX:
+        """The upper triangle: the intervals' blocks (summed where two share a node) and the
+        objective's on the final state."""
+        per_interval = block_hessian.size1_in(2)
+        rows, cols = self._copies(block_hessian.sparsity_out(0), self.block)
+        objective, last = self._objective_hessian(), self.blocks_end - NW
+        f_rows, f_cols = (np.asarray(v) + last
+                          for v in objective.sparsity_out(0).get_triplet())
+        pattern, scatter = _assembly(np.concatenate([rows, f_rows]),
+                                     np.concatenate([cols, f_cols]), (self.size, self.size))
+        multipliers = ca.reshape(lam_g[:per_interval * self.n], per_interval, self.n)
+        values = ca.vertcat(block_hessian.map(self.n)(z, h, multipliers).nz[:],
+                            objective(w[last:self.blocks_end], lam_f).nz[:])
+        return ca.MX(pattern, ca.mtimes(scatter, values))
+
+    def _objective_hessian(self) -> ca.Function:
+        """The upper triangle of the Hessian of ``lam_f * (-gain)`` in the final state."""
+        pend = self.problem.pendulum
+        final, lam_f = ca.SX.sym("final", NW), ca.SX.sym("lam_f")
+        gain = angular_energy(final[0], final[1], final[2], pend.g) / pend.initial_energy
+        hessian = ca.triu(ca.hessian(-lam_f * gain, final)[0])
+        return ca.Function("objective_hessian", [final, lam_f], [hessian])
 
     def _stroke_rows(self, w, x_end, rows, low, high) -> None:
         """p_k -+ u_k >= 0 at the nodes, and the trapezoid of p within the budget (its row
@@ -311,17 +406,19 @@ class _WinchNLP:
         lower, upper = np.full(self.size, -np.inf), np.full(self.size, np.inf)
         lower[:NW] = upper[:NW] = [*self.problem.pendulum.initial_state, 0.0]
         start = NW + np.arange(n) * self.block
-        lower[start + NW * d], upper[start + NW * d] = -self.a_max, self.a_max
-        stored = [start[:, None] + NW * np.arange(d)[None, :], start[:, None] + NW * d + 1]
+        lower[start], upper[start] = -self.a_max, self.a_max
+        stored = [start[:, None] + 1 + NW * np.arange(d)[None, :], start[:, None] + 1 + NW * d]
         for row, name in enumerate(("theta", None, "r", "u")):
             if name is None:
                 continue
             low, high = dec.bound(name)
+            if name == "r":
+                low, high = low + self._length_dip(), high - self._length_dip()
             for index in stored:
                 lower[index + row], upper[index + row] = low, high
         for con in dec.of_kind(FINAL):
             if con.variable == "r":
-                index = start[-1] + NW * d + 1 + 2
+                index = self.blocks_end - NW + 2
                 lower[index] = max(lower[index], con.low)
                 upper[index] = min(upper[index], con.high)
         if self.budget:
@@ -329,6 +426,18 @@ class _WinchNLP:
             lower[self.blocks_end:] = 0.0
             upper[self.blocks_end:] = max(lim.pull_speed, lim.let_speed)
         return lower, upper
+
+    def _length_dip(self) -> float:
+        """How far r may pass a bound between two of an interval's stored states, m.
+
+        u' = a is constant on an interval and r' = u, so the collocation polynomial of r
+        (degree >= 2, exact for these) is a parabola of curvature ``|a| <= a_max``: between
+        two stored states ``delta`` s apart it lies at most ``a_max delta^2 / 8`` past the
+        nearer of them, so that the length bounds, raised by this much at the stored
+        states, hold between them too."""
+        tau = collocation_coefficients(self.d, self.method.scheme)[0]
+        gap = float(np.max(np.diff(np.append(tau, 1.0))))
+        return self.a_max * (gap * float(np.max(self.h))) ** 2 / 8.0
 
     def pack(self, x: np.ndarray, a: np.ndarray, h: np.ndarray, substeps: int = 4) -> np.ndarray:
         """w from node states (4, N + 1), accelerations and interval lengths (N,), the
@@ -338,7 +447,7 @@ class _WinchNLP:
         for k in range(self.n):
             xc = [_rk4(x[:, k], a[k], f * h[k], pend, max(1, round(f * substeps)))
                   for f in fractions]
-            parts += [*xc, [a[k]], x[:, k + 1]]
+            parts += [[a[k]], *xc, x[:, k + 1]]
         if self.budget:
             parts.append(np.abs(x[3]))
         return np.concatenate([np.ravel(p) for p in parts])
@@ -347,8 +456,8 @@ class _WinchNLP:
         """Node states (4, N + 1), accelerations (N,) and interval lengths (N,)."""
         w = np.asarray(w).ravel()
         blocks = w[NW:self.blocks_end].reshape(self.n, self.block).T
-        x = np.hstack([w[:NW, None], blocks[NW * self.d + 1:, :]])
-        return x, blocks[NW * self.d, :], self.h.copy()
+        x = np.hstack([w[:NW, None], blocks[-NW:, :]])
+        return x, blocks[0, :], self.h.copy()
 
 
 def solve_winch(problem: Problem, max_acceleration: float, method: Collocation | None = None,
