@@ -44,7 +44,8 @@ Writes ``rig_damping.csv``, ``rig_winch.csv``, ``rig_heuristic_winch.csv``,
 :func:`run_winch_switching`).
 
 ``--part timing`` times the ideal solve and ``ocp.solve`` with a finite a_max back to
-back, wall and CPU (:func:`run_timing`).
+back at N = 400, wall and CPU (``rig_winch_timing.csv``, :func:`run_timing`); BENCH.md
+shows it (:func:`benchmarks.report.splice_issue21`).
 
 ``--part where-taut`` prints, for the winch's optimum at 10 m/s^2, how long it keeps the
 cable taut only because r'' < 0 (:func:`where_taut`).
@@ -58,6 +59,8 @@ from __future__ import annotations
 import argparse
 import logging
 import math
+import os
+import resource
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -420,31 +423,43 @@ def run_winch_switching(out: Path, accelerations=SWITCHING_ACCELERATIONS) -> pd.
     return frame
 
 
+def _cpu_s() -> float:
+    """CPU seconds of this process and of its reaped children (a solve's forked workers)."""
+    children = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return time.process_time() + children.ru_utime + children.ru_stime
+
+
 def _timed_solve(problem, method) -> tuple:
-    wall, cpu = time.perf_counter(), time.process_time()
+    wall, cpu = time.perf_counter(), _cpu_s()
     res = solve(problem, method)
-    return res, time.perf_counter() - wall, time.process_time() - cpu
+    return res, time.perf_counter() - wall, _cpu_s() - cpu
 
 
-def run_timing(accelerations=TIMED_ACCELERATIONS) -> list[str]:
+def run_timing(out: Path, accelerations=TIMED_ACCELERATIONS) -> pd.DataFrame:
     """For each a_max, the ideal solve and :func:`ocp.solve.solve` with that a_max (its
     ideal start and the winch's stage) back to back, so that both run under the same load:
-    wall and CPU time (``time.process_time``, which the other jobs of a shared machine do
-    not inflate), and their ratios. A short solve first warms the compiled kernels."""
+    wall and CPU time (this process's and its forked workers', which the other jobs of a
+    shared machine do not inflate), and their ratios; writes rig_winch_timing.csv. A short
+    solve first warms the compiled kernels."""
     problem, method = load_config(EXAMPLE_CONFIG)
     solve(replace(problem, horizon=replace(problem.horizon, duration=10.0)),
           replace(method, intervals=60))
-    lines = []
+    rows = []
     for a_max in accelerations:
+        load = os.getloadavg()[0]
         ideal, ideal_wall, ideal_cpu = _timed_solve(problem, method)
         rig = replace(problem, limits=replace(problem.limits, max_acceleration=a_max))
         winch, wall, cpu = _timed_solve(rig, method)
-        lines.append(f"a_max {a_max:g}: ideal {ideal.resimulated_gain:.6f} wall {ideal_wall:.1f} s "
-                     f"cpu {ideal_cpu:.1f} s; winch {winch.resimulated_gain:.6f} verified "
-                     f"{winch.verified} wall {wall:.1f} s cpu {cpu:.1f} s; ratio wall "
-                     f"{wall / ideal_wall:.2f} cpu {cpu / ideal_cpu:.2f}")
-        log.info(lines[-1])
-    return lines
+        rows.append({"max_acceleration": a_max, "intervals": method.intervals,
+                     "ideal_gain": ideal.resimulated_gain, "ideal_wall_s": ideal_wall,
+                     "ideal_cpu_s": ideal_cpu, "winch_gain": winch.resimulated_gain,
+                     "winch_verified": winch.verified, "winch_wall_s": wall,
+                     "winch_cpu_s": cpu, "wall_ratio": wall / ideal_wall,
+                     "cpu_ratio": cpu / ideal_cpu, "load": load})
+        log.info("bench_rig: timing a_max %g: %s", a_max, rows[-1])
+    frame = pd.DataFrame(rows)
+    write_csv(out / "rig_winch_timing.csv", frame)
+    return frame
 
 
 def write_winch_tables(out: Path) -> None:
@@ -583,10 +598,11 @@ def main() -> None:
     if args.part == "where-taut":
         print(where_taut())
         return
-    if args.part == "timing":
-        print("\n".join(run_timing()))
-        return
     out = Path(args.out or OUT)
+    if args.part == "timing":
+        out.mkdir(parents=True, exist_ok=True)
+        print(run_timing(out).to_string())
+        return
     if args.part == "tables":
         write_winch_tables(out)
         return

@@ -367,19 +367,52 @@ def issue20_sections() -> list[str]:
     return [*parts, ISSUE20_END]
 
 
-def splice_issue20(bench_md: Path) -> None:
-    """Put :func:`issue20_sections` into an existing BENCH.md (replacing an earlier copy,
-    else before its first issue table)."""
+def _splice(bench_md: Path, begin: str, end: str, block: str) -> None:
+    """Put ``block`` into an existing BENCH.md between ``begin`` and ``end`` (replacing an
+    earlier copy, else before its first issue table)."""
     text = bench_md.read_text()
-    block = "\n".join(issue20_sections()) + "\n"
-    if ISSUE20_BEGIN in text and ISSUE20_END in text:
-        head, rest = text.split(ISSUE20_BEGIN, 1)
-        text = head + block + rest.split(ISSUE20_END, 1)[1].lstrip("\n")
+    if begin in text and end in text:
+        head, rest = text.split(begin, 1)
+        text = head + block + rest.split(end, 1)[1].lstrip("\n")
     else:
         anchor = "## Mesh independence"
         at = text.find(anchor)
         text = text + "\n" + block if at < 0 else text[:at] + block + "\n" + text[at:]
     bench_md.write_text(text)
+
+
+def splice_issue20(bench_md: Path) -> None:
+    """Put :func:`issue20_sections` into an existing BENCH.md."""
+    _splice(bench_md, ISSUE20_BEGIN, ISSUE20_END, "\n".join(issue20_sections()) + "\n")
+
+
+WINCH_TIMING_CSV = Path(__file__).resolve().parents[1] / "results" / "bench" / \
+    "rig_winch_timing.csv"
+"""Issue 21's timing rows (``python -m benchmarks.bench_rig --part timing``)."""
+ISSUE21_BEGIN, ISSUE21_END = "<!-- issue 21: begin -->", "<!-- issue 21: end -->"
+WINCH_TIMING_COLUMNS = ("max_acceleration", "intervals", "ideal_gain", "ideal_wall_s",
+                        "ideal_cpu_s", "winch_gain", "winch_verified", "winch_wall_s",
+                        "winch_cpu_s", "wall_ratio", "cpu_ratio", "load")
+
+
+def issue21_sections(path: Path = WINCH_TIMING_CSV) -> list[str]:
+    """Issue 21's section of BENCH.md: the solve with a finite a_max against the ideal one."""
+    parts = [ISSUE21_BEGIN]
+    if path.is_file():
+        frame = pd.read_csv(path).round(4).astype(str)
+        parts += ["## A winch of finite acceleration against the ideal winch (issue 21)", "",
+                  "From `results/bench/rig_winch_timing.csv` (`python -m benchmarks.bench_rig "
+                  "--part timing`): on the default problem at N = 400, `ocp.solve` with the "
+                  "ideal winch and with `limits.max_acceleration` = a_max (its ideal start, "
+                  "then the winch's stage), back to back; CPU seconds are this process's "
+                  "(`time.process_time`), `load` the 1-minute load average before the pair.",
+                  "", markdown_table(frame.to_dict("records"), WINCH_TIMING_COLUMNS), ""]
+    return [*parts, ISSUE21_END]
+
+
+def splice_issue21(bench_md: Path) -> None:
+    """Put :func:`issue21_sections` into an existing BENCH.md."""
+    _splice(bench_md, ISSUE21_BEGIN, ISSUE21_END, "\n".join(issue21_sections()) + "\n")
 
 
 def _sections(rows: list[dict]) -> list[str]:
@@ -419,7 +452,7 @@ def bench_markdown(results: dict[str, list[dict]], machine: dict[str, str],
     parts += ["", "## Headline checks", "", *headline_lines(rows), ""]
     if notes:
         parts += ["## Notes", "", *[f"- {note}" for note in notes], ""]
-    parts += [*issue20_sections(), ""]
+    parts += [*issue20_sections(), "", *issue21_sections(), ""]
     parts += _sections(rows)
     pivot = _ocp_pivot(rows)
     if pivot:
