@@ -32,7 +32,9 @@ compiled SX kernel once per interval. Measured at N = 400: building 0.1 s (MX) a
 
 from __future__ import annotations
 
+import ctypes
 import math
+import os
 from dataclasses import dataclass, field
 
 import casadi as ca
@@ -63,6 +65,34 @@ limits): with the scaling, E(T)/E(0) = 2.6559 at theta(0) = 1e-3 against 2.7687 
 (every start needing 85-110 iterations at 1e-3 against 16-38 at 1e-2); without it
 2.76870, 2.76869, 2.76860 and 2.76870 at 1e-3, 1e-2, 3e-2 and 1e-4; the default problem
 78.63976 either way."""
+
+
+CASADI_BLAS = "libcasadi-tp-openblas.so.0"
+"""The OpenBLAS that CasADi's IPOPT and MUMPS use (bundled with CasADi, apart from numpy's)."""
+
+
+def one_blas_thread() -> bool:
+    """Run CasADi's own OpenBLAS (:data:`CASADI_BLAS`) on one thread; False when this CasADi
+    build has none (another BLAS, or not OpenBLAS: left as it is).
+
+    Why: it starts with a thread per core, and the second thread competes with the other
+    worker of :mod:`ocp.forked` and with every other process. Measured on the 40-swing
+    horizon sweep after the 5-swing and the benchmark problem in the same process (load
+    about 3): two BLAS threads 193 s of CPU in 150 s of wall and 686 IPOPT iterations, one
+    thread 23.0 s and 626 iterations (the iterations of a solve alone in its process); the
+    same sequence on another run took 23.6 s, 626 iterations, with two threads: with them,
+    how MUMPS's sums are split, and so the iterations, depend on the machine's load."""
+    path = os.path.join(os.path.dirname(ca.__file__), CASADI_BLAS)
+    if not os.path.exists(path):
+        return False
+    try:
+        ctypes.CDLL(path).openblas_set_num_threads(1)
+    except (OSError, AttributeError):
+        return False
+    return True
+
+
+one_blas_thread()
 
 
 def ipopt_options(extra: dict | None = None) -> dict:
