@@ -75,8 +75,8 @@ def one_blas_thread() -> bool:
     """Run CasADi's own OpenBLAS (:data:`CASADI_BLAS`) on one thread; False when this CasADi
     build has none (another BLAS, or not OpenBLAS: left as it is).
 
-    Why: it starts with a thread per core, and the second thread competes with the other
-    worker of :mod:`ocp.forked` and with every other process. Measured on the 40-swing
+    Why: it starts with a thread per core, and the second thread competes with every other
+    process (a sweep's other worker, the test suite's). Measured on the 40-swing
     horizon sweep after the 5-swing and the benchmark problem in the same process (load
     about 3): two BLAS threads 193 s of CPU in 150 s of wall and 686 IPOPT iterations, one
     thread 23.0 s and 626 iterations (the iterations of a solve alone in its process); the
