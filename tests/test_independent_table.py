@@ -44,7 +44,7 @@ def test_the_note_names_a_miss_on_either_side(gap, verified, word):
 
 
 def test_held_out_cases_are_new_family_members_and_unknown_names_are_refused():
-    assert [c.name for c in bench.held_out_cases()] == ["p13", "p14"]
+    assert [c.name for c in bench.held_out_cases()] == [f"p{n}" for n in range(13, 19)]
     assert {c.name for c in bench.cases()}.isdisjoint(c.name for c in bench.held_out_cases())
     with pytest.raises(SystemExit, match="unknown case"):
         bench.named_cases(["p99"])
