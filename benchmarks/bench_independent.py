@@ -90,7 +90,8 @@ def run_search(names: list[str], settings) -> None:
             "feasible": bool(chk and chk.feasible),
             "min_tension": f"{chk.min_tension:.3g}" if chk else "",
             "max_angle": f"{chk.max_angle:.4f}" if chk else "",
-            "starts": out.starts, "hops": settings.hops, "hops_accepted": out.hops_accepted,
+            "starts": out.starts, "ceiling_starts": settings.ceiling_starts,
+            "hops": settings.hops, "hops_accepted": out.hops_accepted,
             "seed": case.seed, "search_time_s": f"{out.time_s:.1f}",
             "search_cpu_s": f"{out.cpu_s:.1f}", "polished": settings.polished,
             "distinct_mesh_optima": len({round(g, 3) for g in out.mesh_gains}),
@@ -121,7 +122,8 @@ def provenance() -> dict:
     try:
         commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=HERE,
                                 capture_output=True, text=True, check=True).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "--", "ocp", "models"],
+        dirty = subprocess.run(["git", "status", "--porcelain", "--", "ocp", "models",
+                                "benchmarks/independent"],
                                cwd=HERE.parent, capture_output=True, text=True).stdout
         commit += "+dirty" if dirty.strip() else ""
     except (OSError, subprocess.CalledProcessError):
@@ -345,13 +347,16 @@ def main(argv=None) -> None:
     parser.add_argument("mode", choices=("search", "reported", "table"))
     parser.add_argument("names", nargs="*", help="case names (default: all)")
     parser.add_argument("--starts", type=int, default=14)
+    parser.add_argument("--ceiling-starts", type=int, default=7)
     parser.add_argument("--hops", type=int, default=6)
     parser.add_argument("--polished", type=int, default=2)
     parser.add_argument("--steps-per-swing", type=int, default=80)
     args = parser.parse_args(argv)
     if args.mode == "search":
         from benchmarks.independent.search import Settings
-        run_search(args.names, Settings(starts=args.starts, hops=args.hops, carried=2,
+        run_search(args.names, Settings(starts=args.starts,
+                                        ceiling_starts=args.ceiling_starts,
+                                        hops=args.hops, carried=2,
                                         polished=args.polished,
                                         steps_per_swing=args.steps_per_swing))
     elif args.mode == "reported":

@@ -79,3 +79,16 @@ def test_polish_improves_on_the_mesh_and_verifies(short):
     assert pol.success and chk.feasible, chk.reason
     assert chk.gain == pytest.approx(pol.gain, rel=1e-6)
     assert chk.gain >= sol.gain * (1 - 1e-6)
+
+
+def test_starts_keep_the_cable_taut_on_a_large_swing():
+    """A large release angle and a short cable (issue 20's p10 regime): every start's
+    roll-out rides below the energy ceiling, so the swing never passes the horizontal and
+    the cable stays taut at the nodes (g cos theta + r omega^2 >= 0)."""
+    case = Case("swing", length=2.95, theta=0.9, pull=0.76, let=0.31, duration=30.0)
+    rng = np.random.default_rng(10)
+    for i in range(4):
+        _, x = random_start(case, 180, rng, steady=(i == 0), ceiling=True)
+        tension = case.g * np.cos(x[:, 0]) + x[:, 2] * x[:, 1] ** 2
+        assert tension.min() >= 0.0, i
+        assert np.abs(x[:, 0]).max() <= math.pi / 2, i

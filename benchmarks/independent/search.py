@@ -10,6 +10,15 @@ gives the net rate v for a harmonic swing), s jittered by a random slow function
 (random switch phases). Under a stroke budget the law pulls in below p and lets out above
 1 - q, coasting between, with p and q spending the budget at a random rate over a random
 window of the horizon. The first start tracks a steady descent.
+
+A taut cable bounds the swing: at an amplitude A the tension at the turning point is
+g cos A, so the energy must stay below g r (1 - cos A_max) with A_max <= pi/2. Each start
+draws a ceiling A_max just below pi/2; once the swing's energy reaches g r (1 - cos A_max)
+the law stops pulling in and lets out only where letting out adds energy
+(dE/dt = u (g (1 - cos theta) - r omega^2) > 0, near the turning points), so the swing
+rides the ceiling while the cable lengthens instead of going over the top. Without the
+ceiling the starts of a large release angle or a short cable went over the top and left
+the cable slack (measured on p10 and p18: tension down to -9 m/s^2 on every start).
 """
 
 from __future__ import annotations
@@ -22,7 +31,7 @@ import numpy as np
 
 from .check import Check, check_arcs
 from .nlp import MeshNLP, MeshSolution, arcs_from_mesh, cut_at_turns, merge_arcs, polish
-from .problem import Case, final_length_bounds, phase, rk4, swing_period
+from .problem import Case, energy, final_length_bounds, phase, rk4, swing_period
 
 __all__ = ["Settings", "Outcome", "search", "rollout", "random_start"]
 
@@ -31,17 +40,20 @@ __all__ = ["Settings", "Outcome", "search", "rollout", "random_start"]
 class Settings:
     """How wide the search runs.
 
-    starts : random structured starts solved on the coarse mesh.  hops : basin-hopping
-    perturbations of the best coarse optimum.  carried : how many of the best distinct
-    coarse optima are solved again on the fine mesh.  The best coarse optimum is polished
-    too.  polished : how many of the best distinct fine
-    optima get the switching-time polish.  coarse_per_swing, fine_per_swing : intervals per
-    small-angle swing at the initial length.  max_intervals : cap on either mesh.  rounds :
-    polish rounds (the structure found again between them).  steps_per_swing : the
-    polish's RK4 steps per small-angle swing at an arc's shortest cable.
+    starts : random structured starts solved on the coarse mesh.  ceiling_starts : more of
+    them whose law rides an energy ceiling (their own seeded generator, so the first
+    ``starts`` are the same with or without them).  hops : basin-hopping perturbations of
+    the best coarse optimum.  carried : how many of the best distinct coarse optima are
+    solved again on the fine mesh, besides the best of each kind of start.  The best
+    coarse optimum is polished too.  polished : how many of the best distinct fine optima
+    get the switching-time polish.  coarse_per_swing, fine_per_swing : intervals per
+    small-angle swing at the initial length.  max_intervals : cap on either mesh.
+    rounds : polish rounds (the structure found again between them).  steps_per_swing :
+    the polish's RK4 steps per small-angle swing at an arc's shortest cable.
     """
 
     starts: int = 30
+    ceiling_starts: int = 15
     carried: int = 3
     hops: int = 10
     polished: int = 3
@@ -123,11 +135,12 @@ def _jitter(rng, T: float, amplitude: float):
     return lambda t: bias + float(np.sum(a * np.sin(2 * np.pi * k * t / T + phi)))
 
 
-def _profile(case: Case, rng, steady: bool):
-    """Random knots (t, r_ref) of a length profile from r(0) to an allowed r(T)."""
+def _profile(case: Case, rng, steady: bool, reach: float = 0.3):
+    """Random knots (t, r_ref) of a length profile from r(0) to an allowed r(T), r(T) at
+    most ``reach`` of the let-out over the horizon above its lower bound."""
     T, r0 = case.duration, case.length
     low, high = final_length_bounds(case)
-    span = min(high, case.max_length, low + 0.3 * case.let * T)
+    span = min(high, case.max_length, low + reach * case.let * T)
     r_end = low if (steady or rng.random() < 0.5) else rng.uniform(low, max(low, span))
     if steady:
         return np.array([0.0, T]), np.array([r0, r_end])
@@ -140,10 +153,26 @@ def _profile(case: Case, rng, steady: bool):
     return np.array([0.0, t1, t2, T]), np.array([r0, r_low, r_mid, r_end])
 
 
-def _tracking_law(case: Case, knots_t, knots_r, jitter, budget_window):
+def _ride_ceiling(case: Case, x: np.ndarray, let_anywhere: bool) -> float:
+    """At the energy ceiling: let out where it adds energy (near a turning point), else
+    coast; or let out anywhere (the swing then falls below the ceiling and the law pumps
+    it back, lengthening the cable faster) (m/s)."""
+    theta, omega, r = x
+    adds = case.g * (1 - math.cos(theta)) > r * omega**2
+    return case.let if (let_anywhere or adds) else 0.0
+
+
+def _tracking_law(case: Case, knots_t, knots_r, jitter, budget_window,
+                  ceiling: float | None = None, let_anywhere: bool = False):
+    """The phase-locked law tracking r_ref (see the module docstring); ``ceiling`` is
+    A_max (rad), the amplitude above which it stops pumping (None: no ceiling);
+    ``let_anywhere`` is the way it rides the ceiling (:func:`_ride_ceiling`)."""
     T, pull, let = case.duration, case.pull, case.let
+    top = math.inf if ceiling is None else 1 - math.cos(min(ceiling, math.pi / 2))
 
     def law(t, x, used):
+        if energy(x, case.g) >= case.g * x[2] * top:
+            return _ride_ceiling(case, x, let_anywhere)
         ahead = max(0.5 * swing_period(x[2], case.g), 1e-3)
         t_ahead = min(t + ahead, T)
         tau = max(t_ahead - t, 1e-3)
@@ -165,13 +194,19 @@ def _tracking_law(case: Case, knots_t, knots_r, jitter, budget_window):
     return law
 
 
-def random_start(case: Case, n: int, rng, steady: bool = False):
-    """One structured start on n intervals: (u, x) at the nodes (see the module docstring)."""
-    knots_t, knots_r = _profile(case, rng, steady)
+def random_start(case: Case, n: int, rng, steady: bool = False, ceiling: bool = False):
+    """One structured start on n intervals: (u, x) at the nodes (see the module docstring);
+    ``ceiling``: the law rides an energy ceiling and its length profile reaches further."""
+    knots_t, knots_r = _profile(case, rng, steady, 0.6 if ceiling else 0.3)
     jitter = (lambda t: 0.0) if steady else _jitter(rng, case.duration, 0.15)
     ta = rng.uniform(0, 0.7) * case.duration
     window = (ta, rng.uniform(ta + 0.2 * case.duration, case.duration), rng.uniform(0.6, 1.2))
-    return rollout(case, n, _tracking_law(case, knots_t, knots_r, jitter, window))
+    if not ceiling:
+        return rollout(case, n, _tracking_law(case, knots_t, knots_r, jitter, window))
+    amplitude = 1.5 if steady else rng.uniform(1.3, 1.56)
+    let_anywhere = (not steady) and rng.random() < 0.5
+    return rollout(case, n, _tracking_law(case, knots_t, knots_r, jitter, window, amplitude,
+                                          let_anywhere))
 
 
 def _intervals(case: Case, per_swing: int, cap: int) -> int:
@@ -200,9 +235,11 @@ def _hop(case: Case, best: MeshSolution, rng) -> np.ndarray:
     t = np.linspace(0, case.duration, n + 1)
     r = best.x[:, 2] * np.exp(rng.normal(0, 0.15) * np.sin(np.pi * t / case.duration))
     r[-1] = best.x[-1, 2]
+    # a best that swings near the horizontal is hopped along its own ceiling
+    swing = float(np.abs(best.x[:, 0]).max())
     law = _tracking_law(case, t, np.clip(r, case.min_length, case.max_length),
                         _jitter(rng, case.duration, 0.05),
-                        (0.0, case.duration, 1.0))
+                        (0.0, case.duration, 1.0), swing if swing >= 1.3 else None)
     return rollout(case, n, law)[0]
 
 
@@ -241,6 +278,19 @@ def _distinct(solutions: list[MeshSolution], count: int) -> list[MeshSolution]:
     return out
 
 
+def _coarse_starts(case: Case, coarse: MeshNLP, count: int, rng, ceiling: bool,
+                   log: list) -> list[MeshSolution]:
+    """``count`` structured starts (the first steady) solved on the coarse mesh, each
+    logged with its gain, IPOPT status and r(T)."""
+    out = []
+    for i in range(count):
+        u, x = random_start(case, coarse.n, rng, steady=(i == 0), ceiling=ceiling)
+        out.append(coarse.solve(u, x))
+        log.append(f"{'ceiling ' if ceiling else ''}start {i}: coarse {out[-1].gain:.4f} "
+                   f"{out[-1].status} {out[-1].iterations} it, r(T) {out[-1].x[-1, 2]:.2f} m")
+    return out
+
+
 def search(case: Case, settings: Settings = Settings()) -> Outcome:
     """Run the independent search on one case (seeded by ``case.seed``)."""
     t0, c0 = time.perf_counter(), time.process_time()
@@ -249,10 +299,11 @@ def search(case: Case, settings: Settings = Settings()) -> Outcome:
     nc = _intervals(case, settings.coarse_per_swing, settings.max_intervals)
     nf = _intervals(case, settings.fine_per_swing, settings.max_intervals)
     coarse = MeshNLP(case, nc)
-    mesh = []
-    for i in range(settings.starts):
-        u, x = random_start(case, nc, rng, steady=(i == 0))
-        mesh.append(coarse.solve(u, x))
+    mesh = _coarse_starts(case, coarse, settings.starts, rng, False, log)
+    ceiling_rng = np.random.default_rng([case.seed, 1])
+    riding = _coarse_starts(case, coarse, settings.ceiling_starts, ceiling_rng, True, log)
+    families = [_distinct(mesh, 1), _distinct(riding, 1)]
+    mesh += riding
     ok = [s for s in mesh if _usable(s)]
     log.append(f"coarse N={nc}: {len(mesh)} starts, best "
                f"{max((s.gain for s in ok), default=math.nan):.4f}")
@@ -268,9 +319,12 @@ def search(case: Case, settings: Settings = Settings()) -> Outcome:
     log.append(f"coarse hops: {settings.hops}, accepted {accepted}")
     fine = MeshNLP(case, nf)
     fines = []
-    for s in _distinct(mesh, settings.carried):
+    carried = _distinct(mesh, settings.carried)
+    carried += [s for f in families for s in f if all(s is not c for c in carried)]
+    for s in carried:
         u = _resample(s.u, nf)
         fines.append(fine.solve(u, replay(case, u)))
+        log.append(f"fine from coarse {s.gain:.4f}: {fines[-1].gain:.4f} {fines[-1].status}")
     best_fine = max((s.gain for s in fines if _usable(s)), default=math.nan)
     log.append(f"fine N={nf}: best {best_fine:.4f}")
     verified = []
@@ -290,5 +344,5 @@ def search(case: Case, settings: Settings = Settings()) -> Outcome:
         chk, u, d = None, np.zeros(0), np.zeros(0)
     return Outcome(case, chk.gain if chk else math.nan, chk, u, d,
                    tuple(s.gain for s in mesh), tuple(s.gain for s in fines), accepted,
-                   settings.starts, time.perf_counter() - t0, time.process_time() - c0,
-                   tuple(log))
+                   settings.starts + settings.ceiling_starts, time.perf_counter() - t0,
+                   time.process_time() - c0, tuple(log))
