@@ -327,9 +327,12 @@ the independent side's code (empty for rows made before it was kept).
 
 The search (benchmarks/independent, no ocp or models code): `starts` structured
 closed-loop starts (length profiles tracked by a phase-locked bang-bang law with random
-switch phases; windowed laws under a budget) solved by its own multiple-shooting NLP on
-20 intervals per small-angle swing at r(0); `hops` basin-hopping perturbations of the best
-(window shifts, smooth noise, a new length profile near its r(t)); the best distinct two
+switch phases; windowed laws under a budget; for rows with `ceiling_starts`, that many
+more whose law stops pumping at an amplitude just below pi/2 and lets the cable out near
+the turning points, so that a large swing or a short cable keeps the cable taut) solved
+by its own multiple-shooting NLP on 20 intervals per small-angle swing at r(0); `hops`
+basin-hopping perturbations of the best (window shifts, smooth noise, a new length
+profile near its r(t)); the best distinct two, and the best of each kind of start,
 re-solved on 40 intervals per swing; the best `polished` of these polished by its own
 switching-time NLP
 (arcs cut at their turning points, 80 RK4 steps per swing), two rounds; then checked by
