@@ -92,3 +92,19 @@ def test_starts_keep_the_cable_taut_on_a_large_swing():
         tension = case.g * np.cos(x[:, 0]) + x[:, 2] * x[:, 1] ** 2
         assert tension.min() >= 0.0, i
         assert np.abs(x[:, 0]).max() <= math.pi / 2, i
+
+
+def test_a_stopped_solve_is_ranked_by_what_its_control_does():
+    """A mesh solve stopped at IPOPT's iteration limit reports the gain of an infeasible
+    iterate; the search ranks it by its control replayed: coasting at a fixed length
+    conserves the energy (gain 1), and a swing released above the horizontal slackens
+    the cable (g cos theta < 0 at the release), so it is no candidate."""
+    from benchmarks.independent.search import MeshSolution, _honest, _usable
+    n = 40
+    for theta, taut in ((0.5, True), (2.0, False)):
+        case = Case("coast", theta=theta, duration=8.0)
+        stopped = MeshSolution(False, "Maximum_Iterations_Exceeded", 1500, np.zeros(n),
+                               np.zeros((n + 1, 3)), 50.0)
+        ranked = _honest(case, stopped)
+        assert bool(_usable(ranked)) is taut
+        assert ranked.gain == pytest.approx(1.0, abs=1e-6)

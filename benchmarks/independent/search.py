@@ -267,6 +267,24 @@ def _usable(s: MeshSolution) -> bool:
     return (s.success or s.status == "Maximum_Iterations_Exceeded") and np.isfinite(s.gain)
 
 
+def _honest(case: Case, s: MeshSolution) -> MeshSolution:
+    """A mesh solution ranked by what its control does: a converged one as it is; one
+    stopped at the iteration limit replayed open loop (its NLP gain is that of an
+    infeasible iterate: measured on p10, 34.2 on the coarse mesh whose fine re-solve gave
+    6.7), kept with the replayed gain when the replay keeps the cable taut and the length
+    bounds at the nodes, else marked infeasible."""
+    if s.success or not _usable(s):
+        return s
+    x = replay(case, s.u)
+    tension = case.g * np.cos(x[:, 0]) + x[:, 2] * x[:, 1] ** 2
+    low, high = final_length_bounds(case)
+    taut = tension.min() >= case.min_tension - 1e-3 and low - 1e-6 <= x[-1, 2] <= high + 1e-6
+    inside = x[:, 2].min() >= case.min_length - 1e-6 and x[:, 2].max() <= case.max_length + 1e-6
+    gain = float(energy(x[-1], case.g) / energy(case.x0, case.g))
+    status = s.status if taut and inside else "Maximum_Iterations_Exceeded_infeasible"
+    return MeshSolution(False, status, s.iterations, s.u, x, gain)
+
+
 def _distinct(solutions: list[MeshSolution], count: int) -> list[MeshSolution]:
     """The best ``count`` usable optima whose gains differ by more than 1e-4 relative."""
     out = []
@@ -285,7 +303,7 @@ def _coarse_starts(case: Case, coarse: MeshNLP, count: int, rng, ceiling: bool,
     out = []
     for i in range(count):
         u, x = random_start(case, coarse.n, rng, steady=(i == 0), ceiling=ceiling)
-        out.append(coarse.solve(u, x))
+        out.append(_honest(case, coarse.solve(u, x)))
         log.append(f"{'ceiling ' if ceiling else ''}start {i}: coarse {out[-1].gain:.4f} "
                    f"{out[-1].status} {out[-1].iterations} it, r(T) {out[-1].x[-1, 2]:.2f} m")
     return out
@@ -312,7 +330,7 @@ def search(case: Case, settings: Settings = Settings()) -> Outcome:
         best = max(ok, key=lambda s: s.gain)
         for _ in range(settings.hops):
             u = _hop(case, best, rng)
-            trial = coarse.solve(u, replay(case, u))
+            trial = _honest(case, coarse.solve(u, replay(case, u)))
             mesh.append(trial)
             if _usable(trial) and trial.gain > best.gain * (1 + 1e-7):
                 best, accepted = trial, accepted + 1
@@ -323,7 +341,7 @@ def search(case: Case, settings: Settings = Settings()) -> Outcome:
     carried += [s for f in families for s in f if all(s is not c for c in carried)]
     for s in carried:
         u = _resample(s.u, nf)
-        fines.append(fine.solve(u, replay(case, u)))
+        fines.append(_honest(case, fine.solve(u, replay(case, u))))
         log.append(f"fine from coarse {s.gain:.4f}: {fines[-1].gain:.4f} {fines[-1].status}")
     best_fine = max((s.gain for s in fines if _usable(s)), default=math.nan)
     log.append(f"fine N={nf}: best {best_fine:.4f}")
