@@ -90,7 +90,8 @@ def run_search(names: list[str], settings) -> None:
             "feasible": bool(chk and chk.feasible),
             "min_tension": f"{chk.min_tension:.3g}" if chk else "",
             "max_angle": f"{chk.max_angle:.4f}" if chk else "",
-            "starts": out.starts, "hops": settings.hops, "hops_accepted": out.hops_accepted,
+            "starts": out.starts, "ceiling_starts": settings.ceiling_starts,
+            "hops": settings.hops, "hops_accepted": out.hops_accepted,
             "seed": case.seed, "search_time_s": f"{out.time_s:.1f}",
             "search_cpu_s": f"{out.cpu_s:.1f}", "polished": settings.polished,
             "distinct_mesh_optima": len({round(g, 3) for g in out.mesh_gains}),
@@ -121,7 +122,8 @@ def provenance() -> dict:
     try:
         commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=HERE,
                                 capture_output=True, text=True, check=True).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "--", "ocp", "models"],
+        dirty = subprocess.run(["git", "status", "--porcelain", "--", "ocp", "models",
+                                "benchmarks/independent"],
                                cwd=HERE.parent, capture_output=True, text=True).stdout
         commit += "+dirty" if dirty.strip() else ""
     except (OSError, subprocess.CalledProcessError):
@@ -325,9 +327,12 @@ the independent side's code (empty for rows made before it was kept).
 
 The search (benchmarks/independent, no ocp or models code): `starts` structured
 closed-loop starts (length profiles tracked by a phase-locked bang-bang law with random
-switch phases; windowed laws under a budget) solved by its own multiple-shooting NLP on
-20 intervals per small-angle swing at r(0); `hops` basin-hopping perturbations of the best
-(window shifts, smooth noise, a new length profile near its r(t)); the best distinct two
+switch phases; windowed laws under a budget; for rows with `ceiling_starts`, that many
+more whose law stops pumping at an amplitude just below pi/2 and lets the cable out near
+the turning points, so that a large swing or a short cable keeps the cable taut) solved
+by its own multiple-shooting NLP on 20 intervals per small-angle swing at r(0); `hops`
+basin-hopping perturbations of the best (window shifts, smooth noise, a new length
+profile near its r(t)); the best distinct two, and the best of each kind of start,
 re-solved on 40 intervals per swing; the best `polished` of these polished by its own
 switching-time NLP
 (arcs cut at their turning points, 80 RK4 steps per swing), two rounds; then checked by
@@ -345,13 +350,16 @@ def main(argv=None) -> None:
     parser.add_argument("mode", choices=("search", "reported", "table"))
     parser.add_argument("names", nargs="*", help="case names (default: all)")
     parser.add_argument("--starts", type=int, default=14)
+    parser.add_argument("--ceiling-starts", type=int, default=7)
     parser.add_argument("--hops", type=int, default=6)
     parser.add_argument("--polished", type=int, default=2)
     parser.add_argument("--steps-per-swing", type=int, default=80)
     args = parser.parse_args(argv)
     if args.mode == "search":
         from benchmarks.independent.search import Settings
-        run_search(args.names, Settings(starts=args.starts, hops=args.hops, carried=2,
+        run_search(args.names, Settings(starts=args.starts,
+                                        ceiling_starts=args.ceiling_starts,
+                                        hops=args.hops, carried=2,
                                         polished=args.polished,
                                         steps_per_swing=args.steps_per_swing))
     elif args.mode == "reported":
