@@ -307,6 +307,12 @@ def _provenance_text(rows: list[dict]) -> str:
                  f"{SEARCH_MISSED} % above the search's best: the search missed the optimum "
                  f"there, so those rows meet the issue's bar (within 0.5 % or above) without "
                  f"testing whether the pipeline finds the best.")
+    below = [r["problem"] for r in rows
+             if r["note"] == "the pipeline misses the independent optimum"]
+    if below:
+        text += (f" On {', '.join(below)} the search's best lies more than {SEARCH_MISSED} % "
+                 f"above the pipeline's verified answer: there the pipeline misses the "
+                 f"optimum, and the row fails the issue's bar.")
     return textwrap.fill(text, width=90, break_on_hyphens=False) + "\n\n"
 
 
