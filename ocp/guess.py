@@ -184,6 +184,12 @@ SWITCH_PHASES = (0.67, 0.7, 0.75)
 RETURN_SWITCH_PHASES = ((0.78, 0.4), (0.78, 0.5))
 """(shorten, return) switch phases of the phase-locked guesses that shorten the cable and
 then let it back out to the lowest allowed r(T) (:func:`phase_locked_guess`)."""
+CEILINGS = ((1.45, True), (1.55, False))
+"""(amplitude ceiling, rad; let out anywhere) of the ceiling guesses (:func:`ceiling_guess`).
+With a taut cable the swing cannot pass |θ| = π/2 at its turning points, so optima that
+pump hard ride a ceiling just below it: on the benchmark's p18 (a 2.6-m cable, equal
+speeds, a minimum descent) the pipeline's other starts end at 80.808136, the ceiling
+guess at 1.45 rad at 84.305725."""
 
 
 def _travel(u: np.ndarray, h: float) -> float:
@@ -219,6 +225,10 @@ def default_guesses(problem: Problem, intervals: int) -> dict[str, np.ndarray]:
     if lim.has_stroke_budget:
         guesses["phase-locked impulses in budget"] = _impulses_in_budget(problem, intervals,
                                                                          steady)
+    for ceiling, anywhere in CEILINGS:
+        where = "anywhere" if anywhere else "where it adds energy"
+        guesses[f"ceiling {ceiling:g} rad, let out {where}"] = _fit_stroke(
+            ceiling_guess(problem, intervals, ceiling, anywhere), steady, h, lim.stroke)
     scale = min(lim.pull_speed, lim.let_speed) or max(lim.pull_speed, lim.let_speed)
     if scale > 0:
         for depth in PUMP_DEPTHS:
@@ -303,6 +313,42 @@ def _phase_locked(x0, intervals, h, T, pull_speed, let_speed, pull_below, let_ab
         u[k] = (-pull_speed if phase < pull_below
                 else let_speed if phase > let_above else coast)
         # the cable stops at its length bounds (a guess beyond them could reach r = 0)
+        if (r + h * u[k] < min_length and u[k] < 0) or \
+                (r + h * u[k] > max_length and u[k] > 0):
+            u[k] = 0.0
+        theta, omega, r = _rk4_hold_numba(theta, omega, r, u[k], h, substeps, g, 0.0, 0.0)
+    return u
+
+
+def ceiling_guess(problem: Problem, intervals: int, ceiling: float, anywhere: bool,
+                  substeps: int = 4) -> np.ndarray:
+    """Cable speed of a law that pumps up to an amplitude ceiling and then rides it, m/s,
+    shape (N,), simulated in closed loop.
+
+    Below the ceiling (the amplitude the angular energy implies, rad) it pumps as the
+    phase-locked law switching at quarter phase 0.5 does; at or above it, it stops pulling
+    in and lets out at full speed, everywhere (``anywhere``) or only where letting out adds
+    angular energy (dE/dt = u (g (1 - cos θ) - r ω²) > 0, near the extremes), holding the
+    cable elsewhere. The cable stops at its length bounds.
+    """
+    lim = problem.limits
+    x0 = np.array(problem.pendulum.initial_state, dtype=float)
+    return _ceiling_law(x0, intervals, problem.horizon.duration / intervals, lim.pull_speed,
+                        lim.let_speed, ceiling, anywhere, lim.min_length, lim.max_length,
+                        problem.pendulum.g, substeps)
+
+
+@njit(cache=True)
+def _ceiling_law(x0, intervals, h, pull_speed, let_speed, ceiling, anywhere, min_length,
+                 max_length, g, substeps):
+    """The closed loop of :func:`ceiling_guess`."""
+    theta, omega, r = x0[0], x0[1], x0[2]
+    u = np.zeros(intervals)
+    for k in range(intervals):
+        if energy_numba(theta, omega, r, g) < g * r * (1.0 - math.cos(ceiling)):
+            u[k] = -pull_speed if _quarter_phase(theta, omega, r, g) < 0.5 else let_speed
+        elif anywhere or g * (1.0 - math.cos(theta)) > r * omega * omega:
+            u[k] = let_speed
         if (r + h * u[k] < min_length and u[k] < 0) or \
                 (r + h * u[k] > max_length and u[k] > 0):
             u[k] = 0.0
