@@ -189,7 +189,9 @@ CEILINGS = ((1.45, True), (1.55, False))
 With a taut cable the swing cannot pass |θ| = π/2 at its turning points, so optima that
 pump hard ride a ceiling just below it: on the benchmark's p18 (a 2.6-m cable, equal
 speeds, a minimum descent) the pipeline's other starts end at 80.808136, the ceiling
-guess at 1.45 rad at 84.305725."""
+guess at 1.45 rad at 84.305725. Not under a stroke budget: riding the ceiling spends the
+budget on letting out, and on p01 (a 2.6-m budget) the two starts took the reported
+optimum from 1.652505 to 1.645806."""
 
 
 def _travel(u: np.ndarray, h: float) -> float:
@@ -225,10 +227,10 @@ def default_guesses(problem: Problem, intervals: int) -> dict[str, np.ndarray]:
     if lim.has_stroke_budget:
         guesses["phase-locked impulses in budget"] = _impulses_in_budget(problem, intervals,
                                                                          steady)
-    for ceiling, anywhere in CEILINGS:
+    for ceiling, anywhere in () if lim.has_stroke_budget else CEILINGS:
         where = "anywhere" if anywhere else "where it adds energy"
-        guesses[f"ceiling {ceiling:g} rad, let out {where}"] = _fit_stroke(
-            ceiling_guess(problem, intervals, ceiling, anywhere), steady, h, lim.stroke)
+        guesses[f"ceiling {ceiling:g} rad, let out {where}"] = ceiling_guess(
+            problem, intervals, ceiling, anywhere)
     scale = min(lim.pull_speed, lim.let_speed) or max(lim.pull_speed, lim.let_speed)
     if scale > 0:
         for depth in PUMP_DEPTHS:
