@@ -293,8 +293,8 @@ def _provenance_text(rows: list[dict]) -> str:
     if dates:
         text += f", {dates[0]} to {dates[-1]} UTC"
     if loads:
-        text += (f", one case at a time under `nice -n 10` on 2 cores shared with other "
-                 f"jobs (1-minute load average {min(loads):.1f}-{max(loads):.1f} at the end "
+        text += (f", on 2 cores shared with other jobs, at most two cases at a time "
+                 f"(1-minute load average {min(loads):.1f}-{max(loads):.1f} at the end "
                  f"of each solve: `solve_time_s` is wall time, `solve_cpu_s` this process's "
                  f"CPU time)")
     missed = [r["problem"] for r in rows if r["note"].endswith("the search missed")]
