@@ -4,7 +4,8 @@
    on the slow variables (amplitude, cable length, time left) plans the shape of the
    optimum, played out on the exact dynamics. It is one start among the structured ones
    of :func:`ocp.guess.default_guesses` (steady descent, phase-locked laws, shorten then
-   return, impulses in the budget, pumping) and any the caller adds.
+   return, impulses in the budget, pumping, riding an amplitude ceiling) and any the
+   caller adds.
 2. **Mesh stage** (:mod:`ocp.collocation`): every start is solved on the coarsest mesh of
    the continuation (:func:`mesh_levels`); that is the landscape of local optima. The
    programme's plan is also solved directly on the final mesh (it resolves the swing
