@@ -314,10 +314,7 @@ def _phase_locked(x0, intervals, h, T, pull_speed, let_speed, pull_below, let_ab
         phase = _quarter_phase(theta, omega, r, g)
         u[k] = (-pull_speed if phase < pull_below
                 else let_speed if phase > let_above else coast)
-        # the cable stops at its length bounds (a guess beyond them could reach r = 0)
-        if (r + h * u[k] < min_length and u[k] < 0) or \
-                (r + h * u[k] > max_length and u[k] > 0):
-            u[k] = 0.0
+        u[k] = _stopped_at_bounds(r, h, u[k], min_length, max_length)
         theta, omega, r = _rk4_hold_numba(theta, omega, r, u[k], h, substeps, g, 0.0, 0.0)
     return u
 
@@ -351,10 +348,17 @@ def _ceiling_law(x0, intervals, h, pull_speed, let_speed, ceiling, anywhere, min
             u[k] = -pull_speed if _quarter_phase(theta, omega, r, g) < 0.5 else let_speed
         elif anywhere or g * (1.0 - math.cos(theta)) > r * omega * omega:
             u[k] = let_speed
-        if (r + h * u[k] < min_length and u[k] < 0) or \
-                (r + h * u[k] > max_length and u[k] > 0):
-            u[k] = 0.0
+        u[k] = _stopped_at_bounds(r, h, u[k], min_length, max_length)
         theta, omega, r = _rk4_hold_numba(theta, omega, r, u[k], h, substeps, g, 0.0, 0.0)
+    return u
+
+
+@njit(cache=True)
+def _stopped_at_bounds(r, h, u, min_length, max_length):
+    """``u``, or 0 where holding it for ``h`` would take the cable past a length bound (a
+    guess beyond them could reach r = 0)."""
+    if (r + h * u < min_length and u < 0) or (r + h * u > max_length and u > 0):
+        return 0.0
     return u
 
 
