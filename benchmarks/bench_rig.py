@@ -60,7 +60,6 @@ import argparse
 import logging
 import math
 import os
-import resource
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -423,23 +422,17 @@ def run_winch_switching(out: Path, accelerations=SWITCHING_ACCELERATIONS) -> pd.
     return frame
 
 
-def _cpu_s() -> float:
-    """CPU seconds of this process and of its reaped children (a solve's forked workers)."""
-    children = resource.getrusage(resource.RUSAGE_CHILDREN)
-    return time.process_time() + children.ru_utime + children.ru_stime
-
-
 def _timed_solve(problem, method) -> tuple:
-    wall, cpu = time.perf_counter(), _cpu_s()
+    wall, cpu = time.perf_counter(), time.process_time()
     res = solve(problem, method)
-    return res, time.perf_counter() - wall, _cpu_s() - cpu
+    return res, time.perf_counter() - wall, time.process_time() - cpu
 
 
 def run_timing(out: Path, accelerations=TIMED_ACCELERATIONS) -> pd.DataFrame:
     """For each a_max, the ideal solve and :func:`ocp.solve.solve` with that a_max (its
     ideal start and the winch's stage) back to back, so that both run under the same load:
-    wall and CPU time (this process's and its forked workers', which the other jobs of a
-    shared machine do not inflate), and their ratios; writes rig_winch_timing.csv. A short
+    wall and CPU time (``time.process_time``, which the other jobs of a shared machine do
+    not inflate), and their ratios; writes rig_winch_timing.csv. A short
     solve first warms the compiled kernels."""
     problem, method = load_config(EXAMPLE_CONFIG)
     solve(replace(problem, horizon=replace(problem.horizon, duration=10.0)),

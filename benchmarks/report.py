@@ -404,8 +404,8 @@ def issue21_sections(path: Path = WINCH_TIMING_CSV) -> list[str]:
                   "From `results/bench/rig_winch_timing.csv` (`python -m benchmarks.bench_rig "
                   "--part timing`): on the default problem at N = 400, `ocp.solve` with the "
                   "ideal winch and with `limits.max_acceleration` = a_max (its ideal start, "
-                  "then the winch's stage), back to back; CPU seconds are the process's and "
-                  "its reaped children's, `load` the 1-minute load average before the pair.",
+                  "then the winch's stage), back to back; CPU seconds are the process's "
+                  "(`time.process_time`), `load` the 1-minute load average before the pair.",
                   "", markdown_table(frame.to_dict("records"), WINCH_TIMING_COLUMNS), ""]
     return [*parts, ISSUE21_END]
 
