@@ -24,7 +24,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from models.fastsim import amplitude_numba, energy_numba, rhs_numba
 
@@ -185,7 +185,7 @@ def windowed_speeds(theta, omega, r, downswing, pull_window, let_window, pull_sp
     return theta, omega, r, t, n
 
 
-@njit(cache=True)
+@njit(cache=True, parallel=True)
 def quarter_swing_table(amplitudes, lengths, pull_windows, let_windows, pull_speed, let_speed,
                         coast, g, dt, min_length, max_length):
     """Every quarter swing of the grid.
@@ -212,7 +212,7 @@ def quarter_swing_table(amplitudes, lengths, pull_windows, let_windows, pull_spe
     """
     n_a, n_r, n_k = amplitudes.size, lengths.size, pull_windows.size
     out = np.zeros((2, n_a, n_r, n_k, 4))
-    for index in range(n_a * n_r):
+    for index in prange(n_a * n_r):  # every cell on its own: both cores, the same bits
         i, j = index // n_r, index % n_r
         a, r0 = amplitudes[i], lengths[j]
         # at most dt, and at least STEPS_PER_QUARTER steps per small-angle quarter

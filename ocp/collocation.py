@@ -247,10 +247,15 @@ class Transcription:
         Store every interval's end state apart, with continuity constraints whose
         multipliers estimate the costates. Default: shared (not stored) for Radau without a
         stroke budget on a fixed grid, stored otherwise.
+    expand : bool, optional
+        Expand the NLP's expression graph to scalar operations (CasADi's ``expand``): its
+        derivatives then evaluate faster, for a longer build, which pays off on an NLP
+        solved from many starts (:data:`ocp.solve.EXPAND_MULTI_START`).
     """
 
     def __init__(self, declaration: Declaration, method: Collocation, grid: Grid | None = None,
-                 ipopt_options: dict | None = None, store_end_states: bool | None = None) -> None:
+                 ipopt_options: dict | None = None, store_end_states: bool | None = None,
+                 expand: bool = False) -> None:
         self.declaration, self.method = declaration, method
         self.grid = grid or Grid.uniform(declaration.duration, method.intervals,
                                          free_horizon=declaration.free_horizon)
@@ -262,10 +267,10 @@ class Transcription:
             raise ValueError("shared end states need Radau points")
         self.layout = Layout(self.grid.total_intervals, method.degree, controls,
                              shared_end=not store_end_states, timed=self.grid.free_durations)
-        self._build(ipopt_options)
+        self._build(ipopt_options, expand)
 
     # ------------------------------------------------------------------ building
-    def _build(self, extra_options: dict | None) -> None:
+    def _build(self, extra_options: dict | None, expand: bool = False) -> None:
         dec, lay, grid = self.declaration, self.layout, self.grid
         n, c = lay.intervals, lay.controls
         w = ca.MX.sym("w", lay.size)
@@ -303,7 +308,7 @@ class Transcription:
             value - dec.objective_offset if dec.objective.endswith("energy") else value)
         self.solver = ca.nlpsol("pendulum_ocp", "ipopt",
                                 {"x": w, "f": objective, "g": ca.vertcat(*rows.expressions)},
-                                ipopt_options(extra_options))
+                                {**ipopt_options(extra_options), "expand": expand})
         self._gain = ca.Function("gain", [w], [gain, value], ["w"], ["gain", "objective"])
         self.rows = rows.slices
         self.bounds = {"lbx": self._variable_bounds(True), "ubx": self._variable_bounds(False),

@@ -22,13 +22,15 @@
    solution or breaks a bound on its re-simulation is solved again without the cuts, and
    the better kept.
    **Straight path** (:func:`_straight_stage`; the largest energy without a stroke
-   budget, on final meshes of more than :data:`STRAIGHT_ABOVE` intervals, where the mesh
-   NLP is what costs): the programme's plan goes straight to this stage, from its own
+   budget on a lossless pendulum, the programme's own model, on final meshes of more than
+   :data:`STRAIGHT_ABOVE` intervals, where the mesh NLP is what costs): the programme's
+   plan goes straight to this stage, from its own
    play-out, and the coarse multi-start only ranks the other starts; those that may beat
    the plan go to it straight from their coarse optimum. No NLP is solved on the final
    mesh, whose size grows with N: the switching-time NLP grows with the arcs. An answer
    not certified by its sign rule sends the search down the mesh stage's path as well
-   (the coarse runs kept), and the better is reported. Measured, loaded
+   (the coarse runs kept), and the better is reported (at a tie, the mesh path's:
+   :func:`_straight_kept`). Measured, loaded
    (``benchmarks/horizon.csv``): the 40-swing horizon sweep's optimum 3.98241207 as
    before, without the 1600-interval NLP that took 85 of its 89 s.
 4. **Verification and certificate** (:mod:`ocp.verify`, :mod:`ocp.certificate`): the
@@ -139,6 +141,16 @@ over the top (before the taut cable) or a start that cannot meet the constraints
 cable released at 1.2 rad: five starts at the limit, 14 s of the 23-s solve at 300)."""
 
 
+EXPAND_MULTI_START = True
+"""Whether the coarse multi-start's NLP, built once and solved from every start, is
+expanded to scalar operations (:class:`ocp.collocation.Transcription`'s ``expand``).
+Measured on the 40-swing horizon sweep (400 coarse intervals, 8 starts): 9.0 s of CPU
+against 11.8 s, the same iterations and optima; its build 0.6 s against 0.1 s. The NLPs
+solved once or twice (the final mesh, the switching times) are left as graphs: there the
+longer build costs what the faster evaluations save (the default problem's plan on 400
+intervals: 0.62 + 1.06 s against 0.09 + 1.48 s)."""
+
+
 RESCUE_MAX_ITER = 600
 """IPOPT iteration limit when a multi-start run stopped at :data:`COARSE_MAX_ITER` is
 continued (:func:`_to_rescue`). Measured on two held-out problems of a short cable released
@@ -217,8 +229,9 @@ class _Search:
         if key not in self.meshes:
             options = self.ipopt_options if final else {
                 "tol": COARSE_TOLERANCE, "max_iter": max_iter, **self.ipopt_options}
-            self.meshes[key] = Transcription(declare(self.problem), level,
-                                             ipopt_options=options)
+            self.meshes[key] = Transcription(
+                declare(self.problem), level, ipopt_options=options,
+                expand=EXPAND_MULTI_START and not final and level == self.levels[0])
         return self.meshes[key]
 
     def rescue(self, run: Run) -> Run:
@@ -304,7 +317,23 @@ def _starts(problem: Problem, method: Collocation, guesses, programme):
             log.debug("global stage: %s predicts %.4g in %.2f s", label, plan.predicted_gain,
                       plan.wall_s)
     starts.update({**default_guesses(problem, method.intervals), **(guesses or {})})
-    return starts, plans, time.perf_counter() - started
+    return _distinct(starts), plans, time.perf_counter() - started
+
+
+def _distinct(starts: dict) -> dict:
+    """The starts without repeats: a start whose cable speeds equal an earlier one's, value
+    for value, is left out (its solve would be the earlier one's). Two laws can give the
+    same speeds: on the default problem the swing never reaches either amplitude ceiling,
+    and both ceiling starts are the phase-locked pumping they fall back to (measured: two
+    identical coarse runs, 0.24 s each at N = 400; 1.6 s each on the 40-swing horizon)."""
+    kept: dict = {}
+    for label, u in starts.items():
+        same = next((other for other, v in kept.items() if np.array_equal(u, v)), None)
+        if same is None:
+            kept[label] = u
+        else:
+            log.debug("start %r is %r again: left out", label, same)
+    return kept
 
 
 def _mesh_stage(problem: Problem, method: Collocation, starts: dict, ipopt_options: dict,
@@ -417,28 +446,34 @@ def _straight_from(problem: Problem, dec, t, u, label: str, reference: float,
     return _Straight(label, check, solution)
 
 
-STRAIGHT_ABOVE = 800
+STRAIGHT_ABOVE = 200
 """Final meshes of more intervals than this send the plans straight to the switching-time
-stage (:func:`_goes_straight`); smaller ones take the mesh stage's path.
+stage (:func:`_goes_straight`); smaller ones take the mesh stage's path, whose final NLP
+costs little there.
 
 The switching-time NLP keeps the arcs of the play-out it starts from, while the mesh NLP
 can change them, so the straight path is taken only where the final mesh's NLP is what
-costs (measured: on 40 swings, 1600 intervals, the mesh stage took 85 s of 89 s; straight,
-21.5 s to the same gain to 8 digits). On 400 intervals it loses on some problems: on the
-robust study's damped rigs (seed 22), straight from the plan 40.46 against 44.54 by the
-mesh stage's path, and 53.51 / 56.48, 35.82 / 37.41, 55.62 / 57.59 on three others."""
+costs and the plan was made for the problem's own dynamics. Measured: on 40 swings, 1600
+intervals, the mesh stage took 85 s of 89 s; straight, 21.5 s to the same gain to 8
+digits. On the default problem at N = 400, 3.6 s straight against 5.2 s by the mesh
+stage's path (78.63975744 against 78.63975740); on the ten lossless held-out problems of
+benchmarks/independent.csv without a budget (286-871 intervals), the same gains to 6
+digits either way. On damped rigs the programme's plan is made without the damping: on
+the robust study's rigs (seed 22) straight from the plan 40.46 against 44.54 by the mesh
+stage's path, and 53.51 / 56.48, 35.82 / 37.41, 55.62 / 57.59 on three others."""
 
 
 def _goes_straight(problem: Problem, method: Collocation,
                    above: int | None = None) -> bool:
     """Whether the plans go straight to the switching-time stage: for the largest energy
-    without a stroke budget, on a final mesh of more than ``above`` intervals (default
+    without a stroke budget, on a lossless pendulum (the quarter-swing programme's own
+    model: no damping, no drag), on a final mesh of more than ``above`` intervals (default
     :data:`STRAIGHT_ABOVE`). Under a budget the plans are carried up from the coarse mesh
     like the other starts (measured on the default problem at the heuristic's stroke, 200
     intervals: straight, 1.7631 in 49 s; through the mesh stage, 1.7926 in 25 s, loaded)."""
     above = STRAIGHT_ABOVE if above is None else above
     return (problem.objective.kind == "max_energy" and method.intervals > above
-            and not declare(problem).has_stroke_budget)
+            and problem.pendulum.lossless and not declare(problem).has_stroke_budget)
 
 
 def _landscape_seen(first: dict) -> bool:
@@ -889,8 +924,7 @@ def solve(problem: Problem, method: Collocation | None = None, *,
     finished = time.perf_counter()
     stage_times = {"global": global_s, "mesh": switching_started - mesh_started - arcs_s,
                    "switching": finished - switching_started + arcs_s}
-    if straight is not None and _standing(problem, straight.solution) > \
-            _standing(problem, solution):
+    if _straight_kept(problem, straight, solution):
         return warn_if_failed(_result(
             problem, method, None, None, straight.start_check, straight.solution, search,
             strategy + f"; the straight switching times ({straight.label}) kept", started,
@@ -898,6 +932,26 @@ def solve(problem: Problem, method: Collocation | None = None, *,
     result = _result(problem, method, best, transcription, mesh_check, solution, search,
                      strategy, started, stage_times, switching is not None)
     return warn_if_failed(result)
+
+
+TIE = 1e-7
+"""Relative difference in the objective below which two answers tie (:func:`_straight_kept`)."""
+
+
+def _straight_kept(problem: Problem, straight: _Straight | None,
+                   solution: SwitchingSolution | None) -> bool:
+    """Whether the straight answer is reported rather than the mesh stage's path's: it
+    ranks above it (:func:`_standing`), and by more than :data:`TIE` of the objective when
+    both stand. At a tie the mesh path's answer is reported: the straight one came this
+    way because it was not certified or its multi-start hid the landscape (measured on the
+    held-out p15, 493 intervals: both 6.661514, the straight answer at agreement 0.495, the
+    mesh path's at 1.000)."""
+    if straight is None:
+        return False
+    ours, theirs = _standing(problem, straight.solution), _standing(problem, solution)
+    if ours[:2] != theirs[:2] or not ours[1]:
+        return ours > theirs
+    return ours[2] - theirs[2] > TIE * max(abs(theirs[2]), 1e-300)
 
 
 def _result(problem, method, best, transcription, mesh_check, solution, search, strategy,

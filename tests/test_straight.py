@@ -3,6 +3,7 @@ optimum the mesh stage's path reaches from the same starts."""
 
 import importlib
 from dataclasses import replace
+from types import SimpleNamespace
 
 import pytest
 
@@ -13,11 +14,14 @@ from ocp.solve import (
     PLAN_LABEL,
     PROGRAMME,
     SWITCHING,
+    TIE,
     _certified_straight,
     _goes_straight,
     _landscape_seen,
     _mesh_stage,
     _starts,
+    _Straight,
+    _straight_kept,
     _switching_stage,
     solve,
 )
@@ -29,12 +33,37 @@ SHORT = Problem(Pendulum(theta=0.2), Limits(), Horizon(10.0))
 
 
 def test_only_the_largest_energy_without_a_budget_on_a_fine_mesh_goes_straight():
-    fine, coarse = Collocation(intervals=1600), Collocation(intervals=400)
+    fine, coarse = Collocation(intervals=400), Collocation(intervals=200)
     assert _goes_straight(SHORT, fine)
     assert not _goes_straight(SHORT, coarse)
     assert _goes_straight(SHORT, coarse, above=100)
     assert not _goes_straight(replace(SHORT, limits=Limits(stroke=2.0)), fine)
     assert not _goes_straight(replace(SHORT, objective=Objective("min_energy")), fine)
+
+
+@pytest.mark.parametrize("losses", [{"damping": 0.01}, {"drag": 0.02}])
+def test_a_pendulum_the_programme_does_not_model_takes_the_mesh_path(losses):
+    damped = replace(SHORT, pendulum=Pendulum(theta=0.2, **losses))
+    assert not _goes_straight(damped, Collocation(intervals=1600))
+
+
+def test_at_a_tie_the_mesh_paths_answer_is_reported():
+    """The straight answer is kept over the mesh path's only when it is better by more than
+    the tie tolerance, or when the mesh path's does not stand."""
+    def answer(value, success=True):
+        run = Run("x", "arcs", 10, value, "Solve_Succeeded", success, 10,
+                  objective_value=value)
+        return SimpleNamespace(run=run, verification=SimpleNamespace(max_violation=0.0))
+
+    def straight(value):
+        return _Straight("plan", None, answer(value))
+
+    assert not _straight_kept(SHORT, straight(2.0), answer(2.0 * (1 + TIE / 2)))
+    assert not _straight_kept(SHORT, straight(2.0 * (1 + TIE / 2)), answer(2.0))
+    assert _straight_kept(SHORT, straight(2.0 * (1 + 2 * TIE)), answer(2.0))
+    assert _straight_kept(SHORT, straight(1.0), answer(3.0, success=False))
+    assert _straight_kept(SHORT, straight(1.0), None)
+    assert not _straight_kept(SHORT, None, answer(1.0))
 
 
 def test_no_straight_answer_is_not_certified():
