@@ -9,6 +9,7 @@ Modules
 dynamics   : the equations of motion, written once as CasADi SX, and energies.
 checks     : input validation helpers shared by every entry point.
 reference  : the reference adaptive integrator (scipy DOP853) with event location.
+dop853     : scipy's DOP853 steps compiled (numba) for piecewise-constant controls.
 fastsim    : the fast fixed-step RK4 batch simulator (numba), with events.
 fastmap    : final states of switched runs by sixth-order steps aligned with the switches.
 rk6        : Butcher's sixth-order Runge-Kutta step for the pendulum's equation.
@@ -44,6 +45,7 @@ _EXPORTS = {
                         "cartesian", "small_angle_frequency"),
     # simulators
     "models.reference": ("Trajectory", "simulate_reference", "simulate_piecewise_constant"),
+    "models.dop853": ("simulate_piecewise_constant_fast",),
     "models.fastsim": ("BatchResult", "simulate_batch", "simulate_constant_speed"),
     "models.exact": ("bessel_uniform_lengthening",),
     "models.poe": ("PoeScenario", "simulate_poe"),

@@ -195,20 +195,8 @@ def simulate_piecewise_constant(
         Sampled at the mesh (refined ``samples_per_interval`` times); ``u`` at a sample is
         the speed just after it (the last sample: the speed at the end).
     """
-    t_grid = np.asarray(t_grid, dtype=float)
-    u = np.asarray(u, dtype=float)
-    if t_grid.ndim != 1 or u.shape != (t_grid.size - 1,):
-        raise InputError(f"u must have one value per interval: {u.shape} vs {t_grid.size - 1}")
-    if not np.all(np.isfinite(u)):
-        raise InputError("u must be finite")
-    accel = np.zeros_like(u) if acceleration is None else np.asarray(acceleration, float)
-    if accel.shape != u.shape or not np.all(np.isfinite(accel)):
-        raise InputError(f"acceleration must be finite with one value per interval, "
-                         f"got shape {accel.shape}")
-    damping, drag = check_losses(damping, drag)
-    x = _check_state(x0)
-    if atol is None:
-        atol = _swing_atol(x, g)
+    t_grid, u, accel, x, atol, damping, drag = _piecewise_inputs(
+        t_grid, u, x0, g, atol, acceleration, damping, drag)
     m = samples_per_interval
     times, states, speeds = [t_grid[:1]], [x[:, None]], [u[:1]]
     bottoms, turns, turn_states = [], [], []
@@ -243,6 +231,26 @@ def simulate_piecewise_constant(
         t_bottom=_unique_events(bottoms), t_turn=t_turn, success=ok, message=message,
         x_turn=x_turn,
     )
+
+
+def _piecewise_inputs(t_grid, u, x0, g, atol, acceleration, damping, drag):
+    """The checked arguments of :func:`simulate_piecewise_constant`: ``(t_grid, u, accel,
+    x0, atol, damping, drag)`` as floats and arrays, ``atol`` defaulted to the swing's."""
+    t_grid = np.asarray(t_grid, dtype=float)
+    u = np.asarray(u, dtype=float)
+    if t_grid.ndim != 1 or u.shape != (t_grid.size - 1,):
+        raise InputError(f"u must have one value per interval: {u.shape} vs {t_grid.size - 1}")
+    if not np.all(np.isfinite(u)):
+        raise InputError("u must be finite")
+    accel = np.zeros_like(u) if acceleration is None else np.asarray(acceleration, float)
+    if accel.shape != u.shape or not np.all(np.isfinite(accel)):
+        raise InputError(f"acceleration must be finite with one value per interval, "
+                         f"got shape {accel.shape}")
+    damping, drag = check_losses(damping, drag)
+    x = _check_state(x0)
+    if atol is None:
+        atol = _swing_atol(x, g)
+    return t_grid, u, accel, x, atol, damping, drag
 
 
 def _interval_rhs(speed, accel, t0, g, damping, drag):

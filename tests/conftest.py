@@ -87,7 +87,13 @@ def _warm_poe() -> None:
                  ("uniform", "heuristic"))
 
 
-SECOND_CORE = (_warm_energy_map, _warm_closed_loop, _warm_poe)
+def _warm_dop853() -> None:
+    from models.dop853 import simulate_piecewise_constant_fast
+
+    simulate_piecewise_constant_fast([0.0, 1.0], [0.1], (0.2, 0.0, 10.0))
+
+
+SECOND_CORE = (_warm_energy_map, _warm_closed_loop, _warm_poe, _warm_dop853)
 """The warm-ups of the second process (about as long as the solver's and the heuristic's)."""
 
 
