@@ -6,7 +6,9 @@ intervals per swing), one row per horizon appended to ``horizon.csv``.
     python benchmarks/bench_horizon.py 5 10 20 40 100
 
 The ``code`` column names the tree whose ``ocp`` was imported, so that the same script run
-with ``PYTHONPATH`` at another checkout gives the baseline rows of the same minute.
+with ``PYTHONPATH`` at another checkout gives the baseline rows of the same minute; the
+``commit``, ``load`` and ``date`` columns say which commit, on how busy a machine and when.
+One warm-up solve runs first (:func:`benchmarks.bench_speed.warm_up`).
 """
 
 from __future__ import annotations
@@ -46,8 +48,11 @@ def run(swings: int) -> dict:
 
 
 def main(argv: list[str] | None = None) -> None:
+    from benchmarks.bench_independent import provenance
+    from benchmarks.bench_speed import warm_up
+    warm_up()  # numba's cached kernels loaded before the first row is timed
     for swings in map(int, argv if argv is not None else sys.argv[1:]):
-        row = run(swings)
+        row = {**run(swings), **provenance()}
         # pandas, not a benchmarks helper: with PYTHONPATH at another checkout its
         # benchmarks package is the one imported
         pd.DataFrame([row]).to_csv(HORIZON_CSV, mode="a", index=False,

@@ -334,19 +334,41 @@ def independent_table(path: Path = INDEPENDENT_CSV) -> str:
                           INDEPENDENT_COLUMNS)
 
 
+SPEED_CSV = Path(__file__).resolve().parent / "speed.csv"
+"""Issue 20's rows at N = 400 (``python benchmarks/bench_speed.py``)."""
+SPEED_COLUMNS = ("code", "commit", "date", "problem", "intervals", "gain", "verified",
+                 "best_wall_s", "cpu_s", "all_wall_s", "global_s", "mesh_s", "switching_s",
+                 "verify_s", "iterations", "load")
+
+
+def speed_table(path: Path = SPEED_CSV) -> str:
+    """The speed rows at N = 400, each commit's last per problem."""
+    if not path.is_file():
+        return ""
+    frame = pd.read_csv(path, dtype=str).fillna("")
+    frame = frame.drop_duplicates(["code", "commit", "problem"], keep="last")
+    return markdown_table(frame.to_dict("records"),
+                          tuple(c for c in SPEED_COLUMNS if c in frame))
+
+
 def horizon_rows_table(path: Path = HORIZON_CSV) -> str:
     """The horizon rows, each tree's last run per horizon, with time(40)/time(10)."""
     if not path.is_file():
         return ""
-    frame = pd.read_csv(path, dtype=str).drop_duplicates(["code", "swings"], keep="last")
-    frame = frame.assign(order=frame.swings.astype(int)).sort_values(["code", "order"])
+    frame = pd.read_csv(path, dtype=str)
+    if "commit" not in frame:
+        frame["commit"] = ""
+    frame["commit"] = frame["commit"].fillna("")  # rows from before the column: blank
+    frame = frame.drop_duplicates(["code", "commit", "swings"], keep="last")
+    frame = frame.assign(order=frame.swings.astype(int)).sort_values(["code", "commit",
+                                                                       "order"])
     columns = tuple(c for c in frame.columns if c != "order")
-    lines = [markdown_table(frame.to_dict("records"), columns), ""]
-    for code, part in frame.groupby("code"):
+    lines = [markdown_table(frame.fillna("").to_dict("records"), columns), ""]
+    for (code, commit), part in frame.groupby(["code", "commit"], sort=False):
         wall = dict(zip(part.order, part.wall_s.astype(float), strict=True))
         if 10 in wall and 40 in wall:
-            lines.append(f"- {code}: time(40) / time(10) = {wall[40] / wall[10]:.2f} "
-                         f"(40 swings {wall[40]:.1f} s)")
+            lines.append(f"- {code}{' at ' + commit if commit else ''}: time(40) / time(10) "
+                         f"= {wall[40] / wall[10]:.2f} (40 swings {wall[40]:.1f} s)")
     return "\n".join(lines)
 
 
@@ -358,6 +380,10 @@ def issue20_sections() -> list[str]:
              independent_table(), "From `benchmarks/independent.csv` (see "
              "`benchmarks/INDEPENDENT.md` for the search and each column); gap_pct = "
              "(reported - independent) / independent, in %."),
+            ("End to end at N = 400 (issue 20)", speed_table(),
+             "From `benchmarks/speed.csv` (`python benchmarks/bench_speed.py`): after one "
+             "warm-up solve, the best of 3 solves; wall and CPU seconds, the load average "
+             "before them."),
             ("Horizon, end to end (issue 20)", horizon_rows_table(),
              "From `benchmarks/horizon.csv` (`python benchmarks/bench_horizon.py SWINGS`, "
              "N = 40 per swing); `code` is the tree whose ocp ran: rows of two trees were "

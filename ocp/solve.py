@@ -431,7 +431,8 @@ def _straight_from(problem: Problem, dec, t, u, label: str, reference: float,
     # a plan may hold one speed for the whole horizon (theta(0) ~ 1e-6): samples enough for
     # the verification's spectrum on any number of pieces
     check = verify_control(problem, nodes, np.array([arc.u for arc in pieces]),
-                           samples_per_interval=max(4, math.ceil(STRAIGHT_SAMPLES / len(pieces))))
+                           samples_per_interval=max(4, math.ceil(STRAIGHT_SAMPLES / len(pieces))),
+                           compiled=True)
     traj = check.trajectory
     # u holds each speed on its arc, so r is monotone there and shortest at an arc's end:
     # the samples of the re-simulation set the sub-meshes as the mesh's nodes would
@@ -506,7 +507,8 @@ def _polished(problem: Problem, dec, solution: SwitchingSolution, polish: Switch
     on the full ones, the same optimum to 1e-9); the first pass if that fails or breaks a
     bound."""
     x = solution.transcription.unpack(solution.run.w)["x"]
-    check = solution.verification or verify_control(problem, solution.t, solution.u)
+    check = solution.verification or verify_control(problem, solution.t, solution.u,
+                                                    compiled=True)
     polished = solve_switching_times(dec, solution.t, solution.u, x,
                                      _turning_times(problem, check.trajectory), polish,
                                      ipopt_options, label=solution.run.label)
@@ -674,8 +676,8 @@ def _warm_polished(problem: Problem, dec, solution: SwitchingSolution, polish: S
     for _ in range(WARM_POLISHES):
         before = solution.run.objective_value
         scaled = _unit_objective(dec, before)
-        traj = (solution.verification or verify_control(problem, solution.t,
-                                                         solution.u)).trajectory
+        traj = (solution.verification or verify_control(problem, solution.t, solution.u,
+                                                         compiled=True)).trajectory
         tried = [_warm_solve(problem, scaled, solution.t, solution.u,
                              _states_at(solution.t, traj), polish, ipopt_options)]
         t, u = certify(solution.transcription, solution.run,
@@ -723,7 +725,8 @@ def _standing(problem: Problem, solution: SwitchingSolution | None) -> tuple:
     on its re-simulation, then by its objective."""
     if solution is None or not solution.run.success:
         return (False, False, -math.inf)
-    check = solution.verification or verify_control(problem, solution.t, solution.u)
+    check = solution.verification or verify_control(problem, solution.t, solution.u,
+                                                    compiled=True)
     return (True, check.max_violation <= CONSTRAINT_TOLERANCE,
             problem.objective.merit(solution.run.objective_value))
 
@@ -758,7 +761,7 @@ def _restructured(problem: Problem, dec, start, cuts, polish: SwitchingTimes,
                 break
             t, u = certificate.needle(solution.u)
             x = np.vstack([np.interp(t, solution.t, row) for row in x])
-        moved = verify_control(problem, t, u)
+        moved = verify_control(problem, t, u, compiled=True)
         again = solve_switching_times(dec, t, u, x, _turning_times(problem, moved.trajectory),
                                       polish, ipopt_options)
         if not (again.run.success and problem.objective.merit(again.run.objective_value)
@@ -782,7 +785,7 @@ def _resolved(problem: Problem, dec, solution: SwitchingSolution, polish: Switch
     2.6-m cable, a new turning point inside a 0.46-s sub-interval of a let-out arc, slack
     by 0.18 m/s²) is solved again on the same sub-meshes, cut at its own turning points.
     The returned solution carries its verification."""
-    check = verify_control(problem, solution.t, solution.u)
+    check = verify_control(problem, solution.t, solution.u, compiled=True)
     for _ in range(SUBMESH_REFINEMENTS):
         gap_held = gain_gap(solution.run.gain, check.gain) <= GAIN_TOLERANCE
         if gap_held and check.max_violation <= CONSTRAINT_TOLERANCE:
@@ -796,7 +799,7 @@ def _resolved(problem: Problem, dec, solution: SwitchingSolution, polish: Switch
         if not finer.run.success:
             break
         solution = finer
-        check = verify_control(problem, solution.t, solution.u)
+        check = verify_control(problem, solution.t, solution.u, compiled=True)
     return replace(solution, verification=check)
 
 
@@ -1007,7 +1010,8 @@ def _without_short_arcs(problem: Problem, t, u, x, arcs, check=None):
     Under ``min_energy`` nothing is merged: the swing's map contracts E(T) some 600-fold,
     so that merging arcs of 1e-6 s moved the default damping optimum's E(T)/E(0) by 3.7e-4
     of itself, and the reported control would no longer be the certified one."""
-    check = check or verify_control(problem, t, u)
+    if check is None or check.integrator != "scipy":  # the reported control: scipy's own
+        check = verify_control(problem, t, u)
     if problem.objective.kind == "min_energy":
         return t, u, x, tuple(arcs), check
     merged = drop_short_arcs(t, u, x, arcs)

@@ -1,5 +1,9 @@
 """Never trust the optimiser's word: re-simulate a solution with the independent reference
-integrator (scipy DOP853, restarted at every jump of u) and measure what it achieves."""
+integrator (scipy DOP853, restarted at every jump of u) and measure what it achieves.
+
+The pipeline's intermediate decisions (where to cut arcs, which candidate stands) re-simulate
+with :func:`models.dop853.simulate_piecewise_constant_fast`, scipy's DOP853 compiled
+(``compiled=True``); the result it reports is verified by scipy's own."""
 
 from __future__ import annotations
 
@@ -7,6 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from models.dop853 import simulate_piecewise_constant_fast
 from models.dynamics import amplitude_from_energy, angular_energy, tension
 from models.phase import arc_phases, quarter_phase
 from models.reference import Trajectory, simulate_piecewise_constant
@@ -65,6 +70,9 @@ class Verification:
         below 0, e.g. -inf for a rigid rod).
     max_abs_theta : float
         Largest ``|theta|`` on the samples and turning points, rad.
+    integrator : str
+        Which DOP853 re-simulated it: ``"scipy"`` (the reference, every reported result)
+        or ``"compiled"`` (:mod:`models.dop853`, the pipeline's intermediate decisions).
     """
 
     trajectory: Trajectory
@@ -79,6 +87,7 @@ class Verification:
     over_the_top: bool
     min_tension: float
     max_abs_theta: float
+    integrator: str = "scipy"
 
 
 def constraint_violations(declaration: Declaration, trajectory: Trajectory, t_nodes: np.ndarray,
@@ -185,7 +194,8 @@ def judge(converged: bool, status: str, nlp_gain: float, resimulated_gain: float
 
 
 def verify_control(problem: Problem, t_mesh: np.ndarray, u: np.ndarray,
-                   samples_per_interval: int = 4, rtol: float = 1e-11) -> Verification:
+                   samples_per_interval: int = 4, rtol: float = 1e-11,
+                   compiled: bool = False) -> Verification:
     """Re-simulate the piecewise-constant ``u`` on ``t_mesh`` and measure it.
 
     Parameters
@@ -199,11 +209,17 @@ def verify_control(problem: Problem, t_mesh: np.ndarray, u: np.ndarray,
         Output samples per interval (for the phases and the spectrum).
     rtol : float
         Relative tolerance of DOP853 (<= 1e-10 for verification).
+    compiled : bool
+        Re-simulate with :func:`models.dop853.simulate_piecewise_constant_fast` (scipy's
+        DOP853 compiled: the same steps, some 150 times faster) instead of scipy's
+        :func:`~models.reference.simulate_piecewise_constant`. For decisions on the way to
+        a result, not for the result's own verification.
     """
     pend = problem.pendulum
-    traj = simulate_piecewise_constant(t_mesh, u, pend.initial_state, g=pend.g, rtol=rtol,
-                                       samples_per_interval=samples_per_interval,
-                                       damping=pend.damping, drag=pend.drag)
+    simulate = simulate_piecewise_constant_fast if compiled else simulate_piecewise_constant
+    traj = simulate(t_mesh, u, pend.initial_state, g=pend.g, rtol=rtol,
+                    samples_per_interval=samples_per_interval, damping=pend.damping,
+                    drag=pend.drag)
     violations = constraint_violations(declare(problem), traj, t_mesh, u)
     pull_phase, let_phase, ratio = forcing_statistics(traj)
     energy = angular_energy(traj.theta, traj.omega, traj.r, pend.g)
@@ -216,7 +232,8 @@ def verify_control(problem: Problem, t_mesh: np.ndarray, u: np.ndarray,
         max_amplitude=largest_amplitude(traj, pend.g),
         over_the_top=bool(np.any(energy > 2 * pend.g * traj.r)),
         min_tension=float(np.min(tension(theta, omega, r, g=pend.g))),
-        max_abs_theta=float(np.max(np.abs(theta))))
+        max_abs_theta=float(np.max(np.abs(theta))),
+        integrator="compiled" if compiled else "scipy")
 
 
 def largest_amplitude(trajectory: Trajectory, g: float) -> float:
