@@ -169,7 +169,9 @@ def _backward(table, t_grid, log_a, log_r, largest, terminal, price):
     bottom, an upswing next) by backward induction over the time grid."""
     n_t, n_a, n_r, n_k = t_grid.size, log_a.size, log_r.size, table.shape[3]
     horizon = t_grid[n_t - 1]
-    values = np.empty((2, n_t, n_a, n_r))
+    # zeros, not np.empty: the row being computed is read with weight zero (or a rounding
+    # error of it) at the next node, and must not hold what the last plan left in memory
+    values = np.zeros((2, n_t, n_a, n_r))
     values[0, n_t - 1] = terminal
     values[1, n_t - 1] = terminal
     for ti in range(n_t - 2, -1, -1):
@@ -183,8 +185,11 @@ def _backward(table, t_grid, log_a, log_r, largest, terminal, price):
                     t1 = t_grid[ti] + table[kind, i, j, k, 2]
                     if t1 > horizon or (kind == 1 and a1 > largest):
                         continue
-                    v = _interpolate(after, t_grid, log_a, log_r, t1, a1, r1) \
-                        - price * table[kind, i, j, k, 3]
+                    # a quarter shorter than a grid step ends before the next node: read
+                    # the value there, never the row being computed (its cells are not
+                    # all written yet)
+                    v = _interpolate(after, t_grid, log_a, log_r, max(t1, t_grid[ti + 1]),
+                                     a1, r1) - price * table[kind, i, j, k, 3]
                     best = max(best, v)
                 values[kind, ti, i, j] = best
     return values

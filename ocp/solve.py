@@ -51,6 +51,7 @@ import math
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass, replace
+from functools import partial
 
 import numpy as np
 from tqdm.auto import tqdm
@@ -67,6 +68,7 @@ from ocp.arcs import (
 from ocp.certificate import certify
 from ocp.collocation import Transcription
 from ocp.declaration import declare
+from ocp.forked import in_forks
 from ocp.global_search import QuarterSwingProgramme, plan_forcing
 from ocp.guess import default_guesses, grid_average, prolong, restrict, simulated_guess
 from ocp.ipopt_options import check_ipopt_options
@@ -148,7 +150,12 @@ Measured on the 40-swing horizon sweep (400 coarse intervals, 8 starts): 9.0 s o
 against 11.8 s, the same iterations and optima; its build 0.6 s against 0.1 s. The NLPs
 solved once or twice (the final mesh, the switching times) are left as graphs: there the
 longer build costs what the faster evaluations save (the default problem's plan on 400
-intervals: 0.62 + 1.06 s against 0.09 + 1.48 s)."""
+intervals: 0.62 + 1.06 s against 0.09 + 1.48 s), and so is a multi-start on the final mesh
+itself (one level, fewer than 200 intervals: cheap either way). Expanded, the NLP's sums
+are taken in another order; at theta(0) = 1e-6 on 40 intervals that moved the multi-start
+to a neighbouring optimum whose switching times then failed to refine (IPOPT's
+Error_In_Step_Computation: the states are 1e-6 rad, unscaled) and were reported not
+verified."""
 
 
 RESCUE_MAX_ITER = 600
@@ -231,7 +238,8 @@ class _Search:
                 "tol": COARSE_TOLERANCE, "max_iter": max_iter, **self.ipopt_options}
             self.meshes[key] = Transcription(
                 declare(self.problem), level, ipopt_options=options,
-                expand=EXPAND_MULTI_START and not final and level == self.levels[0])
+                expand=EXPAND_MULTI_START and not final and level == self.levels[0]
+                and len(self.levels) > 1)
         return self.meshes[key]
 
     def rescue(self, run: Run) -> Run:
@@ -336,6 +344,28 @@ def _distinct(starts: dict) -> dict:
     return kept
 
 
+def _multi_start(search: _Search, starts: dict, labels: list[str]):
+    """Start the coarse multi-start of the starts ``labels`` on forked workers
+    (:func:`ocp.forked.in_forks`; the coarse NLP built here first, so that every worker
+    inherits it) and return the function that waits for it: ``waited(progress)`` gives
+    label -> Run, each recorded in ``search.runs`` in the order of ``labels``."""
+    level = search.levels[0]
+    coarse = search.transcription(level, final=False)
+    duration = search.problem.horizon.duration
+    tasks = [partial(coarse.solve, simulated_guess(coarse, _on_level(starts[label], level,
+                                                                     duration)),
+                     label=label, stage="multi-start") for label in labels]
+    values = in_forks(tasks)
+
+    def waited(progress: bool) -> dict:
+        runs = values(lambda done: tqdm(done, total=len(tasks), desc="multi-start",
+                                        disable=not progress, leave=False))
+        search.runs.extend(runs)
+        return dict(zip(labels, runs, strict=True))
+
+    return waited
+
+
 def _mesh_stage(problem: Problem, method: Collocation, starts: dict, ipopt_options: dict,
                 progress: bool, earlier: _Search | None = None, done: dict | None = None):
     """Coarse multi-start, the plan on the final mesh, continuation of the best: returns
@@ -356,22 +386,21 @@ def _mesh_stage(problem: Problem, method: Collocation, starts: dict, ipopt_optio
                  for coarse, fine in zip(levels[:-1], levels[1:], strict=True))
     direct = planned and len(levels) > 1 and not (declare(problem).has_stroke_budget
                                                   and nested)
-    coarse = search.transcription(levels[0], final=False)
-    first = dict(done)
-    for label, u in tqdm(starts.items(), desc="multi-start", disable=not progress,
-                         leave=False):
-        if not (direct and label == PLAN_LABEL) and label not in done:
-            first[label] = search.run(levels[0], simulated_guess(
-                coarse, _on_level(u, levels[0], problem.horizon.duration)), label,
-                final=False)
+    waited = _multi_start(search, starts, [
+        label for label in starts
+        if not (direct and label == PLAN_LABEL) and label not in done])
+    if direct:  # while the multi-start runs on the other cores
+        final = search.transcription(method)
+        plan = final.solve(simulated_guess(final, starts[PLAN_LABEL]), label=PLAN_LABEL,
+                           stage="mesh")
+    first = {**done, **waited(progress)}
     objective = problem.objective
     for label in _to_rescue(first, objective):
         if label not in done:
             first[label] = search.rescue(first[label])
     finals, chains = [], _ranked(list(first.values()), objective)
     if direct:
-        final = search.transcription(method)
-        plan = search.run(method, simulated_guess(final, starts[PLAN_LABEL]), PLAN_LABEL)
+        search.runs.append(plan)  # recorded after the multi-start, as solved after it
         finals.append(plan)
         if plan.success and plan.swings:  # carry a structured start only if it may beat it
             chains = [r for r in chains if _may_beat(r, plan.objective_value, objective)]
@@ -539,16 +568,8 @@ def _straight_stage(problem: Problem, method: Collocation, starts: dict, plans: 
     search = _Search(problem, levels, ipopt_options, [], {})
     coarse = search.transcription(levels[0], final=False)
     dec, objective = declare(problem), problem.objective
-    first = {}
-    for label, u in tqdm(starts.items(), desc="multi-start", disable=not progress,
-                         leave=False):
-        if label not in plans:
-            first[label] = search.run(levels[0], simulated_guess(
-                coarse, _on_level(u, levels[0], problem.horizon.duration)), label,
-                final=False)
-    for label in _to_rescue(first, objective):
-        first[label] = search.rescue(first[label])
-    found, arcs_started = [], time.perf_counter()
+    waited = _multi_start(search, starts, [label for label in starts if label not in plans])
+    found, arcs_started = [], time.perf_counter()  # while the multi-start runs
     first_pass = polish.coarsened()
     for label, (t, u) in plans.items():
         found.append(_straight_from(problem, dec, t, u, label, -math.inf, first_pass,
@@ -563,6 +584,9 @@ def _straight_stage(problem: Problem, method: Collocation, starts: dict, plans: 
                                                 ipopt_options))
         found.append(best)
     arcs_s = time.perf_counter() - arcs_started
+    first = waited(progress)
+    for label in _to_rescue(first, objective):
+        first[label] = search.rescue(first[label])
     chains = _ranked(list(first.values()), objective)
     if best is not None and _standing(problem, best.solution)[1]:
         value = best.solution.run.objective_value

@@ -2,6 +2,7 @@
 programme's plan against its own re-simulation and the simple laws it must beat."""
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -82,3 +83,17 @@ def test_a_stroke_budget_is_priced_until_the_plan_fits():
                       Horizon(duration=20.0))
     p = plan_forcing(problem, QuarterSwingProgramme(time_steps=100))
     assert p.price > 0 and p.stroke <= 3.0
+
+
+def test_the_programme_does_not_depend_on_what_it_planned_before():
+    """The backward pass never takes a value from memory it has not written: a quarter
+    shorter than a grid step reads the next node's value. Before, such a read took whatever
+    the last plan of the same shapes left in memory (a 40-swing plan of 145 pieces became
+    one of 69 after the default problem was planned in the same process)."""
+    grids = QuarterSwingProgramme(time_steps=20)  # steps of 6 s: the quarters are shorter
+    released = Problem(Pendulum(length=10.0, theta=0.2), horizon=Horizon(120.0))
+    first = plan_forcing(released, grids)
+    plan_forcing(replace(released, pendulum=Pendulum(length=10.0, theta=0.6)), grids)
+    again = plan_forcing(released, grids)
+    np.testing.assert_array_equal(first.u, again.u)
+    assert first.predicted_gain == again.predicted_gain

@@ -1,0 +1,90 @@
+"""Independent pieces of a solve on both cores: forked worker processes, never threads.
+
+Two CasADi solvers in threads of one process crash it, so the pieces run in processes
+forked from the caller (:func:`in_forks`): each inherits the caller's memory, the NLPs it
+built included, so nothing is built again and only the answers are pickled back. An IPOPT
+run depends only on its NLP and its start, not on what the same NLP solved before
+(measured on the 40-swing horizon sweep's coarse NLP: every start's iterations and gain
+bit-identical in three different orders), so the pieces give what they give one after the
+other.
+
+A solve that already runs inside a worker process (the study's sweep runs one solve per
+core) keeps to its own core: the pieces then run one after the other, in the caller.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import warnings
+from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
+from typing import Any
+
+__all__ = ["in_forks", "workers", "WORKERS"]
+
+WORKERS = 2
+"""Worker processes at most (the machine the study is measured on has two cores)."""
+
+_TASKS: Sequence[Callable[[], Any]] = ()
+"""The tasks of the pool a worker was forked for (set in the worker only)."""
+
+
+def workers(tasks: int) -> int:
+    """How many processes to run ``tasks`` independent pieces on: at most :data:`WORKERS`
+    and the cores there are; 0 (the caller alone) inside a worker process, where the cores
+    are already taken, or where fork is not available."""
+    if multiprocessing.parent_process() is not None or \
+            "fork" not in multiprocessing.get_all_start_methods():
+        return 0
+    return max(0, min(WORKERS, os.cpu_count() or 1, tasks))
+
+
+def _adopt(tasks: Sequence[Callable[[], Any]]) -> None:
+    global _TASKS
+    _TASKS = tasks
+
+
+def _run(index: int) -> Any:
+    return _TASKS[index]()
+
+
+def in_forks(tasks: Sequence[Callable[[], Any]]) -> Callable[..., list]:
+    """Start every task (a callable without arguments) on :func:`workers` forked processes
+    and return the function that waits for their values, in the order given.
+
+    The caller may work in between: the tasks run meanwhile. Each value must pickle. With
+    fewer than two workers (see :func:`workers`) the tasks run in the caller when their
+    values are asked for; so do those of a pool that broke (a worker killed): their values
+    are then computed again here. The returned function takes ``progress``, a wrapper of
+    the iterator of values as they come (e.g. a tqdm bar).
+    """
+    tasks = list(tasks)
+    count = workers(len(tasks))
+    if count < 2:
+        return lambda progress=_unwrapped: list(progress(task() for task in tasks))
+    with warnings.catch_warnings():
+        # the caller's other threads are idle pools (numba's, OpenBLAS's): no lock of
+        # theirs is held at the fork, and the workers never use them
+        warnings.filterwarnings("ignore", "This process .* is multi-threaded",
+                                DeprecationWarning)
+        pool = ProcessPoolExecutor(count, mp_context=multiprocessing.get_context("fork"),
+                                   initializer=_adopt, initargs=(tasks,))
+        # the tasks reach the workers by the fork itself, not pickled: only indices and
+        # values cross the pipes
+        futures = [pool.submit(_run, index) for index in range(len(tasks))]
+
+    def values(progress: Callable = _unwrapped) -> list:
+        try:
+            return list(progress(future.result() for future in futures))
+        except BrokenProcessPool:
+            return [task() for task in tasks]
+        finally:
+            pool.shutdown(wait=True, cancel_futures=True)
+
+    return values
+
+
+def _unwrapped(values):
+    return values

@@ -1,0 +1,81 @@
+"""The solve's pieces on forked workers: values in order, the caller free meanwhile, the
+caller alone inside a worker, a broken pool's pieces computed again here; and a solve on
+two workers gives what it gives on one."""
+
+import importlib
+import multiprocessing
+import os
+import time
+
+import pytest
+
+from ocp import Collocation, Horizon, Pendulum, Problem, forked
+
+solve_module = importlib.import_module("ocp.solve")  # the module (ocp.solve is the function)
+
+
+def _pid_after(seconds: float):
+    def task():
+        time.sleep(seconds)
+        return os.getpid()
+    return task
+
+
+def test_values_come_in_the_order_given_from_other_processes():
+    tasks = [_pid_after(0.2 - 0.05 * k) for k in range(4)] + [lambda: "last"]
+    values = forked.in_forks(tasks)()
+    assert values[-1] == "last"
+    if forked.workers(len(tasks)) >= 2:  # a 2-core machine: the pieces ran elsewhere
+        assert os.getpid() not in values[:-1]
+
+
+def test_the_caller_works_while_the_pieces_run():
+    if forked.workers(2) < 2:
+        pytest.skip("one core: the pieces run in the caller")
+    started = time.perf_counter()
+    waited = forked.in_forks([lambda: time.sleep(0.5) or 1, lambda: time.sleep(0.5) or 2])
+    time.sleep(0.5)  # the caller's own work, meanwhile
+    assert waited() == [1, 2]
+    assert time.perf_counter() - started < 1.4  # 0.5 s three times over, side by side
+
+
+def test_inside_a_worker_the_caller_is_alone(monkeypatch):
+    monkeypatch.setattr(multiprocessing, "parent_process", lambda: object())
+    assert forked.workers(8) == 0
+    assert forked.in_forks([os.getpid])() == [os.getpid()]
+
+
+def test_a_broken_pool_has_its_pieces_computed_here():
+    def dies_in_a_worker():
+        if multiprocessing.parent_process() is not None:
+            os._exit(1)  # a worker killed (as by a crash inside a solver)
+        return "here"
+    assert forked.in_forks([dies_in_a_worker, dies_in_a_worker])() == ["here", "here"]
+
+
+def test_a_progress_wrapper_sees_every_value():
+    seen = []
+
+    def progress(values):
+        for value in values:
+            seen.append(value)
+            yield value
+
+    assert forked.in_forks([lambda: 1, lambda: 2, lambda: 3])(progress) == [1, 2, 3]
+    assert seen == [1, 2, 3]
+
+
+SHORT = Problem(Pendulum(theta=0.2), horizon=Horizon(10.0))
+
+
+@pytest.mark.slow
+def test_a_solve_on_two_workers_is_the_solve_on_one(monkeypatch):
+    """The multi-start on forked workers against the same solve with every piece in the
+    caller: the same runs, bit for bit (an IPOPT run depends on its NLP and its start)."""
+    method = Collocation(intervals=240)  # the straight path: 240 > STRAIGHT_ABOVE
+    two = solve_module.solve(SHORT, method)
+    monkeypatch.setattr(forked, "WORKERS", 1)
+    one = solve_module.solve(SHORT, method)
+    assert [(r.label, r.iterations, r.gain) for r in two.starts] == \
+        [(r.label, r.iterations, r.gain) for r in one.starts]
+    assert two.resimulated_gain == one.resimulated_gain
