@@ -476,21 +476,24 @@ def _straight_from(problem: Problem, dec, t, u, label: str, reference: float,
     return _Straight(label, check, solution)
 
 
-STRAIGHT_ABOVE = 200
+STRAIGHT_ABOVE = 800
 """Final meshes of more intervals than this send the plans straight to the switching-time
-stage (:func:`_goes_straight`); smaller ones take the mesh stage's path, whose final NLP
-costs little there.
+stage (:func:`_goes_straight`); smaller ones take the mesh stage's path.
 
 The switching-time NLP keeps the arcs of the play-out it starts from, while the mesh NLP
 can change them, so the straight path is taken only where the final mesh's NLP is what
 costs and the plan was made for the problem's own dynamics. Measured: on 40 swings, 1600
 intervals, the mesh stage took 85 s of 89 s; straight, 21.5 s to the same gain to 8
-digits. On the default problem at N = 400, 3.6 s straight against 5.2 s by the mesh
-stage's path (78.63975744 against 78.63975740); on the ten lossless held-out problems of
-benchmarks/independent.csv without a budget (286-871 intervals), the same gains to 6
-digits either way. On damped rigs the programme's plan is made without the damping: on
-the robust study's rigs (seed 22) straight from the plan 40.46 against 44.54 by the mesh
-stage's path, and 53.51 / 56.48, 35.82 / 37.41, 55.62 / 57.59 on three others."""
+digits. Below, the straight path is faster but not as sure: on the default problem at
+N = 400, 2.9 s against 4.2 s by the mesh path, the same optimum (78.63975744 against
+78.63975740), and on the ten lossless held-out problems of benchmarks/independent.csv
+without a budget (286-898 intervals) the same gains to 6 digits either way; but on a 3-m
+cable over 12 s at N = 240 (tests/test_ocp.py's SHORT) straight from the plan 13.112165
+(12 arcs, certified), against 13.369247 (14 arcs) by the mesh path, which adds a pump the
+play-out did not have. On damped rigs the programme's plan is made without the damping: on
+the robust study's rigs (seed 22), at 400 intervals, straight from the plan 40.46 against
+44.54 by the mesh stage's path, and 53.51 / 56.48, 35.82 / 37.41, 55.62 / 57.59 on three
+others."""
 
 
 def _goes_straight(problem: Problem, method: Collocation,
@@ -942,7 +945,8 @@ def solve(problem: Problem, method: Collocation | None = None, *,
     transcription = search.transcription(
         next(level for level in search.levels if level.intervals == best.intervals))
     mesh_values = transcription.unpack(best.w)
-    mesh_check = verify_control(problem, mesh_values["t"], mesh_values["u"])
+    # compiled: for the arc cuts; scipy's verifies it if it is the answer (_result)
+    mesh_check = verify_control(problem, mesh_values["t"], mesh_values["u"], compiled=True)
     switching_started = time.perf_counter()
     solution = None
     if switching is not None and best.success and best.intervals == method.intervals:
@@ -1003,6 +1007,8 @@ def _result(problem, method, best, transcription, mesh_check, solution, search, 
         values = transcription.unpack(best.w)
         t, u, x, reported, arcs = values["t"], values["u"], values["x"], best, ()
         check, certificate = mesh_check, None
+        if check.integrator != "scipy":  # the reported control: scipy's own
+            check = verify_control(problem, t, u)
         if best.success and switching_asked:
             strategy += "; switching times did not converge: the mesh solution is reported"
     verdict = judge(reported.success, reported.status, reported.gain, check.gain,

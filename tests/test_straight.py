@@ -33,7 +33,7 @@ SHORT = Problem(Pendulum(theta=0.2), Limits(), Horizon(10.0))
 
 
 def test_only_the_largest_energy_without_a_budget_on_a_fine_mesh_goes_straight():
-    fine, coarse = Collocation(intervals=400), Collocation(intervals=200)
+    fine, coarse = Collocation(intervals=1600), Collocation(intervals=400)
     assert _goes_straight(SHORT, fine)
     assert not _goes_straight(SHORT, coarse)
     assert _goes_straight(SHORT, coarse, above=100)
