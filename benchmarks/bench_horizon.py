@@ -32,17 +32,18 @@ HORIZON_CSV = HERE / "horizon.csv"
 def run(swings: int) -> dict:
     """One end-to-end solve of the sweep's problem over ``swings`` periods."""
     import ocp
+    from benchmarks.bench_speed import cpu_seconds
     from ocp import Collocation, solve
     problem = _swing_problem(benchmark_problem(), swings)
     method = Collocation(degree=3, intervals=INTERVALS_PER_SWING * swings)
-    started = time.perf_counter()
+    started, cpu = time.perf_counter(), cpu_seconds()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)  # a failed solve is still a row
         result = solve(problem, method)
-    wall = time.perf_counter() - started
+    wall, cpu = time.perf_counter() - started, cpu_seconds() - cpu
     return {"code": Path(ocp.__file__).resolve().parents[1].name, "swings": swings,
             "intervals": method.intervals, "gain": f"{result.resimulated_gain:.8f}",
-            "verified": result.verified, "wall_s": f"{wall:.2f}",
+            "verified": result.verified, "wall_s": f"{wall:.2f}", "cpu_s": f"{cpu:.2f}",
             **{f"{stage}_s": f"{s:.2f}" for stage, s in result.stage_times.items()},
             "iterations": result.iterations}
 

@@ -5,14 +5,16 @@ of ``REPEATS``; one row per problem appended to ``speed.csv``.
 
     python benchmarks/bench_speed.py
 
-Wall and CPU seconds (``time.perf_counter``, ``time.process_time``: the quarter-swing
-table runs on both cores, so CPU may exceed wall), the 1-minute load average before the
-first repeat, and the tree whose ``ocp`` ran (as in ``bench_horizon.py``).
+Wall and CPU seconds (``time.perf_counter``; CPU of this process and of the forked workers
+of the coarse multi-start, :func:`cpu_seconds`: the quarter-swing table and the
+multi-start run on both cores, so CPU may exceed wall), the 1-minute load average before
+the first repeat, and the tree whose ``ocp`` ran (as in ``bench_horizon.py``).
 """
 
 from __future__ import annotations
 
 import os
+import resource
 import sys
 import time
 import warnings
@@ -27,6 +29,13 @@ sys.path.append(str(HERE.parent))  # after PYTHONPATH: the ocp named there is ti
 SPEED_CSV = HERE / "speed.csv"
 REPEATS = 3
 INTERVALS = 400
+
+
+def cpu_seconds() -> float:
+    """User and system time of this process and of the children it has waited for, s."""
+    own, children = (resource.getrusage(who) for who in (resource.RUSAGE_SELF,
+                                                          resource.RUSAGE_CHILDREN))
+    return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
 
 
 def warm_up() -> None:
@@ -45,9 +54,9 @@ def run(name: str, problem) -> dict:
     load = os.getloadavg()[0]
     times = []
     for _ in range(REPEATS):
-        wall, cpu = time.perf_counter(), time.process_time()
+        wall, cpu = time.perf_counter(), cpu_seconds()
         result = solve(problem, Collocation(intervals=INTERVALS))
-        times.append((time.perf_counter() - wall, time.process_time() - cpu))
+        times.append((time.perf_counter() - wall, cpu_seconds() - cpu))
     best_wall, best_cpu = min(times)
     return {"code": Path(ocp.__file__).resolve().parents[1].name, "problem": name,
             "intervals": INTERVALS, "gain": f"{result.resimulated_gain:.8f}",
