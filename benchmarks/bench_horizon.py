@@ -18,8 +18,6 @@ import time
 import warnings
 from pathlib import Path
 
-import pandas as pd
-
 HERE = Path(__file__).resolve().parent
 sys.path.append(str(HERE.parent))  # after PYTHONPATH: the ocp named there is timed
 
@@ -49,15 +47,12 @@ def run(swings: int) -> dict:
 
 
 def main(argv: list[str] | None = None) -> None:
-    from benchmarks.bench_independent import provenance
+    from benchmarks.bench_independent import append_row, provenance
     from benchmarks.bench_speed import warm_up
     warm_up()  # numba's cached kernels loaded before the first row is timed
     for swings in map(int, argv if argv is not None else sys.argv[1:]):
         row = {**run(swings), **provenance()}
-        # pandas, not a benchmarks helper: with PYTHONPATH at another checkout its
-        # benchmarks package is the one imported
-        pd.DataFrame([row]).to_csv(HORIZON_CSV, mode="a", index=False,
-                                   header=not HORIZON_CSV.exists())
+        append_row(HORIZON_CSV, row)  # a wider row widens the file's header
         print(row, flush=True)
 
 

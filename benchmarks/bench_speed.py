@@ -21,8 +21,6 @@ import warnings
 from dataclasses import replace
 from pathlib import Path
 
-import pandas as pd
-
 HERE = Path(__file__).resolve().parent
 sys.path.append(str(HERE.parent))  # after PYTHONPATH: the ocp named there is timed
 
@@ -69,14 +67,13 @@ def run(name: str, problem) -> dict:
 
 
 def main() -> None:
-    from benchmarks.bench_independent import provenance
+    from benchmarks.bench_independent import append_row, provenance
     from benchmarks.bench_ocp import benchmark_problem
     from ocp import Problem
     warm_up()
     for name, problem in (("default", Problem()), ("benchmark", benchmark_problem())):
         row = {**run(name, problem), **provenance()}
-        pd.DataFrame([row]).to_csv(SPEED_CSV, mode="a", index=False,
-                                   header=not SPEED_CSV.exists())
+        append_row(SPEED_CSV, row)
         print(row, flush=True)
 
 
