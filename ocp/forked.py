@@ -22,7 +22,7 @@ from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any
 
-__all__ = ["in_forks", "workers", "WORKERS"]
+__all__ = ["in_forks", "workers", "idle_cores", "WORKERS"]
 
 WORKERS = 2
 """Worker processes at most (the machine the study is measured on has two cores)."""
@@ -31,14 +31,24 @@ _TASKS: Sequence[Callable[[], Any]] = ()
 """The tasks of the pool a worker was forked for (set in the worker only)."""
 
 
+def idle_cores() -> int:
+    """Cores not taken by other work: the cores less the 1-minute load average beyond this
+    process's own one (rounded to the nearest)."""
+    cores = os.cpu_count() or 1
+    return max(1, cores - max(0, round(os.getloadavg()[0] - 1.0)))
+
+
 def workers(tasks: int) -> int:
     """How many processes to run ``tasks`` independent pieces on: at most :data:`WORKERS`
-    and the cores there are; 0 (the caller alone) inside a worker process, where the cores
-    are already taken, or where fork is not available."""
+    and the idle cores (:func:`idle_cores`); 0 (the caller alone) inside a worker process,
+    where the cores are already taken, or where fork is not available. On a busy machine
+    (the test suite on every core, two solves side by side) forked pieces would only
+    queue for the same cores."""
     if multiprocessing.parent_process() is not None or \
             "fork" not in multiprocessing.get_all_start_methods():
         return 0
-    return max(0, min(WORKERS, os.cpu_count() or 1, tasks))
+    count = min(WORKERS, idle_cores(), tasks)
+    return count if count >= 2 else 0
 
 
 def _adopt(tasks: Sequence[Callable[[], Any]]) -> None:

@@ -14,6 +14,12 @@ from ocp import Collocation, Horizon, Pendulum, Problem, forked
 solve_module = importlib.import_module("ocp.solve")  # the module (ocp.solve is the function)
 
 
+@pytest.fixture
+def two_idle_cores(monkeypatch):
+    """The pool forked whatever the load (the test suite itself keeps every core busy)."""
+    monkeypatch.setattr(forked, "idle_cores", lambda: 2)
+
+
 def _pid_after(seconds: float):
     def task():
         time.sleep(seconds)
@@ -21,17 +27,22 @@ def _pid_after(seconds: float):
     return task
 
 
-def test_values_come_in_the_order_given_from_other_processes():
+def test_values_come_in_the_order_given_from_other_processes(two_idle_cores):
     tasks = [_pid_after(0.2 - 0.05 * k) for k in range(4)] + [lambda: "last"]
     values = forked.in_forks(tasks)()
     assert values[-1] == "last"
-    if forked.workers(len(tasks)) >= 2:  # a 2-core machine: the pieces ran elsewhere
-        assert os.getpid() not in values[:-1]
+    assert os.getpid() not in values[:-1]  # the pieces ran elsewhere
 
 
-def test_the_caller_works_while_the_pieces_run():
-    if forked.workers(2) < 2:
-        pytest.skip("one core: the pieces run in the caller")
+def test_a_busy_machine_keeps_the_pieces_here(monkeypatch):
+    monkeypatch.setattr(os, "getloadavg", lambda: (2.0, 2.0, 2.0))
+    monkeypatch.setattr(os, "cpu_count", lambda: 2)
+    assert forked.idle_cores() == 1 and forked.workers(8) == 0
+    monkeypatch.setattr(os, "getloadavg", lambda: (1.1, 1.0, 1.0))  # this process alone
+    assert forked.idle_cores() == 2 and forked.workers(8) == 2
+
+
+def test_the_caller_works_while_the_pieces_run(two_idle_cores):
     started = time.perf_counter()
     waited = forked.in_forks([lambda: time.sleep(0.5) or 1, lambda: time.sleep(0.5) or 2])
     time.sleep(0.5)  # the caller's own work, meanwhile
@@ -40,12 +51,13 @@ def test_the_caller_works_while_the_pieces_run():
 
 
 def test_inside_a_worker_the_caller_is_alone(monkeypatch):
+    monkeypatch.setattr(forked, "idle_cores", lambda: 2)
     monkeypatch.setattr(multiprocessing, "parent_process", lambda: object())
     assert forked.workers(8) == 0
     assert forked.in_forks([os.getpid])() == [os.getpid()]
 
 
-def test_a_broken_pool_has_its_pieces_computed_here():
+def test_a_broken_pool_has_its_pieces_computed_here(two_idle_cores):
     def dies_in_a_worker():
         if multiprocessing.parent_process() is not None:
             os._exit(1)  # a worker killed (as by a crash inside a solver)
@@ -53,7 +65,9 @@ def test_a_broken_pool_has_its_pieces_computed_here():
     assert forked.in_forks([dies_in_a_worker, dies_in_a_worker])() == ["here", "here"]
 
 
-def test_a_progress_wrapper_sees_every_value():
+@pytest.mark.parametrize("cores", [1, 2])
+def test_a_progress_wrapper_sees_every_value(monkeypatch, cores):
+    monkeypatch.setattr(forked, "idle_cores", lambda: cores)
     seen = []
 
     def progress(values):
@@ -69,13 +83,19 @@ SHORT = Problem(Pendulum(theta=0.2), horizon=Horizon(10.0))
 
 
 @pytest.mark.slow
-def test_a_solve_on_two_workers_is_the_solve_on_one(monkeypatch):
+@pytest.mark.parametrize("straight_above", [0, None])  # the straight stage, the mesh stage
+def test_a_solve_on_two_workers_is_the_solve_on_one(monkeypatch, two_idle_cores,
+                                                     straight_above):
     """The multi-start on forked workers against the same solve with every piece in the
     caller: the same runs, bit for bit (an IPOPT run depends on its NLP and its start)."""
-    method = Collocation(intervals=240)  # the straight path: 240 > STRAIGHT_ABOVE
+    if straight_above is not None:
+        monkeypatch.setattr(solve_module, "STRAIGHT_ABOVE", straight_above)
+    method = Collocation(intervals=240)
+    assert forked.workers(8) == 2
     two = solve_module.solve(SHORT, method)
     monkeypatch.setattr(forked, "WORKERS", 1)
     one = solve_module.solve(SHORT, method)
     assert [(r.label, r.iterations, r.gain) for r in two.starts] == \
         [(r.label, r.iterations, r.gain) for r in one.starts]
     assert two.resimulated_gain == one.resimulated_gain
+    assert ("straight" in two.strategy) == (straight_above is not None)
