@@ -143,19 +143,17 @@ over the top (before the taut cable) or a start that cannot meet the constraints
 cable released at 1.2 rad: five starts at the limit, 14 s of the 23-s solve at 300)."""
 
 
-EXPAND_MULTI_START = True
+EXPAND_MULTI_START = False
 """Whether the coarse multi-start's NLP, built once and solved from every start, is
-expanded to scalar operations (:class:`ocp.collocation.Transcription`'s ``expand``).
-Measured on the 40-swing horizon sweep (400 coarse intervals, 8 starts): 9.0 s of CPU
-against 11.8 s, the same iterations and optima; its build 0.6 s against 0.1 s. The NLPs
-solved once or twice (the final mesh, the switching times) are left as graphs: there the
-longer build costs what the faster evaluations save (the default problem's plan on 400
-intervals: 0.62 + 1.06 s against 0.09 + 1.48 s), and so is a multi-start on the final mesh
-itself (one level, fewer than 200 intervals: cheap either way). Expanded, the NLP's sums
-are taken in another order; at theta(0) = 1e-6 on 40 intervals that moved the multi-start
-to a neighbouring optimum whose switching times then failed to refine (IPOPT's
-Error_In_Step_Computation: the states are 1e-6 rad, unscaled) and were reported not
-verified."""
+expanded to scalar operations (:class:`ocp.collocation.Transcription`'s ``expand``; never
+on a one-level search, whose multi-start NLP is the final mesh's). Off: expanded, the
+NLP's sums are taken in another order, and the search is not robust to that. Measured:
+on the 40-swing horizon sweep (400 coarse intervals, 8 starts) expanded 9.0 s of CPU
+against 11.8 s, the same runs and optimum; but on the held-out p15 (active length bounds,
+a descent-rate bound) the multi-start's optimum moved at round-off, and the switching
+stage from it fell to 6.492222 (41 arcs, agreement 0.990) from 6.661514 (171 arcs); at
+theta(0) = 1e-6 on 40 intervals the switching times then failed to refine (IPOPT's
+Error_In_Step_Computation: the states are 1e-6 rad, unscaled)."""
 
 
 RESCUE_MAX_ITER = 600
