@@ -39,16 +39,16 @@ def idle_cores() -> int:
 
 
 def workers(tasks: int) -> int:
-    """How many processes to run ``tasks`` independent pieces on: at most :data:`WORKERS`
-    and the idle cores (:func:`idle_cores`); 0 (the caller alone) inside a worker process,
-    where the cores are already taken, or where fork is not available. On a busy machine
-    (the test suite on every core, two solves side by side) forked pieces would only
-    queue for the same cores."""
+    """How many processes to fork for ``tasks`` independent pieces, beside the caller: one
+    fewer than :data:`WORKERS` and than the idle cores (:func:`idle_cores`), since the
+    caller keeps a core for its own work and then takes up the pieces not yet started; 0
+    (the caller alone) inside a worker process, where the cores are already taken, or where
+    fork is not available. On a busy machine (the test suite on every core, two solves side
+    by side) forked pieces would only queue for the same cores."""
     if multiprocessing.parent_process() is not None or \
             "fork" not in multiprocessing.get_all_start_methods():
         return 0
-    count = min(WORKERS, idle_cores(), tasks)
-    return count if count >= 2 else 0
+    return max(0, min(WORKERS, idle_cores(), tasks + 1) - 1)
 
 
 def _adopt(tasks: Sequence[Callable[[], Any]]) -> None:
@@ -61,18 +61,19 @@ def _run(index: int) -> Any:
 
 
 def in_forks(tasks: Sequence[Callable[[], Any]]) -> Callable[..., list]:
-    """Start every task (a callable without arguments) on :func:`workers` forked processes
-    and return the function that waits for their values, in the order given.
+    """Start the tasks (callables without arguments) on :func:`workers` forked processes
+    and return the function that gives their values, in the order given.
 
-    The caller may work in between: the tasks run meanwhile. Each value must pickle. With
-    fewer than two workers (see :func:`workers`) the tasks run in the caller when their
-    values are asked for; so do those of a pool that broke (a worker killed): their values
-    are then computed again here. The returned function takes ``progress``, a wrapper of
-    the iterator of values as they come (e.g. a tqdm bar).
+    The caller works in between, while the tasks run. Asked for the values, it runs those
+    tasks no worker has started yet (from the last, the workers going on from the first),
+    then waits for the others. Each value must pickle. Without a worker (see
+    :func:`workers`) every task runs in the caller then; so do all of them when the pool
+    broke (a worker killed). The returned function takes ``progress``, a wrapper of the
+    iterator of values as they come (e.g. a tqdm bar).
     """
     tasks = list(tasks)
     count = workers(len(tasks))
-    if count < 2:
+    if count == 0:
         return lambda progress=_unwrapped: list(progress(task() for task in tasks))
     with warnings.catch_warnings():
         # the caller's other threads are idle pools (numba's, OpenBLAS's): no lock of
@@ -86,12 +87,31 @@ def in_forks(tasks: Sequence[Callable[[], Any]]) -> Callable[..., list]:
         futures = [pool.submit(_run, index) for index in range(len(tasks))]
 
     def values(progress: Callable = _unwrapped) -> list:
+        here = []  # the tasks no worker started, last first: the caller's
+        for index in reversed(range(len(futures))):
+            if not futures[index].cancel():
+                break
+            here.append(index)
+        done: dict[int, Any] = {}
+
+        def arriving():
+            for index in sorted(here):
+                done[index] = tasks[index]()
+                yield done[index]
+            for index, future in enumerate(futures):
+                if index not in done:
+                    done[index] = future.result()
+                    yield done[index]
+
         try:
-            return list(progress(future.result() for future in futures))
+            for _ in progress(arriving()):
+                pass
         except BrokenProcessPool:
-            return [task() for task in tasks]
+            return [done[index] if index in done else task()
+                    for index, task in enumerate(tasks)]
         finally:
             pool.shutdown(wait=True, cancel_futures=True)
+        return [done[index] for index in range(len(tasks))]
 
     return values
 

@@ -46,11 +46,12 @@ import time
 from dataclasses import dataclass, replace
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from models.dynamics import amplitude_from_energy, angular_energy
 from models.fastsim import amplitude_numba, energy_numba
 from models.quarter_swing import quarter_swing, quarter_swing_table, windowed_speeds
+from ocp.forked import idle_cores
 from ocp.problem import Problem
 
 __all__ = ["QuarterSwingProgramme", "Plan", "plan_forcing", "largest_turning_amplitude"]
@@ -164,34 +165,65 @@ def _interpolate(values, t_grid, log_a, log_r, t, a, r):
 
 
 @njit(cache=True)
+def _best_action(table, t_grid, log_a, log_r, largest, terminal, price, after, kind, ti, i,
+                 j):
+    """The value at ``(kind, t_grid[ti], A_i, r_j)``: the best of coasting out the time left
+    and every action's quarter, valued at its end on ``after`` (the other kind's values)."""
+    best = terminal[i, j]  # coast out the time left
+    for k in range(table.shape[3]):
+        a1, r1 = table[kind, i, j, k, 0], table[kind, i, j, k, 1]
+        t1 = t_grid[ti] + table[kind, i, j, k, 2]
+        if t1 > t_grid[-1] or (kind == 1 and a1 > largest):
+            continue
+        # a quarter shorter than a grid step ends before the next node: read the value
+        # there, never the row being computed (its cells are not all written yet)
+        v = _interpolate(after, t_grid, log_a, log_r, max(t1, t_grid[ti + 1]), a1, r1) \
+            - price * table[kind, i, j, k, 3]
+        best = max(best, v)
+    return best
+
+
+@njit(cache=True)
+def _start_values(t_grid, terminal):
+    # zeros, not np.empty: the row being computed is read with weight zero (or a rounding
+    # error of it) at the next node, and must not hold what the last plan left in memory
+    n_a, n_r = terminal.shape
+    values = np.zeros((2, t_grid.size, n_a, n_r))
+    values[0, t_grid.size - 1] = terminal
+    values[1, t_grid.size - 1] = terminal
+    return values
+
+
+@njit(cache=True)
 def _backward(table, t_grid, log_a, log_r, largest, terminal, price):
     """Value ``V[kind, t, A, r]`` (kind 0: at an extreme, a downswing next; 1: at the
     bottom, an upswing next) by backward induction over the time grid."""
-    n_t, n_a, n_r, n_k = t_grid.size, log_a.size, log_r.size, table.shape[3]
-    horizon = t_grid[n_t - 1]
-    # zeros, not np.empty: the row being computed is read with weight zero (or a rounding
-    # error of it) at the next node, and must not hold what the last plan left in memory
-    values = np.zeros((2, n_t, n_a, n_r))
-    values[0, n_t - 1] = terminal
-    values[1, n_t - 1] = terminal
-    for ti in range(n_t - 2, -1, -1):
+    values = _start_values(t_grid, terminal)
+    n_a, n_r = terminal.shape
+    for ti in range(t_grid.size - 2, -1, -1):
         for kind in range(2):
-            after = values[1 - kind]
             for index in range(n_a * n_r):
                 i, j = index // n_r, index % n_r
-                best = terminal[i, j]  # coast out the time left
-                for k in range(n_k):
-                    a1, r1 = table[kind, i, j, k, 0], table[kind, i, j, k, 1]
-                    t1 = t_grid[ti] + table[kind, i, j, k, 2]
-                    if t1 > horizon or (kind == 1 and a1 > largest):
-                        continue
-                    # a quarter shorter than a grid step ends before the next node: read
-                    # the value there, never the row being computed (its cells are not
-                    # all written yet)
-                    v = _interpolate(after, t_grid, log_a, log_r, max(t1, t_grid[ti + 1]),
-                                     a1, r1) - price * table[kind, i, j, k, 3]
-                    best = max(best, v)
-                values[kind, ti, i, j] = best
+                values[kind, ti, i, j] = _best_action(table, t_grid, log_a, log_r, largest,
+                                                      terminal, price, values[1 - kind],
+                                                      kind, ti, i, j)
+    return values
+
+
+@njit(cache=True, parallel=True)
+def _backward_on_cores(table, t_grid, log_a, log_r, largest, terminal, price):
+    """:func:`_backward` with each time row's cells shared among the cores (the same bits:
+    every cell on its own). Only on idle cores: its many short parallel loops each wait
+    for the slowest thread, which on a busy core made the pass 6 times slower."""
+    values = _start_values(t_grid, terminal)
+    n_a, n_r = terminal.shape
+    for ti in range(t_grid.size - 2, -1, -1):
+        for kind in range(2):
+            for index in prange(n_a * n_r):
+                i, j = index // n_r, index % n_r
+                values[kind, ti, i, j] = _best_action(table, t_grid, log_a, log_r, largest,
+                                                      terminal, price, values[1 - kind],
+                                                      kind, ti, i, j)
     return values
 
 
@@ -327,8 +359,10 @@ def plan_forcing(problem: Problem, programme: QuarterSwingProgramme | None = Non
     # moving towards the bottom (theta omega < 0) or released at rest: a downswing first
     downswing = pend.theta * pend.omega < 0 or pend.omega == 0.0
 
+    backward = _backward_on_cores if idle_cores() >= 2 else _backward
+
     def run(price: float):
-        values = _backward(table, t_grid, log_a, log_r, largest, terminal, price)
+        values = backward(table, t_grid, log_a, log_r, largest, terminal, price)
         speeds = np.zeros(steps)
         n, travel = _play_out(values, t_grid, log_a, log_r, pulls, lets,
                               np.array(pend.initial_state, float), downswing, T,

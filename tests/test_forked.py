@@ -31,7 +31,7 @@ def test_values_come_in_the_order_given_from_other_processes(two_idle_cores):
     tasks = [_pid_after(0.2 - 0.05 * k) for k in range(4)] + [lambda: "last"]
     values = forked.in_forks(tasks)()
     assert values[-1] == "last"
-    assert os.getpid() not in values[:-1]  # the pieces ran elsewhere
+    assert values[0] != os.getpid()  # the first piece ran in the worker, from the start
 
 
 def test_a_busy_machine_keeps_the_pieces_here(monkeypatch):
@@ -39,7 +39,7 @@ def test_a_busy_machine_keeps_the_pieces_here(monkeypatch):
     monkeypatch.setattr(os, "cpu_count", lambda: 2)
     assert forked.idle_cores() == 1 and forked.workers(8) == 0
     monkeypatch.setattr(os, "getloadavg", lambda: (1.1, 1.0, 1.0))  # this process alone
-    assert forked.idle_cores() == 2 and forked.workers(8) == 2
+    assert forked.idle_cores() == 2 and forked.workers(8) == 1  # and the caller
 
 
 def test_the_caller_works_while_the_pieces_run(two_idle_cores):
@@ -76,7 +76,7 @@ def test_a_progress_wrapper_sees_every_value(monkeypatch, cores):
             yield value
 
     assert forked.in_forks([lambda: 1, lambda: 2, lambda: 3])(progress) == [1, 2, 3]
-    assert seen == [1, 2, 3]
+    assert sorted(seen) == [1, 2, 3]  # as they come: the caller's, then the worker's
 
 
 SHORT = Problem(Pendulum(theta=0.2), horizon=Horizon(10.0))
@@ -91,7 +91,7 @@ def test_a_solve_on_two_workers_is_the_solve_on_one(monkeypatch, two_idle_cores,
     if straight_above is not None:
         monkeypatch.setattr(solve_module, "STRAIGHT_ABOVE", straight_above)
     method = Collocation(intervals=240)
-    assert forked.workers(8) == 2
+    assert forked.workers(8) == 1
     two = solve_module.solve(SHORT, method)
     monkeypatch.setattr(forked, "WORKERS", 1)
     one = solve_module.solve(SHORT, method)

@@ -97,3 +97,24 @@ def test_the_programme_does_not_depend_on_what_it_planned_before():
     again = plan_forcing(released, grids)
     np.testing.assert_array_equal(first.u, again.u)
     assert first.predicted_gain == again.predicted_gain
+
+
+def test_the_backward_pass_on_both_cores_gives_the_same_bits(monkeypatch):
+    """The programme's values from the pass that shares each time row among the cores
+    equal the serial pass's, bit for bit (every cell is computed on its own)."""
+    import ocp.global_search as programme
+
+    passes = {}
+    for name in ("_backward", "_backward_on_cores"):
+        kernel = getattr(programme, name)
+
+        def recorded(*args, kernel=kernel, name=name):
+            passes[name] = kernel(*args)
+            return passes[name]
+
+        monkeypatch.setattr(programme, "idle_cores",
+                            lambda name=name: 2 if name == "_backward_on_cores" else 1)
+        monkeypatch.setattr(programme, name, recorded)
+        plan_forcing(Problem(Pendulum(length=3.0, theta=0.4), horizon=Horizon(15.0)),
+                     QuarterSwingProgramme(time_steps=40, amplitudes=12, lengths=10))
+    np.testing.assert_array_equal(passes["_backward"], passes["_backward_on_cores"])
