@@ -184,46 +184,47 @@ def _best_action(table, t_grid, log_a, log_r, largest, terminal, price, after, k
 
 
 @njit(cache=True)
-def _start_values(t_grid, terminal):
-    # zeros, not np.empty: the row being computed is read with weight zero (or a rounding
-    # error of it) at the next node, and must not hold what the last plan left in memory
-    n_a, n_r = terminal.shape
-    values = np.zeros((2, t_grid.size, n_a, n_r))
-    values[0, t_grid.size - 1] = terminal
-    values[1, t_grid.size - 1] = terminal
-    return values
-
-
-@njit(cache=True)
-def _backward(table, t_grid, log_a, log_r, largest, terminal, price):
-    """Value ``V[kind, t, A, r]`` (kind 0: at an extreme, a downswing next; 1: at the
-    bottom, an upswing next) by backward induction over the time grid."""
-    values = _start_values(t_grid, terminal)
-    n_a, n_r = terminal.shape
-    for ti in range(t_grid.size - 2, -1, -1):
-        for kind in range(2):
-            for index in range(n_a * n_r):
-                i, j = index // n_r, index % n_r
-                values[kind, ti, i, j] = _best_action(table, t_grid, log_a, log_r, largest,
-                                                      terminal, price, values[1 - kind],
-                                                      kind, ti, i, j)
-    return values
+def _fill_row(values, table, t_grid, log_a, log_r, largest, terminal, price, ti, kind):
+    n_r = terminal.shape[1]
+    for index in range(terminal.size):
+        values[kind, ti, index // n_r, index % n_r] = _best_action(
+            table, t_grid, log_a, log_r, largest, terminal, price, values[1 - kind], kind,
+            ti, index // n_r, index % n_r)
 
 
 @njit(cache=True, parallel=True)
-def _backward_on_cores(table, t_grid, log_a, log_r, largest, terminal, price):
-    """:func:`_backward` with each time row's cells shared among the cores (the same bits:
-    every cell on its own). Only on idle cores: its many short parallel loops each wait
-    for the slowest thread, which on a busy core made the pass 6 times slower."""
-    values = _start_values(t_grid, terminal)
+def _fill_row_on_cores(values, table, t_grid, log_a, log_r, largest, terminal, price, ti,
+                       kind):
+    """:func:`_fill_row` with the row's cells shared among the cores (the same bits: every
+    cell on its own)."""
+    n_r = terminal.shape[1]
+    for index in prange(terminal.size):
+        values[kind, ti, index // n_r, index % n_r] = _best_action(
+            table, t_grid, log_a, log_r, largest, terminal, price, values[1 - kind], kind,
+            ti, index // n_r, index % n_r)
+
+
+@njit(cache=True)
+def _backward(table, t_grid, log_a, log_r, largest, terminal, price, on_cores):
+    """Value ``V[kind, t, A, r]`` (kind 0: at an extreme, a downswing next; 1: at the
+    bottom, an upswing next) by backward induction over the time grid; each time row's
+    cells shared among the cores if ``on_cores`` (only on idle cores: the many short
+    parallel loops each wait for the slowest thread, which on a busy core made the pass
+    6 times slower)."""
     n_a, n_r = terminal.shape
+    # zeros, not np.empty: the row being computed is read with weight zero (or a rounding
+    # error of it) at the next node, and must not hold what the last plan left in memory
+    values = np.zeros((2, t_grid.size, n_a, n_r))
+    values[0, t_grid.size - 1] = terminal
+    values[1, t_grid.size - 1] = terminal
     for ti in range(t_grid.size - 2, -1, -1):
         for kind in range(2):
-            for index in prange(n_a * n_r):
-                i, j = index // n_r, index % n_r
-                values[kind, ti, i, j] = _best_action(table, t_grid, log_a, log_r, largest,
-                                                      terminal, price, values[1 - kind],
-                                                      kind, ti, i, j)
+            if on_cores:
+                _fill_row_on_cores(values, table, t_grid, log_a, log_r, largest, terminal,
+                                   price, ti, kind)
+            else:
+                _fill_row(values, table, t_grid, log_a, log_r, largest, terminal, price, ti,
+                          kind)
     return values
 
 
@@ -359,10 +360,10 @@ def plan_forcing(problem: Problem, programme: QuarterSwingProgramme | None = Non
     # moving towards the bottom (theta omega < 0) or released at rest: a downswing first
     downswing = pend.theta * pend.omega < 0 or pend.omega == 0.0
 
-    backward = _backward_on_cores if idle_cores() >= 2 else _backward
+    on_cores = idle_cores() >= 2
 
     def run(price: float):
-        values = backward(table, t_grid, log_a, log_r, largest, terminal, price)
+        values = _backward(table, t_grid, log_a, log_r, largest, terminal, price, on_cores)
         speeds = np.zeros(steps)
         n, travel = _play_out(values, t_grid, log_a, log_r, pulls, lets,
                               np.array(pend.initial_state, float), downswing, T,

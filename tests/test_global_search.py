@@ -99,22 +99,24 @@ def test_the_programme_does_not_depend_on_what_it_planned_before():
     assert first.predicted_gain == again.predicted_gain
 
 
-def test_the_backward_pass_on_both_cores_gives_the_same_bits(monkeypatch):
+def test_the_backward_pass_on_both_cores_gives_the_same_bits():
     """The programme's values from the pass that shares each time row among the cores
     equal the serial pass's, bit for bit (every cell is computed on its own)."""
+    from ocp.global_search import _backward
+
+    problem = Problem(Pendulum(length=3.0, theta=0.4), horizon=Horizon(15.0))
+    grids = QuarterSwingProgramme(time_steps=40, amplitudes=12, lengths=10)
+    captured = []
+
+    def kept(*args):
+        captured.append(args)
+        return _backward(*args)
+
     import ocp.global_search as programme
-
-    passes = {}
-    for name in ("_backward", "_backward_on_cores"):
-        kernel = getattr(programme, name)
-
-        def recorded(*args, kernel=kernel, name=name):
-            passes[name] = kernel(*args)
-            return passes[name]
-
-        monkeypatch.setattr(programme, "idle_cores",
-                            lambda name=name: 2 if name == "_backward_on_cores" else 1)
-        monkeypatch.setattr(programme, name, recorded)
-        plan_forcing(Problem(Pendulum(length=3.0, theta=0.4), horizon=Horizon(15.0)),
-                     QuarterSwingProgramme(time_steps=40, amplitudes=12, lengths=10))
-    np.testing.assert_array_equal(passes["_backward"], passes["_backward_on_cores"])
+    programme._backward, original = kept, programme._backward
+    try:
+        plan_forcing(problem, grids)
+    finally:
+        programme._backward = original
+    arguments = captured[0][:-1]
+    np.testing.assert_array_equal(_backward(*arguments, False), _backward(*arguments, True))
