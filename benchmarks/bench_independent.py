@@ -293,10 +293,10 @@ def _provenance_text(rows: list[dict]) -> str:
     if dates:
         text += f", {dates[0]} to {dates[-1]} UTC"
     if loads:
-        text += (f", on 2 cores shared with other jobs, at most two cases at a time "
-                 f"(1-minute load average {min(loads):.1f}-{max(loads):.1f} at the end "
-                 f"of each solve: `solve_time_s` is wall time, `solve_cpu_s` this process's "
-                 f"CPU time)")
+        text += (f", on 2 cores (1-minute load average {min(loads):.1f}-{max(loads):.1f} at "
+                 f"the end of each solve: `solve_time_s` is wall time, `solve_cpu_s` this "
+                 f"process's CPU time, without that of the workers `ocp.forked` forks for the "
+                 f"coarse multi-start on idle cores)")
     missed = [r["problem"] for r in rows if r["note"].endswith("the search missed")]
     text += (". `independent`: the best feasible `... search` row of each problem in "
              "independent_search.csv (rows without a `search_date` were made before the "
