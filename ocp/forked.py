@@ -22,7 +22,7 @@ from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any
 
-__all__ = ["in_forks", "workers", "idle_cores", "WORKERS"]
+__all__ = ["in_forks", "workers", "idle_cores", "others_running", "WORKERS"]
 
 WORKERS = 2
 """Worker processes at most (the machine the study is measured on has two cores)."""
@@ -32,10 +32,36 @@ _TASKS: Sequence[Callable[[], Any]] = ()
 
 
 def idle_cores() -> int:
-    """Cores not taken by other work: the cores less the 1-minute load average beyond this
-    process's own one (rounded to the nearest)."""
+    """Cores not taken by other work: the cores less the threads running now outside this
+    process (Linux's ``/proc``), else less the 1-minute load average beyond this process's
+    own (rounded to the nearest). The count now, not the average, because a
+    minute's average lags: two test workers started on a quiet machine would see it low
+    for a minute and fork onto each other's cores."""
     cores = os.cpu_count() or 1
-    return max(1, cores - max(0, round(os.getloadavg()[0] - 1.0)))
+    return max(1, cores - others_running())
+
+
+def others_running() -> int:
+    """Threads running or ready to run, on the machine, outside this process (whose own
+    threads, numba's and OpenBLAS's, spin for a while after a parallel loop)."""
+    try:
+        with open("/proc/loadavg") as loadavg:
+            running = int(loadavg.read().split()[3].split("/")[0])
+        return max(0, running - max(1, _own_running()))
+    except (OSError, IndexError, ValueError):
+        return max(0, round(os.getloadavg()[0] - 1.0))
+
+
+def _own_running() -> int:
+    """This process's threads running or ready to run (state R in /proc/self/task)."""
+    count = 0
+    for task in os.listdir("/proc/self/task"):
+        try:
+            with open(f"/proc/self/task/{task}/stat") as stat:
+                count += stat.read().rsplit(")", 1)[1].split()[0] == "R"
+        except (OSError, IndexError):
+            continue
+    return count
 
 
 def workers(tasks: int) -> int:

@@ -35,11 +35,27 @@ def test_values_come_in_the_order_given_from_other_processes(two_idle_cores):
 
 
 def test_a_busy_machine_keeps_the_pieces_here(monkeypatch):
-    monkeypatch.setattr(os, "getloadavg", lambda: (2.0, 2.0, 2.0))
     monkeypatch.setattr(os, "cpu_count", lambda: 2)
+    monkeypatch.setattr(forked, "others_running", lambda: 1)
     assert forked.idle_cores() == 1 and forked.workers(8) == 0
-    monkeypatch.setattr(os, "getloadavg", lambda: (1.1, 1.0, 1.0))  # this process alone
+    monkeypatch.setattr(forked, "others_running", lambda: 0)  # this process alone
     assert forked.idle_cores() == 2 and forked.workers(8) == 1  # and the caller
+
+
+def test_the_processes_running_now_are_counted():
+    busy = multiprocessing.get_context("fork").Process(target=_spin, args=(1.0,))
+    busy.start()
+    try:
+        time.sleep(0.2)
+        assert forked.others_running() >= 1  # the spinning process, at least
+    finally:
+        busy.join()
+
+
+def _spin(seconds: float) -> None:
+    end = time.perf_counter() + seconds
+    while time.perf_counter() < end:
+        pass
 
 
 def test_the_caller_works_while_the_pieces_run(two_idle_cores):
