@@ -35,15 +35,15 @@ def pytest_sessionstart(session: pytest.Session) -> None:
     runs in a subprocess before some process has written the cache, would otherwise
     compile the same kernels again (measured: the quick tier took 58 s with an empty cache
     against 33 s with a warm one). The compiles take about 40 s of CPU, so they run on two
-    cores: the solver's and the heuristic's here, the rest in a second process (numba
-    writes each cache file to a temporary name and renames it, so the two may overlap)."""
+    cores: :data:`FIRST_CORE` here, :data:`SECOND_CORE` in a second process (numba writes
+    each cache file to a temporary name and renames it, so the two may overlap)."""
     if hasattr(session.config, "workerinput"):
         return
     others = subprocess.Popen(
         [sys.executable, "-c", "import conftest; conftest.warm(conftest.SECOND_CORE)"],
         cwd=Path(__file__).parent, env={**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)},
         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-    warm((_warm_solve_and_heuristic,))
+    warm(FIRST_CORE)
     _, err = others.communicate()
     if others.returncode != 0:
         warnings.warn(f"kernel warm-up in a second process failed: {err[-500:]}",
@@ -93,8 +93,21 @@ def _warm_dop853() -> None:
     simulate_piecewise_constant_fast([0.0, 1.0], [0.1], (0.2, 0.0, 10.0))
 
 
-SECOND_CORE = (_warm_energy_map, _warm_closed_loop, _warm_poe, _warm_dop853)
-"""The warm-ups of the second process (about as long as the solver's and the heuristic's)."""
+def _warm_programme() -> None:
+    from ocp import Horizon, Problem
+    from ocp.global_search import plan_forcing
+
+    plan_forcing(Problem(horizon=Horizon(duration=8.0)))
+
+
+FIRST_CORE = (_warm_programme, _warm_poe, _warm_solve_and_heuristic)
+"""The warm-ups of this process. The solve's re-simulations need the compiled DOP853, which
+the second process compiles first (17.7 s cold): the programme (12.4 s) and Poe's
+simulators come before the solve, so that it finds DOP853 in the cache rather than
+compiling it a second time."""
+
+SECOND_CORE = (_warm_dop853, _warm_energy_map, _warm_closed_loop)
+"""The warm-ups of the second process (about as long as this one's)."""
 
 
 @pytest.fixture
