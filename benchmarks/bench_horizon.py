@@ -30,7 +30,7 @@ HORIZON_CSV = HERE / "horizon.csv"
 def run(swings: int) -> dict:
     """One end-to-end solve of the sweep's problem over ``swings`` periods."""
     import ocp
-    from benchmarks.bench_speed import cpu_seconds
+    from benchmarks.part_times import cpu_seconds
     from ocp import Collocation, solve
     problem = _swing_problem(benchmark_problem(), swings)
     method = Collocation(degree=3, intervals=INTERVALS_PER_SWING * swings)

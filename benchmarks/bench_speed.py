@@ -5,16 +5,16 @@ of ``REPEATS``; one row per problem appended to ``speed.csv``.
 
     python benchmarks/bench_speed.py
 
-Wall and CPU seconds (``time.perf_counter``; CPU of this process and of the forked workers
-of the coarse multi-start, :func:`cpu_seconds`: the quarter-swing table and the
-multi-start run on both cores, so CPU may exceed wall), the 1-minute load average before
-the first repeat, and the tree whose ``ocp`` ran (as in ``bench_horizon.py``).
+Wall and CPU seconds (``time.perf_counter``; the CPU of this process and of the forked
+worker of the coarse multi-start, :func:`benchmarks.part_times.cpu_seconds`: the
+quarter-swing table and the multi-start run on both cores, so CPU may exceed wall), the
+1-minute load average before the first repeat, and the tree whose ``ocp`` ran (as in
+``bench_horizon.py``).
 """
 
 from __future__ import annotations
 
 import os
-import resource
 import sys
 import time
 import warnings
@@ -29,13 +29,6 @@ REPEATS = 3
 INTERVALS = 400
 
 
-def cpu_seconds() -> float:
-    """User and system time of this process and of the children it has waited for, s."""
-    own, children = (resource.getrusage(who) for who in (resource.RUSAGE_SELF,
-                                                          resource.RUSAGE_CHILDREN))
-    return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
-
-
 def warm_up() -> None:
     """One small solve: numba's cached kernels and CasADi's plugins loaded."""
     from ocp import Collocation, Problem, solve
@@ -48,6 +41,7 @@ def warm_up() -> None:
 def run(name: str, problem) -> dict:
     """The best of :data:`REPEATS` end-to-end solves of ``problem`` at N = 400."""
     import ocp
+    from benchmarks.part_times import cpu_seconds
     from ocp import Collocation, solve
     load = os.getloadavg()[0]
     times = []

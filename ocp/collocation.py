@@ -27,7 +27,12 @@ Three configurations of the same builder:
 The interval Function is SX; the NLP is an MX graph over its ``map``, so building the NLP
 (derivatives included) costs about the same at any N, while each evaluation runs the
 compiled SX kernel once per interval. Measured at N = 400: building 0.1 s (MX) against
-0.46 s (SX fully expanded), with about the same time per IPOPT iteration.
+0.46 s (SX fully expanded), with about the same time per IPOPT iteration. Expanded, the
+coarse multi-start's NLP on the 40-swing horizon sweep took 9.0 s of CPU instead of 11.8 s
+for the same runs; but its sums taken in another order moved the held-out p15's
+multi-start optimum at round-off, and the switching stage from it fell to 6.492222 (41
+arcs, agreement 0.990) from 6.661514 (171 arcs), and at theta(0) = 1e-6 on 40 intervals
+the switching times then failed to refine: the NLPs stay graphs.
 """
 
 from __future__ import annotations
@@ -247,15 +252,10 @@ class Transcription:
         Store every interval's end state apart, with continuity constraints whose
         multipliers estimate the costates. Default: shared (not stored) for Radau without a
         stroke budget on a fixed grid, stored otherwise.
-    expand : bool, optional
-        Expand the NLP's expression graph to scalar operations (CasADi's ``expand``): its
-        derivatives then evaluate faster, for a longer build, which pays off on an NLP
-        solved from many starts (:data:`ocp.solve.EXPAND_MULTI_START`).
     """
 
     def __init__(self, declaration: Declaration, method: Collocation, grid: Grid | None = None,
-                 ipopt_options: dict | None = None, store_end_states: bool | None = None,
-                 expand: bool = False) -> None:
+                 ipopt_options: dict | None = None, store_end_states: bool | None = None) -> None:
         self.declaration, self.method = declaration, method
         self.grid = grid or Grid.uniform(declaration.duration, method.intervals,
                                          free_horizon=declaration.free_horizon)
@@ -267,10 +267,10 @@ class Transcription:
             raise ValueError("shared end states need Radau points")
         self.layout = Layout(self.grid.total_intervals, method.degree, controls,
                              shared_end=not store_end_states, timed=self.grid.free_durations)
-        self._build(ipopt_options, expand)
+        self._build(ipopt_options)
 
     # ------------------------------------------------------------------ building
-    def _build(self, extra_options: dict | None, expand: bool = False) -> None:
+    def _build(self, extra_options: dict | None) -> None:
         dec, lay, grid = self.declaration, self.layout, self.grid
         n, c = lay.intervals, lay.controls
         w = ca.MX.sym("w", lay.size)
@@ -308,7 +308,7 @@ class Transcription:
             value - dec.objective_offset if dec.objective.endswith("energy") else value)
         self.solver = ca.nlpsol("pendulum_ocp", "ipopt",
                                 {"x": w, "f": objective, "g": ca.vertcat(*rows.expressions)},
-                                {**ipopt_options(extra_options), "expand": expand})
+                                ipopt_options(extra_options))
         self._gain = ca.Function("gain", [w], [gain, value], ["w"], ["gain", "objective"])
         self.rows = rows.slices
         self.bounds = {"lbx": self._variable_bounds(True), "ubx": self._variable_bounds(False),

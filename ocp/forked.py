@@ -25,7 +25,8 @@ from typing import Any
 __all__ = ["in_forks", "workers", "idle_cores", "others_running", "WORKERS"]
 
 WORKERS = 2
-"""Worker processes at most (the machine the study is measured on has two cores)."""
+"""Processes at most, the caller included (the machine the study is measured on has two
+cores): :func:`workers` forks one fewer."""
 
 _TASKS: Sequence[Callable[[], Any]] = ()
 """The tasks of the pool a worker was forked for (set in the worker only)."""

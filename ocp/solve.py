@@ -143,19 +143,6 @@ over the top (before the taut cable) or a start that cannot meet the constraints
 cable released at 1.2 rad: five starts at the limit, 14 s of the 23-s solve at 300)."""
 
 
-EXPAND_MULTI_START = False
-"""Whether the coarse multi-start's NLP, built once and solved from every start, is
-expanded to scalar operations (:class:`ocp.collocation.Transcription`'s ``expand``; never
-on a one-level search, whose multi-start NLP is the final mesh's). Off: expanded, the
-NLP's sums are taken in another order, and the search is not robust to that. Measured:
-on the 40-swing horizon sweep (400 coarse intervals, 8 starts) expanded 9.0 s of CPU
-against 11.8 s, the same runs and optimum; but on the held-out p15 (active length bounds,
-a descent-rate bound) the multi-start's optimum moved at round-off, and the switching
-stage from it fell to 6.492222 (41 arcs, agreement 0.990) from 6.661514 (171 arcs); at
-theta(0) = 1e-6 on 40 intervals the switching times then failed to refine (IPOPT's
-Error_In_Step_Computation: the states are 1e-6 rad, unscaled)."""
-
-
 RESCUE_MAX_ITER = 600
 """IPOPT iteration limit when a multi-start run stopped at :data:`COARSE_MAX_ITER` is
 continued (:func:`_to_rescue`). Measured on two held-out problems of a short cable released
@@ -234,10 +221,8 @@ class _Search:
         if key not in self.meshes:
             options = self.ipopt_options if final else {
                 "tol": COARSE_TOLERANCE, "max_iter": max_iter, **self.ipopt_options}
-            self.meshes[key] = Transcription(
-                declare(self.problem), level, ipopt_options=options,
-                expand=EXPAND_MULTI_START and not final and level == self.levels[0]
-                and len(self.levels) > 1)
+            self.meshes[key] = Transcription(declare(self.problem), level,
+                                             ipopt_options=options)
         return self.meshes[key]
 
     def rescue(self, run: Run) -> Run:
