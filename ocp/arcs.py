@@ -48,7 +48,7 @@ BANG_TOLERANCE = 1e-3
 """A mesh interval's u counts as at a bound (or at 0) within this fraction of the larger
 speed bound (IPOPT's interior point leaves u a little inside its bounds)."""
 
-SWITCHING_IPOPT = {"mumps_scaling": 0, "tol": 1e-7}
+SWITCHING_IPOPT = {"mumps_scaling": 0, "tol": 1e-7, "mumps_pivot_order": 0}
 """IPOPT options of the switching-time NLP.
 
 - MUMPS's own scaling (the default, 77) makes it declare the KKT matrix of an arc longer
@@ -58,7 +58,11 @@ SWITCHING_IPOPT = {"mumps_scaling": 0, "tol": 1e-7}
 - At IPOPT's tolerance 1e-9 the default problem reaches its optimum within 30 iterations
   and then spends 80 more with the dual infeasibility bouncing around 1e-3 (degenerate
   turning-point constraints); at 1e-7 it stops after 53 iterations with the gain 1.7e-9
-  (relative) from the 1e-9 answer. The constraint tolerance stays at 1e-9."""
+  (relative) from the 1e-9 answer. The constraint tolerance stays at 1e-9.
+- MUMPS's AMD ordering (``mumps_pivot_order`` 0, against its automatic choice) factors the
+  KKT matrix of the arcs' banded sub-meshes faster: measured on the 40-swing horizon
+  sweep's five switching-time solves (432-555 sub-intervals), 0.51-1.00 s against
+  0.60-1.14 s each, the same iterations and objectives to 1e-10."""
 
 TRANSITION_INTERVALS = 2
 """Runs of intermediate u at most this long, between arcs of different speeds, are a
@@ -199,6 +203,24 @@ def _same_speed(a: float, b: float, tolerance: float = 0.0) -> bool:
     return (math.isnan(a) and math.isnan(b)) or abs(a - b) <= tolerance
 
 
+def _runs(t: np.ndarray, classes: np.ndarray) -> list[Arc]:
+    """``merge_arcs`` of one arc per interval at its speed class (NaN: free), computed on
+    the arrays when no interval is empty (a programme's play-out has tens of thousands of
+    steps: measured 0.24 s as a list of arcs on the 40-swing horizon sweep's plan), with
+    the same floating-point sums."""
+    lengths = t[1:] - t[:-1]
+    if classes.size == 0 or np.any(lengths <= 0.0):
+        return merge_arcs([Arc(t[k], t[k + 1] - t[k], c) for k, c in enumerate(classes)])
+    same = (classes[1:] == classes[:-1]) | (np.isnan(classes[1:]) & np.isnan(classes[:-1]))
+    firsts = np.concatenate([[0], np.flatnonzero(~same) + 1])
+    lasts = np.concatenate([firsts[1:] - 1, [classes.size - 1]])
+    # a run of one interval keeps its length; a longer one runs to its last arc's end
+    ends = t[lasts] + lengths[lasts]
+    durations = np.where(firsts == lasts, lengths[firsts], ends - t[firsts])
+    return [Arc(t[a], d, c) for a, d, c in zip(firsts, durations, classes[firsts],
+                                                 strict=True)]
+
+
 def arcs_from_control(t: np.ndarray, u: np.ndarray, speed_bounds: tuple[float, float],
                       coast: bool, tolerance: float = BANG_TOLERANCE) -> list[Arc]:
     """The arcs of a piecewise-constant control.
@@ -217,9 +239,7 @@ def arcs_from_control(t: np.ndarray, u: np.ndarray, speed_bounds: tuple[float, f
         See :data:`BANG_TOLERANCE`.
     """
     t, u = np.asarray(t, float), np.asarray(u, float)
-    classes = _speed_classes(u, *speed_bounds, coast, tolerance)
-    runs = [Arc(t[k], t[k + 1] - t[k], c) for k, c in enumerate(classes)]
-    runs = merge_arcs(runs)
+    runs = _runs(t, _speed_classes(u, *speed_bounds, coast, tolerance))
     out: list[Arc] = []
     for i, arc in enumerate(runs):
         inside = (t[:-1] >= arc.start - 1e-12) & (t[:-1] < arc.end - 1e-12)

@@ -27,12 +27,14 @@ Three configurations of the same builder:
 The interval Function is SX; the NLP is an MX graph over its ``map``, so building the NLP
 (derivatives included) costs about the same at any N, while each evaluation runs the
 compiled SX kernel once per interval. Measured at N = 400: building 0.1 s (MX) against
-0.46 s (SX fully expanded), with about the same time per IPOPT iteration. Expanded, the
-coarse multi-start's NLP on the 40-swing horizon sweep took 9.0 s of CPU instead of 11.8 s
-for the same runs; but its sums taken in another order moved the held-out p15's
-multi-start optimum at round-off, and the switching stage from it fell to 6.492222 (41
-arcs, agreement 0.990) from 6.661514 (171 arcs), and at theta(0) = 1e-6 on 40 intervals
-the switching times then failed to refine: the NLPs stay graphs.
+0.46 s (SX fully expanded), with about the same time per IPOPT iteration on the default
+problem. Larger NLPs solved from many starts gain by the expansion (``expand``): the
+straight path's coarse multi-start is expanded (:data:`ocp.solve.RANKING_IPOPT`); the mesh
+stage's stays a graph, since expanded its sums are taken in another order, which moved the
+held-out p15's multi-start optimum at round-off (the switching stage from it fell to
+6.492222 from 6.661514). The switching-time NLPs stay graphs too: expanded, the 40-swing
+horizon sweep's took 0.50 s instead of 0.83 s per solve but 1.8-2.8 s instead of 0.27 s to
+build.
 """
 
 from __future__ import annotations
@@ -252,11 +254,16 @@ class Transcription:
         Store every interval's end state apart, with continuity constraints whose
         multipliers estimate the costates. Default: shared (not stored) for Radau without a
         stroke budget on a fixed grid, stored otherwise.
+    expand : bool, optional
+        Expand the NLP's expression graph to scalar operations (CasADi's ``expand``): its
+        derivatives evaluate faster for a longer build, which pays off on a large NLP
+        solved from many starts (:data:`ocp.solve.RANKING_IPOPT`).
     """
 
     def __init__(self, declaration: Declaration, method: Collocation, grid: Grid | None = None,
-                 ipopt_options: dict | None = None, store_end_states: bool | None = None) -> None:
-        self.declaration, self.method = declaration, method
+                 ipopt_options: dict | None = None, store_end_states: bool | None = None,
+                 expand: bool = False) -> None:
+        self.declaration, self.method, self.expand = declaration, method, expand
         self.grid = grid or Grid.uniform(declaration.duration, method.intervals,
                                          free_horizon=declaration.free_horizon)
         controls = 2 if declaration.has_stroke_budget else 1
@@ -308,7 +315,7 @@ class Transcription:
             value - dec.objective_offset if dec.objective.endswith("energy") else value)
         self.solver = ca.nlpsol("pendulum_ocp", "ipopt",
                                 {"x": w, "f": objective, "g": ca.vertcat(*rows.expressions)},
-                                ipopt_options(extra_options))
+                                {**ipopt_options(extra_options), "expand": self.expand})
         self._gain = ca.Function("gain", [w], [gain, value], ["w"], ["gain", "objective"])
         self.rows = rows.slices
         self.bounds = {"lbx": self._variable_bounds(True), "ubx": self._variable_bounds(False),

@@ -96,12 +96,16 @@ def in_forks(tasks: Sequence[Callable[[], Any]]) -> Callable[..., list]:
     then waits for the others. Each value must pickle. Without a worker (see
     :func:`workers`) every task runs in the caller then; so do all of them when the pool
     broke (a worker killed). The returned function takes ``progress``, a wrapper of the
-    iterator of values as they come (e.g. a tqdm bar).
+    iterator of values as they come (e.g. a tqdm bar), and ``meanwhile``, called once with
+    the values so far (index -> value) when the caller has run its share and a worker is
+    still busy: work that may be wanted once every value is in (its result is the
+    caller's to keep; the values returned do not depend on it).
     """
     tasks = list(tasks)
     count = workers(len(tasks))
     if count == 0:
-        return lambda progress=_unwrapped: list(progress(task() for task in tasks))
+        return lambda progress=_unwrapped, meanwhile=None: list(
+            progress(task() for task in tasks))
     with warnings.catch_warnings():
         # the caller's other threads are idle pools (numba's, OpenBLAS's): no lock of
         # theirs is held at the fork, and the workers never use them
@@ -113,7 +117,8 @@ def in_forks(tasks: Sequence[Callable[[], Any]]) -> Callable[..., list]:
         # values cross the pipes
         futures = [pool.submit(_run, index) for index in range(len(tasks))]
 
-    def values(progress: Callable = _unwrapped) -> list:
+    def values(progress: Callable = _unwrapped,
+               meanwhile: Callable[[dict], Any] | None = None) -> list:
         here = []  # the tasks no worker started, last first: the caller's
         for index in reversed(range(len(futures))):
             if not futures[index].cancel():
@@ -125,6 +130,13 @@ def in_forks(tasks: Sequence[Callable[[], Any]]) -> Callable[..., list]:
             for index in sorted(here):
                 done[index] = tasks[index]()
                 yield done[index]
+            if meanwhile is not None:
+                for index, future in enumerate(futures):
+                    if index not in done and future.done():
+                        done[index] = future.result()
+                        yield done[index]
+                if len(done) < len(tasks):
+                    meanwhile(dict(done))
             for index, future in enumerate(futures):
                 if index not in done:
                     done[index] = future.result()

@@ -143,6 +143,21 @@ over the top (before the taut cable) or a start that cannot meet the constraints
 cable released at 1.2 rad: five starts at the limit, 14 s of the 23-s solve at 300)."""
 
 
+RANKING_IPOPT = {"mumps_pivot_order": 0}
+"""IPOPT options of the straight path's coarse multi-start (:func:`_straight_stage`), over
+the coarse ones: MUMPS's AMD ordering. That NLP is also expanded to scalar operations
+(:class:`ocp.collocation.Transcription`'s ``expand``). There the coarse runs only rank the
+starts for the switching-time stage, and the NLP is large (N / 4 > 200 intervals) and
+solved from every start. Measured on the 40-swing horizon sweep (400 coarse intervals, 9
+starts, one after the other): 13.17 s as a graph, 9.27 s expanded, 7.96 s expanded with
+AMD, the same converged runs (the two stopped at the cap end 1e-4 apart); at the default
+problem's 100 coarse intervals expansion saves nothing. On the mesh stage's path, which
+carries its coarse runs on and continues those stopped at the cap, the graph stays: expanded,
+the held-out p15's capped runs moved at round-off and its answer fell from 6.661514 to
+6.492222. The straight-path problems of benchmarks/independent.csv (p10, p18) and three
+family members nobody tuned on (p30, p48, p60) give the same answers: ..."""
+
+
 RESCUE_MAX_ITER = 600
 """IPOPT iteration limit when a multi-start run stopped at :data:`COARSE_MAX_ITER` is
 continued (:func:`_to_rescue`). Measured on two held-out problems of a short cable released
@@ -203,13 +218,15 @@ def _on_level(u: np.ndarray, level: Collocation, duration: float) -> np.ndarray:
 
 @dataclass
 class _Search:
-    """The mesh stage's bookkeeping: one NLP per level, every run, every start's fate."""
+    """The mesh stage's bookkeeping: one NLP per level, every run, every start's fate
+    (``ranking``: the coarse NLP built for the straight path, :data:`RANKING_IPOPT`)."""
 
     problem: Problem
     levels: list[Collocation]
     ipopt_options: dict
     runs: list
     meshes: dict
+    ranking: bool = False
 
     def transcription(self, level: Collocation, final: bool | None = None,
                       max_iter: int = COARSE_MAX_ITER) -> Transcription:
@@ -219,10 +236,12 @@ class _Search:
         final = level == self.levels[-1] if final is None else final
         key = (level, final, None if final else max_iter)
         if key not in self.meshes:
+            ranking = self.ranking and not final and level == self.levels[0]
             options = self.ipopt_options if final else {
-                "tol": COARSE_TOLERANCE, "max_iter": max_iter, **self.ipopt_options}
+                "tol": COARSE_TOLERANCE, "max_iter": max_iter,
+                **(RANKING_IPOPT if ranking else {}), **self.ipopt_options}
             self.meshes[key] = Transcription(declare(self.problem), level,
-                                             ipopt_options=options)
+                                             ipopt_options=options, expand=ranking)
         return self.meshes[key]
 
     def rescue(self, run: Run) -> Run:
@@ -331,7 +350,9 @@ def _multi_start(search: _Search, starts: dict, labels: list[str]):
     """Start the coarse multi-start of the starts ``labels`` on forked workers
     (:func:`ocp.forked.in_forks`; the coarse NLP built here first, so that every worker
     inherits it) and return the function that waits for it: ``waited(progress)`` gives
-    label -> Run, each recorded in ``search.runs`` in the order of ``labels``."""
+    label -> Run, each recorded in ``search.runs`` in the order of ``labels``;
+    ``waited(progress, meanwhile)`` calls ``meanwhile(runs so far)`` (label -> Run) while
+    the last runs are still on a worker (:func:`ocp.forked.in_forks`)."""
     level = search.levels[0]
     coarse = search.transcription(level, final=False)
     duration = search.problem.horizon.duration
@@ -340,9 +361,11 @@ def _multi_start(search: _Search, starts: dict, labels: list[str]):
                      label=label, stage="multi-start") for label in labels]
     values = in_forks(tasks)
 
-    def waited(progress: bool) -> dict:
+    def waited(progress: bool, meanwhile=None) -> dict:
         runs = values(lambda done: tqdm(done, total=len(tasks), desc="multi-start",
-                                        disable=not progress, leave=False))
+                                        disable=not progress, leave=False),
+                      None if meanwhile is None else lambda done: meanwhile(
+                          {labels[index]: run for index, run in done.items()}))
         search.runs.extend(runs)
         return dict(zip(labels, runs, strict=True))
 
@@ -538,53 +561,46 @@ def _polished(problem: Problem, dec, solution: SwitchingSolution, polish: Switch
 def _straight_stage(problem: Problem, method: Collocation, starts: dict, plans: dict,
                     ipopt_options: dict, progress: bool, polish: SwitchingTimes):
     """The plans straight to the switching-time stage (a first pass on sub-meshes half as
-    fine, then :func:`_polished` on the full ones); the coarse multi-start of the other
-    starts ranks them, and those that may beat the plans' best go to the switching-time
-    stage straight from their coarse optimum, on the full sub-meshes (at most
-    ``1 + FALLBACKS``, until one holds; measured on the 40-swing horizon sweep, the best
-    coarse optimum reached 3.98241207 on the full sub-meshes, 3.93740 from half of them).
+    fine, polished on the full ones by :func:`_polished` unless a coarse optimum's answer
+    beats it: :func:`_polish_wanted`); the coarse multi-start of the other starts ranks
+    them, and those that may beat the plans' best go to the switching-time stage straight
+    from their coarse optimum, on the full sub-meshes (at most ``1 + FALLBACKS``, until one
+    holds; measured on the 40-swing horizon sweep, the best coarse optimum reached
+    3.98241207 on the full sub-meshes, 3.93740 from half of them). While the multi-start's
+    last runs are still on a worker, the best coarse optimum so far goes straight in the
+    caller (kept if it is still the best once every run is in: :func:`_Ahead`).
     No NLP on the final mesh: the switching-time NLP grows with the arcs, the mesh NLP with
     N, and from the same structure both reach the same optimum (measured: the default
     problem's plan, 78.63975740 both ways; the 40-swing horizon sweep's best coarse optimum
     on 400 intervals, 3.98241207 straight, as carried through 800 and 1600 intervals).
 
     Returns the best :class:`_Straight` (None when none converged), the search record, the
-    strategy and the time spent in the switching-time stage, s."""
+    strategy, the time spent in the switching-time stage (s) and the coarse runs."""
     levels = mesh_levels(method, problem)
-    search = _Search(problem, levels, ipopt_options, [], {})
+    search = _Search(problem, levels, ipopt_options, [], {}, ranking=True)
     coarse = search.transcription(levels[0], final=False)
     dec, objective = declare(problem), problem.objective
     waited = _multi_start(search, starts, [label for label in starts if label not in plans])
-    found, arcs_started = [], time.perf_counter()  # while the multi-start runs
-    first_pass = polish.coarsened()
-    for label, (t, u) in plans.items():
-        found.append(_straight_from(problem, dec, t, u, label, -math.inf, first_pass,
-                                    ipopt_options))
-    best = max(found, key=lambda s: _standing(problem, s.solution), default=None)
-    if best is not None and best.solution is not None:
-        # polished before the coarse optima are ranked against it: a first pass that
-        # breaks a bound on the half sub-meshes may hold on the full ones (measured on a
-        # damped rig: the plan 65.48 once polished, against 26.44 from the coarse optimum
-        # that stood when the first pass did not)
-        best = replace(best, solution=_polished(problem, dec, best.solution, polish,
-                                                ipopt_options))
-        found.append(best)
-    arcs_s = time.perf_counter() - arcs_started
-    first = waited(progress)
+    started = time.perf_counter()  # the plans' first passes, while the multi-start runs
+    planned = [_straight_from(problem, dec, t, u, label, -math.inf, polish.coarsened(),
+                              ipopt_options) for label, (t, u) in plans.items()]
+    plan = max(planned, key=lambda s: _standing(problem, s.solution), default=None)
+    ahead = _Ahead(problem, dec, coarse, polish, ipopt_options, plan)
+    arcs_s = time.perf_counter() - started
+    first = waited(progress, ahead.go)
     for label in _to_rescue(first, objective):
         first[label] = search.rescue(first[label])
-    chains = _ranked(list(first.values()), objective)
-    if best is not None and _standing(problem, best.solution)[1]:
-        value = best.solution.run.objective_value
-        chains = [r for r in chains if _may_beat(r, value, objective)]
-    for run in chains[: 1 + FALLBACKS]:
-        values, arcs_started = coarse.unpack(run.w), time.perf_counter()
-        found.append(_straight_from(problem, dec, values["t"], values["u"], run.label,
-                                    objective.merit(run.objective_value), polish,
-                                    ipopt_options))
-        arcs_s += time.perf_counter() - arcs_started
+    found = list(planned)
+    for run in ahead.chains(first.values())[: 1 + FALLBACKS]:
+        found.append(ahead.straight(run))
         if _standing(problem, found[-1].solution)[1]:
             break
+    started = time.perf_counter()
+    if plan is not None and plan.solution is not None and _polish_wanted(problem, plan,
+                                                                         found):
+        found.append(replace(plan, solution=_polished(problem, dec, plan.solution, polish,
+                                                      ipopt_options)))
+    arcs_s += time.perf_counter() - started + ahead.seconds
     best = max(found, key=lambda s: _standing(problem, s.solution), default=None)
     for straight in found:
         if straight.solution is not None:
@@ -593,6 +609,70 @@ def _straight_stage(problem: Problem, method: Collocation, starts: dict, plans: 
                 f"intervals, the programme's plans and the best coarse optima straight to "
                 f"the switching times ({best.label if best else 'none converged'})")
     return best, search, strategy, arcs_s, first
+
+
+POLISH_MARGIN = 0.02
+"""A plan's first pass that a coarse optimum's switching times beat by more than this
+fraction of its objective is not polished (:func:`_polish_wanted`): the polish refines the
+same arcs, it does not find others. Measured on the 40-swing horizon sweep: the polish
+moved the plan's first pass from 3.75116952 to 3.75117000 (1.3e-7), while the best coarse
+optimum's switching times stood 6.2 % above (3.98241207); left out, the caller took up
+coarse runs 1.0 s sooner."""
+
+
+def _polish_wanted(problem: Problem, plan: _Straight, found: list) -> bool:
+    """Whether the plan's first pass is polished on the full sub-meshes: unless it stands
+    (converged, within the constraint tolerance) and an answer from a coarse optimum stands
+    above it by more than :data:`POLISH_MARGIN` of its merit. A first pass that breaks a
+    bound on the half sub-meshes is always polished: it may hold on the full ones
+    (measured on a damped rig: the plan 65.48 once polished)."""
+    ours = _standing(problem, plan.solution)
+    if not ours[1]:
+        return True
+    others = [_standing(problem, s.solution) for s in found if s is not plan]
+    best = max((o for o in others if o[1]), default=None)
+    return best is None or best[2] - ours[2] <= POLISH_MARGIN * abs(ours[2])
+
+
+class _Ahead:
+    """The straight stage's coarse optima to the switching times, one of them possibly
+    solved ahead, while the multi-start's last runs were still on a worker: the best
+    coarse optimum seen then (:meth:`go`). The result is the same either way, since a
+    straight solve depends only on its coarse run; only the time differs."""
+
+    def __init__(self, problem: Problem, dec, coarse: Transcription, polish: SwitchingTimes,
+                 ipopt_options: dict, plan: _Straight | None) -> None:
+        self.problem, self.dec, self.coarse = problem, dec, coarse
+        self.polish, self.ipopt_options, self.plan = polish, ipopt_options, plan
+        self.solved: dict = {}  # label -> (run, _Straight)
+        self.seconds = 0.0
+
+    def chains(self, runs) -> list[Run]:
+        """The converged coarse runs that may beat the plans' best first pass, best first."""
+        objective = self.problem.objective
+        chains = _ranked(list(runs), objective)
+        if self.plan is not None and _standing(self.problem, self.plan.solution)[1]:
+            value = self.plan.solution.run.objective_value
+            chains = [r for r in chains if _may_beat(r, value, objective)]
+        return chains
+
+    def go(self, runs: dict) -> None:
+        """Solve the best of the coarse runs so far straight (``runs``: label -> Run)."""
+        chains = self.chains(runs.values())
+        if chains:
+            self.straight(chains[0])
+
+    def straight(self, run: Run) -> _Straight:
+        """The switching times straight from the coarse optimum ``run``."""
+        if run.label in self.solved and self.solved[run.label][0] is run:
+            return self.solved[run.label][1]
+        started, values = time.perf_counter(), self.coarse.unpack(run.w)
+        straight = _straight_from(self.problem, self.dec, values["t"], values["u"],
+                                  run.label, self.problem.objective.merit(run.objective_value),
+                                  self.polish, self.ipopt_options)
+        self.solved[run.label] = run, straight
+        self.seconds += time.perf_counter() - started
+        return straight
 
 
 def _landscape(search: _Search, reported: str) -> tuple[LandscapeRow, ...]:

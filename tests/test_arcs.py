@@ -7,7 +7,15 @@ import pytest
 
 from models.dynamics import angular_energy
 from models.reference import simulate_piecewise_constant
-from ocp.arcs import Arc, SwitchingTimes, arcs_from_control, solve_switching_times, switching_grid
+from ocp.arcs import (
+    Arc,
+    SwitchingTimes,
+    _runs,
+    arcs_from_control,
+    merge_arcs,
+    solve_switching_times,
+    switching_grid,
+)
 from ocp.collocation import Transcription
 from ocp.declaration import declare
 from ocp.guess import phase_locked_guess, simulated_guess
@@ -42,6 +50,22 @@ def test_runs_at_the_bounds_merge_and_a_switch_inside_an_interval_keeps_the_trav
     assert arcs[0].end == pytest.approx(2.5) and arcs[1].duration == pytest.approx(3.5)
     travel = sum(a.u * a.duration for a in arcs)
     assert travel == pytest.approx(np.sum(u))
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_the_speed_runs_on_arrays_are_the_merged_list_of_arcs(seed):
+    """``_runs`` (arrays, for a play-out's tens of thousands of steps) against the list of
+    one arc per interval merged by ``merge_arcs``: the same arcs, to the last bit."""
+    rng = np.random.default_rng(seed)
+    for _ in range(50):
+        n = int(rng.integers(1, 300))
+        t = np.cumsum(np.concatenate([[3 * rng.random()],
+                                      rng.random(n) * rng.choice([1e-3, 1.0, 10.0])]))
+        classes = rng.choice([-0.4, 0.8, np.nan, 0.0], size=n, p=[0.4, 0.3, 0.2, 0.1])
+        listed = merge_arcs([Arc(t[k], t[k + 1] - t[k], c) for k, c in enumerate(classes)])
+        runs = _runs(t, classes)
+        assert [(a.start, a.duration) for a in runs] == [(a.start, a.duration) for a in listed]
+        np.testing.assert_array_equal([a.u for a in runs], [a.u for a in listed])
 
 
 def test_long_interior_runs_stay_free_and_coasting_is_an_arc_under_a_budget():

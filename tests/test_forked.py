@@ -95,6 +95,23 @@ def test_a_progress_wrapper_sees_every_value(monkeypatch, cores):
     assert sorted(seen) == [1, 2, 3]  # as they come: the caller's, then the worker's
 
 
+def test_meanwhile_has_the_values_so_far_while_a_worker_is_busy(two_idle_cores):
+    """The caller's share done and the worker still on its first piece: ``meanwhile`` sees
+    the values in (not the worker's), and the values returned are all of them, in order."""
+    seen = []
+    tasks = [lambda: time.sleep(1.0) or "slow", lambda: "second", lambda: "third"]
+    values = forked.in_forks(tasks)(meanwhile=seen.append)
+    assert values == ["slow", "second", "third"]
+    assert len(seen) == 1 and 0 not in seen[0] and seen[0].get(2) == "third"
+
+
+def test_meanwhile_is_not_called_with_the_caller_alone(monkeypatch):
+    monkeypatch.setattr(forked, "idle_cores", lambda: 1)
+    seen = []
+    values = forked.in_forks([lambda: 1, lambda: 2])(meanwhile=seen.append)
+    assert values == [1, 2] and seen == []  # nothing runs elsewhere: nothing to wait for
+
+
 SHORT = Problem(Pendulum(theta=0.2), horizon=Horizon(10.0))
 
 
