@@ -20,7 +20,8 @@
    the turning points (omega = 0 imposed there), where the tension and the angle are
    extreme. This takes the mesh out of the answer. An answer that loses to the mesh
    solution or breaks a bound on its re-simulation is solved again without the cuts, and
-   the better kept.
+   the better kept; when that one loses too, the mesh solution is reported
+   (:func:`_lost_to_mesh`).
    **Straight path** (:func:`_straight_stage`; the largest energy without a stroke
    budget on a lossless pendulum, the programme's own model, on final meshes of more than
    :data:`STRAIGHT_ABOVE` intervals, where the mesh NLP is what costs): the programme's
@@ -154,8 +155,13 @@ AMD, the same converged runs (the two stopped at the cap end 1e-4 apart); at the
 problem's 100 coarse intervals expansion saves nothing. On the mesh stage's path, which
 carries its coarse runs on and continues those stopped at the cap, the graph stays: expanded,
 the held-out p15's capped runs moved at round-off and its answer fell from 6.661514 to
-6.492222. The straight-path problems of benchmarks/independent.csv (p10, p18) and three
-family members nobody tuned on (p30, p48, p60) give the same answers: ..."""
+6.492222. On the straight path's problems the answers stand (p10 and p18 of
+benchmarks/independent.csv, and three members of the same family beyond the table that
+nobody tuned on, ``benchmarks.independent.family.family(60)``'s p30, p48 and p60, 852-1065
+intervals): p10 14.85425175, p18 84.30572494 (against
+84.30572498), p30 3096.31009775, p48 458.57851580, p60 543.94400864, each as before; in
+30.1 -> 23.6 s, 60.9 -> 43.7 s, 70.7 -> 56.0 s, 98.9 -> 85.7 s and 73.6 -> 69.5 s (these
+five also take the mesh path: their multi-start stops at the cap)."""
 
 
 RESCUE_MAX_ITER = 600
@@ -1015,6 +1021,10 @@ def solve(problem: Problem, method: Collocation | None = None, *,
     if switching is not None and best.success and best.intervals == method.intervals:
         solution = _switching_stage(problem, method, best, transcription, mesh_check,
                                     ipopt_options, switching.for_mesh(method))
+        if _lost_to_mesh(problem, solution, mesh_check):
+            strategy += (f"; the switching times ({solution.verification.gain:.6g}) lost to "
+                         f"the mesh solution ({mesh_check.gain:.6g}), which is reported")
+            solution = None
     finished = time.perf_counter()
     stage_times = {"global": global_s, "mesh": switching_started - mesh_started - arcs_s,
                    "switching": finished - switching_started + arcs_s}
@@ -1026,6 +1036,24 @@ def solve(problem: Problem, method: Collocation | None = None, *,
     result = _result(problem, method, best, transcription, mesh_check, solution, search,
                      strategy, started, stage_times, switching is not None)
     return warn_if_failed(result)
+
+
+def _lost_to_mesh(problem: Problem, solution: SwitchingSolution | None, mesh_check) -> bool:
+    """Whether the switching-time answer is worse than the mesh solution it started from,
+    both re-simulated (an energy objective): more than :data:`SWITCHING_LOSS` of its gain
+    below it, or breaking a bound the mesh solution keeps. Both the cut and the uncut
+    solves can lose (measured, with the mesh stage's NLP expanded: the held-out p15's
+    switching times 6.4922, its mesh solution 6.6470); the mesh solution is then the
+    better answer, and is reported."""
+    if solution is None or not solution.run.success or \
+            problem.objective.kind not in ("max_energy", "min_energy") or \
+            mesh_check.max_violation > CONSTRAINT_TOLERANCE:
+        return False
+    check = solution.verification or verify_control(problem, solution.t, solution.u,
+                                                    compiled=True)
+    ours, mesh = (problem.objective.merit(gain) for gain in (check.gain, mesh_check.gain))
+    return check.max_violation > CONSTRAINT_TOLERANCE or \
+        ours < mesh - SWITCHING_LOSS * abs(mesh)
 
 
 TIE = 1e-7
@@ -1072,7 +1100,7 @@ def _result(problem, method, best, transcription, mesh_check, solution, search, 
         check, certificate = mesh_check, None
         if check.integrator != "scipy":  # the reported control: scipy's own
             check = verify_control(problem, t, u)
-        if best.success and switching_asked:
+        if best.success and switching_asked and "lost to the mesh" not in strategy:
             strategy += "; switching times did not converge: the mesh solution is reported"
     verdict = judge(reported.success, reported.status, reported.gain, check.gain,
                     check.violations)

@@ -18,7 +18,9 @@ from ocp.solve import (
     _certified_straight,
     _goes_straight,
     _landscape_seen,
+    _lost_to_mesh,
     _mesh_stage,
+    _polish_wanted,
     _starts,
     _Straight,
     _straight_kept,
@@ -64,6 +66,36 @@ def test_at_a_tie_the_mesh_paths_answer_is_reported():
     assert _straight_kept(SHORT, straight(1.0), answer(3.0, success=False))
     assert _straight_kept(SHORT, straight(1.0), None)
     assert not _straight_kept(SHORT, None, answer(1.0))
+
+
+def _answer(value, violation=0.0, success=True):
+    """A switching-time answer as the rules see it: its run and its re-simulation."""
+    run = Run("x", "arcs", 10, value, "Solve_Succeeded", success, 10, objective_value=value)
+    return SimpleNamespace(run=run, verification=SimpleNamespace(gain=value,
+                                                                 max_violation=violation))
+
+
+def test_switching_times_that_lose_to_their_mesh_solution_give_way_to_it():
+    mesh = SimpleNamespace(gain=2.0, max_violation=0.0)
+    assert _lost_to_mesh(SHORT, _answer(2.0 * (1 - 2e-3)), mesh)
+    assert not _lost_to_mesh(SHORT, _answer(2.0 * (1 - 5e-4)), mesh)  # within the loss
+    assert _lost_to_mesh(SHORT, _answer(2.5, violation=1e-3), mesh)  # breaks a bound
+    broken_mesh = SimpleNamespace(gain=2.0, max_violation=1e-3)
+    assert not _lost_to_mesh(SHORT, _answer(1.0), broken_mesh)
+    assert not _lost_to_mesh(SHORT, _answer(1.0, success=False), mesh)
+    assert not _lost_to_mesh(SHORT, None, mesh)
+    stroke = replace(SHORT, objective=Objective("min_stroke", target=2.0))
+    assert not _lost_to_mesh(stroke, _answer(1.0), mesh)  # not an energy: not compared
+
+
+def test_a_plans_first_pass_is_polished_unless_a_coarse_answer_beats_it_by_the_margin():
+    plan = _Straight("plan", None, _answer(2.0))
+    assert _polish_wanted(SHORT, plan, [plan])  # nothing else stands
+    assert _polish_wanted(SHORT, plan, [plan, _Straight("x", None, _answer(2.02))])
+    assert not _polish_wanted(SHORT, plan, [plan, _Straight("x", None, _answer(2.1))])
+    assert _polish_wanted(SHORT, plan, [plan, _Straight("x", None, _answer(3.0, 1e-3))])
+    broken = _Straight("plan", None, _answer(2.0, violation=1e-3))
+    assert _polish_wanted(SHORT, broken, [broken, _Straight("x", None, _answer(3.0))])
 
 
 def test_no_straight_answer_is_not_certified():
