@@ -8,14 +8,19 @@ run depends only on its NLP and its start, not on what the same NLP solved befor
 bit-identical in three different orders), so the pieces give what they give one after the
 other.
 
-A solve that already runs inside a worker process (the study's sweep runs one solve per
-core) keeps to its own core: the pieces then run one after the other, in the caller.
+The workers take the pieces from the first, one each at a time, and the caller, once it
+asks for the values, from the last (:class:`_TwoEnded`): neither waits on a share fixed
+in advance. A solve that already runs inside a worker process (the study's sweep runs one
+solve per core) keeps to its own core: the pieces then run one after the other, in the
+caller.
 """
 
 from __future__ import annotations
 
 import multiprocessing
 import os
+import threading
+import time
 import warnings
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
@@ -42,13 +47,32 @@ def idle_cores() -> int:
     return max(1, cores - others_running())
 
 
+SAMPLES = 3
+"""Counts of the threads running now, 5 ms apart, of which :func:`others_running` takes
+the least: a thread counted once may be a passing one, or one of this process's own
+(numba's, spinning after a parallel loop) that stopped between the two readings.
+Measured: one of three 40-swing solves in a row found the machine busy from a single
+reading and solved serially, 14.5 s against 8.6 s."""
+
+
 def others_running() -> int:
     """Threads running or ready to run, on the machine, outside this process (whose own
-    threads, numba's and OpenBLAS's, spin for a while after a parallel loop)."""
+    threads, numba's and OpenBLAS's, spin for a while after a parallel loop): the least
+    of :data:`SAMPLES` counts."""
+    counts = []
+    for sample in range(SAMPLES):
+        if sample:
+            time.sleep(0.005)
+        counts.append(_others_now())
+    return min(counts)
+
+
+def _others_now() -> int:
     try:
+        own = _own_running()
         with open("/proc/loadavg") as loadavg:
             running = int(loadavg.read().split()[3].split("/")[0])
-        return max(0, running - max(1, _own_running()))
+        return max(0, running - max(1, own, _own_running()))
     except (OSError, IndexError, ValueError):
         return max(0, round(os.getloadavg()[0] - 1.0))
 
@@ -91,9 +115,9 @@ def in_forks(tasks: Sequence[Callable[[], Any]]) -> Callable[..., list]:
     """Start the tasks (callables without arguments) on :func:`workers` forked processes
     and return the function that gives their values, in the order given.
 
-    The caller works in between, while the tasks run. Asked for the values, it runs those
-    tasks no worker has started yet (from the last, the workers going on from the first),
-    then waits for the others. Each value must pickle. Without a worker (see
+    The caller works in between, while the tasks run. Asked for the values, it runs the
+    tasks no worker has started yet, one at a time from the last (the workers going on
+    from the first), then waits for the others. Each value must pickle. Without a worker (see
     :func:`workers`) every task runs in the caller then; so do all of them when the pool
     broke (a worker killed). The returned function takes ``progress``, a wrapper of the
     iterator of values as they come (e.g. a tqdm bar), and ``meanwhile``, called once with
@@ -113,33 +137,27 @@ def in_forks(tasks: Sequence[Callable[[], Any]]) -> Callable[..., list]:
                                 DeprecationWarning)
         pool = ProcessPoolExecutor(count, mp_context=multiprocessing.get_context("fork"),
                                    initializer=_adopt, initargs=(tasks,))
-        # the tasks reach the workers by the fork itself, not pickled: only indices and
-        # values cross the pipes
-        futures = [pool.submit(_run, index) for index in range(len(tasks))]
+        queue = _TwoEnded(pool, count, len(tasks))
 
     def values(progress: Callable = _unwrapped,
                meanwhile: Callable[[dict], Any] | None = None) -> list:
-        here = []  # the tasks no worker started, last first: the caller's
-        for index in reversed(range(len(futures))):
-            if not futures[index].cancel():
-                break
-            here.append(index)
         done: dict[int, Any] = {}
 
         def arriving():
-            for index in sorted(here):
+            while (index := queue.taken()) is not None:
                 done[index] = tasks[index]()
                 yield done[index]
             if meanwhile is not None:
-                for index, future in enumerate(futures):
-                    if index not in done and future.done():
+                for index, future in sorted(queue.futures.items()):
+                    if index not in done and future is not None and future.done():
                         done[index] = future.result()
                         yield done[index]
                 if len(done) < len(tasks):
                     meanwhile(dict(done))
-            for index, future in enumerate(futures):
+            for index in range(len(tasks)):
                 if index not in done:
-                    done[index] = future.result()
+                    future = queue.futures[index]
+                    done[index] = tasks[index]() if future is None else future.result()
                     yield done[index]
 
         try:
@@ -153,6 +171,41 @@ def in_forks(tasks: Sequence[Callable[[], Any]]) -> Callable[..., list]:
         return [done[index] for index in range(len(tasks))]
 
     return values
+
+
+class _TwoEnded:
+    """Task indices handed to the workers from the front, one to each free worker (the
+    pool itself would reserve one more per worker, which the caller could then not take),
+    and taken by the caller from the back. The tasks reach the workers by the fork itself,
+    not pickled: only indices and values cross the pipes."""
+
+    def __init__(self, pool: ProcessPoolExecutor, workers: int, tasks: int) -> None:
+        self.pool, self.lock = pool, threading.Lock()
+        self.front, self.back = 0, tasks  # [front, back): not taken yet
+        self.futures: dict[int, Any] = {}  # handed on: index -> Future (None: not sent)
+        for _ in range(workers):
+            self._hand_on()
+
+    def _hand_on(self, finished=None) -> None:
+        with self.lock:
+            if self.front >= self.back:
+                return
+            index, self.front = self.front, self.front + 1
+            try:
+                future = self.pool.submit(_run, index)
+            except (BrokenProcessPool, RuntimeError):  # a worker died, or shut down
+                future = None  # the caller runs it
+            self.futures[index] = future
+        if future is not None:
+            future.add_done_callback(self._hand_on)  # the worker free again: the next
+
+    def taken(self) -> int | None:
+        """The last task not taken yet, for the caller (None when every one is)."""
+        with self.lock:
+            if self.front >= self.back:
+                return None
+            self.back -= 1
+            return self.back
 
 
 def _unwrapped(values):
