@@ -48,7 +48,7 @@ BANG_TOLERANCE = 1e-3
 """A mesh interval's u counts as at a bound (or at 0) within this fraction of the larger
 speed bound (IPOPT's interior point leaves u a little inside its bounds)."""
 
-SWITCHING_IPOPT = {"mumps_scaling": 0, "tol": 1e-7, "mumps_pivot_order": 0}
+SWITCHING_IPOPT = {"mumps_scaling": 0, "tol": 1e-7}
 """IPOPT options of the switching-time NLP.
 
 - MUMPS's own scaling (the default, 77) makes it declare the KKT matrix of an arc longer
@@ -59,10 +59,8 @@ SWITCHING_IPOPT = {"mumps_scaling": 0, "tol": 1e-7, "mumps_pivot_order": 0}
   and then spends 80 more with the dual infeasibility bouncing around 1e-3 (degenerate
   turning-point constraints); at 1e-7 it stops after 53 iterations with the gain 1.7e-9
   (relative) from the 1e-9 answer. The constraint tolerance stays at 1e-9.
-- MUMPS's AMD ordering (``mumps_pivot_order`` 0, against its automatic choice) factors the
-  KKT matrix of the arcs' banded sub-meshes faster: measured on the 40-swing horizon
-  sweep's five switching-time solves (432-555 sub-intervals), 0.51-1.00 s against
-  0.60-1.14 s each, the same iterations and objectives to 1e-10."""
+
+The straight path orders MUMPS by AMD on top of these (:data:`ocp.solve.STRAIGHT_IPOPT`)."""
 
 TRANSITION_INTERVALS = 2
 """Runs of intermediate u at most this long, between arcs of different speeds, are a

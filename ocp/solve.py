@@ -164,6 +164,17 @@ intervals): p10 14.85425175, p18 84.30572494 (against
 five also take the mesh path: their multi-start stops at the cap)."""
 
 
+STRAIGHT_IPOPT = {"mumps_pivot_order": 0}
+"""IPOPT options of the straight path's switching-time solves (:func:`_straight_stage`;
+a caller's override them): MUMPS's AMD ordering, which factors the KKT matrix of the
+arcs' banded sub-meshes faster. Measured on the 40-swing horizon sweep's five
+switching-time solves (432-555 sub-intervals): 0.51-1.00 s against 0.60-1.14 s each, the
+same iterations and objectives to 1e-10. Not on the mesh path: the least-energy polish
+(:func:`_warm_polished`, its barrier started at 1e-9) is not robust to it; measured on the
+default pendulum's least E(T)/E(0) over 60 s, with AMD 8.669e-6 (agreement 0.992) against
+5.474e-6 (0.99999)."""
+
+
 RESCUE_MAX_ITER = 600
 """IPOPT iteration limit when a multi-start run stopped at :data:`COARSE_MAX_ITER` is
 continued (:func:`_to_rescue`). Measured on two held-out problems of a short cable released
@@ -588,10 +599,11 @@ def _straight_stage(problem: Problem, method: Collocation, starts: dict, plans: 
     dec, objective = declare(problem), problem.objective
     waited = _multi_start(search, starts, [label for label in starts if label not in plans])
     started = time.perf_counter()  # the plans' first passes, while the multi-start runs
+    arcs_options = {**STRAIGHT_IPOPT, **ipopt_options}  # the switching-time solves'
     planned = [_straight_from(problem, dec, t, u, label, -math.inf, polish.coarsened(),
-                              ipopt_options) for label, (t, u) in plans.items()]
+                              arcs_options) for label, (t, u) in plans.items()]
     plan = max(planned, key=lambda s: _standing(problem, s.solution), default=None)
-    ahead = _Ahead(problem, dec, coarse, polish, ipopt_options, plan)
+    ahead = _Ahead(problem, dec, coarse, polish, arcs_options, plan)
     arcs_s = time.perf_counter() - started
     first = waited(progress, ahead.go)
     for label in _to_rescue(first, objective):
@@ -605,7 +617,7 @@ def _straight_stage(problem: Problem, method: Collocation, starts: dict, plans: 
     if plan is not None and plan.solution is not None and _polish_wanted(problem, plan,
                                                                          found):
         found.append(replace(plan, solution=_polished(problem, dec, plan.solution, polish,
-                                                      ipopt_options)))
+                                                      arcs_options)))
     arcs_s += time.perf_counter() - started + ahead.seconds
     best = max(found, key=lambda s: _standing(problem, s.solution), default=None)
     for straight in found:
