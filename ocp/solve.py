@@ -1034,8 +1034,8 @@ def solve(problem: Problem, method: Collocation | None = None, *,
         solution = _switching_stage(problem, method, best, transcription, mesh_check,
                                     ipopt_options, switching.for_mesh(method))
         if _lost_to_mesh(problem, solution, mesh_check):
-            strategy += (f"; the switching times ({solution.verification.gain:.6g}) lost to "
-                         f"the mesh solution ({mesh_check.gain:.6g}), which is reported")
+            strategy += (f"; the switching times ({solution.verification.gain:.6g}) {LOST} "
+                         f"({mesh_check.gain:.6g}), which is reported")
             solution = None
     finished = time.perf_counter()
     stage_times = {"global": global_s, "mesh": switching_started - mesh_started - arcs_s,
@@ -1112,7 +1112,7 @@ def _result(problem, method, best, transcription, mesh_check, solution, search, 
         check, certificate = mesh_check, None
         if check.integrator != "scipy":  # the reported control: scipy's own
             check = verify_control(problem, t, u)
-        if best.success and switching_asked and "lost to the mesh" not in strategy:
+        if best.success and switching_asked and LOST not in strategy:
             strategy += "; switching times did not converge: the mesh solution is reported"
     verdict = judge(reported.success, reported.status, reported.gain, check.gain,
                     check.violations)
@@ -1130,7 +1130,16 @@ def _result(problem, method, best, transcription, mesh_check, solution, search, 
         landscape=_landscape(search, reported_label or best.label),
         stage_times=stage_times, verification=check,
         decision=None if best is None else best.w,
-        objective_value=reported.objective_value)
+        objective_value=reported.objective_value,
+        **({"certificate_note": LOST_NOTE} if LOST in strategy else {}))
+
+
+LOST = "lost to the mesh solution"
+"""The phrase of the strategy when :func:`_lost_to_mesh` gave the mesh solution."""
+
+LOST_NOTE = ("the switching times lost to the mesh solution, which is reported; the sign rule "
+             "is checked on exact switching times only")
+"""Why such a result has no certificate (summary.json's ``certified_reason``)."""
 
 
 def _without_short_arcs(problem: Problem, t, u, x, arcs, check=None):

@@ -88,6 +88,22 @@ def test_switching_times_that_lose_to_their_mesh_solution_give_way_to_it():
     assert not _lost_to_mesh(stroke, _answer(1.0), mesh)  # not an energy: not compared
 
 
+def test_a_mesh_solution_that_beats_its_switching_times_is_reported_uncertified(monkeypatch):
+    """The switching times said to lose (the rule itself is tested above): the mesh solution
+    is reported, re-simulated by scipy's DOP853, with no arcs and the reason it has no
+    certificate (on 40 intervals its NLP gain is 6e-6 from its re-simulation: reported,
+    not verified)."""
+    monkeypatch.setattr(solve_module, "_lost_to_mesh", lambda *args: True)
+    result = solve(SHORT, Collocation(intervals=40))
+    assert result.arcs == () and result.certificate is None
+    assert solve_module.LOST in result.strategy
+    assert result.verification.integrator == "scipy"
+    assert result.resimulated_gain == pytest.approx(result.gain_mesh, rel=1e-9)
+    summary = result.summary()
+    assert summary["certified"] is False
+    assert summary["certified_reason"] == solve_module.LOST_NOTE
+
+
 def test_a_plans_first_pass_is_polished_unless_a_coarse_answer_beats_it_by_the_margin():
     plan = _Straight("plan", None, _answer(2.0))
     assert _polish_wanted(SHORT, plan, [plan])  # nothing else stands
