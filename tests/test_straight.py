@@ -9,7 +9,7 @@ import pytest
 
 from ocp import Collocation, Horizon, Limits, Pendulum, Problem
 from ocp.problem import Objective
-from ocp.result import Run
+from ocp.result import Run, SolveWarning
 from ocp.solve import (
     PLAN_LABEL,
     PROGRAMME,
@@ -94,7 +94,8 @@ def test_a_mesh_solution_that_beats_its_switching_times_is_reported_uncertified(
     certificate (on 40 intervals its NLP gain is 6e-6 from its re-simulation: reported,
     not verified)."""
     monkeypatch.setattr(solve_module, "_lost_to_mesh", lambda *args: True)
-    result = solve(SHORT, Collocation(intervals=40))
+    with pytest.warns(SolveWarning, match="lost to the mesh solution"):
+        result = solve(SHORT, Collocation(intervals=40))
     assert result.arcs == () and result.certificate is None
     assert solve_module.LOST in result.strategy
     assert result.verification.integrator == "scipy"
