@@ -148,7 +148,7 @@ def in_forks(tasks: Sequence[Callable[[], Any]]) -> Callable[..., list]:
                 done[index] = tasks[index]()
                 yield done[index]
             if meanwhile is not None:
-                for index, future in sorted(queue.futures.items()):
+                for index, future in queue.handed():
                     if index not in done and future is not None and future.done():
                         done[index] = future.result()
                         yield done[index]
@@ -186,7 +186,7 @@ class _TwoEnded:
         for _ in range(workers):
             self._hand_on()
 
-    def _hand_on(self, finished=None) -> None:
+    def _hand_on(self, _finished=None) -> None:
         with self.lock:
             if self.front >= self.back:
                 return
@@ -198,6 +198,12 @@ class _TwoEnded:
             self.futures[index] = future
         if future is not None:
             future.add_done_callback(self._hand_on)  # the worker free again: the next
+
+    def handed(self) -> list:
+        """The tasks handed to the workers so far, ``(index, Future or None)`` in order (a
+        copy: the workers' callbacks add to them meanwhile)."""
+        with self.lock:
+            return sorted(self.futures.items())
 
     def taken(self) -> int | None:
         """The last task not taken yet, for the caller (None when every one is)."""
