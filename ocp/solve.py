@@ -562,8 +562,7 @@ def _polished(problem: Problem, dec, solution: SwitchingSolution, polish: Switch
     on the full ones, the same optimum to 1e-9); the first pass if that fails or breaks a
     bound."""
     x = solution.transcription.unpack(solution.run.w)["x"]
-    check = solution.verification or verify_control(problem, solution.t, solution.u,
-                                                    compiled=True)
+    check = _check_of(problem, solution)
     polished = solve_switching_times(dec, solution.t, solution.u, x,
                                      _turning_times(problem, check.trajectory), polish,
                                      ipopt_options, label=solution.run.label)
@@ -784,8 +783,7 @@ def _warm_polished(problem: Problem, dec, solution: SwitchingSolution, polish: S
     for _ in range(WARM_POLISHES):
         before = solution.run.objective_value
         scaled = _unit_objective(dec, before)
-        traj = (solution.verification or verify_control(problem, solution.t, solution.u,
-                                                         compiled=True)).trajectory
+        traj = _check_of(problem, solution).trajectory
         tried = [_warm_solve(problem, scaled, solution.t, solution.u,
                              _states_at(solution.t, traj), polish, ipopt_options)]
         t, u = certify(solution.transcription, solution.run,
@@ -828,13 +826,19 @@ WARM_SETTLED = 1e-4
 """The polishes stop when E(T)/E(0) falls by less than this fraction."""
 
 
+def _check_of(problem: Problem, solution: SwitchingSolution):
+    """The solution's re-simulation: the one it carries, else one made now (compiled: a
+    decision on the way, not the reported verification)."""
+    return solution.verification or verify_control(problem, solution.t, solution.u,
+                                                   compiled=True)
+
+
 def _standing(problem: Problem, solution: SwitchingSolution | None) -> tuple:
     """Rank of a switching-time solution: converged, then within the constraint tolerance
     on its re-simulation, then by its objective."""
     if solution is None or not solution.run.success:
         return (False, False, -math.inf)
-    check = solution.verification or verify_control(problem, solution.t, solution.u,
-                                                    compiled=True)
+    check = _check_of(problem, solution)
     return (True, check.max_violation <= CONSTRAINT_TOLERANCE,
             problem.objective.merit(solution.run.objective_value))
 
@@ -1061,8 +1065,7 @@ def _lost_to_mesh(problem: Problem, solution: SwitchingSolution | None, mesh_che
             problem.objective.kind not in ("max_energy", "min_energy") or \
             mesh_check.max_violation > CONSTRAINT_TOLERANCE:
         return False
-    check = solution.verification or verify_control(problem, solution.t, solution.u,
-                                                    compiled=True)
+    check = _check_of(problem, solution)
     ours, mesh = (problem.objective.merit(gain) for gain in (check.gain, mesh_check.gain))
     return check.max_violation > CONSTRAINT_TOLERANCE or \
         ours < mesh - SWITCHING_LOSS * abs(mesh)
